@@ -1,0 +1,107 @@
+"""Argument checks shared by the public entry points, with messages that name the argument."""
+
+import numbers
+
+import numpy as np
+
+DEFAULT_LENGTHS = tuple(range(1, 22, 2))
+
+
+def check_int(value, name, *, minimum=None):
+    """Return ``value`` as a Python int, rejecting bools, floats and values below ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
+    value = int(value)
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return value
+
+
+def check_real(value, name, *, low=None, high=None, low_open=False, high_open=False):
+    """Return ``value`` as a finite float inside the given interval."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+    value = float(value)
+    inside = np.isfinite(value)
+    if low is not None:
+        inside &= value > low if low_open else value >= low
+    if high is not None:
+        inside &= value < high if high_open else value <= high
+    if not inside:
+        left = "(" if low_open else "["
+        right = ")" if high_open else "]"
+        lo = "-inf" if low is None else f"{low:g}"
+        hi = "inf" if high is None else f"{high:g}"
+        raise ValueError(f"{name} must be in {left}{lo}, {hi}{right}, got {value!r}")
+    return value
+
+
+def check_target_recall(target_recall):
+    """A target Recall@1 is a fraction in (0, 1]."""
+    return check_real(target_recall, "target_recall", low=0.0, high=1.0, low_open=True)
+
+
+def check_lengths(lengths, name="lengths"):
+    """Return sequence lengths as a strictly increasing int64 array of positive integers."""
+    if isinstance(lengths, numbers.Integral) and not isinstance(lengths, bool):
+        lengths = [lengths]
+    array = np.asarray(lengths)
+    if array.ndim != 1 or array.size == 0:
+        raise ValueError(f"{name} must be a non-empty 1-D sequence of integers, got {lengths!r}")
+    if array.dtype.kind not in "iu":
+        integral = array.dtype.kind == "f" and np.all(np.isfinite(array) & (array == np.round(array)))
+        if not integral:
+            raise TypeError(f"{name} must hold integers, got {lengths!r}")
+    array = array.astype(np.int64)
+    if array[0] < 1 or np.any(np.diff(array) <= 0):
+        raise ValueError(
+            f"{name} must be strictly increasing positive integers, got {array.tolist()}"
+        )
+    return array
+
+
+def check_numeric_array(array, name, *, ndim=None, finite=True, dtype=None):
+    """Return ``array`` as an ndarray of real numbers, without copying when it already is one.
+
+    Memory-mapped arrays stay memory-mapped unless ``finite`` is set, which reads the array
+    once (in full) to look for NaN or inf, or unless ``dtype`` asks for a conversion.
+    """
+    if array is None:
+        raise TypeError(f"{name} must be an array, got None")
+    if hasattr(array, "toarray") or hasattr(array, "tocsr"):
+        raise TypeError(f"{name} must be a dense array, got a sparse {type(array).__name__}")
+    array = np.asarray(array)
+    if array.dtype.kind not in "fiu":
+        raise TypeError(f"{name} must hold real numbers, got an array of dtype {array.dtype}")
+    if ndim is not None and array.ndim != ndim:
+        raise ValueError(f"{name} must be a {ndim}-D array, got shape {array.shape}")
+    if dtype is not None:
+        array = np.asarray(array, dtype=dtype)
+    if finite:
+        check_finite(array, name)
+    return array
+
+
+def check_finite(array, name, *, row_offset=0):
+    """Raise a ValueError naming the first row of ``array`` that holds NaN or inf."""
+    if array.dtype.kind != "f" or np.isfinite(array.sum()):
+        return
+    bad = ~np.isfinite(array)
+    if bad.ndim > 1:
+        bad = bad.reshape(bad.shape[0], -1).any(axis=1)
+    if bad.any():
+        row = row_offset + int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name} must be finite: row {row} holds NaN or inf")
+
+
+def check_recall_table(recall, lengths, name="Y"):
+    """Return a recall table of shape ``(n_chunks, len(lengths))`` with values in [0, 1]."""
+    recall = check_numeric_array(recall, name, dtype=np.float64)
+    if recall.ndim != 2 or recall.shape[1] != len(lengths):
+        raise ValueError(
+            f"{name} must be a recall table of shape (n_chunks, {len(lengths)}) whose columns are "
+            f"the lengths {list(lengths)}, got shape {recall.shape}"
+        )
+    if recall.size and (recall.min() < 0 or recall.max() > 1):
+        raise ValueError(f"{name} must hold recall values in [0, 1]")
+    return recall
