@@ -12,7 +12,7 @@ from ._ground_truth import (
     ground_truth_from_positions,
     ground_truth_from_tolerance,
 )
-from ._sweep import SweepResult, required_lengths
+from ._sweep import SweepResult, required_lengths, sequence_sweep
 
 __version__ = "0.1.0.dev0"
 
@@ -24,4 +24,5 @@ __all__ = [
     "ground_truth_from_tolerance",
     "make_chunks",
     "required_lengths",
+    "sequence_sweep",
 ]

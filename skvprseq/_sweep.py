@@ -3,8 +3,34 @@
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm.auto import tqdm
 
-from ._validation import check_lengths, check_recall_table, check_target_recall
+from ._chunks import Chunks
+from ._ground_truth import as_ground_truth
+from ._matching import (
+    ALIGNMENTS,
+    METRICS,
+    DescriptorSimilarity,
+    PrecomputedSimilarity,
+    ground_truth_band,
+    plan_blocks,
+    sequence_offsets,
+    sequence_scores,
+    valid_cells,
+    window_argmax,
+)
+from ._validation import (
+    DEFAULT_LENGTHS,
+    check_int,
+    check_lengths,
+    check_numeric_array,
+    check_recall_table,
+    check_target_recall,
+)
+
+# Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
+# (n_lengths, query_size, reference_size) block, so this bounds the working memory.
+BLOCK_BYTES = 32 * 2**20
 
 
 def required_lengths(recall, lengths, *, target_recall):
@@ -81,3 +107,192 @@ class SweepResult:
             f"SweepResult(n_chunks={len(self.recall)}, lengths={self.lengths.tolist()}, "
             f"metric={self.metric!r}, alignment={self.alignment!r})"
         )
+
+
+def _similarity_source(query, reference, similarity, chunks, metric):
+    if similarity is not None:
+        similarity = check_numeric_array(similarity, "similarity", ndim=2, finite=False)
+        expected = (chunks.n_query, chunks.n_reference)
+        if similarity.shape != expected:
+            raise ValueError(
+                f"similarity must have shape (n_query, n_reference) = {expected} to match the "
+                f"chunks, got {similarity.shape}"
+            )
+        for name, array, n_frames in (
+            ("query", query, expected[0]),
+            ("reference", reference, expected[1]),
+        ):
+            if array is not None and len(array) != n_frames:
+                raise ValueError(f"{name} has {len(array)} frames but similarity has {n_frames}")
+        return PrecomputedSimilarity(similarity)
+    if query is None or reference is None:
+        raise TypeError("pass query and reference descriptors, or a precomputed similarity=")
+    if metric not in METRICS:
+        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
+    query = check_numeric_array(query, "query", ndim=2, finite=False)
+    reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
+    if query.shape[1] != reference.shape[1]:
+        raise ValueError(
+            f"query and reference must have the same number of features, got {query.shape[1]} "
+            f"and {reference.shape[1]}"
+        )
+    for name, array, n_frames in (
+        ("query", query, chunks.n_query),
+        ("reference", reference, chunks.n_reference),
+    ):
+        if len(array) != n_frames:
+            raise ValueError(
+                f"{name} has {len(array)} frames but the chunks were made for {n_frames}; "
+                f"pass n_{name}={len(array)} to make_chunks"
+            )
+    return DescriptorSimilarity(query, reference, metric)
+
+
+def _check_chunks(chunks):
+    if not isinstance(chunks, Chunks):
+        raise TypeError(f"chunks must be a Chunks from make_chunks, got {type(chunks).__name__}")
+    if len(chunks) == 0:
+        raise ValueError("chunks must hold at least one chunk")
+    for name, starts, size, n_frames in (
+        ("query", chunks.query_start, chunks.query_size, chunks.n_query),
+        ("reference", chunks.reference_start, chunks.reference_size, chunks.n_reference),
+    ):
+        if starts.min() < 0 or starts.max() + size > n_frames:
+            raise ValueError(
+                f"chunks have {name} windows outside the {name} traverse ({n_frames} frames)"
+            )
+
+
+def sequence_sweep(
+    query,
+    reference,
+    ground_truth,
+    chunks,
+    *,
+    lengths=DEFAULT_LENGTHS,
+    metric="cosine",
+    alignment="centered",
+    similarity=None,
+    block_size=None,
+    progress=None,
+):
+    """Recall@1 of every chunk at every sequence length.
+
+    For each chunk and length ``L``, each query ``i`` of the chunk is matched to the reference
+    ``j`` of the chunk's reference window with the highest sequence score ``S_L[i, j]``, the
+    mean of the frame similarities ``S[i + k, j + k]`` over the sequence's offsets ``k`` that
+    stay inside both traverses (sequences may reach outside the chunk; only the candidates are
+    restricted to it). Ties go to the smallest ``j``. The chunk's recall is the fraction of its
+    queries matched to a correct reference; a query with no correct reference in the window
+    counts as a miss.
+
+    Only the band of frame similarities the windows need is computed, block by block, so
+    memory does not grow with the traverse, and memory-mapped descriptors are read a block at
+    a time.
+
+    Parameters
+    ----------
+    query : array-like of shape (n_query, n_features) or None
+        Query descriptors in traverse order. May be None when ``similarity`` is given.
+    reference : array-like of shape (n_reference, n_features) or None
+        Reference descriptors in traverse order. May be None when ``similarity`` is given.
+    ground_truth : sparse matrix, ndarray or sequence
+        Correct matches, in any form :func:`as_ground_truth` accepts.
+    chunks : Chunks
+        The windows, from :func:`make_chunks`.
+    lengths : sequence of int, default=(1, 3, ..., 21)
+        Sequence lengths to sweep, strictly increasing (odd and even lengths both work).
+    metric : {"cosine", "euclidean"}, default="cosine"
+        Frame similarity: cosine similarity, or negative Euclidean distance.
+    alignment : {"centered", "trailing"}, default="centered"
+        Where the sequence sits around query ``i``: ``"centered"`` uses offsets
+        ``-floor(L/2) .. L - 1 - floor(L/2)``; ``"trailing"`` uses ``-(L - 1) .. 0``, only past
+        frames, as a robot localizing online would.
+    similarity : array-like of shape (n_query, n_reference), optional
+        Precomputed frame similarities (higher is better), used instead of ``metric``.
+    block_size : int, optional
+        Chunks per block. By default about 32 MiB of candidate scores per block.
+    progress : bool, optional
+        Show a progress bar. By default, only when the output is a terminal.
+
+    Returns
+    -------
+    result : SweepResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import ground_truth_from_tolerance, make_chunks, sequence_sweep
+    >>> rng = np.random.default_rng(0)
+    >>> route = rng.random((300, 32)).astype(np.float32)
+    >>> query = route + rng.normal(scale=0.4, size=route.shape).astype(np.float32)
+    >>> chunks = make_chunks(300, size=50, step=25)
+    >>> sweep = sequence_sweep(query, route, ground_truth_from_tolerance(300, tolerance=1),
+    ...                        chunks, lengths=[1, 5, 9])
+    >>> sweep.recall.shape
+    (11, 3)
+    >>> bool(sweep.mean_recall()[2] > sweep.mean_recall()[0])
+    True
+    """
+    _check_chunks(chunks)
+    lengths = check_lengths(lengths)
+    if alignment not in ALIGNMENTS:
+        raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
+    if block_size is not None:
+        block_size = check_int(block_size, "block_size", minimum=1)
+    if progress is not None and not isinstance(progress, (bool, np.bool_)):
+        raise TypeError(f"progress must be True, False or None, got {progress!r}")
+    source = _similarity_source(query, reference, similarity, chunks, metric)
+    ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
+
+    offsets = [sequence_offsets(int(length), alignment) for length in lengths]
+    behind = max(-first for first, _ in offsets)
+    ahead = max(last for _, last in offsets)
+    query_size, reference_size = chunks.query_size, chunks.reference_size
+    if block_size is None:
+        window_bytes = len(lengths) * query_size * reference_size * source.dtype.itemsize
+        block_size = max(1, BLOCK_BYTES // window_bytes)
+
+    order = np.argsort(chunks.query_start, kind="stable")
+    query_start = chunks.query_start[order]
+    lag = chunks.reference_start[order] - query_start
+    recall = np.empty((len(chunks), len(lengths)), dtype=np.float64)
+    queries = np.arange(query_size)
+    blocks = plan_blocks(
+        query_start,
+        chunks.reference_start[order],
+        query_size,
+        reference_size,
+        max_chunks=block_size,
+        max_width=2 * (query_size + reference_size - 1),
+    )
+    with tqdm(
+        total=len(chunks),
+        desc="sweep",
+        unit="chunk",
+        disable=None if progress is None else not progress,
+    ) as bar:
+        for first, stop in blocks:
+            starts, lags = query_start[first:stop], lag[first:stop]
+            candidate_lo, candidate_hi = int(starts[0]), int(starts[-1]) + query_size
+            d0 = int(lags.min()) - (query_size - 1)
+            width = int(lags.max()) - int(lags.min()) + query_size + reference_size - 1
+            lo = max(0, candidate_lo - behind)
+            hi = min(chunks.n_query, candidate_hi + ahead)
+
+            band = source.band(lo, hi, d0, width)
+            valid = valid_cells(lo, hi, d0, width, chunks.n_reference)
+            scores = sequence_scores(
+                band, valid, candidate_lo - lo, candidate_hi - candidate_lo, offsets
+            )
+            row_offset, col_offset = starts - candidate_lo, lags - d0
+            best = window_argmax(scores, row_offset, col_offset, query_size, reference_size)
+
+            correct = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width)
+            rows = row_offset[:, None] + queries
+            cols = col_offset[:, None] + best - queries
+            recall[order[first:stop]] = correct[rows, cols].mean(axis=-1).T
+            bar.update(stop - first)
+    return SweepResult(
+        recall, lengths, chunks, metric if similarity is None else "precomputed", alignment
+    )

@@ -1,0 +1,233 @@
+"""Banded sequence matching: frame similarities on the diagonals a run of windows needs.
+
+A sequence score ``S_L[i, j]`` only ever averages frame similarities ``S[i + k, j + k]`` on
+the diagonal ``j - i`` it starts from. So the sweep works in diagonal coordinates: a *band*
+``B[a, t] = S[lo + a, lo + a + d0 + t]`` holds, for the query frames ``lo, lo + 1, ...``, the
+similarities on the diagonals ``d0 .. d0 + width - 1`` that their chunks' reference windows
+reach. Sequence means are running sums down the band's columns, and every chunk's candidate
+block is a strided view of the band. Nothing of size ``n_query x n_reference`` is built.
+"""
+
+import numpy as np
+from numpy.lib.stride_tricks import as_strided
+
+from ._validation import check_finite
+
+METRICS = ("cosine", "euclidean")
+ALIGNMENTS = ("centered", "trailing")
+
+# Query frames per matrix product when filling a band: each product computes
+# ``TILE_ROWS x (TILE_ROWS + width - 1)`` similarities for ``TILE_ROWS x width`` band cells, so
+# a small tile wastes little work on cells off the band while staying large enough for BLAS.
+TILE_ROWS = 64
+
+
+def sequence_offsets(length, alignment):
+    """First and last offset ``k`` of a sequence of ``length`` frames, inclusive.
+
+    ``"centered"``: ``-floor(L/2) .. L - 1 - floor(L/2)`` (an even length reaches one frame
+    further back than ahead); ``"trailing"``: ``-(L - 1) .. 0``, the causal choice for online use.
+    """
+    if alignment == "centered":
+        return -(length // 2), length - 1 - length // 2
+    return -(length - 1), 0
+
+
+class DescriptorSimilarity:
+    """Frame similarities computed on demand from query and reference descriptors.
+
+    ``"cosine"`` is the cosine similarity, ``"euclidean"`` the negative Euclidean distance.
+    Rows are read (from memory or a memory map) one band at a time, converted to float32 and
+    checked for NaN or inf as they are read.
+    """
+
+    dtype = np.dtype(np.float32)
+
+    def __init__(self, query, reference, metric):
+        self.query = query
+        self.reference = reference
+        self.metric = metric
+        self.n_query, self.n_reference = len(query), len(reference)
+
+    def _rows(self, name, start, stop):
+        array = getattr(self, name)
+        rows = np.array(array[start:stop], dtype=np.float32)
+        check_finite(rows, name, row_offset=start)
+        return rows
+
+    def band(self, lo, hi, d0, width):
+        ref_lo = max(0, lo + d0)
+        ref_hi = min(self.n_reference, hi + d0 + width - 1)
+        query = self._rows("query", lo, hi)
+        reference = self._rows("reference", ref_lo, ref_hi)
+        if self.metric == "cosine":
+            query /= np.maximum(
+                np.linalg.norm(query, axis=1, keepdims=True), np.finfo(np.float32).tiny
+            )
+            reference /= np.maximum(
+                np.linalg.norm(reference, axis=1, keepdims=True), np.finfo(np.float32).tiny
+            )
+
+            def tile(q0, q1, r0, r1):
+                return query[q0 - lo : q1 - lo] @ reference[r0 - ref_lo : r1 - ref_lo].T
+
+        else:
+            # Distances do not change under a common shift; centring on the references close
+            # to the band keeps |q|^2 + |r|^2 - 2 q.r from cancelling catastrophically in float32.
+            shift = reference.mean(axis=0, dtype=np.float64).astype(np.float32)
+            query -= shift
+            reference -= shift
+            query_sq = np.einsum("ij,ij->i", query, query)
+            reference_sq = np.einsum("ij,ij->i", reference, reference)
+
+            def tile(q0, q1, r0, r1):
+                q, r = slice(q0 - lo, q1 - lo), slice(r0 - ref_lo, r1 - ref_lo)
+                squared = (
+                    query_sq[q, None] + reference_sq[None, r] - 2 * (query[q] @ reference[r].T)
+                )
+                return -np.sqrt(np.maximum(squared, 0, out=squared), out=squared)
+
+        return _band_from_tiles(tile, lo, hi, d0, width, self.n_reference, self.dtype)
+
+
+class PrecomputedSimilarity:
+    """Frame similarities read from a precomputed ``(n_query, n_reference)`` matrix."""
+
+    def __init__(self, similarity):
+        self.similarity = similarity
+        self.n_query, self.n_reference = similarity.shape
+        self.dtype = np.result_type(similarity.dtype, np.float32)
+
+    def band(self, lo, hi, d0, width):
+        def tile(q0, q1, r0, r1):
+            values = np.asarray(self.similarity[q0:q1, r0:r1], dtype=self.dtype)
+            check_finite(values, "similarity", row_offset=q0)
+            return values
+
+        return _band_from_tiles(tile, lo, hi, d0, width, self.n_reference, self.dtype)
+
+
+def _band_from_tiles(tile, lo, hi, d0, width, n_reference, dtype):
+    """Band ``B[a, t] = S[lo + a, lo + a + d0 + t]`` (0 outside the reference traverse).
+
+    ``tile(q0, q1, r0, r1)`` returns the similarities ``S[q0:q1, r0:r1]``.
+    """
+    band = np.zeros((hi - lo, width), dtype=dtype)
+    for q0 in range(lo, hi, TILE_ROWS):
+        q1 = min(q0 + TILE_ROWS, hi)
+        # Column u of ``padded`` is reference frame q0 + d0 + u: row a's band is padded[a, a:a+width].
+        padded = np.zeros((q1 - q0, q1 - q0 + width - 1), dtype=dtype)
+        r0, r1 = max(0, q0 + d0), min(n_reference, q1 - 1 + d0 + width)
+        if r0 < r1:
+            padded[:, r0 - (q0 + d0) : r1 - (q0 + d0)] = tile(q0, q1, r0, r1)
+        row_stride, col_stride = padded.strides
+        band[q0 - lo : q1 - lo] = as_strided(
+            padded, shape=(q1 - q0, width), strides=(row_stride + col_stride, col_stride)
+        )
+    return band
+
+
+def valid_cells(lo, hi, d0, width, n_reference):
+    """Mask of the band cells whose reference frame lies inside the reference traverse."""
+    reference = np.arange(lo, hi)[:, None] + d0 + np.arange(width)
+    return (reference >= 0) & (reference < n_reference)
+
+
+def sequence_scores(band, valid, first_row, n_rows, offsets):
+    """Sequence means ``S_L`` of the band rows ``first_row : first_row + n_rows`` for each length.
+
+    ``offsets`` lists the inclusive ``(first, last)`` offsets of each length, for lengths in
+    increasing order, so each offset range contains the previous one and every length only
+    adds the terms its predecessor lacks. A term whose query or reference frame falls outside
+    the traverses is dropped, not zero-padded: the band holds only rows inside the query
+    traverse, and ``valid`` masks its cells outside the reference traverse (where the band is 0).
+    Sums run in float64; a length-1 score is the frame similarity itself, bit for bit.
+    """
+    width = band.shape[1]
+    total = np.zeros((n_rows, width), dtype=np.float64)
+    n_terms = np.zeros((n_rows, width), dtype=np.int32)
+    scores = np.empty((len(offsets), n_rows, width), dtype=band.dtype)
+    added_first, added_last = 0, -1
+    for index, (first, last) in enumerate(offsets):
+        new_offsets = [
+            *range(first, min(added_first, last + 1)),
+            *range(max(added_last + 1, first), last + 1),
+        ]
+        for offset in new_offsets:
+            # Candidate row a reads band row first_row + a + offset, when that row exists.
+            a_lo = max(0, -(first_row + offset))
+            a_hi = min(n_rows, band.shape[0] - (first_row + offset))
+            rows = slice(first_row + offset + a_lo, first_row + offset + a_hi)
+            total[a_lo:a_hi] += band[rows]
+            n_terms[a_lo:a_hi] += valid[rows]
+        added_first, added_last = min(added_first, first), max(added_last, last)
+        # Cells off the reference traverse have no valid term; they are never candidates.
+        np.divide(total, np.maximum(n_terms, 1), out=scores[index], casting="same_kind")
+    return scores
+
+
+def window_argmax(scores, row_offset, col_offset, query_size, reference_size):
+    """Best candidate ``t`` of each chunk's reference window, for each length and query.
+
+    Chunk ``c``'s candidate block ``scores[:, row_offset[c] + a, col_offset[c] + t - a]``
+    (``a`` its query, ``t`` its reference frame) is a strided view of ``scores``. Ties go to the
+    smallest ``t``. Returns an int array of shape ``(n_lengths, n_chunks, query_size)``.
+    """
+    n_lengths, n_rows, width = scores.shape
+    length_stride, row_stride, col_stride = scores.strides
+    window_strides = (row_stride - col_stride, col_stride)
+    base = row_offset * width + col_offset
+    chunk_steps = np.diff(base)
+    window_shape = (query_size, reference_size)
+    if chunk_steps.size == 0 or np.all(chunk_steps == chunk_steps[0]):
+        chunk_stride = int(chunk_steps[0]) * col_stride if chunk_steps.size else 0
+        windows = as_strided(
+            scores.reshape(-1)[base[0] :],
+            shape=(n_lengths, len(base), *window_shape),
+            strides=(length_stride, chunk_stride, *window_strides),
+            writeable=False,
+        )
+        return windows.argmax(axis=-1)
+    best = np.empty((n_lengths, len(base), query_size), dtype=np.intp)
+    for chunk, start in enumerate(base):
+        windows = as_strided(
+            scores.reshape(-1)[start:],
+            shape=(n_lengths, *window_shape),
+            strides=(length_stride, *window_strides),
+            writeable=False,
+        )
+        best[:, chunk] = windows.argmax(axis=-1)
+    return best
+
+
+def ground_truth_band(ground_truth, lo, hi, d0, width):
+    """Ground truth in band coordinates: ``G[a, t] = ground_truth[lo + a, lo + a + d0 + t]``."""
+    rows = ground_truth[lo:hi]
+    row_of_entry = np.repeat(np.arange(hi - lo), np.diff(rows.indptr))
+    column = rows.indices - (row_of_entry + lo) - d0
+    inside = (column >= 0) & (column < width)
+    band = np.zeros((hi - lo, width), dtype=bool)
+    band[row_of_entry[inside], column[inside]] = True
+    return band
+
+
+def plan_blocks(query_start, reference_start, query_size, reference_size, max_chunks, max_width):
+    """Split chunks (sorted by query start) into runs whose band stays small.
+
+    A run grows while it holds at most ``max_chunks`` chunks and its band, which spans the
+    diagonals ``min(r - s) - (query_size - 1) .. max(r - s) + reference_size - 1``, is at most
+    ``max_width`` wide (the band drifts when reference and query are sampled at different rates).
+    Yields ``(first, stop)`` index ranges.
+    """
+    lag = reference_start - query_start
+    first = 0
+    while first < len(lag):
+        stop = first + 1
+        low = high = lag[first]
+        while stop < len(lag) and stop - first < max_chunks:
+            low, high = min(low, lag[stop]), max(high, lag[stop])
+            if high - low + query_size + reference_size - 1 > max_width:
+                break
+            stop += 1
+        yield first, stop
+        first = stop
