@@ -172,7 +172,9 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     n_query = check_int(n_query, "n_query", minimum=1)
     size = check_int(size, "size", minimum=1)
     step = check_int(step, "step", minimum=1)
-    n_reference = n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
+    n_reference = (
+        n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
+    )
     ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
     if size > n_query:
         raise ValueError(f"size={size} is larger than the query traverse (n_query={n_query})")

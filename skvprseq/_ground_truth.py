@@ -53,7 +53,9 @@ def _from_matrix(gt, n_query, n_reference):
 
 def _from_lists(gt, n_query, n_reference):
     if len(gt) != n_query:
-        raise ValueError(f"ground_truth lists one entry per query: expected {n_query}, got {len(gt)}")
+        raise ValueError(
+            f"ground_truth lists one entry per query: expected {n_query}, got {len(gt)}"
+        )
     rows, cols = [], []
     for query, refs in enumerate(gt):
         if isinstance(refs, numbers.Integral):
@@ -134,7 +136,7 @@ def as_ground_truth(gt, n_query, n_reference):
 
 
 def ground_truth_from_tolerance(n_query, n_reference=None, *, tolerance=2):
-    """Ground truth for index-aligned traverses: query ``i`` matches references ``|i - j| <= tolerance``.
+    """Ground truth for index-aligned traverses: query ``i`` matches ``|i - j| <= tolerance``.
 
     Parameters
     ----------
@@ -159,7 +161,9 @@ def ground_truth_from_tolerance(n_query, n_reference=None, *, tolerance=2):
            [0, 0, 1, 1]])
     """
     n_query = check_int(n_query, "n_query", minimum=1)
-    n_reference = n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
+    n_reference = (
+        n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
+    )
     tolerance = check_int(tolerance, "tolerance", minimum=0)
     offsets = np.arange(-tolerance, tolerance + 1)
     rows = np.repeat(np.arange(n_query), offsets.size)

@@ -61,12 +61,9 @@ class DescriptorSimilarity:
         query = self._rows("query", lo, hi)
         reference = self._rows("reference", ref_lo, ref_hi)
         if self.metric == "cosine":
-            query /= np.maximum(
-                np.linalg.norm(query, axis=1, keepdims=True), np.finfo(np.float32).tiny
-            )
-            reference /= np.maximum(
-                np.linalg.norm(reference, axis=1, keepdims=True), np.finfo(np.float32).tiny
-            )
+            for rows in (query, reference):
+                norms = np.sqrt(np.einsum("ij,ij->i", rows, rows))
+                rows /= np.maximum(norms, np.finfo(np.float32).tiny)[:, None]
 
             def tile(q0, q1, r0, r1):
                 return query[q0 - lo : q1 - lo] @ reference[r0 - ref_lo : r1 - ref_lo].T
@@ -115,7 +112,7 @@ def _band_from_tiles(tile, lo, hi, d0, width, n_reference, dtype):
     band = np.zeros((hi - lo, width), dtype=dtype)
     for q0 in range(lo, hi, TILE_ROWS):
         q1 = min(q0 + TILE_ROWS, hi)
-        # Column u of ``padded`` is reference frame q0 + d0 + u: row a's band is padded[a, a:a+width].
+        # Column u of ``padded`` is reference q0 + d0 + u, so row a's band is padded[a, a:a+width].
         padded = np.zeros((q1 - q0, q1 - q0 + width - 1), dtype=dtype)
         r0, r1 = max(0, q0 + d0), min(n_reference, q1 - 1 + d0 + width)
         if r0 < r1:
@@ -157,6 +154,8 @@ def sequence_scores(band, valid, first_row, n_rows, offsets):
             # Candidate row a reads band row first_row + a + offset, when that row exists.
             a_lo = max(0, -(first_row + offset))
             a_hi = min(n_rows, band.shape[0] - (first_row + offset))
+            if a_lo >= a_hi:
+                continue
             rows = slice(first_row + offset + a_lo, first_row + offset + a_hi)
             total[a_lo:a_hi] += band[rows]
             n_terms[a_lo:a_hi] += valid[rows]
@@ -173,7 +172,7 @@ def window_argmax(scores, row_offset, col_offset, query_size, reference_size):
     (``a`` its query, ``t`` its reference frame) is a strided view of ``scores``. Ties go to the
     smallest ``t``. Returns an int array of shape ``(n_lengths, n_chunks, query_size)``.
     """
-    n_lengths, n_rows, width = scores.shape
+    n_lengths, _, width = scores.shape
     length_stride, row_stride, col_stride = scores.strides
     window_strides = (row_stride - col_stride, col_stride)
     base = row_offset * width + col_offset

@@ -1,4 +1,4 @@
-"""The sequence-length sweep: Recall@1 of every chunk at every length, and the lengths it requires."""
+"""The sequence-length sweep: Recall@1 of every chunk at every length, and the lengths required."""
 
 from dataclasses import dataclass
 

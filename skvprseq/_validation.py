@@ -49,7 +49,9 @@ def check_lengths(lengths, name="lengths"):
     if array.ndim != 1 or array.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D sequence of integers, got {lengths!r}")
     if array.dtype.kind not in "iu":
-        integral = array.dtype.kind == "f" and np.all(np.isfinite(array) & (array == np.round(array)))
+        integral = array.dtype.kind == "f" and np.all(
+            np.isfinite(array) & (array == np.round(array))
+        )
         if not integral:
             raise TypeError(f"{name} must hold integers, got {lengths!r}")
     array = array.astype(np.int64)

@@ -1,0 +1,129 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from skvprseq import Chunks, make_chunks
+
+
+@given(
+    n_query=st.integers(1, 400),
+    size=st.integers(1, 100),
+    step=st.integers(1, 40),
+    ref_scale=st.sampled_from([0.5, 1.0, 1.3, 2.0, 0.77]),
+)
+def test_windows_follow_the_definition(n_query, size, step, ref_scale):
+    if size > n_query:
+        with pytest.raises(ValueError, match="larger than the query traverse"):
+            make_chunks(n_query, size=size, step=step)
+        return
+    reference_size = round(size * ref_scale)
+    starts = []
+    s = 0
+    while s + size <= n_query:
+        starts.append(s)
+        s += step
+    n_reference = math.floor(starts[-1] * ref_scale) + reference_size
+    if reference_size < 1:
+        return
+    chunks = make_chunks(
+        n_query, size=size, step=step, n_reference=n_reference, ref_scale=ref_scale
+    )
+    assert len(chunks) == len(starts)
+    assert chunks.query_start.tolist() == starts
+    assert chunks.reference_start.tolist() == [math.floor(s * ref_scale) for s in starts]
+    assert (chunks.query_size, chunks.reference_size) == (size, reference_size)
+    assert (chunks.n_query, chunks.n_reference) == (n_query, n_reference)
+
+
+def test_paper_chunk_counts():
+    # Table I of the paper (step 5): Nordland 11923 frames -> 2370 chunks.
+    assert len(make_chunks(11923, size=75, step=5)) == 2370
+
+
+def test_reference_windows_are_read_only_views():
+    reference = np.arange(200 * 3, dtype=np.float32).reshape(200, 3)
+    chunks = make_chunks(200, size=20, step=7)
+    windows = chunks.reference_windows(reference)
+    assert windows.shape == (len(chunks), 20, 3)
+    assert np.shares_memory(windows, reference)
+    assert not windows.flags.writeable
+    for c, start in enumerate(chunks.query_start):
+        np.testing.assert_array_equal(windows[c], reference[start : start + 20])
+    with pytest.raises(ValueError, match="read-only"):
+        windows[0, 0, 0] = 1
+
+
+def test_reference_windows_with_uneven_starts_are_a_tuple_of_views():
+    reference = np.random.default_rng(0).random((130, 4))
+    chunks = make_chunks(100, size=10, step=3, n_reference=130, ref_scale=1.3)
+    assert chunks.reference_step is None
+    windows = chunks.reference_windows(reference)
+    assert isinstance(windows, tuple) and len(windows) == len(chunks)
+    for window, start in zip(windows, chunks.reference_start):
+        assert window.shape == (13, 4) and not window.flags.writeable
+        assert np.shares_memory(window, reference)
+        np.testing.assert_array_equal(window, reference[start : start + 13])
+
+
+def test_reference_windows_from_a_memory_map(tmp_path):
+    path = tmp_path / "reference.npy"
+    np.save(path, np.random.default_rng(1).random((500, 16)).astype(np.float32))
+    reference = np.load(path, mmap_mode="r")
+    windows = make_chunks(500, size=75, step=5).reference_windows(reference)
+    assert windows.shape == (86, 75, 16)
+    assert np.shares_memory(windows, reference)
+    np.testing.assert_array_equal(windows[-1], reference[425:500])
+
+
+def test_indexing_returns_chunks():
+    chunks = make_chunks(100, size=10, step=10)
+    subset = chunks[np.array([7, 2, 2])]
+    assert isinstance(subset, Chunks)
+    assert subset.query_start.tolist() == [70, 20, 20]
+    assert chunks[2:4].query_start.tolist() == [20, 30]
+    assert chunks[chunks.query_start >= 80].query_start.tolist() == [80, 90]
+    assert len(chunks[np.array([], dtype=int)]) == 0
+    with pytest.raises(IndexError, match="out of range"):
+        chunks[np.array([10])]
+    with pytest.raises(IndexError, match="boolean chunk mask"):
+        chunks[np.array([True, False])]
+    with pytest.raises(IndexError, match="integer array"):
+        chunks[np.array([0.5])]
+
+
+def test_starts_cannot_be_changed():
+    chunks = make_chunks(50, size=10, step=5)
+    with pytest.raises(ValueError, match="read-only"):
+        chunks.query_start[0] = 3
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, message",
+    [
+        (dict(n_query=10, size=11), ValueError, "size=11 is larger than the query traverse"),
+        (dict(n_query=10, size=0), ValueError, "size must be >= 1"),
+        (dict(n_query=10, step=0, size=5), ValueError, "step must be >= 1"),
+        (dict(n_query=10, size=5, step=2.5), TypeError, "step must be an integer"),
+        (dict(n_query=10, size=5, ref_scale=0), ValueError, "ref_scale must be in"),
+        (dict(n_query=10, size=5, ref_scale=float("nan")), ValueError, "ref_scale must be in"),
+        (dict(n_query=10, size=5, n_reference=8), ValueError, "outside the reference traverse"),
+        (dict(n_query=10, size=5, ref_scale=0.05), ValueError, "at least one reference frame"),
+        (dict(n_query="10"), TypeError, "n_query must be an integer"),
+    ],
+)
+def test_bad_parameters(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        make_chunks(**kwargs)
+
+
+def test_reference_windows_bad_input():
+    chunks = make_chunks(20, size=5)
+    with pytest.raises(ValueError, match="reference has 19 frames"):
+        chunks.reference_windows(np.zeros((19, 2)))
+    with pytest.raises(ValueError, match="2-D array"):
+        chunks.reference_windows(np.zeros(20))
+    with pytest.raises(TypeError, match="real numbers"):
+        chunks.reference_windows(np.zeros((20, 2), dtype=complex))

@@ -1,0 +1,354 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skvprseq import (
+    SweepResult,
+    as_ground_truth,
+    ground_truth_from_tolerance,
+    make_chunks,
+    required_lengths,
+    sequence_sweep,
+)
+
+CORRIDOR = Path(__file__).parents[1] / ".." / "shared" / "data" / "corridor"
+
+
+def plain_sweep(similarity, ground_truth, chunks, lengths, alignment="centered"):
+    """Recall@1 straight from the definition: a loop over chunks, queries, candidates, offsets."""
+    n_query, n_reference = similarity.shape
+    correct = ground_truth.toarray()
+    recall = np.zeros((len(chunks), len(lengths)))
+    for column, length in enumerate(lengths):
+        if alignment == "centered":
+            offsets = range(-(length // 2), length - length // 2)
+        else:
+            offsets = range(-(length - 1), 1)
+        for c in range(len(chunks)):
+            s, r = chunks.query_start[c], chunks.reference_start[c]
+            hits = 0
+            for i in range(s, s + chunks.query_size):
+                best_score, best_j = -np.inf, None
+                for j in range(r, r + chunks.reference_size):
+                    terms = [
+                        similarity[i + k, j + k]
+                        for k in offsets
+                        if 0 <= i + k < n_query and 0 <= j + k < n_reference
+                    ]
+                    score = sum(terms) / len(terms)
+                    if score > best_score:  # strict: ties keep the smallest j
+                        best_score, best_j = score, j
+                hits += correct[i, best_j]
+            recall[c, column] = hits / chunks.query_size
+    return recall
+
+
+def cosine(query, reference):
+    query = query.astype(np.float64)
+    reference = reference.astype(np.float64)
+    dots = query @ reference.T
+    return dots / np.outer(np.linalg.norm(query, axis=1), np.linalg.norm(reference, axis=1))
+
+
+def euclidean(query, reference):
+    query = query.astype(np.float64)
+    reference = reference.astype(np.float64)
+    return -np.sqrt(((query[:, None, :] - reference[None, :, :]) ** 2).sum(axis=-1))
+
+
+def noisy_route(n_query, n_reference, n_features, seed, noise=0.8):
+    """A smooth route seen at n_reference frames; queries resample it with noise."""
+    rng = np.random.default_rng(seed)
+    route = np.cumsum(rng.normal(size=(n_reference, n_features)), axis=0)
+    reference = np.maximum(route, 0).astype(np.float32) + 0.1
+    positions = np.minimum(np.arange(n_query) * n_reference // n_query, n_reference - 1)
+    query = reference[positions] + noise * rng.normal(size=(n_query, n_features))
+    return query.astype(np.float32), reference
+
+
+LENGTHS = [1, 2, 3, 4, 5, 8, 11]
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+@pytest.mark.parametrize("metric, similarity", [("cosine", cosine), ("euclidean", euclidean)])
+def test_descriptors_match_the_definition(alignment, metric, similarity):
+    query, reference = noisy_route(90, 90, 6, seed=3)
+    ground_truth = ground_truth_from_tolerance(90, tolerance=1)
+    # Windows at both traverse ends, sequences reaching past them.
+    chunks = make_chunks(90, size=14, step=4)
+    sweep = sequence_sweep(
+        query, reference, ground_truth, chunks, lengths=LENGTHS, metric=metric, alignment=alignment
+    )
+    expected = plain_sweep(similarity(query, reference), ground_truth, chunks, LENGTHS, alignment)
+    np.testing.assert_array_equal(sweep.recall, expected)
+    assert 0 < sweep.recall.mean() < 1  # the case must not be trivial
+
+
+@pytest.mark.parametrize("ref_scale", [2.0, 1.5, 0.6])
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+def test_ref_scale_matches_the_definition(ref_scale, alignment):
+    n_query = 80
+    chunks_geometry = make_chunks(n_query, size=10, step=3, n_reference=1000, ref_scale=ref_scale)
+    n_reference = int(chunks_geometry.reference_start[-1]) + chunks_geometry.reference_size + 2
+    query, reference = noisy_route(n_query, n_reference, 5, seed=4, noise=0.5)
+    chunks = make_chunks(n_query, size=10, step=3, n_reference=n_reference, ref_scale=ref_scale)
+    rows = np.arange(n_query)
+    near = np.round(rows * n_reference / n_query).astype(int)
+    pairs = np.c_[np.repeat(rows, 3), (near[:, None] + [-1, 0, 1]).ravel()]
+    pairs = pairs[(pairs[:, 1] >= 0) & (pairs[:, 1] < n_reference)]
+    ground_truth = as_ground_truth(pairs, n_query, n_reference)
+    sweep = sequence_sweep(
+        query, reference, ground_truth, chunks, lengths=LENGTHS, alignment=alignment, block_size=4
+    )
+    expected = plain_sweep(cosine(query, reference), ground_truth, chunks, LENGTHS, alignment)
+    np.testing.assert_array_equal(sweep.recall, expected)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n_query=st.integers(8, 40),
+    extra_reference=st.integers(0, 10),
+    size=st.integers(1, 8),
+    step=st.integers(1, 6),
+    lengths=st.lists(st.integers(1, 12), min_size=1, max_size=4, unique=True).map(sorted),
+    alignment=st.sampled_from(["centered", "trailing"]),
+    block_size=st.sampled_from([None, 1, 3]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_precomputed_ties_and_ends_match_the_definition(
+    n_query, extra_reference, size, step, lengths, alignment, block_size, seed
+):
+    # Small integer similarities make exact ties common: they must go to the smallest j.
+    rng = np.random.default_rng(seed)
+    n_reference = n_query + extra_reference
+    similarity = rng.integers(0, 4, size=(n_query, n_reference)).astype(np.float64)
+    ground_truth = as_ground_truth(rng.random((n_query, n_reference)) < 0.3, n_query, n_reference)
+    size = min(size, n_query)
+    chunks = make_chunks(n_query, size=size, step=step, n_reference=n_reference)
+    sweep = sequence_sweep(
+        None,
+        None,
+        ground_truth,
+        chunks,
+        lengths=lengths,
+        alignment=alignment,
+        similarity=similarity,
+        block_size=block_size,
+    )
+    expected = plain_sweep(similarity, ground_truth, chunks, lengths, alignment)
+    np.testing.assert_array_equal(sweep.recall, expected)
+    assert np.all((sweep.recall >= 0) & (sweep.recall <= 1))
+
+
+@settings(max_examples=25, deadline=None)
+@given(n_frames=st.integers(20, 120), n_features=st.integers(2, 16), seed=st.integers(0, 1000))
+def test_a_traverse_matched_against_itself_is_perfect_at_length_one(n_frames, n_features, seed):
+    descriptors = np.random.default_rng(seed).normal(size=(n_frames, n_features)).astype(np.float32)
+    chunks = make_chunks(n_frames, size=min(15, n_frames), step=5)
+    ground_truth = ground_truth_from_tolerance(n_frames, tolerance=0)
+    for metric in ("cosine", "euclidean"):
+        sweep = sequence_sweep(
+            descriptors, descriptors, ground_truth, chunks, lengths=[1, 3], metric=metric
+        )
+        np.testing.assert_array_equal(sweep.recall[:, 0], 1.0)
+
+
+def test_block_size_and_chunk_order_do_not_change_results():
+    query, reference = noisy_route(300, 300, 8, seed=5, noise=1.5)
+    ground_truth = ground_truth_from_tolerance(300, tolerance=2)
+    chunks = make_chunks(300, size=30, step=7)
+    whole = sequence_sweep(query, reference, ground_truth, chunks, lengths=LENGTHS)
+    for block_size in (1, 2, 5, 1000):
+        blocked = sequence_sweep(
+            query, reference, ground_truth, chunks, lengths=LENGTHS, block_size=block_size
+        )
+        np.testing.assert_array_equal(blocked.recall, whole.recall)
+    order = np.random.default_rng(0).permutation(len(chunks))
+    shuffled = sequence_sweep(query, reference, ground_truth, chunks[order], lengths=LENGTHS)
+    np.testing.assert_array_equal(shuffled.recall, whole.recall[order])
+
+
+def test_memory_mapped_descriptors(tmp_path):
+    query, reference = noisy_route(200, 200, 8, seed=6)
+    np.save(tmp_path / "query.npy", query)
+    np.save(tmp_path / "reference.npy", reference.astype(np.float64))
+    chunks = make_chunks(200, size=25, step=5)
+    ground_truth = ground_truth_from_tolerance(200, tolerance=1)
+    mapped = sequence_sweep(
+        np.load(tmp_path / "query.npy", mmap_mode="r"),
+        np.load(tmp_path / "reference.npy", mmap_mode="r"),
+        ground_truth,
+        chunks,
+    )
+    in_memory = sequence_sweep(query, reference, ground_truth, chunks)
+    np.testing.assert_array_equal(mapped.recall, in_memory.recall)
+
+
+def test_result_and_required_lengths():
+    query, reference = noisy_route(120, 120, 6, seed=7, noise=1.2)
+    ground_truth = ground_truth_from_tolerance(120, tolerance=1)
+    chunks = make_chunks(120, size=20, step=10)
+    sweep = sequence_sweep(query, reference, ground_truth, chunks, lengths=[1, 3, 5])
+    assert isinstance(sweep, SweepResult)
+    assert sweep.recall.dtype == np.float64 and sweep.recall.shape == (len(chunks), 3)
+    assert sweep.lengths.tolist() == [1, 3, 5] and sweep.chunks is chunks
+    assert (sweep.metric, sweep.alignment) == ("cosine", "centered")
+    np.testing.assert_allclose(sweep.mean_recall(), sweep.recall.mean(axis=0))
+    for target in (0.2, 0.5, 0.9, 1.0):
+        np.testing.assert_array_equal(
+            sweep.required_lengths(target), plain_required(sweep.recall, [1, 3, 5], target)
+        )
+    assert "n_chunks=11" in repr(sweep)
+
+
+def plain_required(recall, lengths, target):
+    required = []
+    for row in recall:
+        meeting = [length for length, value in zip(lengths, row) if value >= target]
+        if meeting:
+            required.append(meeting[0])
+        else:
+            best = max(row)
+            required.append(next(length for length, value in zip(lengths, row) if value == best))
+    return required
+
+
+@given(
+    recall=st.lists(
+        st.lists(st.sampled_from([0.0, 0.2, 0.4, 0.5, 0.6, 0.8, 1.0]), min_size=4, max_size=4),
+        min_size=1,
+        max_size=20,
+    ),
+    target=st.sampled_from([0.1, 0.5, 0.55, 0.8, 1.0]),
+)
+def test_required_lengths_rule(recall, target):
+    lengths = [1, 3, 7, 21]
+    assert required_lengths(recall, lengths, target_recall=target).tolist() == plain_required(
+        recall, lengths, target
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, message",
+    [
+        (dict(target_recall=0), ValueError, r"target_recall must be in \(0, 1\]"),
+        (dict(target_recall=1.5), ValueError, r"target_recall must be in \(0, 1\]"),
+        (dict(target_recall="0.5"), TypeError, "target_recall must be a real number"),
+        (dict(target_recall=0.5, lengths=[1, 3]), ValueError, r"shape \(n_chunks, 2\)"),
+        (dict(target_recall=0.5, lengths=[3, 1, 5]), ValueError, "strictly increasing"),
+        (dict(target_recall=0.5, recall=[[0.1, 1.2, 0.3]]), ValueError, r"values in \[0, 1\]"),
+        (dict(target_recall=0.5, recall=[[0.1, np.nan, 0.3]]), ValueError, "must be finite"),
+    ],
+)
+def test_required_lengths_bad_input(kwargs, error, message):
+    arguments = dict(recall=[[0.1, 0.6, 0.9]], lengths=[1, 3, 5]) | kwargs
+    with pytest.raises(error, match=message):
+        required_lengths(
+            arguments["recall"], arguments["lengths"], target_recall=arguments["target_recall"]
+        )
+
+
+@pytest.fixture
+def small_case():
+    query, reference = noisy_route(60, 60, 4, seed=8)
+    return query, reference, ground_truth_from_tolerance(60), make_chunks(60, size=10, step=5)
+
+
+@pytest.mark.parametrize(
+    "change, error, message",
+    [
+        (dict(lengths=[0, 1]), ValueError, "strictly increasing positive integers"),
+        (dict(lengths=[3, 3]), ValueError, "strictly increasing positive integers"),
+        (dict(lengths=[1.5]), TypeError, "lengths must hold integers"),
+        (dict(lengths=[]), ValueError, "non-empty"),
+        (dict(metric="manhattan"), ValueError, "metric must be one of"),
+        (dict(alignment="leading"), ValueError, "alignment must be one of"),
+        (dict(block_size=0), ValueError, "block_size must be >= 1"),
+        (dict(progress="yes"), TypeError, "progress must be True, False or None"),
+        (dict(query=np.zeros(60)), ValueError, "query must be a 2-D array"),
+        (dict(reference=np.zeros((60, 5))), ValueError, "same number of features"),
+        (dict(query=np.zeros((61, 4))), ValueError, "query has 61 frames"),
+        (dict(reference=np.zeros((59, 4))), ValueError, "reference has 59 frames"),
+        (dict(query=np.zeros((60, 4), dtype=object)), TypeError, "query must hold real numbers"),
+        (dict(query=None), TypeError, "pass query and reference descriptors"),
+        (dict(ground_truth=np.eye(59, dtype=bool)), ValueError, "ground_truth must have shape"),
+        (dict(ground_truth=np.array([[0, 60]])), ValueError, "reference indices must lie in"),
+        (dict(chunks=[(0, 10)]), TypeError, "chunks must be a Chunks"),
+        (dict(similarity=np.zeros((60, 59))), ValueError, r"similarity must have shape"),
+        (dict(similarity=np.zeros((60, 60, 1))), ValueError, "similarity must be a 2-D array"),
+    ],
+)
+def test_bad_input(small_case, change, error, message):
+    query, reference, ground_truth, chunks = small_case
+    arguments = dict(query=query, reference=reference, ground_truth=ground_truth, chunks=chunks)
+    arguments |= change
+    with pytest.raises(error, match=message):
+        sequence_sweep(
+            arguments.pop("query"),
+            arguments.pop("reference"),
+            arguments.pop("ground_truth"),
+            arguments.pop("chunks"),
+            **arguments,
+        )
+
+
+@pytest.mark.parametrize("name", ["query", "reference", "similarity"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_input_is_named(small_case, name, bad):
+    query, reference, ground_truth, chunks = small_case
+    arrays = dict(query=query.copy(), reference=reference.copy(), similarity=None)
+    if name == "similarity":
+        arrays["similarity"] = cosine(query, reference)
+    arrays[name][37, 1] = bad
+    with pytest.raises(ValueError, match=f"{name} must be finite: row 37"):
+        sequence_sweep(
+            arrays["query"],
+            arrays["reference"],
+            ground_truth,
+            chunks,
+            similarity=arrays["similarity"],
+        )
+
+
+def test_inputs_are_not_modified(small_case):
+    query, reference, ground_truth, chunks = small_case
+    copies = query.copy(), reference.copy(), ground_truth.copy()
+    for metric in ("cosine", "euclidean"):
+        sequence_sweep(query, reference, ground_truth, chunks, metric=metric)
+    np.testing.assert_array_equal(query, copies[0])
+    np.testing.assert_array_equal(reference, copies[1])
+    assert (ground_truth != copies[2]).nnz == 0
+
+
+def test_progress_bar_can_be_forced(small_case, capsys):
+    query, reference, ground_truth, chunks = small_case
+    sequence_sweep(query, reference, ground_truth, chunks, progress=True)
+    assert "sweep" in capsys.readouterr().err
+    sequence_sweep(query, reference, ground_truth, chunks, progress=False)
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.skipif(not CORRIDOR.is_dir(), reason="the shared corridor data is absent")
+@pytest.mark.parametrize("technique", ["HybridNet", "NetVLAD", "CALC", "CoHOG"])
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+def test_real_corridor_similarities(technique, alignment):
+    similarity = np.load(CORRIDOR / "similarity" / f"{technique}.npy")
+    pairs = np.load(CORRIDOR / "ground_truth_pairs.npy")
+    ground_truth = as_ground_truth(pairs, 111, 111)
+    chunks = make_chunks(111, size=25, step=2)
+    lengths = [1, 2, 3, 5, 9]
+    sweep = sequence_sweep(
+        None,
+        None,
+        ground_truth,
+        chunks,
+        lengths=lengths,
+        similarity=similarity,
+        alignment=alignment,
+    )
+    expected = plain_sweep(similarity, ground_truth, chunks, lengths, alignment)
+    np.testing.assert_array_equal(sweep.recall, expected)
+    assert sweep.metric == "precomputed"
