@@ -144,8 +144,10 @@ def test_precomputed_ties_and_ends_match_the_definition(
 
 
 @settings(max_examples=25, deadline=None)
-@given(n_frames=st.integers(20, 120), n_features=st.integers(2, 16), seed=st.integers(0, 1000))
+@given(n_frames=st.integers(20, 120), n_features=st.integers(8, 32), seed=st.integers(0, 1000))
 def test_a_traverse_matched_against_itself_is_perfect_at_length_one(n_frames, n_features, seed):
+    # Enough features that no two random frames are near-parallel: float32 rounding of a
+    # self-similarity (1 - 1e-7) must not lose to another frame.
     descriptors = np.random.default_rng(seed).normal(size=(n_frames, n_features)).astype(np.float32)
     chunks = make_chunks(n_frames, size=min(15, n_frames), step=5)
     ground_truth = ground_truth_from_tolerance(n_frames, tolerance=0)
