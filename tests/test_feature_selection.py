@@ -1,0 +1,272 @@
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from sklearn.linear_model import Ridge
+from sklearn.metrics import adjusted_mutual_info_score
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import KBinsDiscretizer
+from sklearn.utils._param_validation import InvalidParameterError
+from sklearn.utils.estimator_checks import check_estimator
+
+from skvprseq import AMIFeatureSelector
+from skvprseq._feature_selection import _adjusted_mutual_info_scores, _quantile_codes
+
+
+def reference_codes(X, n_bins):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return KBinsDiscretizer(n_bins=n_bins, encode="ordinal", strategy="quantile").fit_transform(
+            X
+        )
+
+
+def reference_scores(X, y, n_bins):
+    """scikit-learn's AMI, one feature at a time, on KBinsDiscretizer's codes (or raw values)."""
+    codes = X if n_bins is None else reference_codes(X, n_bins)
+    with warnings.catch_warnings():
+        # Raw continuous values make scikit-learn warn that they are not discrete labels.
+        warnings.simplefilter("ignore", UserWarning)
+        return np.array([adjusted_mutual_info_score(codes[:, j], y) for j in range(codes.shape[1])])
+
+
+def fit_quietly(selector, X, y):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return selector.fit(X, y)
+
+
+def random_lengths(rng, n, n_classes=11):
+    return rng.integers(0, n_classes, size=n) * 2 + 1
+
+
+@pytest.mark.parametrize(
+    ("n_samples", "n_features", "n_bins"),
+    [(1, 3, 10), (2, 2, 2), (7, 5, 10), (60, 16, 4), (150, 40, 10), (400, 12, 25)],
+)
+def test_scores_equal_sklearn_per_feature(n_samples, n_features, n_bins):
+    rng = np.random.default_rng(n_samples)
+    y = random_lengths(rng, n_samples)
+    X = rng.normal(size=(n_samples, n_features)).astype(np.float32)
+    X[:, : n_features // 3] += 0.5 * y[:, None]
+    selector = fit_quietly(AMIFeatureSelector(n_bins=n_bins), X, y)
+    np.testing.assert_allclose(selector.scores_, reference_scores(X, y, n_bins), rtol=0, atol=1e-9)
+    assert selector.scores_.dtype == np.float64
+
+
+def test_scores_at_paper_scale():
+    rng = np.random.default_rng(0)
+    y = random_lengths(rng, 711)
+    X = rng.random((711, 300), dtype=np.float32)
+    X[:, :30] += 0.05 * y[:, None]
+    selector = AMIFeatureSelector().fit(X, y)
+    np.testing.assert_allclose(selector.scores_, reference_scores(X, y, 10), rtol=0, atol=1e-9)
+    assert selector.get_support()[:30].all() and not selector.get_support()[30:].any()
+
+
+@st.composite
+def labelled_data(draw):
+    n_samples = draw(st.integers(1, 40))
+    n_features = draw(st.integers(1, 6))
+    n_classes = draw(st.integers(1, 8))
+    kind = draw(st.sampled_from(["continuous", "ties", "tiny_gaps", "mixed"]))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    y = rng.integers(0, n_classes, size=n_samples)
+    if kind == "continuous":
+        X = rng.normal(size=(n_samples, n_features))
+    elif kind == "ties":
+        X = rng.integers(0, draw(st.integers(1, 5)), size=(n_samples, n_features)).astype(float)
+    elif kind == "tiny_gaps":
+        X = 3.0 + 1e-9 * rng.integers(0, 3, size=(n_samples, n_features))
+    else:
+        X = rng.normal(size=(n_samples, n_features)).astype(np.float32)
+        X[:, 0] = 1.5
+        X[:, -1] = y + rng.normal(0, 0.01, n_samples)
+    return X, y
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=labelled_data(), n_bins=st.one_of(st.integers(2, 12), st.none()))
+def test_property_scores_equal_sklearn(data, n_bins):
+    X, y = data
+    selector = fit_quietly(AMIFeatureSelector(n_bins=n_bins), X, y)
+    np.testing.assert_allclose(selector.scores_, reference_scores(X, y, n_bins), rtol=0, atol=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(data=labelled_data(), n_bins=st.integers(2, 30))
+def test_property_codes_equal_kbinsdiscretizer(data, n_bins):
+    X, _ = data
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        codes = _quantile_codes(X, n_bins)
+    np.testing.assert_array_equal(codes, reference_codes(X, n_bins).T)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    n_samples=st.integers(1, 50),
+    n_codes=st.integers(1, 60),
+    n_classes=st.integers(1, 60),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_property_batched_ami_any_marginals(n_samples, n_codes, n_classes, seed):
+    # Arbitrary, non-contiguous codes and skewed classes: the EMI table must be exact for any
+    # marginals, not only for the near-equal bins quantiles produce.
+    rng = np.random.default_rng(seed)
+    codes = rng.integers(0, n_codes, size=(n_samples, 5)) ** 2
+    codes[:, 0] = np.arange(n_samples)
+    codes[:, 1] = 0
+    labels = np.minimum(rng.geometric(0.3, size=n_samples), n_classes) - 1
+    _, labels = np.unique(labels, return_inverse=True)
+    expected = [adjusted_mutual_info_score(codes[:, j], labels) for j in range(5)]
+    np.testing.assert_allclose(
+        _adjusted_mutual_info_scores(codes.T, labels), expected, rtol=0, atol=1e-9
+    )
+
+
+@pytest.mark.parametrize("n_samples", [2, 3, 10, 500])
+def test_special_cases_match_sklearn(n_samples):
+    singletons = np.arange(n_samples)
+    codes = np.column_stack([singletons, singletons[::-1], np.zeros(n_samples, int)])
+    for labels in (singletons, np.zeros(n_samples, int), singletons % 2):
+        expected = [adjusted_mutual_info_score(codes[:, j], labels) for j in range(3)]
+        _, classes = np.unique(labels, return_inverse=True)
+        np.testing.assert_allclose(
+            _adjusted_mutual_info_scores(codes.T, classes), expected, rtol=0, atol=1e-9
+        )
+
+
+def test_get_support_is_scores_above_alpha():
+    rng = np.random.default_rng(1)
+    y = random_lengths(rng, 200, n_classes=4)
+    X = rng.normal(size=(200, 10))
+    X[:, [2, 5]] += y[:, None]
+    for alpha in (0.0, 0.05, 0.125, 0.3):
+        selector = AMIFeatureSelector(alpha=alpha).fit(X, y)
+        np.testing.assert_array_equal(selector.get_support(), selector.scores_ > alpha)
+    assert selector.get_support(indices=True).tolist() == [2, 5]
+    np.testing.assert_array_equal(selector.transform(X), X[:, [2, 5]])
+    assert selector.get_feature_names_out().tolist() == ["x2", "x5"]
+    assert selector.transform(X.astype(np.float32)).dtype == np.float32
+
+
+def test_empty_selection_keeps_best_and_warns():
+    rng = np.random.default_rng(2)
+    y = random_lengths(rng, 100)
+    X = rng.normal(size=(100, 8))
+    with pytest.warns(UserWarning, match=r"no feature has an AMI score above alpha=0.9; keeping"):
+        selector = AMIFeatureSelector(alpha=0.9).fit(X, y)
+    assert selector.get_support(indices=True).tolist() == [int(np.argmax(selector.scores_))]
+    assert selector.transform(X).shape == (100, 1)
+
+
+def test_no_warning_when_something_passes():
+    rng = np.random.default_rng(3)
+    y = random_lengths(rng, 100, n_classes=3)
+    X = np.column_stack([y + rng.normal(0, 0.01, 100), rng.normal(size=100)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        AMIFeatureSelector(n_bins=3).fit(X, y)
+
+
+def test_kbins_like_warnings_for_constant_and_narrow_bins():
+    rng = np.random.default_rng(4)
+    X = np.column_stack([np.full(30, 2.0), rng.integers(0, 2, 30), rng.normal(size=30)])
+    y = random_lengths(rng, 30, n_classes=3)
+    with pytest.warns(UserWarning) as record:
+        selector = AMIFeatureSelector(n_bins=5).fit(X, y)
+    messages = [str(w.message) for w in record]
+    assert "1 features (0) are constant and go in a single bin." in messages
+    assert any(m.startswith("1 features (1) have bins narrower than 1e-8") for m in messages)
+    assert selector.scores_[0] == 0.0
+    np.testing.assert_allclose(selector.scores_, reference_scores(X, y, 5), rtol=0, atol=1e-9)
+
+
+def test_constant_feature_and_constant_y_score_one():
+    X = np.column_stack([np.ones(10), np.arange(10.0)])
+    selector = fit_quietly(AMIFeatureSelector(), X, np.full(10, 7))
+    np.testing.assert_array_equal(selector.scores_, [1.0, 0.0])
+
+
+def test_raw_values_are_degenerate():
+    # n_bins=None: each continuous feature splits the chunks into singletons, MI = EMI = H(y),
+    # so every score is ~0 however informative the feature is.
+    rng = np.random.default_rng(5)
+    y = random_lengths(rng, 300)
+    X = np.column_stack([y + rng.normal(0, 0.01, 300), rng.normal(size=(300, 3))])
+    raw = fit_quietly(AMIFeatureSelector(n_bins=None), X, y)
+    np.testing.assert_allclose(raw.scores_, reference_scores(X, y, None), rtol=0, atol=1e-9)
+    assert np.all(np.abs(raw.scores_) < 1e-9)
+    assert AMIFeatureSelector().fit(X, y).scores_[0] > 0.5
+
+
+def test_any_hashable_labels():
+    rng = np.random.default_rng(6)
+    y = random_lengths(rng, 80, n_classes=3)
+    X = rng.normal(size=(80, 4))
+    as_text = fit_quietly(AMIFeatureSelector(), X, np.array([f"L{v}" for v in y]))
+    as_float = fit_quietly(AMIFeatureSelector(), X, y.astype(float))
+    np.testing.assert_allclose(as_text.scores_, as_float.scores_, rtol=0, atol=1e-12)
+
+
+def test_pipeline_with_ridge():
+    rng = np.random.default_rng(7)
+    y = random_lengths(rng, 120, n_classes=4)
+    X = rng.normal(size=(120, 20))
+    X[:, :3] += y[:, None]
+    pipe = Pipeline([("select", AMIFeatureSelector()), ("reg", Ridge())]).fit(X, y)
+    assert pipe.named_steps["select"].get_support(indices=True).tolist() == [0, 1, 2]
+    assert pipe.named_steps["reg"].coef_.shape == (3,)
+    assert pipe.predict(X).shape == (120,)
+    assert pipe.score(X, y) > 0.9
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_x_is_rejected(bad):
+    X = np.ones((10, 3))
+    X[4, 1] = bad
+    with pytest.raises(ValueError, match=r"Input X contains (NaN|infinity)"):
+        AMIFeatureSelector().fit(X, np.arange(10))
+
+
+def test_bad_shapes_are_rejected():
+    with pytest.raises(ValueError, match="Found array with dim 3"):
+        AMIFeatureSelector().fit(np.zeros((4, 5, 3)), np.arange(4))
+    with pytest.raises(ValueError, match="inconsistent numbers of samples"):
+        AMIFeatureSelector().fit(np.zeros((4, 3)), np.arange(5))
+    with pytest.raises(ValueError, match="requires y to be passed"):
+        AMIFeatureSelector().fit(np.zeros((4, 3)), None)
+    selector = fit_quietly(
+        AMIFeatureSelector(), np.random.default_rng(0).normal(size=(20, 3)), np.arange(20)
+    )
+    with pytest.raises(ValueError, match="X has 2 features, but AMIFeatureSelector is expecting 3"):
+        selector.transform(np.zeros((4, 2)))
+
+
+@pytest.mark.parametrize(
+    ("params", "name"),
+    [
+        ({"alpha": -0.1}, "alpha"),
+        ({"alpha": "high"}, "alpha"),
+        ({"n_bins": 1}, "n_bins"),
+        ({"n_bins": 2.5}, "n_bins"),
+        ({"n_bins": "auto"}, "n_bins"),
+    ],
+)
+def test_bad_parameters(params, name):
+    with pytest.raises(InvalidParameterError, match=f"The '{name}' parameter"):
+        AMIFeatureSelector(**params).fit(np.zeros((4, 2)), np.arange(4))
+
+
+def test_transform_before_fit():
+    with pytest.raises(Exception, match="not fitted yet"):
+        AMIFeatureSelector().transform(np.zeros((3, 2)))
+
+
+def test_sklearn_check_estimator():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        check_estimator(AMIFeatureSelector())
