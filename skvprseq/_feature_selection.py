@@ -63,7 +63,9 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
     on every sample up to its 200 000-sample subsampling limit; beyond that limit it would
     draw a random subsample, where this class still uses every sample. As in
     ``KBinsDiscretizer``, a constant feature becomes a single bin (score 0, or 1 if ``y`` is
-    constant too) and quantile edges closer than 1e-8 are merged, both with a warning.
+    constant too) and quantile edges closer than 1e-8 are merged. Unlike ``KBinsDiscretizer``
+    this does not warn: ReLU features that stay at zero over many windows make both cases
+    routine, and a warning per fit would bury the ones that matter in a grid search.
 
     .. warning::
         ``n_bins=None`` reproduces the authors' behaviour and is degenerate. Continuous
@@ -154,7 +156,6 @@ def _quantile_codes(X, n_bins):
     levels = np.linspace(0, 100, n_bins + 1)
     codes = np.zeros((n_features, n_samples), dtype=np.min_scalar_type(n_bins))
     constant = np.zeros(n_features, dtype=bool)
-    merged = np.zeros(n_features, dtype=bool)
     block = max(1, _BLOCK_ELEMENTS // max(n_samples, n_bins + 1))
     for start in range(0, n_features, block):
         part = slice(start, min(start + block, n_features))
@@ -167,7 +168,6 @@ def _quantile_codes(X, n_bins):
         kept = np.ones(edges.shape, dtype=bool)
         kept[1:] = (edges[1:] - edges[:-1]) > 1e-8
         kept[:, constant[part]] = False
-        merged[part] = ~constant[part] & ~kept.all(axis=0)
         # The first and the last kept edge bound the range; only the ones between cut it.
         kept[0] = False
         kept[n_bins - np.argmax(kept[::-1], axis=0), np.arange(kept.shape[1])] = False
@@ -176,18 +176,7 @@ def _quantile_codes(X, n_bins):
         for position in np.flatnonzero(kept.any(axis=1)):
             cut = np.where(kept[position], edges[position], np.inf)
             codes[part] += values >= cut[:, None]
-    _warn_features(np.flatnonzero(constant), "are constant and go in a single bin")
-    _warn_features(
-        np.flatnonzero(merged),
-        "have bins narrower than 1e-8, merged with their neighbours; consider fewer bins",
-    )
     return codes
-
-
-def _warn_features(features, what):
-    if features.size:
-        shown = ", ".join(map(str, features[:10])) + (", ..." if features.size > 10 else "")
-        warnings.warn(f"{features.size} features ({shown}) {what}.", UserWarning, stacklevel=5)
 
 
 def _dense_ranks(X):

@@ -172,15 +172,13 @@ def test_no_warning_when_something_passes():
         AMIFeatureSelector(n_bins=3).fit(X, y)
 
 
-def test_kbins_like_warnings_for_constant_and_narrow_bins():
+def test_constant_features_and_narrow_bins_are_binned_like_kbins_without_warnings():
     rng = np.random.default_rng(4)
     X = np.column_stack([np.full(30, 2.0), rng.integers(0, 2, 30), rng.normal(size=30)])
     y = random_lengths(rng, 30, n_classes=3)
-    with pytest.warns(UserWarning) as record:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         selector = AMIFeatureSelector(n_bins=5).fit(X, y)
-    messages = [str(w.message) for w in record]
-    assert "1 features (0) are constant and go in a single bin." in messages
-    assert any(m.startswith("1 features (1) have bins narrower than 1e-8") for m in messages)
     assert selector.scores_[0] == 0.0
     np.testing.assert_allclose(selector.scores_, reference_scores(X, y, 5), rtol=0, atol=1e-9)
 
