@@ -1,0 +1,174 @@
+"""Splits that respect the order of the chunks: the paper's contiguous split, blocked K-fold."""
+
+import math
+
+import numpy as np
+from sklearn.model_selection import BaseCrossValidator
+from sklearn.utils.validation import _num_samples
+
+from ._chunks import Chunks
+from ._validation import check_int, check_real
+
+# Fractions such as 0.3 * 1170 land a hair below an integer in floating point
+# (350.99999999999994); the split must still give the paper's 351.
+_FLOOR_TOLERANCE = 1e-9
+
+
+def paper_split(n_chunks, fractions=(0.3, 0.2, 0.5)):
+    """Cut ``n_chunks`` ordered chunks into contiguous train, validation and test parts.
+
+    The authors' rule: ``n_train = int(f_train * n)``, ``n_valid = int((f_train + f_valid) *
+    n) - n_train`` and the rest is the test part, in route order. It reproduces the chunk
+    counts of the paper's Table I (765 chunks -> 229 / 153 / 383).
+
+    Parameters
+    ----------
+    n_chunks : int
+        Number of chunks, at least 3.
+    fractions : tuple of 3 float, default=(0.3, 0.2, 0.5)
+        Train, validation and test fractions, non-negative and summing to 1.
+
+    Returns
+    -------
+    train, valid, test : ndarray of int64
+        Consecutive chunk indices; together they are ``0, 1, ..., n_chunks - 1``.
+
+    Examples
+    --------
+    >>> from skvprseq import paper_split
+    >>> train, valid, test = paper_split(765)
+    >>> len(train), len(valid), len(test)
+    (229, 153, 383)
+    >>> int(valid[0]), int(test[0])
+    (229, 382)
+    """
+    n_chunks = check_int(n_chunks, "n_chunks", minimum=3)
+    if isinstance(fractions, (str, bytes)) or not hasattr(fractions, "__len__"):
+        raise TypeError(f"fractions must be a sequence of 3 numbers, got {fractions!r}")
+    if len(fractions) != 3:
+        raise ValueError(f"fractions must hold 3 numbers (train, valid, test), got {fractions!r}")
+    fractions = [check_real(f, "fractions", low=0.0, high=1.0) for f in fractions]
+    if not math.isclose(sum(fractions), 1.0, abs_tol=1e-9):
+        raise ValueError(f"fractions must sum to 1, got {fractions} (sum {sum(fractions):g})")
+    n_train = math.floor(fractions[0] * n_chunks + _FLOOR_TOLERANCE)
+    n_first_two = math.floor((fractions[0] + fractions[1]) * n_chunks + _FLOOR_TOLERANCE)
+    indices = np.arange(n_chunks, dtype=np.int64)
+    return indices[:n_train], indices[n_train:n_first_two], indices[n_first_two:]
+
+
+def chunk_gap(chunks):
+    """The :class:`BlockedKFold` ``gap`` that makes folds of ``chunks`` disjoint in frames.
+
+    The smallest number of chunks to leave out on each side of a test block so that no
+    training chunk shares a query or a reference frame with a test chunk. For evenly spaced
+    windows of ``size`` frames every ``step`` frames it is ``ceil(size / step) - 1``
+    (14 for the paper's 75 / 5).
+
+    Parameters
+    ----------
+    chunks : Chunks
+        The chunks the folds will split, in route order.
+
+    Returns
+    -------
+    gap : int
+
+    Examples
+    --------
+    >>> from skvprseq import chunk_gap, make_chunks
+    >>> chunk_gap(make_chunks(1000, size=75, step=5))
+    14
+    >>> chunk_gap(make_chunks(1000, size=75, step=75))
+    0
+    """
+    if not isinstance(chunks, Chunks):
+        raise TypeError(f"chunks must be a Chunks (see make_chunks), got {type(chunks).__name__}")
+    reach = 1
+    for starts, size in (
+        (chunks.query_start, chunks.query_size),
+        (chunks.reference_start, chunks.reference_size),
+    ):
+        if np.any(np.diff(starts) < 0):
+            raise ValueError("chunks must be in route order (non-decreasing starts)")
+        # Chunk i overlaps every later chunk that starts before its window ends.
+        first_disjoint = np.searchsorted(starts, starts + size, side="left")
+        reach = max(reach, int(np.max(first_disjoint - np.arange(len(starts)), initial=1)))
+    return reach - 1
+
+
+class BlockedKFold(BaseCrossValidator):
+    """K-fold over ordered chunks: contiguous test blocks, with a gap purged from training.
+
+    Fold ``k`` tests a contiguous block of chunks (the first ``n_samples % n_splits`` blocks
+    are one chunk longer, as in :class:`~sklearn.model_selection.KFold` without shuffling).
+    Training uses every other chunk except the ``gap`` chunks on each side of the test
+    block, so the windows that overlap the test windows do not leak into training.
+
+    .. warning::
+       Consecutive chunks overlap (75-frame windows every 5 frames share 70 frames), so a
+       shuffled :class:`~sklearn.model_selection.KFold` over chunks puts near-copies of
+       every test chunk into training and overstates the score. Use ``gap = ceil(size /
+       step) - 1`` (see :func:`chunk_gap`) to make the folds disjoint in frames.
+
+    Parameters
+    ----------
+    n_splits : int, default=5
+        Number of folds, at least 2.
+    gap : int, default=0
+        Chunks left out of training on each side of the test block.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import BlockedKFold
+    >>> for train, test in BlockedKFold(3, gap=1).split(np.zeros((9, 1))):
+    ...     print(train.tolist(), test.tolist())
+    [4, 5, 6, 7, 8] [0, 1, 2]
+    [0, 1, 7, 8] [3, 4, 5]
+    [0, 1, 2, 3, 4] [6, 7, 8]
+    """
+
+    def __init__(self, n_splits=5, *, gap=0):
+        self.n_splits = n_splits
+        self.gap = gap
+
+    def _check_params(self):
+        n_splits = check_int(self.n_splits, "n_splits", minimum=2)
+        return n_splits, check_int(self.gap, "gap", minimum=0)
+
+    def get_n_splits(self, X=None, y=None, groups=None):
+        """The number of folds, ``n_splits``."""
+        return self._check_params()[0]
+
+    def split(self, X, y=None, groups=None):
+        """Yield ``(train, test)`` index arrays, test blocks in route order.
+
+        Parameters
+        ----------
+        X : array-like or sequence of length n_samples
+            Only its length is used (3-D chunk windows are fine).
+        y, groups : ignored
+            Present for API consistency.
+
+        Yields
+        ------
+        train, test : ndarray of int64
+        """
+        n_splits, gap = self._check_params()
+        n_samples = _num_samples(X)
+        if n_splits > n_samples:
+            raise ValueError(
+                f"n_splits={n_splits} is larger than the number of samples ({n_samples})"
+            )
+        sizes = np.full(n_splits, n_samples // n_splits, dtype=np.int64)
+        sizes[: n_samples % n_splits] += 1
+        stops = np.cumsum(sizes)
+        indices = np.arange(n_samples, dtype=np.int64)
+        for start, stop in zip(stops - sizes, stops):
+            train = np.concatenate([indices[: max(start - gap, 0)], indices[stop + gap :]])
+            if train.size == 0:
+                raise ValueError(
+                    f"gap={gap} leaves no training chunks around the test block "
+                    f"[{start}, {stop}) of {n_samples}; use a smaller gap or fewer splits"
+                )
+            yield train, indices[start:stop]

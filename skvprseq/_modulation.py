@@ -1,0 +1,376 @@
+"""Sequence-length modulation: per window, the grid length that meets a target recall, and the
+fixed-length baseline it is compared with."""
+
+import copy
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.base import BaseEstimator, MetaEstimatorMixin, _fit_context, clone
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils import get_tags
+from sklearn.utils._param_validation import HasMethods, Interval
+from sklearn.utils.validation import _num_samples, check_is_fitted
+
+from ._feature_selection import AMIFeatureSelector
+from ._metrics import sects_score
+from ._neural import SeqLengthRegressor
+from ._sweep import required_lengths
+from ._validation import DEFAULT_LENGTHS, check_lengths, check_recall_table
+from ._variation import AppearanceVariation
+
+
+def paper_pipeline(**params):
+    """The paper's model: appearance variation, AMI selection, standardization, MLP.
+
+    ``Pipeline([("variation", AppearanceVariation()), ("select", AMIFeatureSelector()),
+    ("scale", StandardScaler()), ("regress", SeqLengthRegressor())])``, then
+    ``set_params(**params)``.
+
+    Parameters
+    ----------
+    **params
+        Pipeline parameters, e.g. ``select__alpha=0.1``, ``regress__random_state=0`` or
+        ``memory="cache_dir"``.
+
+    Returns
+    -------
+    pipeline : sklearn.pipeline.Pipeline
+        Unfitted; it maps chunk windows to raw (unrounded) required lengths.
+
+    Examples
+    --------
+    >>> from skvprseq import paper_pipeline
+    >>> pipeline = paper_pipeline(select__alpha=0.1, regress__random_state=0)
+    >>> [name for name, _ in pipeline.steps]
+    ['variation', 'select', 'scale', 'regress']
+    >>> pipeline.get_params()["select__alpha"]
+    0.1
+    """
+    pipeline = Pipeline(
+        [
+            ("variation", AppearanceVariation()),
+            ("select", AMIFeatureSelector()),
+            ("scale", StandardScaler()),
+            ("regress", SeqLengthRegressor()),
+        ]
+    )
+    return pipeline.set_params(**params)
+
+
+def snap_to_grid(raw_lengths, lengths):
+    """Map raw lengths to the nearest length of the grid, ties to the longer one.
+
+    Over-predicting a length costs a little latency, under-predicting it misses the target,
+    so a raw length halfway between two grid lengths goes up. On the default odd grid this
+    is the paper's rounding to odd lengths.
+
+    Parameters
+    ----------
+    raw_lengths : array-like of shape (n_chunks,)
+    lengths : array-like of int, strictly increasing
+
+    Returns
+    -------
+    snapped : ndarray of int64, shape (n_chunks,)
+
+    Examples
+    --------
+    >>> from skvprseq import snap_to_grid
+    >>> snap_to_grid([0.2, 3.9, 4.0, 8.7, 30.0], [1, 3, 5, 7, 9]).tolist()
+    [1, 3, 5, 9, 9]
+    """
+    lengths = check_lengths(lengths)
+    raw = np.asarray(raw_lengths, dtype=np.float64)
+    if raw.ndim == 2 and raw.shape[1] == 1:
+        raw = raw[:, 0]
+    if raw.ndim != 1:
+        raise ValueError(f"raw_lengths must be 1-D, got shape {raw.shape}")
+    if not np.isfinite(raw).all():
+        raise ValueError("raw_lengths must be finite: the estimator predicted NaN or inf")
+    if len(lengths) == 1:
+        return np.full(raw.shape, lengths[0], dtype=np.int64)
+    upper = np.clip(np.searchsorted(lengths, raw), 1, len(lengths) - 1)
+    shorter, longer = lengths[upper - 1], lengths[upper]
+    return np.where(raw - shorter < longer - raw, shorter, longer)
+
+
+class _GridLengthMixin:
+    """What a modulator and the fixed baseline share: the grid, the recall table, Sects%."""
+
+    def _check_table(self, X, Y):
+        lengths = check_lengths(self.lengths)
+        Y = check_recall_table(Y, lengths)
+        n_samples = _num_samples(X)
+        if n_samples != Y.shape[0]:
+            raise ValueError(
+                f"X holds {n_samples} chunks but the recall table Y has {Y.shape[0]} rows"
+            )
+        if n_samples == 0:
+            raise ValueError("X and Y must hold at least one chunk")
+        return lengths, Y
+
+    def score(self, X, Y):
+        """Sects%: percentage of chunks whose recall at the predicted length meets the target.
+
+        Parameters
+        ----------
+        X : chunk windows
+        Y : array-like of shape (n_chunks, n_lengths)
+            Recall table of the chunks of ``X``, columns ``lengths``.
+
+        Returns
+        -------
+        score : float
+            Between 0 and 100 (see :func:`sects_score`).
+        """
+        return sects_score(
+            Y, self.predict(X), lengths=self.lengths_, target_recall=self.target_recall
+        )
+
+    def _grid_tags(self, tags, input_tags):
+        tags.input_tags = input_tags
+        tags.target_tags.required = True
+        # Y is the recall table, one column per length.
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = False
+        return tags
+
+
+def _first_step(estimator):
+    while isinstance(estimator, Pipeline):
+        steps = [step for _, step in estimator.steps if step not in (None, "passthrough")]
+        estimator = steps[0]
+    return estimator
+
+
+class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
+    """Predict, per chunk, the sequence length that reaches ``target_recall`` (the paper's method).
+
+    ``fit(X, Y)`` labels every chunk with its required length (the smallest length of
+    ``lengths`` whose recall in ``Y`` meets ``target_recall``, else the one with the best
+    recall; see :func:`required_lengths`) and fits a clone of ``estimator`` to predict it
+    from ``X``. ``predict`` snaps the estimator's raw prediction to the nearest grid length,
+    ties to the longer one (:func:`snap_to_grid`; over-predicting is cheap). ``score`` is
+    Sects%.
+
+    Parameters
+    ----------
+    estimator : estimator or None, default=None
+        Regressor from chunk windows to lengths; ``None`` is :func:`paper_pipeline`. To
+        tune its parameters with a search, pass the pipeline explicitly (scikit-learn
+        cannot reach inside ``None``): ``SeqLengthModulator(paper_pipeline(),
+        target_recall=0.5)`` with ``{"estimator__select__alpha": [...]}``.
+    target_recall : float, default=0.5
+        Recall@1 each chunk should reach, in (0, 1].
+    lengths : sequence of int, default=(1, 3, ..., 21)
+        The sequence lengths of the columns of ``Y``, strictly increasing.
+
+    Attributes
+    ----------
+    estimator_ : estimator
+        The fitted clone of ``estimator``.
+    lengths_ : ndarray of int64
+        The validated ``lengths``.
+
+    See Also
+    --------
+    FixedSeqLength : The fixed-length baseline, with the same interface.
+    sects_scorer, neg_median_length_scorer, most_sects_then_shortest : For searches.
+
+    Notes
+    -----
+    ``X`` is whatever ``estimator`` accepts; for the paper's pipeline, chunk windows: the
+    3-D view of :meth:`Chunks.reference_windows` or a sequence of 2-D windows. The input
+    tags are those of ``estimator``'s first step (``three_d_array`` for the paper's), the
+    target is the 2-D recall table. In a search, precompute the (stateless)
+    :class:`AppearanceVariation` once and pass ``paper_pipeline()[1:]`` with the 2-D
+    variation, or pass ``paper_pipeline(memory=...)``, instead of recomputing it for every
+    candidate and fold (which also copies the windows of every training fold): on 1185
+    chunks x 75 frames x 4096 features a fit took about 1.4 s on the precomputed variation
+    against 3.6 to 3.9 s on the windows (``benchmarks/bench_modulator.py``).
+
+    .. warning::
+       Persisting a fitted modulator with :mod:`pickle` or :func:`joblib.dump` works, but
+       loading a pickle runs arbitrary code: load only files you trust.
+       :func:`save_modulator` and :func:`load_modulator` store the network weights as
+       safetensors and the rest as JSON and ``.npz``, without pickle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import SeqLengthModulator, paper_pipeline
+    >>> rng = np.random.default_rng(0)
+    >>> windows = rng.standard_normal((80, 10, 6)).astype(np.float32)
+    >>> Y = np.sort(rng.random((80, 11)), axis=1)  # recall grows with the length
+    >>> model = paper_pipeline(select__alpha=0.0, regress__hidden_layer_sizes=(8,),
+    ...                        regress__max_epochs=5, regress__random_state=0)
+    >>> modulator = SeqLengthModulator(model, target_recall=0.5).fit(windows, Y)
+    >>> predicted = modulator.predict(windows)
+    >>> bool(np.isin(predicted, np.arange(1, 22, 2)).all())
+    True
+    >>> 0 <= modulator.score(windows, Y) <= 100
+    True
+    """
+
+    _parameter_constraints = {
+        "estimator": [HasMethods(["fit", "predict"]), None],
+        "target_recall": [Interval(Real, 0, 1, closed="right")],
+        "lengths": ["array-like"],
+    }
+
+    def __init__(self, estimator=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS):
+        self.estimator = estimator
+        self.target_recall = target_recall
+        self.lengths = lengths
+
+    def _estimator(self):
+        return paper_pipeline() if self.estimator is None else self.estimator
+
+    # The nested estimator validates its own parameters when it is fitted.
+    @_fit_context(prefer_skip_nested_validation=False)
+    def fit(self, X, Y):
+        """Label each chunk with its required length and fit the estimator to it.
+
+        Parameters
+        ----------
+        X : chunk windows
+            What ``estimator`` accepts, one entry per chunk (for the paper's pipeline an
+            array ``(n_chunks, m, n_features)`` or a sequence of ``(m_i, n_features)``
+            arrays).
+        Y : array-like of shape (n_chunks, n_lengths)
+            Recall table, e.g. ``sequence_sweep(...).recall``, columns ``lengths``.
+
+        Returns
+        -------
+        self : SeqLengthModulator
+        """
+        lengths, Y = self._check_table(X, Y)
+        required = required_lengths(Y, lengths, target_recall=self.target_recall)
+        self.estimator_ = clone(self._estimator()).fit(X, required)
+        self.lengths_ = lengths
+        return self
+
+    def predict(self, X):
+        """The grid length each chunk needs, as predicted.
+
+        Parameters
+        ----------
+        X : chunk windows
+
+        Returns
+        -------
+        lengths : ndarray of int64, shape (n_chunks,)
+            Each one of ``lengths``.
+        """
+        check_is_fitted(self)
+        return snap_to_grid(self.estimator_.predict(X), self.lengths_)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        input_tags = copy.deepcopy(get_tags(_first_step(self._estimator())).input_tags)
+        return self._grid_tags(tags, input_tags)
+
+
+class FixedSeqLength(_GridLengthMixin, BaseEstimator):
+    """The fixed-length baseline: the same length for every chunk.
+
+    With ``length=None`` it learns the paper's "Fixed (Train Len)": the smallest length
+    whose *mean* recall over the training chunks meets ``target_recall``, or, when none
+    does, the length with the best mean recall (ties to the shorter).
+
+    Parameters
+    ----------
+    length : int or None, default=None
+        The length to use, one of ``lengths``; ``None`` learns it in ``fit``.
+    target_recall : float, default=0.5
+        Recall@1 to reach, in (0, 1].
+    lengths : sequence of int, default=(1, 3, ..., 21)
+        The sequence lengths of the columns of ``Y``, strictly increasing.
+
+    Attributes
+    ----------
+    length_ : int
+        The length predicted for every chunk.
+    lengths_ : ndarray of int64
+        The validated ``lengths``.
+
+    See Also
+    --------
+    SeqLengthModulator : The learned, per-chunk length.
+
+    Notes
+    -----
+    ``X`` is only counted, never read: 3-D windows, 2-D features or a sequence of windows
+    all work, and the tags say so.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import FixedSeqLength
+    >>> Y = np.array([[0.3, 0.6, 0.8], [0.1, 0.4, 0.9]])  # mean recall 0.2, 0.5, 0.85
+    >>> FixedSeqLength(target_recall=0.5, lengths=[1, 3, 5]).fit(np.zeros((2, 4, 8)), Y).length_
+    3
+    >>> FixedSeqLength(5, target_recall=0.5, lengths=[1, 3, 5]).fit([0, 0], Y).predict([0])
+    array([5])
+    """
+
+    _parameter_constraints = {
+        "length": [Interval(Integral, 1, None, closed="left"), None],
+        "target_recall": [Interval(Real, 0, 1, closed="right")],
+        "lengths": ["array-like"],
+    }
+
+    def __init__(self, length=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS):
+        self.length = length
+        self.target_recall = target_recall
+        self.lengths = lengths
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, Y):
+        """Learn (or check) the fixed length.
+
+        Parameters
+        ----------
+        X : chunk windows or features
+            Only their number is used.
+        Y : array-like of shape (n_chunks, n_lengths)
+            Recall table, columns ``lengths``.
+
+        Returns
+        -------
+        self : FixedSeqLength
+        """
+        lengths, Y = self._check_table(X, Y)
+        if self.length is None:
+            mean_recall = Y.mean(axis=0)
+            meets = mean_recall >= self.target_recall
+            column = int(np.argmax(meets)) if meets.any() else int(np.argmax(mean_recall))
+            self.length_ = int(lengths[column])
+        elif self.length in lengths:
+            self.length_ = int(self.length)
+        else:
+            raise ValueError(f"length={self.length} is not one of lengths {lengths.tolist()}")
+        self.lengths_ = lengths
+        return self
+
+    def predict(self, X):
+        """``length_`` for every chunk of ``X``.
+
+        Parameters
+        ----------
+        X : chunk windows or features
+
+        Returns
+        -------
+        lengths : ndarray of int64, shape (n_chunks,)
+        """
+        check_is_fitted(self)
+        return np.full(_num_samples(X), self.length_, dtype=np.int64)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        input_tags = copy.deepcopy(tags.input_tags)
+        input_tags.two_d_array = True
+        input_tags.three_d_array = True
+        return self._grid_tags(tags, input_tags)

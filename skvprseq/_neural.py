@@ -1,0 +1,424 @@
+"""The sequence-length regressor: an MLP trained by skorch with the paper's Leaky-ReLU MSE loss."""
+
+import math
+from contextlib import contextmanager
+from numbers import Integral, Real
+
+import numpy as np
+import torch
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.utils import check_random_state
+from sklearn.utils._param_validation import Interval
+from sklearn.utils.validation import check_is_fitted, validate_data
+from skorch import NeuralNetRegressor
+from skorch.callbacks import EarlyStopping
+from skorch.dataset import ValidSplit
+from skorch.utils import noop
+
+from ._validation import check_int, check_real
+
+
+def _as_pair(pred, target):
+    """``(pred, target)`` of one shape: equal shapes pass, ``(n, 1)`` with ``(n,)`` is flattened."""
+    if pred.shape == target.shape:
+        return pred, target
+    shapes = {tuple(pred.shape), tuple(target.shape)}
+    n = pred.shape[0] if pred.ndim else None
+    if shapes == {(n,), (n, 1)}:
+        return pred.reshape(-1), target.reshape(-1)
+    raise ValueError(
+        f"pred and target must have the same shape (or be (n, 1) and (n,)), got "
+        f"{tuple(pred.shape)} and {tuple(target.shape)}"
+    )
+
+
+@contextmanager
+def _torch_threads(n_threads):
+    """Run torch with ``n_threads`` intra-op threads (None: as it is), then restore."""
+    if n_threads is None:
+        yield
+        return
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n_threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+class LeakyReLUMSELoss(torch.nn.Module):
+    """The paper's Leaky-ReLU MSE loss (eq. 4-5): under-prediction costs more than over-prediction.
+
+    ``mean(LeakyReLU(target - pred) ** 2)`` with ``LeakyReLU(e) = beta * e`` for ``e >= 0``
+    (the prediction is too short) and ``gamma * e`` for ``e < 0`` (too long). The paper uses
+    ``beta=1, gamma=0.01``: a length predicted 10 frames too short costs 10 000 times more
+    than one 10 frames too long.
+
+    Shapes: ``pred`` and ``target`` must have the same shape, with one exception: a column
+    ``(n, 1)`` against a vector ``(n,)`` (either way round) is compared row by row after
+    flattening both. Anything else raises, so ``(n, 1) - (n,)`` can never broadcast silently
+    to ``(n, n)``.
+
+    Parameters
+    ----------
+    beta : float, default=1.0
+        Slope for under-prediction (``target - pred >= 0``), non-negative.
+    gamma : float, default=0.01
+        Slope for over-prediction (``target - pred < 0``), non-negative.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from skvprseq import LeakyReLUMSELoss
+    >>> loss = LeakyReLUMSELoss(beta=1.0, gamma=0.5)
+    >>> float(loss(torch.tensor([1.0, 5.0]), torch.tensor([3.0, 1.0])))  # (2**2 + 2**2) / 2
+    4.0
+    """
+
+    def __init__(self, beta=1.0, gamma=0.01):
+        super().__init__()
+        self.beta = check_real(beta, "beta", low=0.0)
+        self.gamma = check_real(gamma, "gamma", low=0.0)
+
+    def forward(self, pred, target):
+        """Mean squared leaky error over all elements."""
+        pred, target = _as_pair(pred, target)
+        error = target - pred
+        return torch.where(error >= 0, self.beta * error, self.gamma * error).square().mean()
+
+    def extra_repr(self):
+        return f"beta={self.beta}, gamma={self.gamma}"
+
+
+class SeqLengthMLP(torch.nn.Module):
+    """A multilayer perceptron with ReLU hidden layers and one output, seeded privately.
+
+    The weights are drawn with PyTorch's default scheme for :class:`torch.nn.Linear`
+    (Kaiming-uniform weights, uniform biases) from a :class:`torch.Generator` seeded with
+    ``seed``, never from torch's global generator: the same seed gives the same network in
+    any process and thread, whatever else draws random numbers at the same time.
+
+    Parameters
+    ----------
+    n_features : int
+        Input size.
+    hidden_layer_sizes : tuple of int, default=(128, 128, 128)
+        Width of each hidden layer; ``()`` gives a linear model.
+    seed : int, default=0
+        Seed of the weight initialization.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from skvprseq import SeqLengthMLP
+    >>> SeqLengthMLP(4, (8,), seed=0)(torch.zeros(2, 4)).shape
+    torch.Size([2, 1])
+    """
+
+    def __init__(self, n_features, hidden_layer_sizes=(128, 128, 128), seed=0):
+        super().__init__()
+        sizes = [check_int(n_features, "n_features", minimum=1)]
+        sizes += [check_int(h, "hidden_layer_sizes", minimum=1) for h in hidden_layer_sizes]
+        generator = torch.Generator().manual_seed(check_int(seed, "seed", minimum=0))
+        layers = []
+        for fan_in, fan_out in zip(sizes, [*sizes[1:], 1]):
+            # skip_init: no draw from the global generator, the private one fills the layer.
+            linear = torch.nn.utils.skip_init(torch.nn.Linear, fan_in, fan_out)
+            torch.nn.init.kaiming_uniform_(linear.weight, a=math.sqrt(5), generator=generator)
+            bound = 1.0 / math.sqrt(fan_in)
+            torch.nn.init.uniform_(linear.bias, -bound, bound, generator=generator)
+            layers += [linear, torch.nn.ReLU()]
+        self.layers = torch.nn.Sequential(*layers[:-1])
+
+    def forward(self, X):
+        return self.layers(X)
+
+
+class SeqLengthRegressor(RegressorMixin, BaseEstimator):
+    """Regress the required sequence length with an MLP and the Leaky-ReLU MSE loss (skorch).
+
+    ``fit`` builds a :class:`skorch.NeuralNetRegressor` around :class:`SeqLengthMLP` and
+    :class:`LeakyReLUMSELoss`, trains it with Adam and stops early on the loss of a
+    validation tail, and keeps the fitted net in ``net_``. The validation rows are the
+    *last* ``validation_fraction`` of the rows, not a shuffled sample: consecutive chunks
+    overlap, so a shuffled validation set would hold near-copies of training chunks and
+    stop too late. ``validation_gap`` rows between the two parts can be dropped as well
+    (:func:`chunk_gap` gives the value that makes them disjoint in frames).
+
+    The network runs in float32. Targets are standardized (on the training rows) before
+    training and predictions mapped back, which changes only the scale of the loss: for
+    ``s = mu + sigma * z``, ``LeakyReLU(s - s_hat) = sigma * LeakyReLU(z - z_hat)`` because
+    the Leaky ReLU is positively homogeneous, so the minimizer is the same and ``beta`` and
+    ``gamma`` keep their meaning; only the effective step size changes. Without it, an MLP
+    whose output starts near 0 must first learn an offset of about 10 frames.
+
+    The paper trained with Adam, learning rate 1e-4, batch size 32 and early stopping with
+    patience 3, for about 10 epochs. The defaults keep Adam and the batch size, standardize
+    the targets and differ in ``lr`` (1e-3), ``max_epochs`` (300, a bound not reached in
+    the measurements) and ``patience`` (20). Measured on two kinds of data (3 and 2 seeds of
+    ``random_state`` per data set):
+
+    - Routes: random walks of 6000 frames x 4096 features whose rate of appearance change
+      varies along the route, 1186 chunks (75 frames, step 5), :func:`paper_pipeline`'s
+      selection and scaling, fit on the first half of a :func:`paper_split` and scored on
+      the second, 6 routes and targets. Sects% minus the fixed-length operating curve at
+      the same median length, mean (worst): the paper's values on raw targets -0.7
+      (-12.1), Spearman correlation of the raw predictions with the required lengths 0.34;
+      the paper's values on standardized targets +6.0 (+2.2); the defaults +5.5 (+0.5),
+      correlation 0.76, 23 to 77 epochs; ``patience=10`` +5.4; ``lr=3e-4`` +7.0 (+2.7).
+    - Appearance-variation-like features: 600 training rows x 40 features driven by a
+      latent that varies smoothly along the route, 8 data sets. Spearman correlation on
+      the next 300 rows, mean (worst): the paper's values 0.27 (-0.60), under-predicting
+      94 % of the rows (after 10 epochs of 12 mini-batches the output has barely left its
+      initialization near 0); the paper's values on standardized targets 0.61 (0.22); the
+      defaults 0.89 (0.75), under-predicting 0.7 % of the rows; ``lr=3e-4`` 0.80 (0.28).
+
+    ``lr=1e-3`` is the default for its worst cases. With ``gamma = beta / 100`` the
+    validation loss is dominated by the few under-predicted rows and fluctuates, so a
+    short patience can stop while the network is still learning the shape of the target.
+    Pass ``lr=1e-4, max_epochs=10, patience=3, standardize_target=False`` to train as the
+    paper did.
+
+    Reproducibility: the weights come from a private :class:`torch.Generator` and the
+    mini-batch order from another, both seeded from ``random_state``; nothing touches
+    torch's global generator, so the same ``random_state`` and data give identical
+    predictions whatever runs concurrently, in threads, processes or Dask workers (on the
+    CPU).
+
+    Parameters
+    ----------
+    hidden_layer_sizes : tuple of int, default=(128, 128, 128)
+        Width of each hidden layer (the paper: 3 layers of 128).
+    beta : float, default=1.0
+        Loss slope for under-prediction (see :class:`LeakyReLUMSELoss`).
+    gamma : float, default=0.01
+        Loss slope for over-prediction.
+    lr : float, default=1e-3
+        Adam learning rate (the paper: 1e-4).
+    batch_size : int, default=32
+        Mini-batch size, for training and prediction.
+    max_epochs : int, default=300
+        Upper bound on the number of passes over the training rows.
+    patience : int or None, default=20
+        Stop after this many epochs without a relative improvement of 1e-4 of the validation
+        loss, and restore the weights of the best epoch. ``None`` trains ``max_epochs``.
+    validation_fraction : float, default=0.4
+        The last ``ceil(validation_fraction * n_samples)`` rows are held out for early
+        stopping. 0.4 reproduces the paper's 30 % train / 20 % validation when the
+        regressor is fitted on the first half of a :func:`paper_split`. With 0, all rows
+        train and early stopping watches the training loss.
+    validation_gap : int, default=0
+        Rows dropped between the training rows and the validation tail.
+    standardize_target : bool, default=True
+        Train on standardized targets (see above).
+    device : str, default="cpu"
+        Torch device. The determinism above is for the CPU.
+    n_threads : int or None, default=1
+        Torch intra-op threads while fitting and predicting (torch's setting is restored
+        afterwards); ``None`` leaves it alone. Networks this small gain nothing from more
+        threads, and lose badly when the cores are busy: on 2 cores loaded by other work, 10
+        epochs on 1185 x 101 features took 34 ms per epoch with 1 thread and 1172 ms with 2.
+        Parallelize a search across fits (``n_jobs``) instead. One thread everywhere also
+        keeps the arithmetic the same in the main process and in Dask workers.
+    random_state : int, RandomState instance or None, default=None
+        Seeds weight initialization and mini-batch shuffling. Pass an int for
+        reproducible fits.
+    verbose : int, default=0
+        Print skorch's epoch table (and why training stopped) when positive.
+
+    Attributes
+    ----------
+    net_ : skorch.NeuralNetRegressor
+        The fitted net; ``net_.history`` holds the per-epoch losses.
+    n_iter_ : int
+        Number of epochs trained.
+    target_mean_, target_scale_ : float
+        The standardization of the targets (0 and 1 when ``standardize_target=False``).
+    n_features_in_ : int
+        Number of features seen during fit.
+    feature_names_in_ : ndarray of str
+        Names of the features seen during fit, when ``X`` has string column names.
+
+    See Also
+    --------
+    SeqLengthModulator : Snaps these raw predictions to the grid of sequence lengths.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import SeqLengthRegressor
+    >>> rng = np.random.default_rng(0)
+    >>> X = rng.standard_normal((200, 5))
+    >>> y = np.round(9 + 4 * X[:, 0])
+    >>> reg = SeqLengthRegressor((16,), max_epochs=30, random_state=0).fit(X, y)
+    >>> predicted = reg.predict(X)
+    >>> predicted.shape, predicted.dtype
+    ((200,), dtype('float64'))
+    >>> bool(np.mean(predicted >= y - 1) > 0.9)  # gamma < beta: it errs on the long side
+    True
+    """
+
+    _parameter_constraints = {
+        "hidden_layer_sizes": ["array-like", Interval(Integral, 1, None, closed="left")],
+        "beta": [Interval(Real, 0, None, closed="left")],
+        "gamma": [Interval(Real, 0, None, closed="left")],
+        "lr": [Interval(Real, 0, None, closed="neither")],
+        "batch_size": [Interval(Integral, 1, None, closed="left")],
+        "max_epochs": [Interval(Integral, 1, None, closed="left")],
+        "patience": [Interval(Integral, 1, None, closed="left"), None],
+        "validation_fraction": [Interval(Real, 0, 1, closed="left")],
+        "validation_gap": [Interval(Integral, 0, None, closed="left")],
+        "standardize_target": ["boolean"],
+        "device": [str],
+        "n_threads": [Interval(Integral, 1, None, closed="left"), None],
+        "random_state": ["random_state"],
+        "verbose": ["verbose"],
+    }
+
+    def __init__(
+        self,
+        hidden_layer_sizes=(128, 128, 128),
+        *,
+        beta=1.0,
+        gamma=0.01,
+        lr=1e-3,
+        batch_size=32,
+        max_epochs=300,
+        patience=20,
+        validation_fraction=0.4,
+        validation_gap=0,
+        standardize_target=True,
+        device="cpu",
+        n_threads=1,
+        random_state=None,
+        verbose=0,
+    ):
+        self.hidden_layer_sizes = hidden_layer_sizes
+        self.beta = beta
+        self.gamma = gamma
+        self.lr = lr
+        self.batch_size = batch_size
+        self.max_epochs = max_epochs
+        self.patience = patience
+        self.validation_fraction = validation_fraction
+        self.validation_gap = validation_gap
+        self.standardize_target = standardize_target
+        self.device = device
+        self.n_threads = n_threads
+        self.random_state = random_state
+        self.verbose = verbose
+
+    def _hidden_sizes(self):
+        hidden = self.hidden_layer_sizes
+        hidden = [hidden] if isinstance(hidden, Integral) else list(hidden)
+        return tuple(check_int(h, "hidden_layer_sizes", minimum=1) for h in hidden)
+
+    def _split_rows(self, n_samples):
+        """``(train, valid)`` row indices: the head, and the tail after the gap."""
+        # round() first: 0.4 * 385 is 154.00000000000003 in floating point.
+        n_valid = math.ceil(round(self.validation_fraction * n_samples, 9))
+        gap = self.validation_gap if n_valid else 0
+        n_train = n_samples - n_valid - gap
+        if n_train < 1:
+            raise ValueError(
+                f"validation_fraction={self.validation_fraction} and validation_gap="
+                f"{self.validation_gap} leave no training rows with n_samples={n_samples}"
+            )
+        rows = np.arange(n_samples)
+        return rows[:n_train], rows[n_train + gap :]
+
+    def _make_net(self, n_features, split, init_seed, shuffle_seed):
+        """The skorch net, configured but not trained (``split=None``: no validation)."""
+        if split is None:
+            train_split, monitor = None, "train_loss"
+        else:
+            train_split, monitor = ValidSplit([split]), "valid_loss"
+        callbacks = []
+        if self.patience is not None:
+            stopper = EarlyStopping(
+                monitor=monitor,
+                patience=self.patience,
+                load_best=True,
+                sink=print if self.verbose else noop,
+            )
+            callbacks.append(("early_stopping", stopper))
+        return NeuralNetRegressor(
+            SeqLengthMLP,
+            module__n_features=n_features,
+            module__hidden_layer_sizes=self._hidden_sizes(),
+            module__seed=init_seed,
+            criterion=LeakyReLUMSELoss,
+            criterion__beta=self.beta,
+            criterion__gamma=self.gamma,
+            optimizer=torch.optim.Adam,
+            lr=self.lr,
+            batch_size=self.batch_size,
+            max_epochs=self.max_epochs,
+            train_split=train_split,
+            callbacks=callbacks,
+            iterator_train__shuffle=True,
+            iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
+            device=self.device,
+            verbose=self.verbose,
+        )
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y):
+        """Train the network on features ``X`` and required lengths ``y``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Features, e.g. the selected, standardized appearance variation of each chunk,
+            rows in route order.
+        y : array-like of shape (n_samples,)
+            Required sequence length of each row.
+
+        Returns
+        -------
+        self : SeqLengthRegressor
+        """
+        X, y = validate_data(self, X, y, dtype=np.float32, y_numeric=True)
+        self._hidden_sizes()  # fail on bad layer sizes before any work
+        train, valid = self._split_rows(X.shape[0])
+        y = y.astype(np.float64)
+        if self.standardize_target:
+            mean, scale = float(y[train].mean()), float(y[train].std())
+            scale = scale if scale > 0 else 1.0
+        else:
+            mean, scale = 0.0, 1.0
+        rng = check_random_state(self.random_state)
+        init_seed, shuffle_seed = (int(s) for s in rng.randint(np.iinfo(np.int32).max, size=2))
+        # Writable arrays (copied only if needed): torch warns on read-only ones.
+        X = np.require(X, requirements=["C", "W"])
+        target = np.require(((y - mean) / scale)[:, None], np.float32, ["C", "W"])
+        split = (train, valid) if valid.size else None
+        net = self._make_net(X.shape[1], split, init_seed, shuffle_seed)
+        with _torch_threads(self.n_threads):
+            self.net_ = net.fit(X, target)
+        self.n_iter_ = len(self.net_.history)
+        self.target_mean_ = mean
+        self.target_scale_ = scale
+        return self
+
+    def __sklearn_is_fitted__(self):
+        # n_features_in_ is set before fit can still fail on too few rows.
+        return hasattr(self, "net_")
+
+    def predict(self, X):
+        """Predict raw (unrounded) sequence lengths.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        lengths : ndarray of float64, shape (n_samples,)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float32, reset=False)
+        X = np.require(X, requirements=["C", "W"])
+        with _torch_threads(self.n_threads):
+            z = self.net_.predict(X).reshape(-1).astype(np.float64)
+        return self.target_mean_ + self.target_scale_ * z

@@ -1,0 +1,73 @@
+"""scikit-learn's common estimator checks: all of them for the 2-D estimators, the data-free
+ones for the estimators that take 3-D windows."""
+
+import pytest
+from sklearn.utils.estimator_checks import (
+    check_do_not_raise_errors_in_init_or_set_params,
+    check_estimator_cloneable,
+    check_estimator_repr,
+    check_estimator_tags_renamed,
+    check_get_params_invariance,
+    check_mixin_order,
+    check_no_attributes_set_in_init,
+    check_parameters_default_constructible,
+    check_set_params,
+    check_valid_tag_types,
+    parametrize_with_checks,
+)
+
+from skvprseq import (
+    AMIFeatureSelector,
+    AppearanceVariation,
+    FixedSeqLength,
+    SeqLengthModulator,
+    SeqLengthRegressor,
+    paper_pipeline,
+)
+
+
+def _expected_failures(estimator):
+    if isinstance(estimator, SeqLengthRegressor):
+        return {
+            "check_regressors_train": (
+                "asymmetric loss by design: with gamma = beta / 100 the network over-predicts "
+                "(an upper expectile, not the mean), so R^2 on sklearn's toy data stays below "
+                "0.5; with gamma == beta the check passes"
+            )
+        }
+    return {}
+
+
+@parametrize_with_checks(
+    [AMIFeatureSelector(), SeqLengthRegressor((16,), max_epochs=50, random_state=0)],
+    expected_failed_checks=_expected_failures,
+)
+def test_sklearn_compatible_estimator(estimator, check):
+    check(estimator)
+
+
+DATA_FREE_CHECKS = [
+    check_do_not_raise_errors_in_init_or_set_params,
+    check_estimator_cloneable,
+    check_estimator_repr,
+    check_estimator_tags_renamed,
+    check_get_params_invariance,
+    check_mixin_order,
+    check_no_attributes_set_in_init,
+    check_parameters_default_constructible,
+    check_set_params,
+    check_valid_tag_types,
+]
+WINDOW_ESTIMATORS = [
+    AppearanceVariation(),
+    SeqLengthModulator(),
+    SeqLengthModulator(paper_pipeline(regress__random_state=0), target_recall=0.7),
+    FixedSeqLength(),
+    FixedSeqLength(5, target_recall=0.9),
+]
+
+
+@pytest.mark.parametrize("estimator", WINDOW_ESTIMATORS, ids=repr)
+@pytest.mark.parametrize("check", DATA_FREE_CHECKS, ids=lambda check: check.__name__)
+def test_window_estimators_pass_the_data_free_checks(estimator, check):
+    check(type(estimator).__name__, estimator)

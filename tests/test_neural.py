@@ -1,0 +1,289 @@
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.ndimage import gaussian_filter1d
+from scipy.stats import spearmanr
+from sklearn.exceptions import NotFittedError
+
+from skvprseq import LeakyReLUMSELoss, SeqLengthMLP, SeqLengthRegressor
+
+SMALL = {"hidden_layer_sizes": (16,), "max_epochs": 5}
+
+
+def _plain_loss(pred, target, beta, gamma):
+    total = 0.0
+    for p, t in zip(pred, target):
+        e = t - p
+        total += (beta * e if e >= 0 else gamma * e) ** 2
+    return total / len(pred)
+
+
+@given(
+    values=st.lists(st.tuples(st.floats(-50, 50), st.floats(-50, 50)), min_size=1, max_size=40),
+    beta=st.floats(0, 5),
+    gamma=st.floats(0, 5),
+)
+def test_loss_is_the_papers_formula(values, beta, gamma):
+    pred = torch.tensor([p for p, _ in values], dtype=torch.float64)
+    target = torch.tensor([t for _, t in values], dtype=torch.float64)
+    want = _plain_loss(pred.tolist(), target.tolist(), beta, gamma)
+    loss = LeakyReLUMSELoss(beta=beta, gamma=gamma)
+    assert float(loss(pred, target)) == pytest.approx(want, rel=1e-9, abs=1e-12)
+    # A column against a vector, either way round, is the same row-by-row comparison.
+    assert float(loss(pred[:, None], target)) == pytest.approx(want, rel=1e-9, abs=1e-12)
+    assert float(loss(pred, target[:, None])) == pytest.approx(want, rel=1e-9, abs=1e-12)
+
+
+def test_loss_numbers_and_gradients():
+    loss = LeakyReLUMSELoss()  # beta=1, gamma=0.01
+    pred = torch.tensor([1.0, 5.0, 3.0, 9.0], requires_grad=True)
+    target = torch.tensor([3.0, 5.0, 1.0, 13.0])
+    value = loss(pred, target)
+    # Errors 2, 0, -2, 4: (4 + 0 + 0.0004 + 16) / 4.
+    assert float(value.detach()) == pytest.approx(20.0004 / 4)
+    value.backward()
+    # d/dp of (beta e)^2 / n is -2 beta^2 e / n, of (gamma e)^2 / n is -2 gamma^2 e / n.
+    np.testing.assert_allclose(pred.grad.numpy(), [-1.0, -0.0, 0.0001, -2.0], atol=1e-7)
+    assert "beta=1.0, gamma=0.01" in repr(loss)
+
+
+@pytest.mark.parametrize(
+    ("pred", "target"),
+    [((4, 1), (3,)), ((4, 2), (4,)), ((4,), (4, 2)), ((2, 2), (4,)), ((4, 1, 1), (4,))],
+)
+def test_loss_refuses_to_broadcast(pred, target):
+    with pytest.raises(ValueError, match="must have the same shape"):
+        LeakyReLUMSELoss()(torch.zeros(pred), torch.zeros(target))
+
+
+@pytest.mark.parametrize("name", ["beta", "gamma"])
+def test_loss_rejects_negative_slopes(name):
+    with pytest.raises(ValueError, match=rf"{name} must be in \[0, inf\], got -0.1"):
+        LeakyReLUMSELoss(**{name: -0.1})
+
+
+def test_mlp_architecture_and_private_seed():
+    state = torch.random.get_rng_state()
+    mlp = SeqLengthMLP(7, (5, 3), seed=4)
+    # Building the network draws nothing from torch's global generator.
+    assert torch.equal(torch.random.get_rng_state(), state)
+    layers = list(mlp.layers)
+    kinds = [type(layer).__name__ for layer in layers]
+    assert kinds == ["Linear", "ReLU", "Linear", "ReLU", "Linear"]
+    assert [(lin.in_features, lin.out_features) for lin in layers[::2]] == [(7, 5), (5, 3), (3, 1)]
+    for linear in layers[::2]:
+        bound = 1 / math.sqrt(linear.in_features)  # torch's default nn.Linear init bounds
+        assert linear.weight.abs().max() <= bound and linear.bias.abs().max() <= bound
+    same = SeqLengthMLP(7, (5, 3), seed=4)
+    other = SeqLengthMLP(7, (5, 3), seed=5)
+    for a, b, c in zip(mlp.parameters(), same.parameters(), other.parameters()):
+        assert torch.equal(a, b) and not torch.equal(a, c)
+    x = torch.ones(2, 7)
+    h = torch.relu(layers[2](torch.relu(layers[0](x))))
+    assert torch.equal(mlp(x), layers[4](h))
+    assert SeqLengthMLP(3, (), seed=0)(torch.zeros(4, 3)).shape == (4, 1)
+    with pytest.raises(ValueError, match="hidden_layer_sizes must be >= 1"):
+        SeqLengthMLP(3, (4, 0))
+
+
+def _data(n=120, d=6, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.standard_normal((n, d))
+    y = np.clip(np.round(9 + 4 * X[:, 0] + 2 * X[:, 1]), 1, 21)
+    return X, y
+
+
+def test_same_random_state_gives_identical_predictions_whatever_the_global_state():
+    X, y = _data()
+    predictions = []
+    for global_seed in (1, 2):
+        torch.manual_seed(global_seed)
+        predictions.append(SeqLengthRegressor(**SMALL, random_state=3).fit(X, y).predict(X))
+    np.testing.assert_array_equal(predictions[0], predictions[1])
+    other = SeqLengthRegressor(**SMALL, random_state=4).fit(X, y).predict(X)
+    assert not np.array_equal(predictions[0], other)
+
+
+def test_concurrent_fits_in_threads_are_reproducible():
+    X, y = _data()
+    alone = SeqLengthRegressor(**SMALL, random_state=0).fit(X, y).predict(X)
+
+    def fit(_):
+        return SeqLengthRegressor(**SMALL, random_state=0).fit(X, y).predict(X)
+
+    with ThreadPoolExecutor(4) as pool:
+        for predicted in pool.map(fit, range(4)):
+            np.testing.assert_array_equal(predicted, alone)
+
+
+def test_torch_threads_are_set_for_the_fit_and_restored():
+    X, y = _data()
+    before = torch.get_num_threads()
+    seen = []
+
+    class Probe(SeqLengthMLP):
+        def forward(self, X):
+            seen.append(torch.get_num_threads())
+            return super().forward(X)
+
+    reg = SeqLengthRegressor(**SMALL, n_threads=1, random_state=0)
+    net = reg._make_net(X.shape[1], None, 0, 0).set_params(module=Probe)
+    reg._make_net = lambda *args: net
+    reg.fit(X, y).predict(X)
+    assert set(seen) == {1}
+    assert torch.get_num_threads() == before
+
+
+def test_validation_is_the_contiguous_tail():
+    X, y = _data(n=50)
+    reg = SeqLengthRegressor(
+        **{**SMALL, "max_epochs": 2}, patience=None, validation_fraction=0.3, random_state=0
+    ).fit(X, y)
+    n_valid = math.ceil(0.3 * 50)
+    epoch = reg.net_.history[-1]
+    assert sum(batch.get("train_batch_size", 0) for batch in epoch["batches"]) == 50 - n_valid
+    # The recorded validation loss is the loss on the last n_valid rows, in order.
+    z = (y - y[: 50 - n_valid].mean()) / y[: 50 - n_valid].std()
+    with torch.no_grad():
+        out = reg.net_.module_(torch.as_tensor(X[-n_valid:], dtype=torch.float32))[:, 0]
+    want = _plain_loss(out.tolist(), z[-n_valid:].tolist(), 1.0, 0.01)
+    assert epoch["valid_loss"] == pytest.approx(want, rel=1e-5)
+    assert reg.target_mean_ == pytest.approx(y[:35].mean())
+    assert reg.target_scale_ == pytest.approx(y[:35].std())
+
+
+def test_validation_gap_and_no_validation():
+    X, y = _data(n=40)
+    reg = SeqLengthRegressor(**SMALL, patience=None, validation_gap=5, random_state=0).fit(X, y)
+    batches = reg.net_.history[-1]["batches"]
+    assert sum(b.get("train_batch_size", 0) for b in batches) == 40 - 16 - 5
+    assert sum(b.get("valid_batch_size", 0) for b in batches) == 16
+    reg = SeqLengthRegressor(**SMALL, validation_fraction=0.0, random_state=0).fit(X, y)
+    batches = reg.net_.history[-1]["batches"]
+    assert sum(b.get("train_batch_size", 0) for b in batches) == 40
+    assert "valid_loss" not in reg.net_.history[-1]
+
+
+def test_paper_validation_fraction_on_paper_split():
+    # 765 chunks: train + valid = the first 382; 0.4 of them is the paper's 153.
+    assert len(SeqLengthRegressor()._split_rows(382)[1]) == 153
+    assert len(SeqLengthRegressor(validation_fraction=0.4)._split_rows(385)[1]) == 154
+
+
+def test_float32_inside_float64_out_and_raw_lengths():
+    X, y = _data()
+    reg = SeqLengthRegressor(**SMALL, standardize_target=False, random_state=0).fit(
+        X.astype(np.float32), y.astype(np.int64)
+    )
+    assert all(p.dtype == torch.float32 for p in reg.net_.module_.parameters())
+    predicted = reg.predict(X)
+    assert predicted.dtype == np.float64 and predicted.shape == (len(X),)
+    assert not np.array_equal(predicted, np.round(predicted))
+    assert (reg.target_mean_, reg.target_scale_) == (0.0, 1.0)
+    assert reg.n_iter_ == len(reg.net_.history) <= 5
+
+
+def test_early_stopping_stops_and_restores_the_best_epoch():
+    X, y = _data()
+    reg = SeqLengthRegressor(
+        (16,), max_epochs=300, patience=2, lr=0.05, random_state=0, gamma=1.0
+    ).fit(X, y)
+    losses = [epoch["valid_loss"] for epoch in reg.net_.history]
+    assert reg.n_iter_ < 300
+    best = int(np.argmin(losses))
+    assert reg.n_iter_ >= best + 1 + 2 - 1
+    # The restored weights are those of the best epoch: their validation loss is the best.
+    n_train = 120 - 48
+    z = (y - y[:n_train].mean()) / y[:n_train].std()
+    with torch.no_grad():
+        out = reg.net_.module_(torch.as_tensor(X[n_train:], dtype=torch.float32))[:, 0]
+    assert _plain_loss(out.tolist(), z[n_train:].tolist(), 1.0, 1.0) == pytest.approx(
+        losses[best], rel=1e-5
+    )
+
+
+def test_defaults_learn_where_the_papers_training_values_do_not():
+    # About the defaults (see the docstring): 600 rows of 40 features, 10 of them driven by a
+    # latent that varies smoothly along the route, like appearance variation of chunks.
+    rng = np.random.default_rng(0)
+    latent = gaussian_filter1d(rng.standard_normal(900), 15)
+    latent = (latent - latent.mean()) / latent.std()
+    loadings = rng.uniform(0.5, 1.5, 40) * (np.arange(40) < 10)
+    X = latent[:, None] * loadings + 0.5 * rng.standard_normal((900, 40))
+    y = np.clip(2 * np.round((11 - 4 * latent + rng.normal(0, 1.0, 900)) / 2) - 1, 1, 21)
+    predicted = SeqLengthRegressor(random_state=0).fit(X[:600], y[:600]).predict(X[600:])
+    assert spearmanr(predicted, y[600:])[0] > 0.85
+    # gamma = beta / 100: under-predictions are rare.
+    assert np.mean(predicted < y[600:]) < 0.05
+    paper = SeqLengthRegressor(
+        lr=1e-4, max_epochs=10, patience=3, standardize_target=False, random_state=0
+    )
+    # After 10 short epochs the output is still near its initialization: far too short.
+    assert np.mean(paper.fit(X[:600], y[:600]).predict(X[600:]) < y[600:]) > 0.8
+
+
+def test_verbose_prints_the_epoch_table(capsys):
+    X, y = _data()
+    SeqLengthRegressor(**SMALL, verbose=1, random_state=0).fit(X, y)
+    assert "valid_loss" in capsys.readouterr().out
+    SeqLengthRegressor(**SMALL, random_state=0).fit(X, y)
+    assert capsys.readouterr().out == ""
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"beta": -1.0}, "'beta' parameter of SeqLengthRegressor must be a float"),
+        ({"gamma": -0.5}, "'gamma' parameter of SeqLengthRegressor must be a float"),
+        ({"lr": 0.0}, "'lr' parameter"),
+        ({"validation_fraction": 1.0}, "'validation_fraction' parameter"),
+        ({"patience": 0}, "'patience' parameter"),
+        ({"hidden_layer_sizes": (8, 0)}, "hidden_layer_sizes must be >= 1"),
+        ({"hidden_layer_sizes": (8, 2.5)}, "hidden_layer_sizes must be an integer"),
+    ],
+)
+def test_bad_parameters(params, match):
+    X, y = _data()
+    with pytest.raises((ValueError, TypeError), match=match):
+        SeqLengthRegressor(**params).fit(X, y)
+
+
+def test_bad_data():
+    X, y = _data()
+    reg = SeqLengthRegressor(**SMALL)
+    with pytest.raises(ValueError, match="Found array with dim 3"):
+        reg.fit(X.reshape(-1, 2, 3), y)
+    X_nan = X.copy()
+    X_nan[3, 2] = np.nan
+    with pytest.raises(ValueError, match="Input X contains NaN"):
+        reg.fit(X_nan, y)
+    with pytest.raises(ValueError, match="Input y contains infinity"):
+        reg.fit(X, np.where(np.arange(len(y)) == 5, np.inf, y))
+    with pytest.raises(ValueError, match="n_samples=1"):
+        reg.fit(X[:1], y[:1])
+    with pytest.raises(ValueError, match="leave no training rows"):
+        SeqLengthRegressor(validation_gap=200).fit(X, y)
+    with pytest.raises(NotFittedError):
+        reg.predict(X)
+    reg.fit(X, y)
+    with pytest.raises(ValueError, match="X has 5 features, but SeqLengthRegressor is expecting 6"):
+        reg.predict(X[:, :5])
+
+
+@settings(max_examples=10, deadline=None)
+@given(n=st.integers(2, 60), fraction=st.sampled_from([0.0, 0.1, 0.25, 0.4, 0.5, 0.9]))
+def test_split_rows_cover_head_and_tail(n, fraction):
+    reg = SeqLengthRegressor(validation_fraction=fraction)
+    n_valid = math.ceil(round(fraction * n, 9))
+    if n - n_valid < 1:
+        with pytest.raises(ValueError, match=f"n_samples={n}"):
+            reg._split_rows(n)
+        return
+    train, valid = reg._split_rows(n)
+    assert train.tolist() == list(range(n - n_valid))
+    assert valid.tolist() == list(range(n - n_valid, n))

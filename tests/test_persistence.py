@@ -1,0 +1,141 @@
+import json
+import pickle
+
+import joblib
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.exceptions import NotFittedError
+from sklearn.neighbors import KNeighborsRegressor
+
+from skvprseq import (
+    FixedSeqLength,
+    SeqLengthModulator,
+    load_modulator,
+    paper_pipeline,
+    save_modulator,
+)
+
+pytest.importorskip("safetensors")
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    rng = np.random.default_rng(0)
+    windows = rng.standard_normal((90, 12, 16)).astype(np.float32)
+    windows[:, :, :4] *= np.linspace(0.2, 3, 90)[:, None, None]
+    Y = np.sort(rng.random((90, 11)), axis=1)
+    model = paper_pipeline(
+        select__alpha=0.0,
+        regress__hidden_layer_sizes=(16, 8),
+        regress__max_epochs=10,
+        regress__random_state=0,
+    )
+    modulator = SeqLengthModulator(model, target_recall=0.6).fit(windows, Y)
+    return modulator, windows, Y
+
+
+def _same_predictions(a, b, windows):
+    np.testing.assert_array_equal(a.estimator_.predict(windows), b.estimator_.predict(windows))
+    np.testing.assert_array_equal(a.predict(windows), b.predict(windows))
+
+
+def test_clone_refits_to_identical_predictions(fitted):
+    modulator, windows, Y = fitted
+    again = clone(modulator)
+    assert not hasattr(again, "estimator_")
+    _same_predictions(modulator, again.fit(windows, Y), windows)
+
+
+def test_pickle_and_joblib_round_trips(fitted, tmp_path):
+    modulator, windows, _ = fitted
+    _same_predictions(modulator, pickle.loads(pickle.dumps(modulator)), windows)
+    joblib.dump(modulator, tmp_path / "modulator.joblib")
+    _same_predictions(modulator, joblib.load(tmp_path / "modulator.joblib"), windows)
+
+
+def test_save_and_load_without_pickle(fitted, tmp_path):
+    modulator, windows, Y = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    names = sorted(path.name for path in directory.iterdir())
+    assert names == [
+        "modulator.estimator_.regress.net_.history.json",
+        "modulator.estimator_.regress.net_.safetensors",
+        "modulator.json",
+        "state.npz",
+    ]
+    manifest = json.loads((directory / "modulator.json").read_text())
+    assert manifest["format"] == "skvprseq-modulator"
+    with np.load(directory / "state.npz", allow_pickle=False) as arrays:
+        scores = arrays["modulator.estimator_.select.scores_"]
+        np.testing.assert_array_equal(scores, modulator.estimator_["select"].scores_)
+        np.testing.assert_array_equal(
+            arrays["modulator.estimator_.scale.scale_"], modulator.estimator_["scale"].scale_
+        )
+    loaded = load_modulator(directory)
+    _same_predictions(modulator, loaded, windows)
+    assert loaded.score(windows, Y) == modulator.score(windows, Y)
+    assert loaded.get_params()["estimator__regress__hidden_layer_sizes"] == (16, 8)
+    assert repr(loaded) == repr(modulator)
+    np.testing.assert_array_equal(
+        loaded.estimator_["select"].get_support(), modulator.estimator_["select"].get_support()
+    )
+    regress, saved = loaded.estimator_["regress"], modulator.estimator_["regress"]
+    assert (regress.target_mean_, regress.target_scale_) == (
+        saved.target_mean_,
+        saved.target_scale_,
+    )
+    assert len(regress.net_.history) == len(saved.net_.history) == saved.n_iter_
+
+
+def test_save_and_load_default_and_fixed(tmp_path):
+    rng = np.random.default_rng(1)
+    windows = rng.standard_normal((40, 6, 5))
+    Y = np.sort(rng.random((40, 11)), axis=1)
+    fixed = FixedSeqLength(target_recall=0.4).fit(windows, Y)
+    loaded = load_modulator(save_modulator(fixed, tmp_path / "fixed"))
+    assert loaded.length_ == fixed.length_ and isinstance(loaded, FixedSeqLength)
+    np.testing.assert_array_equal(loaded.lengths_, fixed.lengths_)
+    with pytest.warns(UserWarning, match="no feature has an AMI score above alpha"):
+        default = SeqLengthModulator(target_recall=0.4).fit(windows, Y)
+    loaded = load_modulator(save_modulator(default, tmp_path / "default"))
+    assert loaded.estimator is None
+    _same_predictions(default, loaded, windows)
+
+
+def test_feature_names_are_stored_as_strings(fitted, tmp_path):
+    modulator, _, _ = fitted
+    copy = pickle.loads(pickle.dumps(modulator))
+    names = np.array([f"f{j}" for j in range(16)], dtype=object)
+    copy.estimator_["select"].feature_names_in_ = names
+    loaded = load_modulator(save_modulator(copy, tmp_path / "named"))
+    restored = loaded.estimator_["select"].feature_names_in_
+    assert restored.dtype == object and restored.tolist() == names.tolist()
+
+
+def test_unsupported_and_unfitted_models(tmp_path):
+    X = np.arange(10.0)[:, None]
+    Y = np.sort(np.random.default_rng(0).random((10, 11)), axis=1)
+    knn = SeqLengthModulator(KNeighborsRegressor(n_neighbors=1)).fit(X, Y)
+    with pytest.raises(TypeError, match=r"got a KNeighborsRegressor at 'modulator\.estimator'"):
+        save_modulator(knn, tmp_path / "knn")
+    with pytest.raises(NotFittedError):
+        save_modulator(SeqLengthModulator(), tmp_path / "unfitted")
+    with pytest.raises(TypeError, match="must be a SeqLengthModulator or a FixedSeqLength"):
+        save_modulator(paper_pipeline(), tmp_path / "pipeline")
+
+
+def test_load_rejects_foreign_files(tmp_path):
+    fixed = FixedSeqLength().fit([0, 0], np.full((2, 11), 0.7))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    manifest = json.loads((directory / "modulator.json").read_text())
+    manifest["estimator"]["class"] = "os.system"
+    (directory / "modulator.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="unknown estimator description"):
+        load_modulator(directory)
+    manifest["format"] = "something-else"
+    (directory / "modulator.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="is not a skvprseq-modulator version 1 manifest"):
+        load_modulator(directory)
+    with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
+        load_modulator(tmp_path / "missing")
