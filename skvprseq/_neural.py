@@ -11,9 +11,10 @@ from sklearn.utils import check_random_state
 from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 from skorch import NeuralNetRegressor
-from skorch.callbacks import EarlyStopping
+from skorch.callbacks import Callback, EarlyStopping
 from skorch.dataset import ValidSplit
 from skorch.utils import noop
+from tqdm.auto import tqdm
 
 from ._validation import check_int, check_real
 
@@ -134,6 +135,22 @@ class SeqLengthMLP(torch.nn.Module):
         return self.layers(X)
 
 
+class _EpochProgress(Callback):
+    """A progress bar over the training epochs, with the latest losses (on a terminal only)."""
+
+    def on_train_begin(self, net, **kwargs):
+        self.bar_ = tqdm(total=net.max_epochs, desc="training", unit="epoch", disable=None)
+
+    def on_epoch_end(self, net, **kwargs):
+        losses = {k: f"{v:.3g}" for k, v in net.history[-1].items() if k.endswith("_loss")}
+        self.bar_.set_postfix(losses, refresh=False)
+        self.bar_.update()
+
+    def on_train_end(self, net, **kwargs):
+        self.bar_.close()
+        del self.bar_  # a fitted net must stay picklable
+
+
 class SeqLengthRegressor(RegressorMixin, BaseEstimator):
     """Regress the required sequence length with an MLP and the Leaky-ReLU MSE loss (skorch).
 
@@ -224,7 +241,8 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         Seeds weight initialization and mini-batch shuffling. Pass an int for
         reproducible fits.
     verbose : int, default=0
-        Print skorch's epoch table (and why training stopped) when positive.
+        0: silent; 1: a progress bar over the epochs, shown when the output is a terminal;
+        2 or more: skorch's epoch table and why training stopped.
 
     Attributes
     ----------
@@ -333,13 +351,13 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
             train_split, monitor = None, "train_loss"
         else:
             train_split, monitor = ValidSplit([split]), "valid_loss"
-        callbacks = []
+        callbacks = [("progress", _EpochProgress())] if self.verbose == 1 else []
         if self.patience is not None:
             stopper = EarlyStopping(
                 monitor=monitor,
                 patience=self.patience,
                 load_best=True,
-                sink=print if self.verbose else noop,
+                sink=print if self.verbose > 1 else noop,
             )
             callbacks.append(("early_stopping", stopper))
         return NeuralNetRegressor(
@@ -359,7 +377,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
             iterator_train__shuffle=True,
             iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
             device=self.device,
-            verbose=self.verbose,
+            verbose=int(self.verbose > 1),
         )
 
     @_fit_context(prefer_skip_nested_validation=True)

@@ -1,4 +1,5 @@
 import math
+import pickle
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -229,10 +230,20 @@ def test_defaults_learn_where_the_papers_training_values_do_not():
 
 def test_verbose_prints_the_epoch_table(capsys):
     X, y = _data()
-    SeqLengthRegressor(**SMALL, verbose=1, random_state=0).fit(X, y)
+    SeqLengthRegressor(**SMALL, verbose=2, random_state=0).fit(X, y)
     assert "valid_loss" in capsys.readouterr().out
     SeqLengthRegressor(**SMALL, random_state=0).fit(X, y)
-    assert capsys.readouterr().out == ""
+    assert capsys.readouterr() == ("", "")
+
+
+def test_verbose_one_is_an_epoch_progress_bar_that_keeps_the_net_picklable(capsys):
+    X, y = _data()
+    regressor = SeqLengthRegressor(**SMALL, verbose=1, random_state=0).fit(X, y)
+    assert "progress" in dict(regressor.net_.callbacks_)
+    # Off a terminal the bar stays hidden, and nothing is printed.
+    assert capsys.readouterr() == ("", "")
+    restored = pickle.loads(pickle.dumps(regressor))
+    np.testing.assert_array_equal(restored.predict(X), regressor.predict(X))
 
 
 @pytest.mark.parametrize(
