@@ -24,6 +24,8 @@ from ._ground_truth import (
 from ._metrics import (
     most_sects_then_shortest,
     neg_median_length_scorer,
+    operating_margin_score,
+    operating_margin_scorer,
     sects_score,
     sects_scorer,
 )
@@ -59,6 +61,8 @@ __all__ = [
     "make_chunks",
     "most_sects_then_shortest",
     "neg_median_length_scorer",
+    "operating_margin_score",
+    "operating_margin_scorer",
     "paper_pipeline",
     "paper_protocol",
     "paper_split",

@@ -9,19 +9,30 @@ import json
 import math
 import warnings
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 from sklearn.base import clone
+from sklearn.model_selection import GridSearchCV
+from sklearn.pipeline import Pipeline
 
 from ._chunks import make_chunks
-from ._metrics import sects_score
-from ._model_selection import paper_split
+from ._metrics import (
+    neg_median_length_scorer,
+    operating_margin_scorer,
+    sects_score,
+    sects_scorer,
+)
+from ._model_selection import BlockedKFold, chunk_gap, paper_split
 from ._modulation import FixedSeqLength, SeqLengthModulator, paper_pipeline
 from ._sweep import SweepResult, required_lengths, sequence_sweep
 from ._validation import DEFAULT_LENGTHS, check_numeric_array, check_target_recall
+from ._variation import AppearanceVariation
 
 ROW_NAMES = ("No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)")
 ABLATION_NAME = "Ours (no feat. sel.)"
+# The loss asymmetry decides where on the length/recall trade-off Ours lands.
+DEFAULT_PARAM_GRID = MappingProxyType({"estimator__regress__gamma": (0.01, 0.03, 0.1, 0.3, 1.0)})
 
 
 @dataclass(frozen=True)
@@ -100,6 +111,9 @@ class ProtocolReport:
         What the reader should know (e.g. a target no chunk reaches).
     name : str
         A label for the traverse pair.
+    tuning : dict or None
+        The hyperparameter search on the calibration chunks: its criterion, ``best_params``
+        and every candidate's mean margin, Sects % and median length; None without one.
     """
 
     rows: tuple
@@ -119,6 +133,7 @@ class ProtocolReport:
     ablation_model: object = field(repr=False, default=None)
     notes: tuple = ()
     name: str = ""
+    tuning: dict | None = None
 
     def row(self, name):
         """The row called ``name`` (of :attr:`rows` or :attr:`ablation`)."""
@@ -139,6 +154,22 @@ class ProtocolReport:
             f"lengths there.",
         )
 
+    def _tuning(self):
+        if self.tuning is None:
+            return ()
+        best = ", ".join(
+            f"{k.rsplit('__', 1)[-1]}={v:g}" for k, v in self.tuning["best_params"].items()
+        )
+        tried = "; ".join(
+            ", ".join(f"{k.rsplit('__', 1)[-1]}={v:g}" for k, v in c["params"].items())
+            + f": {c['margin']:+.1f}"
+            for c in self.tuning["candidates"]
+        )
+        return (
+            f"Tuned on the calibration chunks ({self.tuning['n_splits']} blocked folds, "
+            f"margin above the operating curve): {best}. Candidates: {tried}.",
+        )
+
     def _curve(self):
         pairs = ", ".join(
             f"{length}: {sects:.1f}"
@@ -152,7 +183,7 @@ class ProtocolReport:
         lines = [*title, *self._summary(), "", *_table(self.rows, markdown=False)]
         if self.ablation:
             lines += ["", "Ablation (Table III)", *_table(self.ablation, markdown=False)]
-        lines += ["", self._curve(), *self.notes]
+        lines += ["", self._curve(), *self._tuning(), *self.notes]
         return "\n".join(lines)
 
     __str__ = to_text
@@ -163,7 +194,7 @@ class ProtocolReport:
         lines = [*title, *self._summary(), "", *_table(self.rows, markdown=True)]
         if self.ablation:
             lines += ["", "Ablation (Table III):", "", *_table(self.ablation, markdown=True)]
-        lines += ["", self._curve(), *[f"> {note}" for note in self.notes]]
+        lines += ["", self._curve(), *self._tuning(), *[f"> {note}" for note in self.notes]]
         return "\n".join(lines) + "\n"
 
     def to_dict(self):
@@ -184,6 +215,7 @@ class ProtocolReport:
                 "required_length": self.required_lengths.tolist(),
                 "recall": self.test_recall.tolist(),
             },
+            "tuning": self.tuning,
             "notes": list(self.notes),
         }
 
@@ -216,7 +248,16 @@ def _ours_rows(name, predicted, test_recall, lengths, target_recall, curve):
 
 
 def _report(
-    models, windows, recall, lengths, target_recall, query_start, split_sizes, name, notes=()
+    models,
+    windows,
+    recall,
+    lengths,
+    target_recall,
+    query_start,
+    split_sizes,
+    name,
+    notes=(),
+    tuning=None,
 ):
     model, fixed_model, ablation_model = models
     curve = _fixed_sects(recall, target_recall)
@@ -277,6 +318,7 @@ def _report(
         ablation_model=ablation_model,
         notes=tuple(notes),
         name=name,
+        tuning=tuning,
     )
 
 
@@ -311,24 +353,70 @@ def _split(n_chunks, fractions):
     return parts
 
 
+def _tune(model, windows, recall, param_grid, cv, n_jobs):
+    """Grid search on the calibration chunks for the largest margin above the operating curve.
+
+    The paper's pipeline starts with the stateless :class:`AppearanceVariation`: it is
+    computed once here, not once per candidate and fold.
+    """
+    estimator, X = model.estimator, windows
+    if isinstance(estimator, Pipeline) and isinstance(estimator.steps[0][1], AppearanceVariation):
+        X = estimator.steps[0][1].fit_transform(windows)
+        estimator = estimator[1:]
+    search = GridSearchCV(
+        clone(model).set_params(estimator=estimator),
+        dict(param_grid) if isinstance(param_grid, MappingProxyType) else param_grid,
+        scoring={
+            "margin": operating_margin_scorer,
+            "sects": sects_scorer,
+            "median_length": neg_median_length_scorer,
+        },
+        refit=False,
+        cv=cv,
+        n_jobs=n_jobs,
+        error_score="raise",
+    )
+    search.fit(X, recall)
+    results = search.cv_results_
+    best = int(np.argmax(results["mean_test_margin"]))
+    return {
+        "criterion": "mean margin above the operating curve (points), blocked CV folds",
+        "n_splits": search.n_splits_,
+        "best_params": dict(results["params"][best]),
+        "candidates": [
+            {
+                "params": dict(params),
+                "margin": float(results["mean_test_margin"][i]),
+                "sects": float(results["mean_test_sects"][i]),
+                "median_length": -float(results["mean_test_median_length"][i]),
+            }
+            for i, params in enumerate(results["params"])
+        ],
+    }
+
+
 def protocol_from_sweep(
     sweep,
     windows,
     *,
     target_recall,
     estimator=None,
+    param_grid=DEFAULT_PARAM_GRID,
+    cv=None,
     fractions=(0.3, 0.2, 0.5),
     ablation=True,
     random_state=0,
+    n_jobs=None,
     progress=None,
     name="",
 ):
     """Run the paper's protocol on a finished sweep and its reference windows.
 
-    Fits Ours (:class:`SeqLengthModulator`), the Fixed (Train Len) baseline and, with
-    ``ablation``, Ours without feature selection, on the calibration chunks (the contiguous
-    train and validation parts; the validation part drives early stopping), then reports on
-    the test part.
+    On the calibration chunks (the contiguous train and validation parts), tunes the
+    model's hyperparameters (by default the loss asymmetry ``gamma``) with blocked
+    cross-validation, then fits Ours (:class:`SeqLengthModulator`, early stopping on the
+    validation part), the Fixed (Train Len) baseline and, with ``ablation``, Ours without
+    feature selection; then reports on the test part.
 
     Parameters
     ----------
@@ -341,12 +429,27 @@ def protocol_from_sweep(
     estimator : estimator, optional
         The model inside the modulator; by default :func:`paper_pipeline` with its early
         stopping on the validation part, seeded with ``random_state``.
+    param_grid : dict or None, default=DEFAULT_PARAM_GRID
+        Candidates for the modulator's parameters, as for
+        :class:`~sklearn.model_selection.GridSearchCV` (keys such as
+        ``"estimator__regress__gamma"``); the one with the largest mean
+        :func:`operating_margin_score` on the folds wins. The default tries ``gamma`` in
+        0.01 (the paper's value), 0.03, 0.1, 0.3 and 1: the paper's value makes
+        over-prediction nearly free and, where the features do not pin the length down,
+        drives every prediction to the longest length. ``None`` keeps ``estimator``'s own
+        parameters (the paper's, by default).
+    cv : int, cross-validation generator or None, default=None
+        Folds of the calibration chunks for the search; by default 3 contiguous folds with
+        :func:`chunk_gap` chunks left out around each (:class:`BlockedKFold`), so that
+        overlapping windows do not leak.
     fractions : tuple of 3 float, default=(0.3, 0.2, 0.5)
         Train, validation and test fractions of the chunk list, in route order.
     ablation : bool, default=True
-        Also fit the default pipeline without its feature-selection step (Table III).
+        Also fit the model without its feature-selection step (Table III).
     random_state : int or None, default=0
         Seed of the default networks.
+    n_jobs : int, optional
+        Parallel fits in the search (joblib; a Dask backend works too).
     progress : bool, optional
         A progress bar over the training epochs of the default networks, shown on a
         terminal; ``False`` hides it.
@@ -362,7 +465,7 @@ def protocol_from_sweep(
     lengths = sweep.lengths
     train, valid, test = _split(len(sweep.recall), fractions)
     calibration = np.concatenate([train, valid])
-    calib_recall = sweep.recall[calibration]
+    calib_windows, calib_recall = _take(windows, calibration), sweep.recall[calibration]
     notes = []
     if not (calib_recall >= target_recall).any():
         message = (
@@ -378,13 +481,21 @@ def protocol_from_sweep(
             regress__verbose=0 if progress is False else 1,
         )
     model = SeqLengthModulator(clone(estimator), target_recall=target_recall, lengths=lengths)
-    model.fit(_take(windows, calibration), calib_recall)
+    tuning = None
+    if param_grid is not None:
+        if cv is None:
+            cv = BlockedKFold(3, gap=chunk_gap(sweep.chunks))
+        quiet = model.estimator.get_params().get("regress__verbose") == 1
+        search_model = clone(model).set_params(estimator__regress__verbose=0) if quiet else model
+        tuning = _tune(search_model, calib_windows, calib_recall, param_grid, cv, n_jobs)
+        model.set_params(**tuning["best_params"])
+    model.fit(calib_windows, calib_recall)
     fixed = FixedSeqLength(target_recall=target_recall, lengths=lengths)
-    fixed.fit(_take(windows, calibration), calib_recall)
+    fixed.fit(calib_windows, calib_recall)
     ablation_model = None
     if ablation and "select" in getattr(model.estimator, "named_steps", {}):
         ablation_model = clone(model).set_params(estimator__select="passthrough")
-        ablation_model.fit(_take(windows, calibration), calib_recall)
+        ablation_model.fit(calib_windows, calib_recall)
     return _report(
         (model, fixed, ablation_model),
         _take(windows, test),
@@ -395,6 +506,7 @@ def protocol_from_sweep(
         {"train": len(train), "valid": len(valid), "test": len(test)},
         name,
         notes,
+        tuning,
     )
 
 
@@ -457,9 +569,12 @@ def paper_protocol(
     alignment="centered",
     similarity=None,
     estimator=None,
+    param_grid=DEFAULT_PARAM_GRID,
+    cv=None,
     fractions=(0.3, 0.2, 0.5),
     ablation=True,
     random_state=0,
+    n_jobs=None,
     progress=None,
     name="",
 ):
@@ -482,7 +597,7 @@ def paper_protocol(
         Window geometry, see :func:`make_chunks`.
     lengths, metric, alignment, similarity
         Sweep settings, see :func:`sequence_sweep`.
-    estimator, fractions, ablation, random_state, name
+    estimator, param_grid, cv, fractions, ablation, random_state, n_jobs, name
         See :func:`protocol_from_sweep`.
     progress : bool, optional
         Progress bars for the sweep and training; by default only on a terminal.
@@ -524,9 +639,12 @@ def paper_protocol(
         chunks.reference_windows(reference),
         target_recall=target_recall,
         estimator=estimator,
+        param_grid=param_grid,
+        cv=cv,
         fractions=fractions,
         ablation=ablation,
         random_state=random_state,
+        n_jobs=n_jobs,
         progress=progress,
         name=name,
     )

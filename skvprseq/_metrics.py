@@ -68,6 +68,48 @@ def sects_score(Y, predicted_lengths, *, lengths, target_recall):
     return 100.0 * float(meets.mean())
 
 
+def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
+    """How far the predicted lengths lie above the operating curve of fixed lengths, in points.
+
+    The operating curve is the Sects% of every fixed length of ``lengths`` on ``Y``; the
+    margin is the Sects% of ``predicted_lengths`` minus that curve linearly interpolated at
+    their median length. Positive means a better trade-off between meeting the target and
+    sequence length than any fixed length offers (the paper's RobotCar-Dusk figure); a fixed
+    length itself scores 0. Unlike Sects%, it does not reward predicting the longest length
+    everywhere, which makes it the criterion to tune the loss asymmetry (``gamma``) with.
+
+    Parameters
+    ----------
+    Y : array-like of shape (n_chunks, n_lengths)
+        Recall table: Recall@1 of each chunk at each length of ``lengths``.
+    predicted_lengths : array-like of shape (n_chunks,)
+        One sequence length per chunk, each one of ``lengths``.
+    lengths : array-like of int, shape (n_lengths,)
+        The lengths of the columns of ``Y``, strictly increasing.
+    target_recall : float
+        Target Recall@1, in (0, 1].
+
+    Returns
+    -------
+    margin : float
+        In percentage points, between -100 and 100.
+
+    Examples
+    --------
+    >>> from skvprseq import operating_margin_score
+    >>> Y = [[0.9, 0.9, 0.9], [0.1, 0.2, 0.8], [0.2, 0.6, 0.9], [0.1, 0.3, 0.4]]
+    >>> # Fixed lengths 1, 3, 5 meet 0.5 in 25, 50 and 75 % of the chunks; these lengths
+    >>> # meet it in 75 % with a median of 2, where the curve is at 37.5 %.
+    >>> operating_margin_score(Y, [1, 5, 3, 1], lengths=[1, 3, 5], target_recall=0.5)
+    37.5
+    """
+    sects = sects_score(Y, predicted_lengths, lengths=lengths, target_recall=target_recall)
+    lengths = check_lengths(lengths)
+    Y = check_recall_table(Y, lengths, name="Y")
+    curve = 100.0 * (Y >= target_recall).mean(axis=0)
+    return sects - float(np.interp(np.median(predicted_lengths), lengths, curve))
+
+
 def _settings(estimator):
     """``(target_recall, lengths)`` of a modulator, or of the one a search or pipeline wraps."""
     seen = estimator
@@ -136,6 +178,29 @@ def neg_median_length_scorer(estimator, X, Y):
     predicted = np.asarray(estimator.predict(X))
     _grid_columns(predicted, lengths)
     return -float(np.median(predicted))
+
+
+def operating_margin_scorer(estimator, X, Y):
+    """Scorer: :func:`operating_margin_score` of ``estimator.predict(X)`` on ``Y``.
+
+    Reads ``target_recall`` and ``lengths`` from the estimator, as :func:`sects_scorer` does.
+
+    Parameters
+    ----------
+    estimator : fitted estimator
+    X : chunk windows
+    Y : array-like of shape (n_chunks, n_lengths)
+        Recall table of the chunks of ``X``.
+
+    Returns
+    -------
+    margin : float
+        Percentage points above the operating curve, higher is better.
+    """
+    target_recall, lengths = _settings(estimator)
+    return operating_margin_score(
+        Y, estimator.predict(X), lengths=lengths, target_recall=target_recall
+    )
 
 
 def most_sects_then_shortest(cv_results):

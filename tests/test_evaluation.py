@@ -98,7 +98,9 @@ def plain_rows(report, sweep, predicted, ablation_predicted, target):
 @pytest.mark.parametrize("target", [0.5, 0.8])
 def test_rows_follow_the_definitions(case, target):
     _, _, _, sweep, windows = case
-    report = protocol_from_sweep(sweep, windows, target_recall=target, estimator=ridge_pipeline())
+    report = protocol_from_sweep(
+        sweep, windows, target_recall=target, estimator=ridge_pipeline(), param_grid=None
+    )
     n_first_two = int(0.5 * len(sweep.recall))
     test_windows = windows[n_first_two:]
     predicted = report.model.predict(test_windows)
@@ -125,7 +127,12 @@ def test_rows_follow_the_definitions(case, target):
 def test_report_renders_as_text_markdown_and_json(case, tmp_path):
     _, _, _, sweep, windows = case
     report = protocol_from_sweep(
-        sweep, windows, target_recall=0.6, estimator=ridge_pipeline(), name="random walk"
+        sweep,
+        windows,
+        target_recall=0.6,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        name="random walk",
     )
     text = str(report)
     for name in ("No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)"):
@@ -149,7 +156,12 @@ def test_unreachable_target_is_reported_not_a_crash(case):
     impossible = SweepResult(sweep.recall * 0.5, sweep.lengths, sweep.chunks)
     with pytest.warns(UserWarning, match="no calibration chunk reaches target_recall=0.9"):
         report = protocol_from_sweep(
-            impossible, windows, target_recall=0.9, estimator=ridge_pipeline(), ablation=False
+            impossible,
+            windows,
+            target_recall=0.9,
+            estimator=ridge_pipeline(),
+            param_grid=None,
+            ablation=False,
         )
     assert all(row.sects == 0 or math.isnan(row.sects) for row in report.rows)
     assert report.ablation is None
@@ -166,6 +178,7 @@ def test_paper_protocol_runs_the_whole_chain(case):
         target_recall=0.7,
         chunk_size=40,
         estimator=ridge_pipeline(),
+        param_grid=None,
         ablation=False,
         progress=False,
     )
@@ -187,9 +200,49 @@ def test_default_model_is_the_paper_pipeline(case):
     )
 
 
+def test_tuning_picks_the_largest_margin_on_blocked_folds(case):
+    _, _, _, sweep, windows = case
+    grid = {"estimator__regress__alpha": [0.01, 1.0, 100.0]}
+    report = protocol_from_sweep(
+        sweep, windows, target_recall=0.7, estimator=ridge_pipeline(), param_grid=grid
+    )
+    candidates = report.tuning["candidates"]
+    assert [c["params"]["estimator__regress__alpha"] for c in candidates] == grid[
+        "estimator__regress__alpha"
+    ]
+    best = max(candidates, key=lambda c: c["margin"])["params"]
+    assert report.tuning["best_params"] == best
+    assert (
+        report.model.get_params()["estimator__regress__alpha"] == best["estimator__regress__alpha"]
+    )
+    assert report.tuning["n_splits"] == 3
+    assert "Tuned on the calibration chunks (3 blocked folds" in str(report)
+    assert json.loads(report.to_json())["tuning"]["best_params"] == best
+    # The margin of a candidate is the mean over folds of Sects% minus the fixed-length curve
+    # at its median length, each fold scored on its own recall table.
+    n_calibration = int(0.5 * len(sweep.recall))
+    from skvprseq import BlockedKFold, SeqLengthModulator, chunk_gap, operating_margin_score
+
+    X, Y = windows[:n_calibration], sweep.recall[:n_calibration]
+    margins = []
+    for train, test in BlockedKFold(3, gap=chunk_gap(sweep.chunks)).split(Y):
+        model = SeqLengthModulator(
+            ridge_pipeline().set_params(regress__alpha=best["estimator__regress__alpha"]),
+            target_recall=0.7,
+        ).fit(X[train], Y[train])
+        margins.append(
+            operating_margin_score(
+                Y[test], model.predict(X[test]), lengths=sweep.lengths, target_recall=0.7
+            )
+        )
+    assert max(c["margin"] for c in candidates) == pytest.approx(np.mean(margins))
+
+
 def test_transfer_keeps_the_calibrated_models(case):
     _, _, _, sweep, windows = case
-    source = protocol_from_sweep(sweep, windows, target_recall=0.6, estimator=ridge_pipeline())
+    source = protocol_from_sweep(
+        sweep, windows, target_recall=0.6, estimator=ridge_pipeline(), param_grid=None
+    )
     query, reference = route(1300, seed=1)
     chunks = make_chunks(1300, size=40, step=5)
     other = sequence_sweep(query, reference, ground_truth_from_tolerance(1300), chunks)
