@@ -13,6 +13,8 @@ from skvprseq import (
     SeqLengthRegressor,
     most_sects_then_shortest,
     neg_median_length_scorer,
+    operating_margin_score,
+    operating_margin_scorer,
     sects_score,
     sects_scorer,
 )
@@ -163,3 +165,43 @@ def test_scorers_in_a_search_with_a_modulator_are_consistent():
         cv=BlockedKFold(2),
     ).fit(X, Y)
     assert search.best_index_ == most_sects_then_shortest(search.cv_results_)
+
+
+def _plain_margin(Y, predicted, lengths, target):
+    lengths = list(lengths)
+    curve = [_plain_sects(Y, [length] * len(Y), lengths, target) for length in lengths]
+    ordered = sorted(predicted)
+    middle = len(ordered) // 2
+    median = ordered[middle] if len(ordered) % 2 else (ordered[middle - 1] + ordered[middle]) / 2
+    for left, right, low, high in zip(lengths, lengths[1:], curve, curve[1:]):
+        if left <= median <= right:
+            at_median = low + (high - low) * (median - left) / (right - left)
+            break
+    else:
+        at_median = curve[lengths.index(median)]
+    return _plain_sects(Y, predicted, lengths, target) - at_median
+
+
+@given(
+    Y=arrays(np.float64, st.tuples(st.integers(1, 30), st.just(11)), elements=st.floats(0, 1)),
+    target=st.floats(0.01, 1.0),
+    data=st.data(),
+)
+def test_operating_margin_is_sects_minus_the_interpolated_fixed_curve(Y, target, data):
+    predicted = data.draw(arrays(np.int64, Y.shape[0], elements=st.sampled_from(LENGTHS.tolist())))
+    got = operating_margin_score(Y, predicted, lengths=LENGTHS, target_recall=target)
+    assert got == pytest.approx(_plain_margin(Y, predicted, LENGTHS, target), abs=1e-9)
+    # A fixed length sits on the curve.
+    for length in (1, 11, 21):
+        fixed = np.full(Y.shape[0], length)
+        assert operating_margin_score(Y, fixed, lengths=LENGTHS, target_recall=target) == 0
+
+
+def test_operating_margin_scorer_reads_the_estimator():
+    rng = np.random.default_rng(0)
+    Y = rng.random((40, 3))
+    X = np.zeros((40, 2))
+    fixed = FixedSeqLength(3, target_recall=0.4, lengths=[1, 3, 5]).fit(X, Y)
+    assert operating_margin_scorer(fixed, X, Y) == 0
+    with pytest.raises(ValueError, match="predicted_lengths must be lengths of the grid"):
+        operating_margin_score(Y, np.full(40, 2), lengths=[1, 3, 5], target_recall=0.4)
