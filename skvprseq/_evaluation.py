@@ -29,8 +29,9 @@ from ._sweep import SweepResult, required_lengths, sequence_sweep
 from ._validation import DEFAULT_LENGTHS, check_numeric_array, check_target_recall
 from ._variation import AppearanceVariation
 
-ROW_NAMES = ("No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)")
 ABLATION_NAME = "Ours (no feat. sel.)"
+# Fewer training chunks per fold than this make a search meaningless.
+MIN_TUNING_CHUNKS = 20
 # The loss asymmetry decides where on the length/recall trade-off Ours lands.
 DEFAULT_PARAM_GRID = MappingProxyType({"estimator__regress__gamma": (0.01, 0.03, 0.1, 0.3, 1.0)})
 
@@ -482,9 +483,17 @@ def protocol_from_sweep(
         )
     model = SeqLengthModulator(clone(estimator), target_recall=target_recall, lengths=lengths)
     tuning = None
+    if param_grid is not None and cv is None:
+        cv = BlockedKFold(3, gap=chunk_gap(sweep.chunks))
+        smallest_train = len(calibration) - math.ceil(len(calibration) / 3) - 2 * cv.gap
+        if smallest_train < MIN_TUNING_CHUNKS:
+            notes.append(
+                f"Not tuned: {len(calibration)} calibration chunks leave fewer than "
+                f"{MIN_TUNING_CHUNKS} training chunks in 3 blocked folds (gap {cv.gap}); the "
+                "model keeps its own hyperparameters."
+            )
+            param_grid = None
     if param_grid is not None:
-        if cv is None:
-            cv = BlockedKFold(3, gap=chunk_gap(sweep.chunks))
         quiet = model.estimator.get_params().get("regress__verbose") == 1
         search_model = clone(model).set_params(estimator__regress__verbose=0) if quiet else model
         tuning = _tune(search_model, calib_windows, calib_recall, param_grid, cv, n_jobs)

@@ -1,0 +1,537 @@
+"""The ``skvprseq`` command: the paper's protocol from a terminal (demo, evaluate, sweep)."""
+
+import argparse
+import os
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ._chunks import make_chunks
+from ._evaluation import DEFAULT_PARAM_GRID, protocol_from_sweep
+from ._ground_truth import ground_truth_from_tolerance
+from ._sweep import sequence_sweep
+from ._validation import DEFAULT_LENGTHS
+
+FIGURES = {
+    "recall_sweep.png": "recall vs sequence length per chunk (paper Fig. 2a)",
+    "required_lengths.png": "required length per chunk (paper Fig. 2b)",
+    "ami_scores.png": "AMI score per feature and the threshold (paper Fig. 3a)",
+    "operating_curve.png": "Sects % of fixed lengths, with Ours (RobotCar-Dusk figure)",
+    "length_profile.png": "predicted length along the test route (paper Fig. 1)",
+}
+
+
+class CommandError(Exception):
+    """A problem with the user's input, reported as one line."""
+
+
+def _lengths(text):
+    try:
+        values = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers such as 1,3,5, got {text!r}"
+        ) from None
+    return values
+
+
+def _fraction(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
+    if not 0 < value <= 1:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return value
+
+
+def _add_sweep_options(parser):
+    group = parser.add_argument_group("chunks and sweep")
+    group.add_argument(
+        "--chunk-size",
+        type=int,
+        default=75,
+        metavar="M",
+        help="query frames per coarse-position-prior window (default: 75)",
+    )
+    group.add_argument(
+        "--step",
+        type=int,
+        default=5,
+        metavar="S",
+        help="frames between consecutive window starts (default: 5, as the paper's Table I)",
+    )
+    group.add_argument(
+        "--ref-scale",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="reference frames per query frame, when the traverses were sampled at "
+        "different rates (default: 1.0)",
+    )
+    group.add_argument(
+        "--lengths",
+        type=_lengths,
+        default=list(DEFAULT_LENGTHS),
+        metavar="L1,L2,...",
+        help="sequence lengths to sweep, increasing; must start at 1 for evaluate "
+        "(default: 1,3,...,21)",
+    )
+    group.add_argument(
+        "--alignment",
+        choices=["centered", "trailing"],
+        default="centered",
+        help="centered sequences (offline evaluation, the default) or trailing ones "
+        "(only past frames, as online use)",
+    )
+    group.add_argument(
+        "--metric",
+        choices=["cosine", "euclidean"],
+        default="cosine",
+        help="frame similarity for descriptors (default: cosine); ignored with --similarity",
+    )
+
+
+def _add_output_options(parser, command):
+    group = parser.add_argument_group("output")
+    group.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help=f"folder for the report and figures; must not exist or be empty "
+        f"(default: a new folder skvprseq-{command}-<date-time> here)",
+    )
+    group.add_argument(
+        "--no-progress", action="store_true", help="hide the progress bars (shown on a terminal)"
+    )
+
+
+def _add_data_options(parser, *, need_reference):
+    data = parser.add_argument_group(
+        "traverses", "descriptor files (.npy, .npz, .mat, .h5) or folders of images, in route order"
+    )
+    data.add_argument("--query", type=Path, metavar="FILE", help="query descriptors")
+    data.add_argument("--reference", type=Path, metavar="FILE", help="reference descriptors")
+    data.add_argument("--query-key", metavar="KEY", help="array name in a .npz/.mat/.h5 query file")
+    data.add_argument(
+        "--reference-key", metavar="KEY", help="array name in a .npz/.mat/.h5 reference file"
+    )
+    data.add_argument(
+        "--query-images",
+        type=Path,
+        metavar="DIR",
+        help="folder of query images (described by patch-normalized thumbnails)",
+    )
+    data.add_argument(
+        "--reference-images", type=Path, metavar="DIR", help="folder of reference images"
+    )
+    similarity_help = "precomputed (n_query, n_reference) similarity matrix, higher = better"
+    if need_reference:
+        similarity_help += "; the model still needs --reference or --reference-images"
+    data.add_argument("--similarity", type=Path, metavar="FILE", help=similarity_help)
+    data.add_argument("--similarity-key", metavar="KEY", help="array name in the similarity file")
+
+    truth = parser.add_argument_group(
+        "ground truth", "one of: a file, a frame tolerance, or position files with a radius"
+    )
+    truth.add_argument(
+        "--ground-truth",
+        type=Path,
+        metavar="FILE",
+        help="(query, reference) pairs, a boolean matrix or the VPR-Bench (n, 2) object array "
+        "(.npy, .npz, .mat, .csv)",
+    )
+    truth.add_argument("--ground-truth-key", metavar="KEY", help="array name in the file")
+    truth.add_argument(
+        "--allow-pickle",
+        action="store_true",
+        help="allow a pickled ground-truth file (the VPR-Bench object array); loading a pickle "
+        "runs code: only for files you trust",
+    )
+    truth.add_argument(
+        "--tolerance",
+        type=int,
+        metavar="T",
+        help="index-aligned traverses: query i matches references |i - j| <= T",
+    )
+    truth.add_argument("--query-positions", type=Path, metavar="CSV", help="query x, y per frame")
+    truth.add_argument(
+        "--reference-positions", type=Path, metavar="CSV", help="reference x, y per frame"
+    )
+    truth.add_argument(
+        "--radius", type=float, metavar="R", help="match radius for position files (same unit)"
+    )
+
+
+def _add_model_options(parser):
+    group = parser.add_argument_group("model")
+    group.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="random seed of the networks (0)"
+    )
+    group.add_argument(
+        "--no-tune",
+        action="store_true",
+        help="keep the paper's loss asymmetry (gamma=0.01) instead of choosing gamma on blocked "
+        "folds of the calibration chunks",
+    )
+    group.add_argument(
+        "--no-ablation", action="store_true", help="skip Ours without feature selection"
+    )
+    group.add_argument(
+        "--n-jobs", type=int, metavar="N", help="parallel fits while tuning (default: 1)"
+    )
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="skvprseq",
+        description="Learn, per place, how long a visual place recognition sequence must be to "
+        "reach a target Recall@1 (Malone et al., IROS 2024).",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    demo = commands.add_parser(
+        "demo",
+        help="the whole protocol on a built-in synthetic traverse pair",
+        description="Generate a synthetic traverse pair, run the paper's protocol on it (sweep, "
+        "30/20/50 split, fit, test), print the report table, and write the figures and "
+        "report.json.",
+    )
+    world = demo.add_argument_group("synthetic pair")
+    world.add_argument(
+        "--frames", type=int, default=4000, metavar="N", help="frames per traverse (4000)"
+    )
+    world.add_argument(
+        "--features", type=int, default=1024, metavar="N", help="descriptor size (1024)"
+    )
+    world.add_argument(
+        "--difficulty",
+        choices=["easy", "medium", "hard"],
+        default="medium",
+        help="query conditions (default: medium)",
+    )
+    world.add_argument(
+        "--pair-seed", type=int, default=0, metavar="S", help="random seed of the pair (0)"
+    )
+    world.add_argument(
+        "--target-recall",
+        type=_fraction,
+        metavar="T",
+        help="target Recall@1 (default: the pair's recommended target for the difficulty)",
+    )
+    _add_model_options(demo)
+    _add_output_options(demo, "demo")
+
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="the whole protocol on your traverse pair",
+        description="Run the paper's protocol on your traverse pair: sweep the lengths in every "
+        "window, calibrate on the first 50%% of the route (30%% train, 20%% validation), test "
+        "on the rest, print the table, and write the figures and report.json.",
+    )
+    _add_data_options(evaluate, need_reference=True)
+    evaluate.add_argument(
+        "--target-recall",
+        type=_fraction,
+        required=True,
+        metavar="T",
+        help="target Recall@1, in (0, 1]",
+    )
+    _add_sweep_options(evaluate)
+    _add_model_options(evaluate)
+    _add_output_options(evaluate, "evaluate")
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="the sweep alone, to choose a target recall",
+        description="Sweep sequence lengths in every window and plot recall per chunk (Fig. 2a) "
+        "and, with --target-recall, the required length per chunk (Fig. 2b).",
+    )
+    _add_data_options(sweep, need_reference=False)
+    sweep.add_argument(
+        "--target-recall",
+        type=_fraction,
+        metavar="T",
+        help="target Recall@1 to draw and label chunks with",
+    )
+    _add_sweep_options(sweep)
+    _add_output_options(sweep, "sweep")
+    return parser
+
+
+def _output_folder(out, command):
+    if out is None:
+        out = Path(f"skvprseq-{command}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CommandError(
+            f"output folder {out} already exists and is not empty; choose another --out "
+            "(nothing is overwritten)"
+        )
+    return out
+
+
+def _descriptors(args, which):
+    from .datasets import load_descriptors, load_image_folder
+
+    path, key, images = (
+        getattr(args, which),
+        getattr(args, f"{which}_key"),
+        getattr(args, f"{which}_images"),
+    )
+    if path is not None and images is not None:
+        raise CommandError(f"give --{which} or --{which}-images, not both")
+    if images is not None:
+        from ._descriptors import PatchNormalizedThumbnail
+
+        return PatchNormalizedThumbnail().fit_transform(load_image_folder(images))
+    if path is not None:
+        return load_descriptors(path, key=key)
+    return None
+
+
+def _traverses(args, *, need_reference):
+    query = _descriptors(args, "query")
+    reference = _descriptors(args, "reference")
+    similarity = None
+    if args.similarity is not None:
+        from .datasets import load_descriptors
+
+        similarity = load_descriptors(args.similarity, key=args.similarity_key)
+    if similarity is None and (query is None or reference is None):
+        raise CommandError(
+            "give the query and reference traverses (--query/--reference files or "
+            "--query-images/--reference-images folders), or --similarity"
+        )
+    if need_reference and reference is None:
+        raise CommandError("evaluate needs --reference or --reference-images: the model reads them")
+    if similarity is not None:
+        n_query, n_reference = similarity.shape
+    else:
+        n_query, n_reference = len(query), len(reference)
+    return query, reference, similarity, n_query, n_reference
+
+
+def _ground_truth(args, n_query, n_reference):
+    from .datasets import ground_truth_from_position_files, load_ground_truth
+
+    given = [
+        args.ground_truth is not None,
+        args.tolerance is not None,
+        args.query_positions is not None or args.reference_positions is not None,
+    ]
+    if sum(given) != 1:
+        raise CommandError(
+            "give exactly one ground truth: --ground-truth FILE, --tolerance T, or "
+            "--query-positions/--reference-positions with --radius"
+        )
+    if args.ground_truth is not None:
+        return load_ground_truth(
+            args.ground_truth,
+            n_query,
+            n_reference,
+            key=args.ground_truth_key,
+            allow_pickle=args.allow_pickle,
+        )
+    if args.tolerance is not None:
+        return ground_truth_from_tolerance(n_query, n_reference, tolerance=args.tolerance)
+    if args.query_positions is None or args.reference_positions is None or args.radius is None:
+        raise CommandError(
+            "position ground truth needs --query-positions, --reference-positions and --radius"
+        )
+    truth = ground_truth_from_position_files(
+        args.query_positions, args.reference_positions, radius=args.radius
+    )
+    if truth.shape != (n_query, n_reference):
+        raise CommandError(
+            f"the position files give {truth.shape[0]} query and {truth.shape[1]} reference "
+            f"positions, but the traverses have {n_query} and {n_reference} frames"
+        )
+    return truth
+
+
+def _sweep(args, query, reference, similarity, ground_truth, n_query, n_reference):
+    chunks = make_chunks(
+        n_query,
+        size=args.chunk_size,
+        step=args.step,
+        n_reference=n_reference,
+        ref_scale=args.ref_scale,
+    )
+    return sequence_sweep(
+        query,
+        reference,
+        ground_truth,
+        chunks,
+        lengths=args.lengths,
+        metric=args.metric,
+        alignment=args.alignment,
+        similarity=similarity,
+        progress=False if args.no_progress else None,
+    )
+
+
+def _save_sweep(out, sweep):
+    np.savez(
+        out / "sweep.npz",
+        recall=sweep.recall,
+        lengths=sweep.lengths,
+        query_start=sweep.chunks.query_start,
+        reference_start=sweep.chunks.reference_start,
+    )
+
+
+def _figures(out, sweep, target_recall, report=None):
+    """Write the figures; without matplotlib, say so and carry on."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print('figures skipped: matplotlib is missing (pip install "skvprseq[plot]")')
+        return []
+    from . import plotting
+
+    displays = {
+        "recall_sweep.png": plotting.RecallSweepDisplay.from_sweep(
+            sweep, target_recall=target_recall
+        )
+    }
+    if target_recall is not None:
+        displays["required_lengths.png"] = plotting.RequiredLengthDisplay.from_sweep(
+            sweep, target_recall=target_recall
+        )
+    if report is not None:
+        if "select" in report.model.estimator_.named_steps:
+            displays["ami_scores.png"] = plotting.AMIScoresDisplay.from_estimator(report.model)
+        displays["operating_curve.png"] = plotting.OperatingCurveDisplay.from_report(report)
+        displays["length_profile.png"] = plotting.LengthProfileDisplay.from_report(report)
+    for name, display in displays.items():
+        display.figure_.savefig(out / name, dpi=150, bbox_inches="tight")
+        plt.close(display.figure_)
+    return list(displays)
+
+
+def _protocol(args, out, sweep, reference, name):
+    report = protocol_from_sweep(
+        sweep,
+        sweep.chunks.reference_windows(reference),
+        target_recall=args.target_recall,
+        ablation=not args.no_ablation,
+        param_grid=None if args.no_tune else DEFAULT_PARAM_GRID,
+        random_state=args.seed,
+        n_jobs=args.n_jobs,
+        progress=False if args.no_progress else None,
+        name=name,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    report.to_json(out / "report.json")
+    (out / "report.md").write_text(report.to_markdown(), encoding="utf-8")
+    _save_sweep(out, sweep)
+    written = [
+        "report.json",
+        "report.md",
+        "sweep.npz",
+        *_figures(out, sweep, args.target_recall, report),
+    ]
+    print(report)
+    print(f"\nwrote {', '.join(written)} to {out}/")
+    return 0
+
+
+def _run_demo(args):
+    from .datasets import make_traverse_pair
+
+    out = _output_folder(args.out, "demo")
+    pair = make_traverse_pair(
+        n_frames=args.frames,
+        n_features=args.features,
+        difficulty=args.difficulty,
+        random_state=args.pair_seed,
+    )
+    if args.target_recall is None:
+        args.target_recall = pair.recommended_target_recall
+    args.chunk_size, args.step, args.ref_scale = 75, 5, 1.0
+    args.lengths, args.metric, args.alignment = list(DEFAULT_LENGTHS), "cosine", "centered"
+    print(
+        f"synthetic pair: {args.frames} frames x {args.features} features, {args.difficulty} "
+        f"conditions, seed {args.pair_seed}; target Recall@1 {args.target_recall:g}"
+    )
+    n = args.frames
+    sweep = _sweep(args, pair.query, pair.reference, None, pair.ground_truth, n, n)
+    return _protocol(args, out, sweep, pair.reference, f"synthetic pair ({args.difficulty})")
+
+
+def _run_evaluate(args):
+    out = _output_folder(args.out, "evaluate")
+    query, reference, similarity, n_query, n_reference = _traverses(args, need_reference=True)
+    ground_truth = _ground_truth(args, n_query, n_reference)
+    sweep = _sweep(args, query, reference, similarity, ground_truth, n_query, n_reference)
+    return _protocol(args, out, sweep, reference, "")
+
+
+def _run_sweep(args):
+    out = _output_folder(args.out, "sweep")
+    query, reference, similarity, n_query, n_reference = _traverses(args, need_reference=False)
+    ground_truth = _ground_truth(args, n_query, n_reference)
+    sweep = _sweep(args, query, reference, similarity, ground_truth, n_query, n_reference)
+    out.mkdir(parents=True, exist_ok=True)
+    _save_sweep(out, sweep)
+    written = ["sweep.npz", *_figures(out, sweep, args.target_recall)]
+    print(f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames")
+    header = "length  mean Recall@1  median"
+    if args.target_recall is not None:
+        header += f"  % chunks >= {args.target_recall:g}"
+    print(header)
+    for column, length in enumerate(sweep.lengths):
+        values = sweep.recall[:, column]
+        line = f"{length:6d}  {values.mean():13.3f}  {np.median(values):6.3f}"
+        if args.target_recall is not None:
+            line += f"  {100 * (values >= args.target_recall).mean():16.1f}"
+        print(line)
+    if args.target_recall is not None:
+        required = sweep.required_lengths(args.target_recall)
+        reached = (sweep.recall >= args.target_recall).any(axis=1).mean()
+        print(
+            f"\n{100 * reached:.1f} % of chunks reach {args.target_recall:g} at some length; "
+            f"median required length {np.median(required):g}"
+        )
+    print(f"\nwrote {', '.join(written)} to {out}/")
+    return 0
+
+
+COMMANDS = {"demo": _run_demo, "evaluate": _run_evaluate, "sweep": _run_sweep}
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"skvprseq: warning: {message}", file=sys.stderr)
+
+
+def main(argv=None):
+    """Entry point of the ``skvprseq`` command; returns the exit status.
+
+    Input problems end in one line on stderr and exit status 1; set the environment variable
+    ``SKVPRSEQ_DEBUG=1`` to see the full traceback instead.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line_warning
+        try:
+            return COMMANDS[args.command](args)
+        except KeyboardInterrupt:
+            print(f"skvprseq {args.command}: interrupted", file=sys.stderr)
+            return 130
+        except (CommandError, ValueError, TypeError, KeyError, OSError, ImportError) as error:
+            if os.environ.get("SKVPRSEQ_DEBUG"):
+                raise
+            message = error.args[0] if isinstance(error, KeyError) and error.args else error
+            print(f"skvprseq {args.command}: error: {message}", file=sys.stderr)
+            return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

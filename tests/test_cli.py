@@ -1,0 +1,215 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skvprseq.cli import FIGURES, main
+from skvprseq.datasets import make_traverse_pair
+
+CORRIDOR = Path(__file__).parents[1] / ".." / "shared" / "data" / "corridor"
+ROWS = ["No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)"]
+
+
+@pytest.fixture(scope="module")
+def pair_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("pair")
+    pair = make_traverse_pair(n_frames=900, n_features=64, random_state=1)
+    np.save(folder / "query.npy", pair.query)
+    np.save(folder / "reference.npy", pair.reference)
+    rows, cols = pair.ground_truth.nonzero()
+    np.save(folder / "pairs.npy", np.c_[rows, cols])
+    return folder
+
+
+def run(args, capsys):
+    status = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def evaluate_args(folder, out, *extra):
+    return [
+        "evaluate",
+        "--query",
+        folder / "query.npy",
+        "--reference",
+        folder / "reference.npy",
+        "--ground-truth",
+        folder / "pairs.npy",
+        "--target-recall",
+        "0.7",
+        "--chunk-size",
+        "40",
+        "--out",
+        out,
+        "--no-progress",
+        *extra,
+    ]
+
+
+def test_evaluate_writes_the_report_and_figures(pair_files, tmp_path, capsys):
+    out = tmp_path / "report"
+    status, text, err = run(evaluate_args(pair_files, out, "--no-tune"), capsys)
+    assert status == 0, err
+    for row in ROWS:
+        assert f"\n{row} " in text
+    report = json.loads((out / "report.json").read_text())
+    assert [row["name"] for row in report["rows"]] == ROWS
+    assert report["target_recall"] == 0.7 and report["tuning"] is None
+    assert set(FIGURES) <= {p.name for p in out.iterdir()}
+    assert (out / "report.md").read_text().count("| Ours |") == 1
+    sweep = np.load(out / "sweep.npz")
+    assert sweep["recall"].shape == (len(sweep["query_start"]), 11)
+
+
+def test_existing_output_is_never_overwritten(pair_files, tmp_path, capsys):
+    out = tmp_path / "taken"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    status, _, err = run(evaluate_args(pair_files, out), capsys)
+    assert status == 1
+    assert err.count("\n") == 1 and "already exists and is not empty" in err
+    assert (out / "keep.txt").read_text() == "mine"
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_sweep_prints_the_table_and_writes_its_figures(pair_files, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = [
+        "sweep",
+        "--query",
+        pair_files / "query.npy",
+        "--reference",
+        pair_files / "reference.npy",
+        "--tolerance",
+        "2",
+        "--target-recall",
+        "0.6",
+        "--lengths",
+        "1,2,5,9",
+        "--alignment",
+        "trailing",
+        "--out",
+        out,
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    assert "% chunks >= 0.6" in text and "median required length" in text
+    assert {"recall_sweep.png", "required_lengths.png", "sweep.npz"} <= {
+        p.name for p in out.iterdir()
+    }
+    assert np.load(out / "sweep.npz")["lengths"].tolist() == [1, 2, 5, 9]
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (["--query", "missing.npy"], "missing.npy"),
+        (["--ground-truth", "pairs.txt.gz"], "pairs.txt.gz"),
+        (["--target-recall", "1.5"], None),
+        (["--lengths", "3,1"], "strictly increasing"),
+        (["--lengths", "3,5"], "must start at 1"),
+        (["--chunk-size", "5000"], "larger than the query traverse"),
+        (["--tolerance", "2"], "exactly one ground truth"),
+    ],
+)
+def test_errors_are_one_line(pair_files, tmp_path, capsys, change, message):
+    args = evaluate_args(pair_files, tmp_path / "out")
+    for flag, value in zip(change[::2], change[1::2]):
+        position = args.index(flag) if flag in args else None
+        if position is None:
+            args += [flag, value]
+        else:
+            args[position + 1] = value if flag != "--query" else tmp_path / value
+    if message is None:  # argparse's own usage error
+        with pytest.raises(SystemExit) as exit_info:
+            main([str(a) for a in args])
+        assert exit_info.value.code == 2
+        assert "expected a number in (0, 1]" in capsys.readouterr().err
+        return
+    status, _, err = run(args, capsys)
+    assert status == 1
+    assert err.startswith("skvprseq evaluate: error:") and err.count("\n") == 1
+    assert message in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_frame_counts_must_match_the_ground_truth(pair_files, tmp_path, capsys):
+    np.save(tmp_path / "short.npy", np.load(pair_files / "query.npy")[:500])
+    args = evaluate_args(pair_files, tmp_path / "out")
+    args[args.index("--query") + 1] = tmp_path / "short.npy"
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert "ground_truth" in err or "query indices" in err
+
+
+def test_demo_runs_the_whole_protocol(tmp_path, capsys):
+    out = tmp_path / "demo"
+    status, text, err = run(
+        ["demo", "--frames", 1200, "--features", 64, "--out", out, "--no-ablation"], capsys
+    )
+    assert status == 0, err
+    assert "synthetic pair: 1200 frames x 64 features" in text
+    assert "Tuned on the calibration chunks" in text
+    report = json.loads((out / "report.json").read_text())
+    assert [row["name"] for row in report["rows"]] == ROWS
+    assert report["tuning"]["best_params"]
+
+
+@pytest.mark.skipif(not CORRIDOR.is_dir(), reason="the shared corridor data is absent")
+def test_corridor_images_end_to_end(tmp_path, capsys):
+    out = tmp_path / "corridor-report"
+    args = [
+        "evaluate",
+        "--query-images",
+        CORRIDOR / "query",
+        "--reference-images",
+        CORRIDOR / "ref",
+        "--ground-truth",
+        CORRIDOR / "ground_truth_pairs.npy",
+        "--target-recall",
+        "0.6",
+        "--chunk-size",
+        "25",
+        "--step",
+        "2",
+        "--out",
+        out,
+        "--no-progress",
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    report = json.loads((out / "report.json").read_text())
+    assert report["split_sizes"] == {"train": 13, "valid": 9, "test": 22}
+    assert set(FIGURES) <= {p.name for p in out.iterdir()}
+
+
+@pytest.mark.skipif(not CORRIDOR.is_dir(), reason="the shared corridor data is absent")
+def test_pickled_ground_truth_needs_consent(tmp_path, capsys):
+    args = [
+        "sweep",
+        "--similarity",
+        CORRIDOR / "similarity" / "HybridNet.npy",
+        "--ground-truth",
+        CORRIDOR / "ground_truth_new.npy",
+        "--chunk-size",
+        "25",
+        "--out",
+        tmp_path / "out",
+    ]
+    status, _, err = run(args, capsys)
+    assert status == 1 and "pickle" in err and err.count("\n") == 1
+    status, text, err = run([*args, "--allow-pickle"], capsys)
+    assert status == 0, err
+
+
+def test_help_lists_every_command():
+    result = subprocess.run(
+        [sys.executable, "-m", "skvprseq.cli", "--help"], capture_output=True, text=True
+    )
+    assert result.returncode == 0
+    for command in ("demo", "evaluate", "sweep"):
+        assert command in result.stdout
