@@ -182,6 +182,7 @@ def test_corridor_images_end_to_end(tmp_path, capsys):
     ]
     status, text, err = run(args, capsys)
     assert status == 0, err
+    assert "Not tuned: 22 calibration chunks" in text
     report = json.loads((out / "report.json").read_text())
     assert report["split_sizes"] == {"train": 13, "valid": 9, "test": 22}
     assert set(FIGURES) <= {p.name for p in out.iterdir()}
@@ -204,6 +205,7 @@ def test_pickled_ground_truth_needs_consent(tmp_path, capsys):
     assert status == 1 and "pickle" in err and err.count("\n") == 1
     status, text, err = run([*args, "--allow-pickle"], capsys)
     assert status == 0, err
+    assert "43 chunks of 25 frames" in text
 
 
 def test_help_lists_every_command():
