@@ -205,7 +205,7 @@ def test_pickled_ground_truth_needs_consent(tmp_path, capsys):
     assert status == 1 and "pickle" in err and err.count("\n") == 1
     status, text, err = run([*args, "--allow-pickle"], capsys)
     assert status == 0, err
-    assert "43 chunks of 25 frames" in text
+    assert "18 chunks of 25 frames" in text  # step 5 over 111 frames
 
 
 def test_help_lists_every_command():
