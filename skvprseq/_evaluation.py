@@ -30,7 +30,10 @@ from ._validation import DEFAULT_LENGTHS, check_numeric_array, check_target_reca
 from ._variation import AppearanceVariation
 
 ABLATION_NAME = "Ours (no feat. sel.)"
-# Fewer training chunks per fold than this make a search meaningless.
+# Blocked folds of the calibration chunks for tuning: on synthetic routes, 5 folds chose
+# gamma better than 3 (benchmarks/bench_protocol.py); fewer training chunks per fold than
+# MIN_TUNING_CHUNKS make a search meaningless.
+TUNING_FOLDS = 5
 MIN_TUNING_CHUNKS = 20
 # The loss asymmetry decides where on the length/recall trade-off Ours lands.
 DEFAULT_PARAM_GRID = MappingProxyType({"estimator__regress__gamma": (0.01, 0.03, 0.1, 0.3, 1.0)})
@@ -440,7 +443,7 @@ def protocol_from_sweep(
         drives every prediction to the longest length. ``None`` keeps ``estimator``'s own
         parameters (the paper's, by default).
     cv : int, cross-validation generator or None, default=None
-        Folds of the calibration chunks for the search; by default 3 contiguous folds with
+        Folds of the calibration chunks for the search; by default 5 contiguous folds with
         :func:`chunk_gap` chunks left out around each (:class:`BlockedKFold`), so that
         overlapping windows do not leak.
     fractions : tuple of 3 float, default=(0.3, 0.2, 0.5)
@@ -484,13 +487,13 @@ def protocol_from_sweep(
     model = SeqLengthModulator(clone(estimator), target_recall=target_recall, lengths=lengths)
     tuning = None
     if param_grid is not None and cv is None:
-        cv = BlockedKFold(3, gap=chunk_gap(sweep.chunks))
-        smallest_train = len(calibration) - math.ceil(len(calibration) / 3) - 2 * cv.gap
-        if smallest_train < MIN_TUNING_CHUNKS:
+        cv = BlockedKFold(TUNING_FOLDS, gap=chunk_gap(sweep.chunks))
+        test_size = math.ceil(len(calibration) / TUNING_FOLDS)
+        if len(calibration) - test_size - 2 * cv.gap < MIN_TUNING_CHUNKS:
             notes.append(
                 f"Not tuned: {len(calibration)} calibration chunks leave fewer than "
-                f"{MIN_TUNING_CHUNKS} training chunks in 3 blocked folds (gap {cv.gap}); the "
-                "model keeps its own hyperparameters."
+                f"{MIN_TUNING_CHUNKS} training chunks in {TUNING_FOLDS} blocked folds (gap "
+                f"{cv.gap}); the model keeps its own hyperparameters."
             )
             param_grid = None
     if param_grid is not None:

@@ -215,8 +215,8 @@ def test_tuning_picks_the_largest_margin_on_blocked_folds(case):
     assert (
         report.model.get_params()["estimator__regress__alpha"] == best["estimator__regress__alpha"]
     )
-    assert report.tuning["n_splits"] == 3
-    assert "Tuned on the calibration chunks (3 blocked folds" in str(report)
+    assert report.tuning["n_splits"] == 5
+    assert "Tuned on the calibration chunks (5 blocked folds" in str(report)
     assert json.loads(report.to_json())["tuning"]["best_params"] == best
     # The margin of a candidate is the mean over folds of Sects% minus the fixed-length curve
     # at its median length, each fold scored on its own recall table.
@@ -225,7 +225,7 @@ def test_tuning_picks_the_largest_margin_on_blocked_folds(case):
 
     X, Y = windows[:n_calibration], sweep.recall[:n_calibration]
     margins = []
-    for train, test in BlockedKFold(3, gap=chunk_gap(sweep.chunks)).split(Y):
+    for train, test in BlockedKFold(5, gap=chunk_gap(sweep.chunks)).split(Y):
         model = SeqLengthModulator(
             ridge_pipeline().set_params(regress__alpha=best["estimator__regress__alpha"]),
             target_recall=0.7,
