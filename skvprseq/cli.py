@@ -202,7 +202,7 @@ def build_parser():
     )
     world = demo.add_argument_group("synthetic pair")
     world.add_argument(
-        "--frames", type=int, default=4000, metavar="N", help="frames per traverse (4000)"
+        "--frames", type=int, default=6000, metavar="N", help="frames per traverse (6000)"
     )
     world.add_argument(
         "--features", type=int, default=1024, metavar="N", help="descriptor size (1024)"
