@@ -622,10 +622,14 @@ def paper_protocol(
     --------
     >>> from skvprseq import paper_protocol
     >>> from skvprseq.datasets import make_traverse_pair
-    >>> pair = make_traverse_pair(n_frames=1500, n_features=256, random_state=0)
+    >>> pair = make_traverse_pair(n_frames=1200, n_features=64, random_state=0)
     >>> report = paper_protocol(pair.query, pair.reference, pair.ground_truth,
-    ...                         target_recall=0.7, ablation=False)  # doctest: +SKIP
-    >>> print(report)  # doctest: +SKIP
+    ...                         target_recall=0.7, param_grid=None, ablation=False,
+    ...                         progress=False)
+    >>> [row.name for row in report.rows]
+    ['No Seq', 'Ours', 'Fixed (Train Len)', 'Fixed (Match Len)', 'Fixed (Match Sects)']
+    >>> report.split_sizes
+    {'train': 67, 'valid': 46, 'test': 113}
     """
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     n_query = len(similarity) if query is None and similarity is not None else None
