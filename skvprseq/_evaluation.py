@@ -140,7 +140,7 @@ class ProtocolReport:
     tuning: dict | None = None
 
     def row(self, name):
-        """The row called ``name`` (of :attr:`rows` or :attr:`ablation`)."""
+        """The row called ``name`` (of ``rows`` or ``ablation``)."""
         for row in (*self.rows, *(self.ablation or ())):
             if row.name == name:
                 return row

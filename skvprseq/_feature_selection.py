@@ -39,11 +39,11 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
 
     Attributes
     ----------
-    scores_ : ndarray of float64, shape (n_features_in_,)
+    scores_ : ndarray of float64, shape (``n_features_in_``,)
         AMI between each binned feature and ``y``.
     n_features_in_ : int
         Number of features seen in :meth:`fit`.
-    feature_names_in_ : ndarray of str, shape (n_features_in_,)
+    feature_names_in_ : ndarray of str, shape (``n_features_in_``,)
         Names of the features seen in :meth:`fit`, when ``X`` has string column names.
 
     See Also
@@ -68,12 +68,13 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
     routine, and a warning per fit would bury the ones that matter in a grid search.
 
     .. warning::
-        ``n_bins=None`` reproduces the authors' behaviour and is degenerate. Continuous
-        features take a different value in every chunk, so each feature splits the chunks
-        into singletons: the mutual information is ``H(y)`` for every feature whatever its
-        relation to ``y``, the mutual information expected by chance is ``H(y)`` as well, and
-        the chance correction leaves every score at ~0 (rounding noise). No feature passes any
-        positive ``alpha`` and the one kept is picked by that noise.
+        ``n_bins=None`` reproduces the authors' behaviour and is degenerate. A continuous
+        feature takes a different value in every chunk, so it splits the chunks into
+        singletons: the mutual information is ``H(y)`` whatever its relation to ``y``, the
+        mutual information expected by chance is ``H(y)`` as well, and the chance correction
+        leaves its score at ~0 (rounding noise). Only features that repeat values (e.g. a
+        ReLU output that stays at zero over whole windows) score above 0, and then through
+        their ties, not through how they vary with ``y``.
 
     Examples
     --------

@@ -169,7 +169,7 @@ class RecallSweepDisplay:
     Attributes
     ----------
     lines_ : matplotlib.collections.LineCollection
-        The chunks' lines (those of :attr:`shown_`).
+        The chunks' lines (those of ``shown_``).
     shown_ : ndarray of int
         Rows of ``recall`` drawn: all of them, or ``max_lines`` evenly spaced along the route.
     mean_line_ : matplotlib.lines.Line2D
@@ -934,7 +934,7 @@ class LengthProfileDisplay:
         One rectangle per chunk.
     target_line_ : matplotlib.lines.Line2D or None
     required_line_ : matplotlib.lines.Line2D or None
-        The required lengths, on :attr:`ax2_`.
+        The required lengths, on ``ax2_``.
     ax2_ : matplotlib.axes.Axes or None
         The second y axis (lengths), when the required lengths are drawn.
     colorbar_ : matplotlib.colorbar.Colorbar

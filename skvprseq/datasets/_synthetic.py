@@ -388,7 +388,10 @@ def make_traverse_pair(
     tolerance : int, default=2
         Frames either side of the aligned reference that count as a correct match.
     random_state : int, RandomState instance or None, default=None
-        Seed of the route, the reference and the query.
+        Seed of the route, the reference and the query. The seed also draws which latent
+        scenery process each feature shows, so two seeds give two routes seen through two
+        different "feature extractors"; for a model that transfers, vary ``difficulty``
+        (the query conditions) on one seed.
 
     Returns
     -------
