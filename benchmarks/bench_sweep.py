@@ -101,6 +101,17 @@ def nordland(repeat):
     sweep, t_band = timed(
         sv.sequence_sweep, query, reference, ground_truth, chunks, progress=False, repeat=repeat
     )
+    threaded, t_threads = timed(
+        sv.sequence_sweep,
+        query,
+        reference,
+        ground_truth,
+        chunks,
+        n_jobs=-1,
+        progress=False,
+        repeat=repeat,
+    )
+    assert np.array_equal(threaded.recall, sweep.recall)
     _, peak = peak_allocated(
         sv.sequence_sweep, query, reference, ground_truth, chunks, progress=False
     )
@@ -111,7 +122,8 @@ def nordland(repeat):
     print(f"  banded sweep      {t_band:7.3f} s  peak allocated {peak / MiB:.1f} MiB")
     print(f"                              (inputs {inputs:.0f} MiB)")
     print(f"  full-matrix sweep {t_full:7.3f} s  (similarity matrix alone {matrix:.0f} MiB)")
-    print(f"  speed-up          {t_full / t_band:7.1f}x")
+    print(f"  banded, n_jobs=-1 {t_threads:7.3f} s  (one thread per core, same recall)")
+    print(f"  speed-up          {t_full / t_band:7.1f}x  (n_jobs=-1: {t_full / t_threads:.1f}x)")
     print(
         f"  recall tables: max difference {differ.max():.4f}, "
         f"cells that differ {(differ > 0).mean():.3%} (float32 near-ties)"

@@ -609,8 +609,10 @@ def paper_protocol(
         Window geometry, see :func:`make_chunks`.
     lengths, metric, alignment, similarity
         Sweep settings, see :func:`sequence_sweep`.
-    estimator, param_grid, cv, fractions, ablation, random_state, n_jobs, name
+    estimator, param_grid, cv, fractions, ablation, random_state, name
         See :func:`protocol_from_sweep`.
+    n_jobs : int, optional
+        Parallel threads for the sweep and parallel fits for the tuning.
     progress : bool, optional
         Progress bars for the sweep and training; by default only on a terminal.
 
@@ -648,6 +650,7 @@ def paper_protocol(
         metric=metric,
         alignment=alignment,
         similarity=similarity,
+        n_jobs=n_jobs,
         progress=progress,
     )
     return protocol_from_sweep(

@@ -1,8 +1,11 @@
 """The sequence-length sweep: Recall@1 of every chunk at every length, and the lengths required."""
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
+from joblib import Parallel, delayed, effective_n_jobs
+from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from ._chunks import Chunks
@@ -174,6 +177,7 @@ def sequence_sweep(
     alignment="centered",
     similarity=None,
     block_size=None,
+    n_jobs=None,
     progress=None,
 ):
     """Recall@1 of every chunk at every sequence length.
@@ -212,6 +216,10 @@ def sequence_sweep(
         Precomputed frame similarities (higher is better), used instead of ``metric``.
     block_size : int, optional
         Chunks per block. By default about 32 MiB of candidate scores per block.
+    n_jobs : int, optional
+        Blocks computed in parallel threads (joblib's convention: None is 1, -1 all cores);
+        each block's matrix products then use one BLAS thread. Memory grows with the number
+        of blocks in flight.
     progress : bool, optional
         Show a progress bar. By default, only when the output is a terminal.
 
@@ -240,6 +248,8 @@ def sequence_sweep(
         raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
     if block_size is not None:
         block_size = check_int(block_size, "block_size", minimum=1)
+    if n_jobs is not None and check_int(n_jobs, "n_jobs") == 0:
+        raise ValueError("n_jobs must be a non-zero integer or None (-1: every core), got 0")
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
         raise TypeError(f"progress must be True, False or None, got {progress!r}")
     source = _similarity_source(query, reference, similarity, chunks, metric)
@@ -256,8 +266,6 @@ def sequence_sweep(
     order = np.argsort(chunks.query_start, kind="stable")
     query_start = chunks.query_start[order]
     lag = chunks.reference_start[order] - query_start
-    recall = np.empty((len(chunks), len(lengths)), dtype=np.float64)
-    queries = np.arange(query_size)
     blocks = plan_blocks(
         query_start,
         chunks.reference_start[order],
@@ -266,32 +274,44 @@ def sequence_sweep(
         max_chunks=block_size,
         max_width=2 * (query_size + reference_size - 1),
     )
-    with tqdm(
-        total=len(chunks),
-        desc="sweep",
-        unit="chunk",
-        disable=None if progress is None else not progress,
-    ) as bar:
-        for first, stop in blocks:
-            starts, lags = query_start[first:stop], lag[first:stop]
-            candidate_lo, candidate_hi = int(starts[0]), int(starts[-1]) + query_size
-            d0 = int(lags.min()) - (query_size - 1)
-            width = int(lags.max()) - int(lags.min()) + query_size + reference_size - 1
-            lo = max(0, candidate_lo - behind)
-            hi = min(chunks.n_query, candidate_hi + ahead)
 
-            band = source.band(lo, hi, d0, width)
-            valid = valid_cells(lo, hi, d0, width, chunks.n_reference)
-            scores = sequence_scores(
-                band, valid, candidate_lo - lo, candidate_hi - candidate_lo, offsets
-            )
-            row_offset, col_offset = starts - candidate_lo, lags - d0
-            best = window_argmax(scores, row_offset, col_offset, query_size, reference_size)
+    def block_recall(first, stop):
+        starts, lags = query_start[first:stop], lag[first:stop]
+        candidate_lo, candidate_hi = int(starts[0]), int(starts[-1]) + query_size
+        d0 = int(lags.min()) - (query_size - 1)
+        width = int(lags.max()) - int(lags.min()) + query_size + reference_size - 1
+        lo = max(0, candidate_lo - behind)
+        hi = min(chunks.n_query, candidate_hi + ahead)
 
-            correct = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width)
-            rows = row_offset[:, None] + queries
-            cols = col_offset[:, None] + best - queries
-            recall[order[first:stop]] = correct[rows, cols].mean(axis=-1).T
+        band = source.band(lo, hi, d0, width)
+        valid = valid_cells(lo, hi, d0, width, chunks.n_reference)
+        scores = sequence_scores(
+            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, offsets
+        )
+        row_offset, col_offset = starts - candidate_lo, lags - d0
+        best = window_argmax(scores, row_offset, col_offset, query_size, reference_size)
+
+        correct = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width)
+        queries = np.arange(query_size)
+        rows = row_offset[:, None] + queries
+        cols = col_offset[:, None] + best - queries
+        return first, stop, correct[rows, cols].mean(axis=-1).T
+
+    recall = np.empty((len(chunks), len(lengths)), dtype=np.float64)
+    n_workers = effective_n_jobs(n_jobs)
+    disable = None if progress is None else not progress
+    # One BLAS thread per worker: the workers already keep the cores busy.
+    with (
+        tqdm(total=len(chunks), desc="sweep", unit="chunk", disable=disable) as bar,
+        threadpool_limits(1, user_api="blas") if n_workers > 1 else nullcontext(),
+    ):
+        if n_workers == 1:
+            results = (block_recall(first, stop) for first, stop in blocks)
+        else:
+            parallel = Parallel(n_workers, prefer="threads", return_as="generator_unordered")
+            results = parallel(delayed(block_recall)(first, stop) for first, stop in blocks)
+        for first, stop, block in results:
+            recall[order[first:stop]] = block
             bar.update(stop - first)
     return SweepResult(
         recall, lengths, chunks, metric if similarity is None else "precomputed", alignment

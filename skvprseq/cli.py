@@ -96,7 +96,7 @@ def _add_sweep_options(parser):
 
 
 def _add_output_options(parser, command):
-    group = parser.add_argument_group("output")
+    group = parser.add_argument_group("output and execution")
     group.add_argument(
         "--out",
         type=Path,
@@ -106,6 +106,12 @@ def _add_output_options(parser, command):
     )
     group.add_argument(
         "--no-progress", action="store_true", help="hide the progress bars (shown on a terminal)"
+    )
+    group.add_argument(
+        "--n-jobs",
+        type=int,
+        metavar="N",
+        help="parallel threads for the sweep and fits while tuning; -1: every core (default: 1)",
     )
 
 
@@ -179,9 +185,6 @@ def _add_model_options(parser):
     )
     group.add_argument(
         "--no-ablation", action="store_true", help="skip Ours without feature selection"
-    )
-    group.add_argument(
-        "--n-jobs", type=int, metavar="N", help="parallel fits while tuning (default: 1)"
     )
 
 
@@ -369,6 +372,7 @@ def _sweep(args, query, reference, similarity, ground_truth, n_query, n_referenc
         metric=args.metric,
         alignment=args.alignment,
         similarity=similarity,
+        n_jobs=args.n_jobs,
         progress=False if args.no_progress else None,
     )
 

@@ -173,6 +173,22 @@ def test_block_size_and_chunk_order_do_not_change_results():
     np.testing.assert_array_equal(shuffled.recall, whole.recall[order])
 
 
+def test_parallel_blocks_give_the_same_recall():
+    query, reference = noisy_route(400, 400, 8, seed=9, noise=1.5)
+    ground_truth = ground_truth_from_tolerance(400, tolerance=2)
+    chunks = make_chunks(400, size=30, step=5)
+    serial = sequence_sweep(query, reference, ground_truth, chunks, block_size=7)
+    for n_jobs in (2, -1):
+        parallel = sequence_sweep(
+            query, reference, ground_truth, chunks, block_size=7, n_jobs=n_jobs
+        )
+        np.testing.assert_array_equal(parallel.recall, serial.recall)
+    with pytest.raises(ValueError, match="n_jobs must be a non-zero integer"):
+        sequence_sweep(query, reference, ground_truth, chunks, n_jobs=0)
+    with pytest.raises(TypeError, match="n_jobs must be an integer"):
+        sequence_sweep(query, reference, ground_truth, chunks, n_jobs=1.5)
+
+
 def test_memory_mapped_descriptors(tmp_path):
     query, reference = noisy_route(200, 200, 8, seed=6)
     np.save(tmp_path / "query.npy", query)
