@@ -4,7 +4,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
-from joblib import Parallel, delayed, effective_n_jobs
+from joblib import Parallel, cpu_count, delayed
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
@@ -217,9 +217,9 @@ def sequence_sweep(
     block_size : int, optional
         Chunks per block. By default about 32 MiB of candidate scores per block.
     n_jobs : int, optional
-        Blocks computed in parallel threads (joblib's convention: None is 1, -1 all cores);
-        each block's matrix products then use one BLAS thread. Memory grows with the number
-        of blocks in flight.
+        Blocks computed in parallel threads of this process (joblib's convention: None is 1,
+        -1 every core), whatever joblib backend is active; each block's matrix products then
+        use one BLAS thread. Memory grows with the number of blocks in flight.
     progress : bool, optional
         Show a progress bar. By default, only when the output is a terminal.
 
@@ -298,7 +298,12 @@ def sequence_sweep(
         return first, stop, correct[rows, cols].mean(axis=-1).T
 
     recall = np.empty((len(chunks), len(lengths)), dtype=np.float64)
-    n_workers = effective_n_jobs(n_jobs)
+    # Threads of this process, whatever joblib backend is active: the blocks share the
+    # inputs in memory, which a process or Dask backend would have to ship.
+    if n_jobs is None:
+        n_workers = 1
+    else:
+        n_workers = n_jobs if n_jobs > 0 else max(1, cpu_count() + 1 + n_jobs)
     disable = None if progress is None else not progress
     # One BLAS thread per worker: the workers already keep the cores busy.
     with (
@@ -308,7 +313,7 @@ def sequence_sweep(
         if n_workers == 1:
             results = (block_recall(first, stop) for first, stop in blocks)
         else:
-            parallel = Parallel(n_workers, prefer="threads", return_as="generator_unordered")
+            parallel = Parallel(n_workers, backend="threading", return_as="generator_unordered")
             results = parallel(delayed(block_recall)(first, stop) for first, stop in blocks)
         for first, stop, block in results:
             recall[order[first:stop]] = block
