@@ -158,7 +158,7 @@ class _Reader:
         return net
 
 
-def save_modulator(modulator, path):
+def save_modulator(modulator, path, *, overwrite=False):
     """Save a fitted modulator to a directory, without pickle.
 
     The directory receives ``modulator.json`` (classes, parameters and fitted scalars such
@@ -179,7 +179,9 @@ def save_modulator(modulator, path):
     modulator : SeqLengthModulator or FixedSeqLength
         Fitted.
     path : str or path-like
-        Directory, created if needed; existing files of the same names are overwritten.
+        Directory, created if needed. It must be empty, unless ``overwrite``.
+    overwrite : bool, default=False
+        Replace the files of an earlier save (and any files of the same names) in ``path``.
 
     Returns
     -------
@@ -214,6 +216,15 @@ def save_modulator(modulator, path):
         )
     check_is_fitted(modulator)
     directory = Path(path)
+    if (
+        directory.exists()
+        and not overwrite
+        and (not directory.is_dir() or any(directory.iterdir()))
+    ):
+        raise FileExistsError(
+            f"{directory} exists and is not an empty directory; choose another path, or pass "
+            "overwrite=True to replace an earlier save"
+        )
     directory.mkdir(parents=True, exist_ok=True)
     writer = _Writer(directory)
     manifest = {

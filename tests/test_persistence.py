@@ -139,3 +139,18 @@ def test_load_rejects_foreign_files(tmp_path):
         load_modulator(directory)
     with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
         load_modulator(tmp_path / "missing")
+
+
+def test_an_existing_directory_is_not_overwritten_unless_asked(tmp_path):
+    fixed = FixedSeqLength(target_recall=0.5).fit([0, 0], np.full((2, 11), 0.6))
+    folder = tmp_path / "model"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="not an empty directory"):
+        save_modulator(fixed, folder)
+    assert [p.name for p in folder.iterdir()] == ["notes.txt"]
+    save_modulator(fixed, tmp_path / "saved")
+    with pytest.raises(FileExistsError):
+        save_modulator(fixed, tmp_path / "saved")
+    assert load_modulator(save_modulator(fixed, tmp_path / "saved", overwrite=True)).length_ == 1
+    assert (folder / "notes.txt").read_text() == "mine"
