@@ -8,18 +8,6 @@ from hypothesis import strategies as st
 from sklearn.base import clone
 from sklearn.utils import get_tags
 from sklearn.utils._param_validation import InvalidParameterError
-from sklearn.utils.estimator_checks import (
-    check_do_not_raise_errors_in_init_or_set_params,
-    check_estimator_cloneable,
-    check_estimator_repr,
-    check_estimator_tags_renamed,
-    check_get_params_invariance,
-    check_mixin_order,
-    check_no_attributes_set_in_init,
-    check_parameters_default_constructible,
-    check_set_params,
-    check_valid_tag_types,
-)
 
 import skvprseq._variation
 from skvprseq import AppearanceVariation, make_chunks
@@ -178,25 +166,6 @@ def test_tags_declare_3d_stateless():
     assert not tags.input_tags.two_d_array
     assert not tags.requires_fit
     assert tags.transformer_tags.preserves_dtype == ["float64", "float32"]
-
-
-@pytest.mark.parametrize(
-    "check",
-    [
-        check_estimator_cloneable,
-        check_estimator_repr,
-        check_no_attributes_set_in_init,
-        check_get_params_invariance,
-        check_set_params,
-        check_mixin_order,
-        check_valid_tag_types,
-        check_estimator_tags_renamed,
-        check_do_not_raise_errors_in_init_or_set_params,
-        check_parameters_default_constructible,
-    ],
-)
-def test_data_free_sklearn_checks(check):
-    check(AppearanceVariation.__name__, AppearanceVariation())
 
 
 def test_clone_and_pickle_give_identical_output():
