@@ -8,7 +8,7 @@ try:
     import matplotlib
 except ImportError:
     # The plotting doctests need matplotlib, an optional dependency.
-    collect_ignore = ["skvprseq/plotting.py"]
+    collect_ignore = ["skvprseq/plotting"]
 else:
     matplotlib.use("Agg")
 

@@ -4,8 +4,6 @@ import numbers
 
 import numpy as np
 
-DEFAULT_LENGTHS = tuple(range(1, 22, 2))
-
 
 def check_int(value, name, *, minimum=None):
     """Return ``value`` as a Python int, rejecting bools, floats and values below ``minimum``."""
@@ -107,3 +105,25 @@ def check_recall_table(recall, lengths, name="Y"):
     if recall.size and (recall.min() < 0 or recall.max() > 1):
         raise ValueError(f"{name} must hold recall values in [0, 1]")
     return recall
+
+
+def n_samples(X, name="X"):
+    """Number of entries along the first axis of an array, or of a sequence (chunk windows)."""
+    shape = getattr(X, "shape", None)
+    if shape is not None:
+        if len(shape) == 0:
+            raise TypeError(f"{name} must be an array or a sequence, got a 0-D array")
+        return int(shape[0])
+    if isinstance(X, (str, bytes)) or not hasattr(X, "__len__"):
+        raise TypeError(f"{name} must be an array or a sequence, got {type(X).__name__}")
+    return len(X)
+
+
+def read_only(values, dtype=None):
+    """A read-only copy of ``values``, for the fields of frozen result objects.
+
+    A copy, so that neither the result nor the caller can change the other's array.
+    """
+    array = np.array(values, dtype=dtype)
+    array.setflags(write=False)
+    return array

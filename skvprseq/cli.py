@@ -9,11 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._chunks import make_chunks
-from ._evaluation import DEFAULT_PARAM_GRID, protocol_from_sweep
-from ._ground_truth import ground_truth_from_tolerance
-from ._sweep import sequence_sweep
-from ._validation import DEFAULT_LENGTHS
+from .engine import DEFAULT_LENGTHS, ground_truth_from_tolerance, make_chunks, sequence_sweep
+from .evaluation import paper_protocol
 
 FIGURES = {
     "recall_sweep.png": "recall vs sequence length per chunk (paper Fig. 2a)",
@@ -225,6 +222,7 @@ def build_parser():
         metavar="T",
         help="target Recall@1 (default: the pair's recommended target for the difficulty)",
     )
+    _add_sweep_options(demo)
     _add_model_options(demo)
     _add_output_options(demo, "demo")
 
@@ -287,7 +285,7 @@ def _descriptors(args, which):
     if path is not None and images is not None:
         raise CommandError(f"give --{which} or --{which}-images, not both")
     if images is not None:
-        from ._descriptors import PatchNormalizedThumbnail
+        from .datasets._descriptors import PatchNormalizedThumbnail
 
         return PatchNormalizedThumbnail().fit_transform(load_image_folder(images))
     if path is not None:
@@ -355,6 +353,10 @@ def _ground_truth(args, n_query, n_reference):
     return truth
 
 
+def _progress(args):
+    return False if args.no_progress else None
+
+
 def _sweep(args, query, reference, similarity, ground_truth, n_query, n_reference):
     chunks = make_chunks(
         n_query,
@@ -373,7 +375,31 @@ def _sweep(args, query, reference, similarity, ground_truth, n_query, n_referenc
         alignment=args.alignment,
         similarity=similarity,
         n_jobs=args.n_jobs,
-        progress=False if args.no_progress else None,
+        progress=_progress(args),
+    )
+
+
+def _protocol(args, query, reference, ground_truth, *, target_recall, similarity=None, name=""):
+    """The paper's protocol with the command line's options."""
+    options = {} if not args.no_tune else {"param_grid": None}
+    return paper_protocol(
+        query,
+        reference,
+        ground_truth,
+        target_recall=target_recall,
+        chunk_size=args.chunk_size,
+        step=args.step,
+        ref_scale=args.ref_scale,
+        lengths=args.lengths,
+        metric=args.metric,
+        alignment=args.alignment,
+        similarity=similarity,
+        ablation=not args.no_ablation,
+        random_state=args.seed,
+        n_jobs=args.n_jobs,
+        progress=_progress(args),
+        name=name,
+        **options,
     )
 
 
@@ -409,8 +435,10 @@ def _figures(out, sweep, target_recall, report=None):
             sweep, target_recall=target_recall
         )
     if report is not None:
-        if "select" in report.model.estimator_.named_steps:
+        try:
             displays["ami_scores.png"] = plotting.AMIScoresDisplay.from_estimator(report.model)
+        except TypeError:
+            pass  # the model has no feature selection
         displays["operating_curve.png"] = plotting.OperatingCurveDisplay.from_report(report)
         displays["length_profile.png"] = plotting.LengthProfileDisplay.from_report(report)
     for name, display in displays.items():
@@ -419,27 +447,16 @@ def _figures(out, sweep, target_recall, report=None):
     return list(displays)
 
 
-def _protocol(args, out, sweep, reference, name):
-    report = protocol_from_sweep(
-        sweep,
-        sweep.chunks.reference_windows(reference),
-        target_recall=args.target_recall,
-        ablation=not args.no_ablation,
-        param_grid=None if args.no_tune else DEFAULT_PARAM_GRID,
-        random_state=args.seed,
-        n_jobs=args.n_jobs,
-        progress=False if args.no_progress else None,
-        name=name,
-    )
+def _write_report(out, report):
     out.mkdir(parents=True, exist_ok=True)
     report.to_json(out / "report.json")
     (out / "report.md").write_text(report.to_markdown(), encoding="utf-8")
-    _save_sweep(out, sweep)
+    _save_sweep(out, report.sweep)
     written = [
         "report.json",
         "report.md",
         "sweep.npz",
-        *_figures(out, sweep, args.target_recall, report),
+        *_figures(out, report.sweep, report.target_recall, report),
     ]
     print(report)
     print(f"\nwrote {', '.join(written)} to {out}/")
@@ -456,25 +473,35 @@ def _run_demo(args):
         difficulty=args.difficulty,
         random_state=args.pair_seed,
     )
-    if args.target_recall is None:
-        args.target_recall = pair.recommended_target_recall
-    args.chunk_size, args.step, args.ref_scale = 75, 5, 1.0
-    args.lengths, args.metric, args.alignment = list(DEFAULT_LENGTHS), "cosine", "centered"
+    target_recall = args.target_recall or pair.recommended_target_recall
     print(
         f"synthetic pair: {args.frames} frames x {args.features} features, {args.difficulty} "
-        f"conditions, seed {args.pair_seed}; target Recall@1 {args.target_recall:g}"
+        f"conditions, seed {args.pair_seed}; target Recall@1 {target_recall:g}"
     )
-    n = args.frames
-    sweep = _sweep(args, pair.query, pair.reference, None, pair.ground_truth, n, n)
-    return _protocol(args, out, sweep, pair.reference, f"synthetic pair ({args.difficulty})")
+    report = _protocol(
+        args,
+        pair.query,
+        pair.reference,
+        pair.ground_truth,
+        target_recall=target_recall,
+        name=f"synthetic pair ({args.difficulty})",
+    )
+    return _write_report(out, report)
 
 
 def _run_evaluate(args):
     out = _output_folder(args.out, "evaluate")
     query, reference, similarity, n_query, n_reference = _traverses(args, need_reference=True)
     ground_truth = _ground_truth(args, n_query, n_reference)
-    sweep = _sweep(args, query, reference, similarity, ground_truth, n_query, n_reference)
-    return _protocol(args, out, sweep, reference, "")
+    report = _protocol(
+        args,
+        query,
+        reference,
+        ground_truth,
+        target_recall=args.target_recall,
+        similarity=similarity,
+    )
+    return _write_report(out, report)
 
 
 def _run_sweep(args):

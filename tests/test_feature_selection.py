@@ -12,7 +12,7 @@ from sklearn.utils._param_validation import InvalidParameterError
 from sklearn.utils.estimator_checks import check_estimator
 
 from skvprseq import AMIFeatureSelector
-from skvprseq._feature_selection import _adjusted_mutual_info_scores, _quantile_codes
+from skvprseq.model._ami import _adjusted_mutual_info_scores, _quantile_codes
 
 
 def reference_codes(X, n_bins):

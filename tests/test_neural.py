@@ -228,22 +228,16 @@ def test_defaults_learn_where_the_papers_training_values_do_not():
     assert np.mean(paper.fit(X[:600], y[:600]).predict(X[600:]) < y[600:]) > 0.8
 
 
-def test_verbose_prints_the_epoch_table(capsys):
+def test_progress_is_an_epoch_bar_that_keeps_the_net_picklable(capsys):
     X, y = _data()
-    SeqLengthRegressor(**SMALL, verbose=2, random_state=0).fit(X, y)
-    assert "valid_loss" in capsys.readouterr().out
-    SeqLengthRegressor(**SMALL, random_state=0).fit(X, y)
-    assert capsys.readouterr() == ("", "")
-
-
-def test_verbose_one_is_an_epoch_progress_bar_that_keeps_the_net_picklable(capsys):
-    X, y = _data()
-    regressor = SeqLengthRegressor(**SMALL, verbose=1, random_state=0).fit(X, y)
+    regressor = SeqLengthRegressor(**SMALL, progress=True, random_state=0).fit(X, y)
     assert "progress" in dict(regressor.net_.callbacks_)
     # Off a terminal the bar stays hidden, and nothing is printed.
     assert capsys.readouterr() == ("", "")
     restored = pickle.loads(pickle.dumps(regressor))
     np.testing.assert_array_equal(restored.predict(X), regressor.predict(X))
+    quiet = SeqLengthRegressor(**SMALL, random_state=0).fit(X, y)
+    assert "progress" not in dict(quiet.net_.callbacks_)
 
 
 @pytest.mark.parametrize(

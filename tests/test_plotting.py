@@ -390,7 +390,7 @@ def test_operating_curve_from_report_without_ablation():
 
 
 def test_operating_curve_and_profile_from_a_real_report():
-    evaluation = pytest.importorskip("skvprseq._evaluation")
+    evaluation = pytest.importorskip("skvprseq.evaluation._protocol")
     stand_in = report_stand_in("flat")
     names = ("No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)")
     row = evaluation.ReportRow

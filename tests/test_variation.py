@@ -9,7 +9,7 @@ from sklearn.base import clone
 from sklearn.utils import get_tags
 from sklearn.utils._param_validation import InvalidParameterError
 
-import skvprseq._variation
+import skvprseq.model._variation
 from skvprseq import AppearanceVariation, make_chunks
 
 
@@ -89,7 +89,7 @@ def test_memory_mapped_npy_in_blocks(tmp_path, monkeypatch):
     chunks = make_chunks(200, size=20, step=5)
     windows = chunks.reference_windows(mapped)
     # A block of 3 windows at a time: many blocks, and a short last one.
-    monkeypatch.setattr(skvprseq._variation, "_BLOCK_ELEMENTS", 3 * 20 * 8)
+    monkeypatch.setattr(skvprseq.model._variation, "_BLOCK_ELEMENTS", 3 * 20 * 8)
     out = AppearanceVariation().fit_transform(windows)
     expected = literal_all([reference[s : s + 20] for s in chunks.reference_start])
     np.testing.assert_allclose(out, expected, rtol=1e-6)

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._ground_truth import as_ground_truth, ground_truth_from_positions
+from .._optional import import_optional
+from ..engine._ground_truth import as_ground_truth, ground_truth_from_positions
 
 DESCRIPTOR_EXTENSIONS = (".npy", ".npz", ".mat", ".h5", ".hdf5")
 GROUND_TRUTH_EXTENSIONS = (".npy", ".npz", ".mat", ".csv", ".txt")
@@ -19,14 +20,6 @@ IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".ppm", ".
 # WGS84 ellipsoid, for turning latitude and longitude into metric coordinates.
 WGS84_A = 6378137.0
 WGS84_E2 = 6.69437999014e-3
-
-
-def _import_h5py(path):
-    try:
-        import h5py
-    except ImportError as error:
-        raise ImportError(f'reading {path} needs h5py: pip install "skvprseq[io]"') from error
-    return h5py
 
 
 def _existing_file(path):
@@ -116,7 +109,7 @@ def _hdf5_datasets(h5py, group):
 
 
 def _read_hdf5(path, key, mmap, matlab):
-    h5py = _import_h5py(path)
+    h5py = import_optional("h5py", f"reading {path}")
     try:
         handle = h5py.File(path, "r")
     except OSError as error:
@@ -469,16 +462,6 @@ def _natural_key(name):
     return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", name)]
 
 
-def _import_pillow(path):
-    try:
-        from PIL import Image
-    except ImportError as error:
-        raise ImportError(
-            f'reading images in {path} needs Pillow: pip install "skvprseq[io]"'
-        ) from error
-    return Image
-
-
 def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
     """Load every image of a folder, in traverse order, as one uint8 array.
 
@@ -521,7 +504,7 @@ def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
     )
     if not files:
         raise ValueError(f"{folder} holds no images with extensions {', '.join(sorted(wanted))}")
-    Image = _import_pillow(folder)
+    Image = import_optional("PIL.Image", f"reading the images in {folder}")
     sizes, gray = [], True
     for file in files:
         try:

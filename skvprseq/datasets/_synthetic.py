@@ -7,8 +7,8 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 from sklearn.utils import check_random_state
 
-from .._ground_truth import ground_truth_from_tolerance
 from .._validation import check_int, check_real
+from ..engine._ground_truth import ground_truth_from_tolerance
 
 # The descriptor is a flattened ``channels x rows x columns`` feature map, as a CNN layer's.
 GRID_ROWS, GRID_COLUMNS = 4, 8

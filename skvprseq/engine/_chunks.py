@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-from ._validation import check_int, check_numeric_array, check_real
+from .._validation import check_int, check_numeric_array, check_real, read_only
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,9 +45,7 @@ class Chunks:
 
     def __post_init__(self):
         for name in ("query_start", "reference_start"):
-            starts = np.array(getattr(self, name), dtype=np.int64)
-            starts.setflags(write=False)
-            object.__setattr__(self, name, starts)
+            object.__setattr__(self, name, read_only(getattr(self, name), np.int64))
 
     def __len__(self):
         return len(self.query_start)

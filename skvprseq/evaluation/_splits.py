@@ -4,10 +4,9 @@ import math
 
 import numpy as np
 from sklearn.model_selection import BaseCrossValidator
-from sklearn.utils.validation import _num_samples
 
-from ._chunks import Chunks
-from ._validation import check_int, check_real
+from .._validation import check_int, check_real, n_samples
+from ..engine._chunks import Chunks
 
 # Fractions such as 0.3 * 1170 land a hair below an integer in floating point
 # (350.99999999999994); the split must still give the paper's 351.
@@ -155,20 +154,18 @@ class BlockedKFold(BaseCrossValidator):
         train, test : ndarray of int64
         """
         n_splits, gap = self._check_params()
-        n_samples = _num_samples(X)
-        if n_splits > n_samples:
-            raise ValueError(
-                f"n_splits={n_splits} is larger than the number of samples ({n_samples})"
-            )
-        sizes = np.full(n_splits, n_samples // n_splits, dtype=np.int64)
-        sizes[: n_samples % n_splits] += 1
+        n_rows = n_samples(X)
+        if n_splits > n_rows:
+            raise ValueError(f"n_splits={n_splits} is larger than the number of samples ({n_rows})")
+        sizes = np.full(n_splits, n_rows // n_splits, dtype=np.int64)
+        sizes[: n_rows % n_splits] += 1
         stops = np.cumsum(sizes)
-        indices = np.arange(n_samples, dtype=np.int64)
+        indices = np.arange(n_rows, dtype=np.int64)
         for start, stop in zip(stops - sizes, stops):
             train = np.concatenate([indices[: max(start - gap, 0)], indices[stop + gap :]])
             if train.size == 0:
                 raise ValueError(
                     f"gap={gap} leaves no training chunks around the test block "
-                    f"[{start}, {stop}) of {n_samples}; use a smaller gap or fewer splits"
+                    f"[{start}, {stop}) of {n_rows}; use a smaller gap or fewer splits"
                 )
             yield train, indices[start:stop]

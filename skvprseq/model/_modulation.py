@@ -5,18 +5,17 @@ import copy
 from numbers import Integral, Real
 
 import numpy as np
-from sklearn.base import BaseEstimator, MetaEstimatorMixin, _fit_context, clone
+from sklearn.base import BaseEstimator, MetaEstimatorMixin, clone
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils import get_tags
-from sklearn.utils._param_validation import HasMethods, Interval
-from sklearn.utils.validation import _num_samples, check_is_fitted
+from sklearn.utils.validation import check_is_fitted
 
-from ._feature_selection import AMIFeatureSelector
-from ._metrics import sects_score
-from ._neural import SeqLengthRegressor
-from ._sweep import required_lengths
-from ._validation import DEFAULT_LENGTHS, check_lengths, check_recall_table
+from .._compat import HasMethods, Interval, _fit_context
+from .._validation import check_lengths, check_recall_table, n_samples
+from ..engine._grid import DEFAULT_LENGTHS, _required_columns, _sects, grid_columns, snap_to_grid
+from ._ami import AMIFeatureSelector
+from ._tree import find_estimator
 from ._variation import AppearanceVariation
 
 
@@ -47,6 +46,9 @@ def paper_pipeline(**params):
     >>> pipeline.get_params()["select__alpha"]
     0.1
     """
+    # torch loads here, when a model is built, not when skvprseq is imported.
+    from ._neural import SeqLengthRegressor
+
     pipeline = Pipeline(
         [
             ("variation", AppearanceVariation()),
@@ -58,55 +60,18 @@ def paper_pipeline(**params):
     return pipeline.set_params(**params)
 
 
-def snap_to_grid(raw_lengths, lengths):
-    """Map raw lengths to the nearest length of the grid, ties to the longer one.
-
-    Over-predicting a length costs a little latency, under-predicting it misses the target,
-    so a raw length halfway between two grid lengths goes up. On the default odd grid this
-    is the paper's rounding to odd lengths.
-
-    Parameters
-    ----------
-    raw_lengths : array-like of shape (n_chunks,)
-    lengths : array-like of int, strictly increasing
-
-    Returns
-    -------
-    snapped : ndarray of int64, shape (n_chunks,)
-
-    Examples
-    --------
-    >>> from skvprseq import snap_to_grid
-    >>> snap_to_grid([0.2, 3.9, 4.0, 8.7, 30.0], [1, 3, 5, 7, 9]).tolist()
-    [1, 3, 5, 9, 9]
-    """
-    lengths = check_lengths(lengths)
-    raw = np.asarray(raw_lengths, dtype=np.float64)
-    if raw.ndim == 2 and raw.shape[1] == 1:
-        raw = raw[:, 0]
-    if raw.ndim != 1:
-        raise ValueError(f"raw_lengths must be 1-D, got shape {raw.shape}")
-    if not np.isfinite(raw).all():
-        raise ValueError("raw_lengths must be finite: the estimator predicted NaN or inf")
-    if len(lengths) == 1:
-        return np.full(raw.shape, lengths[0], dtype=np.int64)
-    upper = np.clip(np.searchsorted(lengths, raw), 1, len(lengths) - 1)
-    shorter, longer = lengths[upper - 1], lengths[upper]
-    return np.where(raw - shorter < longer - raw, shorter, longer)
-
-
 class _GridLengthMixin:
     """What a modulator and the fixed baseline share: the grid, the recall table, Sects%."""
 
     def _check_table(self, X, Y):
         lengths = check_lengths(self.lengths)
         Y = check_recall_table(Y, lengths)
-        n_samples = _num_samples(X)
-        if n_samples != Y.shape[0]:
+        n_chunks = n_samples(X)
+        if n_chunks != Y.shape[0]:
             raise ValueError(
-                f"X holds {n_samples} chunks but the recall table Y has {Y.shape[0]} rows"
+                f"X holds {n_chunks} chunks but the recall table Y has {Y.shape[0]} rows"
             )
-        if n_samples == 0:
+        if n_chunks == 0:
             raise ValueError("X and Y must hold at least one chunk")
         return lengths, Y
 
@@ -124,9 +89,12 @@ class _GridLengthMixin:
         score : float
             Between 0 and 100 (see :func:`sects_score`).
         """
-        return sects_score(
-            Y, self.predict(X), lengths=self.lengths_, target_recall=self.target_recall
-        )
+        check_is_fitted(self)
+        Y = check_recall_table(Y, self.lengths_)
+        predicted = self.predict(X)
+        if len(predicted) != Y.shape[0]:
+            raise ValueError(f"X holds {len(predicted)} chunks but Y has {Y.shape[0]} rows")
+        return _sects(Y, grid_columns(predicted, self.lengths_), self.target_recall)
 
     def _grid_tags(self, tags, input_tags):
         tags.input_tags = input_tags
@@ -135,13 +103,6 @@ class _GridLengthMixin:
         tags.target_tags.multi_output = True
         tags.target_tags.single_output = False
         return tags
-
-
-def _first_step(estimator):
-    while isinstance(estimator, Pipeline):
-        steps = [step for _, step in estimator.steps if step not in (None, "passthrough")]
-        estimator = steps[0]
-    return estimator
 
 
 class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
@@ -186,9 +147,8 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     target is the 2-D recall table. In a search, precompute the (stateless)
     :class:`AppearanceVariation` once and pass ``paper_pipeline()[1:]`` with the 2-D
     variation, or pass ``paper_pipeline(memory=...)``, instead of recomputing it for every
-    candidate and fold (which also copies the windows of every training fold): on 1185
-    chunks x 75 frames x 4096 features a fit took about 1.4 s on the precomputed variation
-    against 3.6 to 3.9 s on the windows (``benchmarks/bench_modulator.py``).
+    candidate and fold (which also copies the windows of every training fold;
+    ``benchmarks/bench_modulator.py`` measures the difference).
 
     .. warning::
        Persisting a fitted modulator with :mod:`pickle` or :func:`joblib.dump` works, but
@@ -213,10 +173,10 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     True
     """
 
+    # ``lengths`` is checked by check_lengths, as everywhere else.
     _parameter_constraints = {
         "estimator": [HasMethods(["fit", "predict"]), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
-        "lengths": ["array-like"],
     }
 
     def __init__(self, estimator=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS):
@@ -246,7 +206,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         self : SeqLengthModulator
         """
         lengths, Y = self._check_table(X, Y)
-        required = required_lengths(Y, lengths, target_recall=self.target_recall)
+        required = lengths[_required_columns(Y, self.target_recall)]
         self.estimator_ = clone(self._estimator()).fit(X, required)
         self.lengths_ = lengths
         return self
@@ -268,7 +228,8 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
-        input_tags = copy.deepcopy(get_tags(_first_step(self._estimator())).input_tags)
+        first_step = find_estimator(self._estimator(), lambda e: not isinstance(e, Pipeline))
+        input_tags = copy.deepcopy(get_tags(first_step).input_tags)
         return self._grid_tags(tags, input_tags)
 
 
@@ -318,7 +279,6 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     _parameter_constraints = {
         "length": [Interval(Integral, 1, None, closed="left"), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
-        "lengths": ["array-like"],
     }
 
     def __init__(self, length=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS):
@@ -343,10 +303,8 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         """
         lengths, Y = self._check_table(X, Y)
         if self.length is None:
-            mean_recall = Y.mean(axis=0)
-            meets = mean_recall >= self.target_recall
-            column = int(np.argmax(meets)) if meets.any() else int(np.argmax(mean_recall))
-            self.length_ = int(lengths[column])
+            # The required length of the route's mean recall.
+            self.length_ = int(lengths[_required_columns(Y.mean(axis=0), self.target_recall)])
         elif self.length in lengths:
             self.length_ = int(self.length)
         else:
@@ -366,7 +324,7 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         lengths : ndarray of int64, shape (n_chunks,)
         """
         check_is_fitted(self)
-        return np.full(_num_samples(X), self.length_, dtype=np.int64)
+        return np.full(n_samples(X), self.length_, dtype=np.int64)
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -2,31 +2,25 @@
 
 import numpy as np
 
-from ._validation import check_lengths, check_recall_table, check_target_recall
+from .._validation import check_lengths, check_recall_table, check_target_recall
+from ..engine._grid import _curve_at, _operating_curve, _sects, grid_columns
+from ..model._tree import grid_settings
 
 
-def _grid_columns(predicted_lengths, lengths, n_chunks=None):
-    """Column of ``lengths`` of each predicted length; ValueError for lengths off the grid."""
+def _check_predictions(Y, predicted_lengths, lengths, target_recall):
+    """The validated ``(Y, columns of the predicted lengths, lengths, target_recall)``."""
+    lengths = check_lengths(lengths)
+    Y = check_recall_table(Y, lengths, name="Y")
+    target_recall = check_target_recall(target_recall)
+    if Y.shape[0] == 0:
+        raise ValueError("Y must hold at least one chunk, got 0 rows")
     predicted = np.asarray(predicted_lengths)
-    if predicted.dtype.kind not in "fiu":
-        raise TypeError(
-            f"predicted_lengths must hold numbers, got an array of dtype {predicted.dtype}"
-        )
-    if predicted.ndim != 1 or (n_chunks is not None and predicted.shape[0] != n_chunks):
-        expected = "(n_chunks,)"
-        if n_chunks is not None:
-            expected = f"({n_chunks},), one length per chunk of Y"
+    if predicted.shape != (Y.shape[0],):
         raise ValueError(
-            f"predicted_lengths must have shape {expected}, got shape {predicted.shape}"
+            f"predicted_lengths must have shape ({Y.shape[0]},), one length per chunk of Y, "
+            f"got shape {predicted.shape}"
         )
-    columns = np.clip(np.searchsorted(lengths, predicted), 0, len(lengths) - 1)
-    off_grid = lengths[columns] != predicted
-    if off_grid.any():
-        raise ValueError(
-            f"predicted_lengths must be lengths of the grid {lengths.tolist()}, got "
-            f"{np.unique(predicted[off_grid])[:5].tolist()}"
-        )
-    return columns
+    return Y, grid_columns(predicted, lengths), lengths, target_recall
 
 
 def sects_score(Y, predicted_lengths, *, lengths, target_recall):
@@ -58,14 +52,8 @@ def sects_score(Y, predicted_lengths, *, lengths, target_recall):
     >>> sects_score(Y, [3, 5], lengths=[1, 3, 5], target_recall=0.5)
     50.0
     """
-    lengths = check_lengths(lengths)
-    Y = check_recall_table(Y, lengths, name="Y")
-    target_recall = check_target_recall(target_recall)
-    if Y.shape[0] == 0:
-        raise ValueError("Y must hold at least one chunk, got 0 rows")
-    columns = _grid_columns(predicted_lengths, lengths, Y.shape[0])
-    meets = Y[np.arange(Y.shape[0]), columns] >= target_recall
-    return 100.0 * float(meets.mean())
+    Y, columns, _, target_recall = _check_predictions(Y, predicted_lengths, lengths, target_recall)
+    return _sects(Y, columns, target_recall)
 
 
 def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
@@ -103,31 +91,12 @@ def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
     >>> operating_margin_score(Y, [1, 5, 3, 1], lengths=[1, 3, 5], target_recall=0.5)
     37.5
     """
-    sects = sects_score(Y, predicted_lengths, lengths=lengths, target_recall=target_recall)
-    lengths = check_lengths(lengths)
-    Y = check_recall_table(Y, lengths, name="Y")
-    curve = 100.0 * (Y >= target_recall).mean(axis=0)
-    return sects - float(np.interp(np.median(predicted_lengths), lengths, curve))
-
-
-def _settings(estimator):
-    """``(target_recall, lengths)`` of a modulator, or of the one a search or pipeline wraps."""
-    seen = estimator
-    while True:
-        if hasattr(seen, "target_recall") and hasattr(seen, "lengths"):
-            return seen.target_recall, seen.lengths
-        if hasattr(seen, "best_estimator_"):
-            seen = seen.best_estimator_
-        elif hasattr(seen, "estimator"):
-            seen = seen.estimator
-        elif hasattr(seen, "steps"):
-            seen = seen.steps[-1][1]
-        else:
-            raise TypeError(
-                f"{type(estimator).__name__} has no target_recall and lengths, and wraps no "
-                "estimator that has them: score a SeqLengthModulator or a FixedSeqLength, "
-                "or a search or pipeline around one"
-            )
+    Y, columns, lengths, target_recall = _check_predictions(
+        Y, predicted_lengths, lengths, target_recall
+    )
+    curve = _operating_curve(Y, target_recall)
+    median = float(np.median(lengths[columns]))
+    return _sects(Y, columns, target_recall) - _curve_at(curve, lengths, median)
 
 
 def sects_scorer(estimator, X, Y):
@@ -151,7 +120,7 @@ def sects_scorer(estimator, X, Y):
     score : float
         Sects%, higher is better.
     """
-    target_recall, lengths = _settings(estimator)
+    target_recall, lengths = grid_settings(estimator)
     return sects_score(Y, estimator.predict(X), lengths=lengths, target_recall=target_recall)
 
 
@@ -173,10 +142,9 @@ def neg_median_length_scorer(estimator, X, Y):
     score : float
         ``-median(estimator.predict(X))``.
     """
-    _, lengths = _settings(estimator)
-    lengths = check_lengths(lengths)
+    _, lengths = grid_settings(estimator)
     predicted = np.asarray(estimator.predict(X))
-    _grid_columns(predicted, lengths)
+    grid_columns(predicted, check_lengths(lengths))
     return -float(np.median(predicted))
 
 
@@ -197,7 +165,7 @@ def operating_margin_scorer(estimator, X, Y):
     margin : float
         Percentage points above the operating curve, higher is better.
     """
-    target_recall, lengths = _settings(estimator)
+    target_recall, lengths = grid_settings(estimator)
     return operating_margin_score(
         Y, estimator.predict(X), lengths=lengths, target_recall=target_recall
     )

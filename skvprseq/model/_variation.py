@@ -3,18 +3,17 @@
 from numbers import Integral
 
 import numpy as np
-from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
-from sklearn.utils._param_validation import Interval
-from sklearn.utils.validation import _check_feature_names_in
+from sklearn.base import BaseEstimator, OneToOneFeatureMixin, TransformerMixin
 
-from ._validation import check_finite, check_numeric_array
+from .._compat import Interval, _fit_context
+from .._validation import check_finite, check_numeric_array
 
 # Frames converted to float64 at a time: bounds the working memory (32 MiB) whatever the
 # number of windows, so a strided view over a memory-mapped traverse is read block by block.
 _BLOCK_ELEMENTS = 1 << 22
 
 
-class AppearanceVariation(TransformerMixin, BaseEstimator):
+class AppearanceVariation(OneToOneFeatureMixin, TransformerMixin, BaseEstimator):
     r"""Per-feature appearance variation of each reference window (eq. 1-2 of the paper).
 
     For a window :math:`R` of :math:`m` frames, the paper first takes, for each frame
@@ -136,20 +135,6 @@ class AppearanceVariation(TransformerMixin, BaseEstimator):
         for index, window in enumerate(windows):
             out[index] = self._std(window[None], axis=1, row_offset=index)[0]
         return out
-
-    def get_feature_names_out(self, input_features=None):
-        """Output feature names: one variation per input feature, named like it.
-
-        Parameters
-        ----------
-        input_features : array-like of str, optional
-            Input feature names; defaults to ``x0, x1, ...`` (needs :meth:`fit` first).
-
-        Returns
-        -------
-        feature_names_out : ndarray of str objects
-        """
-        return _check_feature_names_in(self, input_features)
 
     def _std(self, block, *, axis, row_offset):
         check_finite(block, "X", row_offset=row_offset)

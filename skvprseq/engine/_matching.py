@@ -11,7 +11,7 @@ block is a strided view of the band. Nothing of size ``n_query x n_reference`` i
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-from ._validation import check_finite
+from .._validation import check_finite
 
 METRICS = ("cosine", "euclidean")
 ALIGNMENTS = ("centered", "trailing")

@@ -8,20 +8,14 @@ Sect. IV-A). Downsampled, patch-normalized thumbnails (SeqSLAM) and HOG cells do
 import numbers
 
 import numpy as np
-from sklearn.base import BaseEstimator, TransformerMixin, _fit_context
+from sklearn.base import BaseEstimator, TransformerMixin
 
-from ._validation import check_int
+from .._compat import _fit_context
+from .._optional import import_optional
+from .._validation import check_int
 
 # ITU-R 601-2 luma, as Pillow's "L" conversion.
 LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
-
-
-def _import_pillow():
-    try:
-        from PIL import Image
-    except ImportError as error:
-        raise ImportError('resizing images needs Pillow: pip install "skvprseq[io]"') from error
-    return Image
 
 
 def _check_shape(shape, name):
@@ -78,7 +72,7 @@ def _images(X):
 def _resize(image, shape):
     if image.shape == shape:
         return image
-    Image = _import_pillow()
+    Image = import_optional("PIL.Image", "resizing images")
     # Box filtering averages the pixels each thumbnail pixel covers (area downsampling).
     thumbnail = Image.fromarray(image).resize((shape[1], shape[0]), Image.Resampling.BOX)
     return np.asarray(thumbnail, dtype=np.float32)
@@ -272,12 +266,7 @@ class HOGDescriptor(_ImageDescriptor):
         return shape
 
     def _describe(self, thumbnail):
-        try:
-            from skimage.feature import hog
-        except ImportError as error:
-            raise ImportError(
-                'HOGDescriptor needs scikit-image: pip install "skvprseq[io]"'
-            ) from error
+        hog = import_optional("skimage.feature", "HOGDescriptor").hog
         return hog(
             thumbnail,
             orientations=int(self.orientations),

@@ -10,9 +10,8 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
-from ._feature_selection import AMIFeatureSelector
+from ._ami import AMIFeatureSelector
 from ._modulation import FixedSeqLength, SeqLengthModulator
-from ._neural import SeqLengthRegressor
 from ._variation import AppearanceVariation
 
 _FORMAT = "skvprseq-modulator"
@@ -20,7 +19,7 @@ _VERSION = 1
 _MANIFEST = "modulator.json"
 _ARRAYS = "state.npz"
 # Only these classes are ever instantiated by load_modulator: a manifest cannot make it run
-# anything else.
+# anything else. The regressor's module (torch) loads only when a file names it.
 _CLASSES = {
     cls.__name__: cls
     for cls in (
@@ -29,10 +28,19 @@ _CLASSES = {
         FixedSeqLength,
         Pipeline,
         SeqLengthModulator,
-        SeqLengthRegressor,
         StandardScaler,
     )
 }
+_NEURAL = "SeqLengthRegressor"
+
+
+def _class(name):
+    """The allowed class called ``name``, or None."""
+    if name == _NEURAL:
+        from ._neural import SeqLengthRegressor
+
+        return SeqLengthRegressor
+    return _CLASSES.get(name)
 
 
 def _plain(value, what):
@@ -64,10 +72,10 @@ class _Writer:
 
     def describe(self, estimator, key):
         name = type(estimator).__name__
-        if _CLASSES.get(name) is not type(estimator):
+        if _class(name) is not type(estimator):
             raise TypeError(
-                f"save_modulator stores only {sorted(_CLASSES)}, got a {name} at {key!r}; "
-                "use joblib.dump for other models (loading a pickle runs code)"
+                f"save_modulator stores only {sorted([*_CLASSES, _NEURAL])}, got a {name} at "
+                f"{key!r}; use joblib.dump for other models (loading a pickle runs code)"
             )
         params = estimator.get_params(deep=False)
         spec = {"class": name, "params": {}, "children": {}, "fitted": {}, "arrays": {}}
@@ -85,7 +93,7 @@ class _Writer:
             if not attribute.endswith("_") or attribute.startswith("_"):
                 continue
             where = f"{key}.{attribute}"
-            if attribute == "net_" and isinstance(estimator, SeqLengthRegressor):
+            if attribute == "net_" and name == _NEURAL:
                 spec["net"] = self._net(value, where)
             elif hasattr(value, "get_params"):
                 spec["children"][attribute] = self.describe(value, where)
@@ -123,9 +131,9 @@ class _Reader:
         self.arrays = arrays
 
     def build(self, spec):
-        if not isinstance(spec, dict) or spec.get("class") not in _CLASSES:
+        cls = _class(spec.get("class")) if isinstance(spec, dict) else None
+        if cls is None:
             raise ValueError(f"unknown estimator description {str(spec)[:80]!r}")
-        cls = _CLASSES[spec["class"]]
         params = {name: _unplain(value) for name, value in spec["params"].items()}
         fitted = dict(spec["fitted"])
         for name, child in spec["children"].items():

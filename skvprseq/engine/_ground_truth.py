@@ -4,9 +4,9 @@ import numbers
 
 import numpy as np
 import scipy.sparse as sp
-from sklearn.neighbors import NearestNeighbors
+from scipy.spatial import KDTree
 
-from ._validation import check_int, check_numeric_array, check_real
+from .._validation import check_int, check_numeric_array, check_real
 
 
 def _csr(rows, cols, n_query, n_reference):
@@ -204,7 +204,9 @@ def ground_truth_from_positions(query_xy, reference_xy, *, radius):
             f"{query_xy.shape[1]} and {reference_xy.shape[1]}"
         )
     radius = check_real(radius, "radius", low=0.0, low_open=True)
-    # A neighbours index over the references keeps this O(n log n), not O(n_query * n_reference).
-    index = NearestNeighbors(radius=radius).fit(reference_xy)
-    graph = index.radius_neighbors_graph(query_xy, mode="connectivity")
-    return _from_matrix(graph.astype(bool), len(query_xy), len(reference_xy))
+    # Two k-d trees find the pairs within the radius in O(n log n + pairs), never looking at
+    # all n_query * n_reference distances.
+    pairs = KDTree(query_xy).sparse_distance_matrix(
+        KDTree(reference_xy), radius, output_type="ndarray"
+    )
+    return _csr(pairs["i"], pairs["j"], len(query_xy), len(reference_xy))

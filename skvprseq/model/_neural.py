@@ -6,9 +6,8 @@ from numbers import Integral, Real
 
 import numpy as np
 import torch
-from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils import check_random_state
-from sklearn.utils._param_validation import Interval
 from sklearn.utils.validation import check_is_fitted, validate_data
 from skorch import NeuralNetRegressor
 from skorch.callbacks import Callback, EarlyStopping
@@ -16,7 +15,8 @@ from skorch.dataset import ValidSplit
 from skorch.utils import noop
 from tqdm.auto import tqdm
 
-from ._validation import check_int, check_real
+from .._compat import Interval, _fit_context
+from .._validation import check_int, check_real
 
 
 def _as_pair(pred, target):
@@ -171,30 +171,13 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
 
     The paper trained with Adam, learning rate 1e-4, batch size 32 and early stopping with
     patience 3, for about 10 epochs. The defaults keep Adam and the batch size, standardize
-    the targets and differ in ``lr`` (1e-3), ``max_epochs`` (300, a bound not reached in
-    the measurements) and ``patience`` (20). Measured on two kinds of data (3 and 2 seeds of
-    ``random_state`` per data set):
-
-    - Routes: random walks of 6000 frames x 4096 features whose rate of appearance change
-      varies along the route, 1186 chunks (75 frames, step 5), :func:`paper_pipeline`'s
-      selection and scaling, fit on the first half of a :func:`paper_split` and scored on
-      the second, 6 routes and targets. Sects% minus the fixed-length operating curve at
-      the same median length, mean (worst): the paper's values on raw targets -0.7
-      (-12.1), Spearman correlation of the raw predictions with the required lengths 0.34;
-      the paper's values on standardized targets +6.0 (+2.2); the defaults +5.5 (+0.5),
-      correlation 0.76, 23 to 77 epochs; ``patience=10`` +5.4; ``lr=3e-4`` +7.0 (+2.7).
-    - Appearance-variation-like features: 600 training rows x 40 features driven by a
-      latent that varies smoothly along the route, 8 data sets. Spearman correlation on
-      the next 300 rows, mean (worst): the paper's values 0.27 (-0.60), under-predicting
-      94 % of the rows (after 10 epochs of 12 mini-batches the output has barely left its
-      initialization near 0); the paper's values on standardized targets 0.61 (0.22); the
-      defaults 0.89 (0.75), under-predicting 0.7 % of the rows; ``lr=3e-4`` 0.80 (0.28).
-
-    ``lr=1e-3`` is the default for its worst cases. With ``gamma = beta / 100`` the
-    validation loss is dominated by the few under-predicted rows and fluctuates, so a
-    short patience can stop while the network is still learning the shape of the target.
-    Pass ``lr=1e-4, max_epochs=10, patience=3, standardize_target=False`` to train as the
-    paper did.
+    the targets and differ in ``lr`` (1e-3), ``max_epochs`` (300, a bound) and ``patience``
+    (20): with the paper's values the network barely leaves its initialization, and with
+    ``gamma = beta / 100`` the validation loss is dominated by the few under-predicted rows
+    and fluctuates, so a short patience stops while the network is still learning. The
+    measurements behind these choices are in the user guide (:ref:`model`). Pass
+    ``lr=1e-4, max_epochs=10, patience=3, standardize_target=False`` to train as the paper
+    did.
 
     Reproducibility: the weights come from a private :class:`torch.Generator` and the
     mini-batch order from another, both seeded from ``random_state``; nothing touches
@@ -233,16 +216,15 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
     n_threads : int or None, default=1
         Torch intra-op threads while fitting and predicting (torch's setting is restored
         afterwards); ``None`` leaves it alone. Networks this small gain nothing from more
-        threads, and lose badly when the cores are busy: on 2 cores loaded by other work, 10
-        epochs on 1185 x 101 features took 34 ms per epoch with 1 thread and 1172 ms with 2.
-        Parallelize a search across fits (``n_jobs``) instead. One thread everywhere also
-        keeps the arithmetic the same in the main process and in Dask workers.
+        threads and lose badly when the cores are busy: parallelize a search across fits
+        (``n_jobs``) instead. One thread everywhere also keeps the arithmetic the same in the
+        main process and in Dask workers.
     random_state : int, RandomState instance or None, default=None
         Seeds weight initialization and mini-batch shuffling. Pass an int for
         reproducible fits.
-    verbose : int, default=0
-        0: silent; 1: a progress bar over the epochs, shown when the output is a terminal;
-        2 or more: skorch's epoch table and why training stopped.
+    progress : bool, default=False
+        Show a progress bar over the epochs, with the latest losses, when the output is a
+        terminal. ``net_.history`` holds the losses either way.
 
     Attributes
     ----------
@@ -290,7 +272,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         "device": [str],
         "n_threads": [Interval(Integral, 1, None, closed="left"), None],
         "random_state": ["random_state"],
-        "verbose": ["verbose"],
+        "progress": ["boolean"],
     }
 
     def __init__(
@@ -309,7 +291,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         device="cpu",
         n_threads=1,
         random_state=None,
-        verbose=0,
+        progress=False,
     ):
         self.hidden_layer_sizes = hidden_layer_sizes
         self.beta = beta
@@ -324,7 +306,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         self.device = device
         self.n_threads = n_threads
         self.random_state = random_state
-        self.verbose = verbose
+        self.progress = progress
 
     def _hidden_sizes(self):
         hidden = self.hidden_layer_sizes
@@ -351,13 +333,10 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
             train_split, monitor = None, "train_loss"
         else:
             train_split, monitor = ValidSplit([split]), "valid_loss"
-        callbacks = [("progress", _EpochProgress())] if self.verbose == 1 else []
+        callbacks = [("progress", _EpochProgress())] if self.progress else []
         if self.patience is not None:
             stopper = EarlyStopping(
-                monitor=monitor,
-                patience=self.patience,
-                load_best=True,
-                sink=print if self.verbose > 1 else noop,
+                monitor=monitor, patience=self.patience, load_best=True, sink=noop
             )
             callbacks.append(("early_stopping", stopper))
         return NeuralNetRegressor(
@@ -377,7 +356,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
             iterator_train__shuffle=True,
             iterator_train__generator=torch.Generator().manual_seed(shuffle_seed),
             device=self.device,
-            verbose=int(self.verbose > 1),
+            verbose=0,
         )
 
     @_fit_context(prefer_skip_nested_validation=True)

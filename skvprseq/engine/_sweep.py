@@ -1,4 +1,4 @@
-"""The sequence-length sweep: Recall@1 of every chunk at every length, and the lengths required."""
+"""The sequence-length sweep: Recall@1 of every chunk at every length."""
 
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -8,7 +8,9 @@ from joblib import Parallel, cpu_count, delayed
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
+from .._validation import check_int, check_lengths, check_numeric_array, read_only
 from ._chunks import Chunks
+from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
 from ._matching import (
     ALIGNMENTS,
@@ -22,61 +24,17 @@ from ._matching import (
     valid_cells,
     window_argmax,
 )
-from ._validation import (
-    DEFAULT_LENGTHS,
-    check_int,
-    check_lengths,
-    check_numeric_array,
-    check_recall_table,
-    check_target_recall,
-)
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
 # (n_lengths, query_size, reference_size) block, so this bounds the working memory.
 BLOCK_BYTES = 32 * 2**20
 
 
-def required_lengths(recall, lengths, *, target_recall):
-    """The sequence length each chunk needs to reach ``target_recall``.
-
-    The smallest length whose recall meets the target; where no length meets it, the
-    length with the highest recall (ties go to the shorter one). This is the paper's rule
-    (Sect. III-B); the authors' notebooks instead pick the length whose recall is closest
-    above the target.
-
-    Parameters
-    ----------
-    recall : array-like of shape (n_chunks, n_lengths)
-        Recall@1 of each chunk (rows) at each length (columns).
-    lengths : array-like of int, shape (n_lengths,)
-        The lengths of the columns, strictly increasing.
-    target_recall : float
-        Target Recall@1, in (0, 1].
-
-    Returns
-    -------
-    required : ndarray of int64, shape (n_chunks,)
-
-    Examples
-    --------
-    >>> from skvprseq import required_lengths
-    >>> recall = [[0.2, 0.6, 0.9], [0.1, 0.3, 0.2]]
-    >>> required_lengths(recall, [1, 3, 5], target_recall=0.5).tolist()
-    [3, 3]
-    """
-    lengths = check_lengths(lengths)
-    recall = check_recall_table(recall, lengths, name="recall")
-    target_recall = check_target_recall(target_recall)
-    meets = recall >= target_recall
-    # argmax returns the first maximum: the shortest length that meets the target, or
-    # (where none does) the shortest length with the best recall.
-    column = np.where(meets.any(axis=1), meets.argmax(axis=1), recall.argmax(axis=1))
-    return lengths[column]
-
-
 @dataclass(frozen=True, eq=False)
 class SweepResult:
     """Recall@1 of every chunk at every sequence length, from :func:`sequence_sweep`.
+
+    Frozen: its arrays are read-only.
 
     Attributes
     ----------
@@ -96,6 +54,10 @@ class SweepResult:
     chunks: object
     metric: str = "cosine"
     alignment: str = "centered"
+
+    def __post_init__(self):
+        object.__setattr__(self, "recall", read_only(self.recall, np.float64))
+        object.__setattr__(self, "lengths", read_only(self.lengths, np.int64))
 
     def required_lengths(self, target_recall):
         """The length each chunk needs to reach ``target_recall`` (see :func:`required_lengths`)."""

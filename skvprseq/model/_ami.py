@@ -1,15 +1,18 @@
-"""AMIFeatureSelector: keep the features whose adjusted mutual information with the required
-sequence length exceeds a threshold (section III-B of the paper), all features scored at once."""
+"""Adjusted mutual information of every feature with the required sequence length, and the
+selector that keeps the features above a threshold (section III-B of the paper)."""
 
 import warnings
 from numbers import Integral, Real
 
 import numpy as np
 from scipy.special import gammaln
-from sklearn.base import BaseEstimator, _fit_context
+from sklearn.base import BaseEstimator
 from sklearn.feature_selection import SelectorMixin
-from sklearn.utils._param_validation import Interval
+from sklearn.utils import check_X_y
 from sklearn.utils.validation import check_is_fitted, validate_data
+
+from .._compat import Interval, _fit_context
+from .._validation import check_int
 
 # Cap on the elements of one batched temporary (contingency tables, EMI terms): 32 MiB of float64.
 _BLOCK_ELEMENTS = 1 << 22
@@ -21,12 +24,13 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
 
     Each feature is cut into ``n_bins`` quantile bins and scored with the adjusted mutual
     information (AMI, Vinh et al., 2009) between its bin codes and ``y``, the required sequence
-    lengths: ``scores_[j]`` equals ``sklearn.metrics.adjusted_mutual_info_score(codes[:, j], y)``
-    with ``codes = KBinsDiscretizer(n_bins=n_bins, encode="ordinal",
-    strategy="quantile").fit_transform(X)``. The scores of all features are computed together:
-    one batched contingency table, batched entropies and mutual information, and an expected
-    mutual information tabulated once per distinct bin size (it depends only on the marginals),
-    which is exact for any marginals and much faster than calling scikit-learn per feature.
+    lengths (:func:`feature_ami_scores`): ``scores_[j]`` equals
+    ``sklearn.metrics.adjusted_mutual_info_score(codes[:, j], y)`` with ``codes =
+    KBinsDiscretizer(n_bins=n_bins, encode="ordinal", strategy="quantile").fit_transform(X)``.
+    The scores of all features are computed together: one batched contingency table, batched
+    entropies and mutual information, and an expected mutual information tabulated once per
+    distinct bin size (it depends only on the marginals), which is exact for any marginals and
+    much faster than calling scikit-learn per feature.
 
     Parameters
     ----------
@@ -48,6 +52,7 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
 
     See Also
     --------
+    feature_ami_scores : The scores alone.
     AppearanceVariation : The features this selector is designed for.
     sklearn.feature_selection.VarianceThreshold : A simpler unsupervised filter.
 
@@ -57,11 +62,12 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
     strategy="quantile", quantile_method="averaged_inverted_cdf",
     subsample=None).fit_transform(X)`` (the tests check they are identical), computed for all
     features in one vectorized pass: ``KBinsDiscretizer`` loops over the features in Python,
-    which at 4096 features costs several times the whole batched AMI. The two explicit values
-    are what the plain call uses in scikit-learn 1.9: ``"averaged_inverted_cdf"`` is its
-    default (1.7 and 1.8 warned that the default would change to it), and the plain call bins
-    on every sample up to its 200 000-sample subsampling limit; beyond that limit it would
-    draw a random subsample, where this class still uses every sample. As in
+    which at 4096 features costs several times the whole batched AMI. The codes do not
+    depend on the installed scikit-learn. The two explicit values are what the plain call
+    uses from scikit-learn 1.9 on: ``"averaged_inverted_cdf"`` is its default there (1.7 and
+    1.8 accept it explicitly, 1.6 uses linear interpolation of the percentiles), and the
+    plain call bins on every sample up to its 200 000-sample subsampling limit; beyond that
+    limit it would draw a random subsample, where this class still uses every sample. As in
     ``KBinsDiscretizer``, a constant feature becomes a single bin (score 0, or 1 if ``y`` is
     constant too) and quantile edges closer than 1e-8 are merged. Unlike ``KBinsDiscretizer``
     this does not warn: ReLU features that stay at zero over many windows make both cases
@@ -115,9 +121,7 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
         self : AMIFeatureSelector
         """
         X, y = validate_data(self, X, y)
-        codes = _dense_ranks(X) if self.n_bins is None else _quantile_codes(X, self.n_bins)
-        _, labels = np.unique(y, return_inverse=True)
-        self.scores_ = _adjusted_mutual_info_scores(codes, labels)
+        self.scores_ = _feature_ami_scores(X, y, self.n_bins)
         if not np.any(self.scores_ > self.alpha):
             best = int(np.argmax(self.scores_))
             warnings.warn(
@@ -141,6 +145,52 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
         tags.target_tags.required = True
         tags.transformer_tags.preserves_dtype = ["float64", "float32"]
         return tags
+
+
+def feature_ami_scores(X, y, *, n_bins=10):
+    """Adjusted mutual information between each quantile-binned feature and ``y``.
+
+    ``scores[j]`` equals ``sklearn.metrics.adjusted_mutual_info_score(codes[:, j], y)`` with
+    ``codes = KBinsDiscretizer(n_bins=n_bins, encode="ordinal", strategy="quantile",
+    quantile_method="averaged_inverted_cdf", subsample=None).fit_transform(X)``, computed for
+    all features at once (see :class:`AMIFeatureSelector`, which thresholds these scores, as
+    :func:`~sklearn.feature_selection.f_classif` serves
+    :class:`~sklearn.feature_selection.SelectKBest`).
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features)
+        Features, e.g. the appearance variation of each chunk.
+    y : array-like of shape (n_samples,)
+        Labels, typically the required sequence lengths; any hashable labels work.
+    n_bins : int >= 2 or None, default=10
+        Quantile bins per feature; ``None`` uses the raw values as labels (degenerate, see
+        :class:`AMIFeatureSelector`).
+
+    Returns
+    -------
+    scores : ndarray of float64, shape (n_features,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import feature_ami_scores
+    >>> rng = np.random.default_rng(0)
+    >>> y = rng.choice([1, 3, 5], size=60)
+    >>> X = np.column_stack([y + rng.normal(0, 0.1, 60), rng.normal(size=60)])
+    >>> feature_ami_scores(X, y, n_bins=3).round(2)
+    array([0.94, 0.04])
+    """
+    if n_bins is not None:
+        n_bins = check_int(n_bins, "n_bins", minimum=2)
+    X, y = check_X_y(X, y)
+    return _feature_ami_scores(X, y, n_bins)
+
+
+def _feature_ami_scores(X, y, n_bins):
+    codes = _dense_ranks(X) if n_bins is None else _quantile_codes(X, n_bins)
+    _, labels = np.unique(y, return_inverse=True)
+    return _adjusted_mutual_info_scores(codes, labels)
 
 
 def _quantile_codes(X, n_bins):

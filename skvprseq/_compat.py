@@ -1,0 +1,18 @@
+"""The one module that imports scikit-learn's private helpers.
+
+scikit-learn does not document these as public API. They exist with these names and
+signatures in every version the package supports (CI tests the oldest one, see
+``.ci/run``); if one moves, this is the only place to adapt.
+"""
+
+from sklearn.base import _fit_context
+from sklearn.utils._param_validation import HasMethods, Interval, InvalidParameterError
+from sklearn.utils._plotting import _validate_style_kwargs
+
+__all__ = [
+    "HasMethods",
+    "Interval",
+    "InvalidParameterError",
+    "_fit_context",
+    "_validate_style_kwargs",
+]

@@ -1,0 +1,226 @@
+"""The protocol's report: Tables II-IV for one traverse pair, as text, Markdown and JSON."""
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import read_only
+
+# The ablation of Table III: the model without its feature-selection step.
+ABLATION_NAME = "Ours (no feat. sel.)"
+# Per-chunk arrays of a report, frozen read-only.
+_ARRAYS = (
+    "lengths",
+    "operating_curve",
+    "query_start",
+    "predicted_lengths",
+    "required_lengths",
+    "test_recall",
+)
+
+
+@dataclass(frozen=True)
+class ReportRow:
+    """One method's line of the report: Sects % and median sequence length on the test chunks.
+
+    ``sects`` and ``median_length`` are NaN where the method does not exist (no fixed length
+    reaches Ours' Sects %, for "Fixed (Match Sects)").
+    """
+
+    name: str
+    sects: float
+    median_length: float
+
+    def to_dict(self):
+        return {
+            "name": self.name,
+            "sects": None if math.isnan(self.sects) else self.sects,
+            "median_length": None if math.isnan(self.median_length) else self.median_length,
+        }
+
+
+def _format(value, spec):
+    return "n/a" if math.isnan(value) else format(value, spec)
+
+
+def _table(rows, markdown):
+    if markdown:
+        lines = ["| Method | Sects % | Len |", "|---|---:|---:|"]
+        lines += [
+            f"| {r.name} | {_format(r.sects, '.1f')} | {_format(r.median_length, 'g')} |"
+            for r in rows
+        ]
+        return lines
+    width = max(len(r.name) for r in rows)
+    lines = [f"{'Method':<{width}}  Sects %    Len", "-" * (width + 16)]
+    lines += [
+        f"{r.name:<{width}}  {_format(r.sects, '7.1f')}  {_format(r.median_length, '5g')}"
+        for r in rows
+    ]
+    return lines
+
+
+@dataclass(frozen=True, eq=False)
+class ProtocolReport:
+    """The paper's results table for one traverse pair, with what its figures need.
+
+    Built by :func:`paper_protocol`, :func:`protocol_from_sweep` and
+    :func:`transfer_protocol`. ``str(report)`` is the terminal table, :meth:`to_markdown` the
+    Markdown one, :meth:`to_json` the machine-readable report.
+
+    Attributes
+    ----------
+    rows : tuple of ReportRow
+        "No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)".
+    ablation : tuple of ReportRow or None
+        "Ours (no feat. sel.)" and the fixed length matching its median (Table III).
+    lengths : ndarray of int
+        The sequence-length grid.
+    operating_curve : ndarray of float
+        Sects % of every fixed length of ``lengths`` on the test chunks.
+    curve_at_ours : float
+        The operating curve linearly interpolated at Ours' median length.
+    above_curve : bool
+        Whether Ours' Sects % exceeds ``curve_at_ours``.
+    target_recall : float
+    split_sizes : dict
+        Number of train, validation and test chunks.
+    query_start, predicted_lengths, required_lengths : ndarray of int, shape (n_test,)
+        Window start frame, Ours' length and the required length of each test chunk.
+    test_recall : ndarray of float, shape (n_test, n_lengths)
+        Recall table of the test chunks.
+    model, fixed_model, ablation_model : estimators
+        Ours, the Fixed (Train Len) baseline and the ablation, fitted on the calibration chunks.
+    notes : tuple of str
+        What the reader should know (e.g. a target no chunk reaches).
+    name : str
+        A label for the traverse pair.
+    tuning : dict or None
+        The hyperparameter search on the calibration chunks: its criterion, ``best_params``
+        and every candidate's mean margin, Sects % and median length; None without one.
+    sweep : SweepResult or None
+        The sweep of the whole route the report was made from (all chunks, not only the
+        test ones), for the figures of the sweep.
+
+    Notes
+    -----
+    Frozen: the arrays are read-only.
+    """
+
+    rows: tuple
+    ablation: tuple | None
+    lengths: np.ndarray
+    operating_curve: np.ndarray
+    curve_at_ours: float
+    above_curve: bool
+    target_recall: float
+    split_sizes: dict
+    query_start: np.ndarray
+    predicted_lengths: np.ndarray
+    required_lengths: np.ndarray
+    test_recall: np.ndarray
+    model: object = field(repr=False)
+    fixed_model: object = field(repr=False)
+    ablation_model: object = field(repr=False, default=None)
+    notes: tuple = ()
+    name: str = ""
+    tuning: dict | None = None
+    sweep: object = field(repr=False, default=None)
+
+    def __post_init__(self):
+        for name in _ARRAYS:
+            object.__setattr__(self, name, read_only(getattr(self, name)))
+
+    def row(self, name):
+        """The row called ``name`` (of ``rows`` or ``ablation``)."""
+        for row in (*self.rows, *(self.ablation or ())):
+            if row.name == name:
+                return row
+        raise KeyError(f"no row named {name!r}; rows are {[r.name for r in self.rows]}")
+
+    def _summary(self):
+        ours = self.row("Ours")
+        sizes = self.split_sizes
+        where = "above" if self.above_curve else "not above"
+        return (
+            f"Target Recall@1 {self.target_recall:g}; chunks: {sizes['train']} train, "
+            f"{sizes['valid']} validation, {sizes['test']} test.",
+            f"Ours is {where} the operating curve: {ours.sects:.1f} % of chunks at median "
+            f"length {ours.median_length:g}, against {self.curve_at_ours:.1f} % for fixed "
+            f"lengths there.",
+        )
+
+    def _tuning(self):
+        if self.tuning is None:
+            return ()
+        best = ", ".join(
+            f"{k.rsplit('__', 1)[-1]}={v:g}" for k, v in self.tuning["best_params"].items()
+        )
+        tried = "; ".join(
+            ", ".join(f"{k.rsplit('__', 1)[-1]}={v:g}" for k, v in c["params"].items())
+            + f": {c['margin']:+.1f}"
+            for c in self.tuning["candidates"]
+        )
+        return (
+            f"Tuned on the calibration chunks ({self.tuning['n_splits']} blocked folds, "
+            f"margin above the operating curve): {best}. Candidates: {tried}.",
+        )
+
+    def _curve(self):
+        pairs = ", ".join(
+            f"{length}: {sects:.1f}"
+            for length, sects in zip(self.lengths.tolist(), self.operating_curve)
+        )
+        return f"Operating curve (Sects % of each fixed length): {pairs}"
+
+    def to_text(self):
+        """The report as a plain-text table for a terminal."""
+        title = [f"skvprseq report: {self.name}"] if self.name else []
+        lines = [*title, *self._summary(), "", *_table(self.rows, markdown=False)]
+        if self.ablation:
+            lines += ["", "Ablation (Table III)", *_table(self.ablation, markdown=False)]
+        lines += ["", self._curve(), *self._tuning(), *self.notes]
+        return "\n".join(lines)
+
+    __str__ = to_text
+
+    def to_markdown(self):
+        """The report as Markdown tables."""
+        title = [f"## {self.name}", ""] if self.name else []
+        lines = [*title, *self._summary(), "", *_table(self.rows, markdown=True)]
+        if self.ablation:
+            lines += ["", "Ablation (Table III):", "", *_table(self.ablation, markdown=True)]
+        lines += ["", self._curve(), *self._tuning(), *[f"> {note}" for note in self.notes]]
+        return "\n".join(lines) + "\n"
+
+    def to_dict(self):
+        """The report's numbers as plain Python types (what :meth:`to_json` writes)."""
+        return {
+            "name": self.name,
+            "target_recall": self.target_recall,
+            "lengths": self.lengths.tolist(),
+            "split_sizes": dict(self.split_sizes),
+            "rows": [row.to_dict() for row in self.rows],
+            "ablation": None if self.ablation is None else [r.to_dict() for r in self.ablation],
+            "operating_curve": self.operating_curve.tolist(),
+            "curve_at_ours": self.curve_at_ours,
+            "above_curve": bool(self.above_curve),
+            "test_chunks": {
+                "query_start": self.query_start.tolist(),
+                "predicted_length": self.predicted_lengths.tolist(),
+                "required_length": self.required_lengths.tolist(),
+                "recall": self.test_recall.tolist(),
+            },
+            "tuning": self.tuning,
+            "notes": list(self.notes),
+        }
+
+    def to_json(self, path=None, *, indent=2):
+        """The report as JSON text; also written to ``path`` when given."""
+        text = json.dumps(self.to_dict(), indent=indent)
+        if path is not None:
+            with open(path, "w", encoding="utf-8") as file:
+                file.write(text + "\n")
+        return text

@@ -1,0 +1,240 @@
+"""OperatingCurveDisplay: Sects % of every fixed length and the learned points."""
+
+import numpy as np
+
+from .._compat import _validate_style_kwargs
+from .._validation import check_lengths, check_numeric_array, check_real
+from ..evaluation._report import ABLATION_NAME
+from ._base import SECTS_LABEL, Display, length_ticks, vector
+
+
+def _point(value, name):
+    """An operating point ``(median_length, sects)``, as two floats."""
+    point = check_numeric_array(value, name, dtype=np.float64)
+    if point.shape != (2,):
+        raise ValueError(f"{name} must be a pair (median_length, sects), got {value!r}")
+    check_real(point[0], f"{name}'s median_length", low=0.0, low_open=True)
+    check_real(point[1], f"{name}'s sects", low=0.0, high=100.0)
+    return float(point[0]), float(point[1])
+
+
+class OperatingCurveDisplay(Display):
+    """Sects % of every fixed sequence length, and where the learned lengths land (the
+    RobotCar-Dusk figure of the paper).
+
+    The operating curve joins the Sects % of the fixed lengths; Ours is the point (median
+    predicted length, Sects %), above the curve when it beats the fixed lengths of the same
+    median length. Other methods (the ablation, a model trained on another traverse, a
+    baseline) are extra labelled points. Create it with :meth:`from_report` or
+    :meth:`from_predictions`; the parameters are stored as attributes.
+
+    Parameters
+    ----------
+    lengths : ndarray of int, shape (n_lengths,)
+    fixed_sects : ndarray of shape (n_lengths,)
+        Sects % of each fixed length.
+    ours : tuple of (float, float)
+        Our ``(median_length, sects)``.
+    others : dict of str to (float, float)
+        More labelled ``(median_length, sects)`` points.
+    name : str or None, default=None
+        Title of the axes.
+
+    Attributes
+    ----------
+    curve_ : matplotlib.lines.Line2D
+        The operating curve.
+    ours_ : matplotlib.lines.Line2D
+        Our point.
+    others_ : dict of str to matplotlib.lines.Line2D
+        The other points.
+    fill_ : matplotlib.collections.PolyCollection or None
+        The region above the curve, when shaded.
+    ax_ : matplotlib.axes.Axes
+    figure_ : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from skvprseq.plotting import OperatingCurveDisplay
+    >>> display = OperatingCurveDisplay.from_predictions(
+    ...     [1, 3, 5, 7], [20.0, 45.0, 60.0, 70.0], ours=(4, 66.0),
+    ...     others={"Ours (no feat. sel.)": (5, 58.0)})
+    >>> display.ours_.get_xydata().tolist()
+    [[4.0, 66.0]]
+    """
+
+    def __init__(self, *, lengths, fixed_sects, ours, others=None, name=None):
+        self.lengths = lengths
+        self.fixed_sects = fixed_sects
+        self.ours = ours
+        self.others = others
+        self.name = name
+
+    def plot(self, ax=None, *, shade=True, **kwargs):
+        """Draw the operating curve and the points.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
+        shade : bool, default=True
+            Shade the region above the curve, where a point beats the fixed lengths.
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.plot` for the curve.
+
+        Returns
+        -------
+        display : OperatingCurveDisplay
+        """
+        # Wider than the default, for the legend beside the axes.
+        ax = self._axes(ax, figsize=(9, 4.8))
+        style = _validate_style_kwargs(
+            {"color": "tab:blue", "marker": "o", "label": "fixed lengths (operating curve)"}, kwargs
+        )
+        (self.curve_,) = ax.plot(self.lengths, self.fixed_sects, **style)
+        self.fill_ = None
+        if shade:
+            self.fill_ = ax.fill_between(
+                self.lengths,
+                self.fixed_sects,
+                100,
+                color=self.curve_.get_color(),
+                alpha=0.08,
+                linewidth=0,
+                label="above the operating curve",
+            )
+        median, sects = self.ours
+        (self.ours_,) = ax.plot(
+            [median],
+            [sects],
+            linestyle="none",
+            marker="*",
+            markersize=16,
+            color="tab:red",
+            markeredgecolor="black",
+            zorder=5,
+            label=f"Ours ({sects:.1f} % at length {median:g})",
+        )
+        self.others_ = {}
+        markers = "sD^vPX<>"
+        colors = ["tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive"]
+        for i, (name, (median, sects)) in enumerate((self.others or {}).items()):
+            (self.others_[name],) = ax.plot(
+                [median],
+                [sects],
+                linestyle="none",
+                marker=markers[i % len(markers)],
+                markersize=9,
+                color=colors[i % len(colors)],
+                markeredgecolor="black",
+                zorder=4,
+                label=f"{name} ({sects:.1f} % at length {median:g})",
+            )
+        ax.set(
+            xlabel="sequence length (frames; the median for learned lengths)", ylabel=SECTS_LABEL
+        )
+        length_ticks(ax.xaxis, self.lengths)
+        ax.set_ylim(top=102)
+        # Points may fall anywhere, above or below the curve: keep the legend off the axes.
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0, fontsize="small")
+        return self._finish(ax)
+
+    @classmethod
+    def from_report(
+        cls, report, *, baselines=("Fixed (Train Len)",), others=None, ax=None, **kwargs
+    ):
+        """Draw the operating curve of a protocol report, with Ours and the ablation.
+
+        Parameters
+        ----------
+        report : ProtocolReport
+            From :func:`~skvprseq.paper_protocol` (any object with ``lengths``,
+            ``operating_curve``, ``row(name)`` returning rows with ``sects`` and
+            ``median_length``, and ``ablation``, None or holding the row
+            ``"Ours (no feat. sel.)"``).
+        baselines : sequence of str, default=("Fixed (Train Len)",)
+            Report rows to mark as extra points; rows without a value (NaN) are skipped.
+        others : dict of str to (float, float), optional
+            More labelled ``(median_length, sects)`` points, e.g. a model trained on another
+            traverse pair.
+        ax : matplotlib Axes, default=None
+        **kwargs
+            ``name``, the title of the axes (by default the report's name), and the
+            keyword arguments of :meth:`plot`.
+
+        Returns
+        -------
+        display : OperatingCurveDisplay
+        """
+        kwargs.setdefault("name", getattr(report, "name", None) or None)
+        owners = dict.fromkeys(baselines, report)
+        ablation = getattr(report, "ablation", None)
+        if ablation is not None:
+            # A ProtocolReport finds the ablation's rows itself; other reports may nest them.
+            owners = {ABLATION_NAME: ablation if hasattr(ablation, "row") else report, **owners}
+        points = {}
+        for name, owner in owners.items():
+            row = owner.row(name)
+            if np.isfinite(row.median_length) and np.isfinite(row.sects):
+                points[name] = (row.median_length, row.sects)
+        points.update(others or {})
+        ours = report.row("Ours")
+        return cls.from_predictions(
+            report.lengths,
+            report.operating_curve,
+            ours=(ours.median_length, ours.sects),
+            others=points,
+            ax=ax,
+            **kwargs,
+        )
+
+    @classmethod
+    def from_predictions(
+        cls, lengths, fixed_sects, *, ours, others=None, name=None, ax=None, **kwargs
+    ):
+        """Draw given Sects % values.
+
+        Parameters
+        ----------
+        lengths : array-like of int, shape (n_lengths,)
+            The fixed lengths, strictly increasing.
+        fixed_sects : array-like of shape (n_lengths,)
+            Sects % (0-100) of each fixed length.
+        ours : tuple of (float, float)
+            Our ``(median_length, sects)``.
+        others : dict of str to (float, float), optional
+            More labelled ``(median_length, sects)`` points.
+        name : str, optional
+            Title of the axes.
+        ax : matplotlib Axes, default=None
+        **kwargs
+            Keyword arguments of :meth:`plot`.
+
+        Returns
+        -------
+        display : OperatingCurveDisplay
+        """
+        lengths = check_lengths(lengths)
+        fixed_sects = vector(fixed_sects, "fixed_sects")
+        if fixed_sects.shape != lengths.shape:
+            raise ValueError(
+                f"fixed_sects must hold one Sects % per length ({len(lengths)}), got "
+                f"{len(fixed_sects)}"
+            )
+        if fixed_sects.min() < 0 or fixed_sects.max() > 100:
+            raise ValueError("fixed_sects must hold percentages in [0, 100]")
+        if others is not None and not isinstance(others, dict):
+            raise TypeError(
+                f"others must be a dict of label to (median_length, sects), got {others!r}"
+            )
+        others = {
+            str(name): _point(point, f"others[{name!r}]") for name, point in (others or {}).items()
+        }
+        display = cls(
+            lengths=lengths,
+            fixed_sects=fixed_sects,
+            ours=_point(ours, "ours"),
+            others=others,
+            name=name,
+        )
+        return display.plot(ax=ax, **kwargs)
