@@ -20,7 +20,7 @@ from sklearn.metrics import adjusted_mutual_info_score
 from sklearn.preprocessing import KBinsDiscretizer
 
 from skvprseq import AMIFeatureSelector
-from skvprseq._feature_selection import _adjusted_mutual_info_scores, _quantile_codes
+from skvprseq.model._ami import _adjusted_mutual_info_scores, _quantile_codes
 
 
 def best_of(repeats, function):

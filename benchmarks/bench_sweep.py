@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import skvprseq as sv
-from skvprseq._matching import sequence_offsets
+from skvprseq.engine._matching import sequence_offsets
 
 MiB = 2**20
 

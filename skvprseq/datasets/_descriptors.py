@@ -10,7 +10,6 @@ import numbers
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 
-from .._compat import _fit_context
 from .._optional import import_optional
 from .._validation import check_int
 
@@ -79,9 +78,12 @@ def _resize(image, shape):
 
 
 class _ImageDescriptor(TransformerMixin, BaseEstimator):
-    """Shared machinery: accept image batches, convert to gray, resize, describe each image."""
+    """Shared machinery: accept image batches, convert to gray, resize, describe each image.
 
-    @_fit_context(prefer_skip_nested_validation=True)
+    A subclass's ``_shapes()`` checks its parameters (the only check they get) and returns
+    the thumbnail shape; ``_describe(thumbnail)`` returns the descriptor of one image.
+    """
+
     def fit(self, X, y=None):
         """Check the parameters and the images; the transformer learns nothing.
 
@@ -112,7 +114,6 @@ class _ImageDescriptor(TransformerMixin, BaseEstimator):
         -------
         descriptors : ndarray of float32, shape (n_images, n_features)
         """
-        self._validate_params()
         shape = self._shapes()
         images = _images(X)
         return np.stack(
@@ -167,12 +168,7 @@ class PatchNormalizedThumbnail(_ImageDescriptor):
     True
     """
 
-    _parameter_constraints = {
-        "thumbnail_shape": [tuple, list],
-        "patch_size": [numbers.Integral],
-    }
-
-    def __init__(self, thumbnail_shape=(32, 64), patch_size=4):
+    def __init__(self, thumbnail_shape=(32, 64), *, patch_size=4):
         self.thumbnail_shape = thumbnail_shape
         self.patch_size = patch_size
 
@@ -234,16 +230,10 @@ class HOGDescriptor(_ImageDescriptor):
     (2, 756)
     """
 
-    _parameter_constraints = {
-        "thumbnail_shape": [tuple, list],
-        "orientations": [numbers.Integral],
-        "pixels_per_cell": [tuple, list],
-        "cells_per_block": [tuple, list],
-    }
-
     def __init__(
         self,
         thumbnail_shape=(64, 128),
+        *,
         orientations=9,
         pixels_per_cell=(16, 16),
         cells_per_block=(2, 2),

@@ -101,7 +101,7 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
         "n_bins": [Interval(Integral, 2, None, closed="left"), None],
     }
 
-    def __init__(self, alpha=0.125, n_bins=10):
+    def __init__(self, alpha=0.125, *, n_bins=10):
         self.alpha = alpha
         self.n_bins = n_bins
 

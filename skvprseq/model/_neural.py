@@ -258,8 +258,8 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
     True
     """
 
+    # hidden_layer_sizes is checked layer by layer in _hidden_sizes.
     _parameter_constraints = {
-        "hidden_layer_sizes": ["array-like", Interval(Integral, 1, None, closed="left")],
         "beta": [Interval(Real, 0, None, closed="left")],
         "gamma": [Interval(Real, 0, None, closed="left")],
         "lr": [Interval(Real, 0, None, closed="neither")],

@@ -5,6 +5,7 @@ import numpy as np
 from .._compat import _validate_style_kwargs
 from .._optional import import_optional
 from .._validation import check_lengths, check_numeric_array
+from ..engine._grid import grid_columns
 
 
 class Display:
@@ -103,12 +104,7 @@ def length_grid(lengths, **per_chunk):
         return np.unique(np.concatenate(list(given.values())))
     lengths = check_lengths(lengths)
     for name, values in given.items():
-        off_grid = ~np.isin(values, lengths)
-        if off_grid.any():
-            raise ValueError(
-                f"{name} must be lengths of the grid {lengths.tolist()}, got "
-                f"{np.unique(values[off_grid])[:5].tolist()}"
-            )
+        grid_columns(values, lengths, name=name)
     return lengths
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 
 from .._validation import check_lengths, check_recall_table, check_target_recall
-from ..engine._grid import _required_columns
+from ..engine._grid import _required_columns, grid_columns
 from ..model._tree import grid_settings
 from ._base import (
     HEADROOM,
@@ -210,12 +210,12 @@ class LengthProfileDisplay(Display):
         lengths = check_lengths(lengths)
         Y = check_recall_table(Y, lengths)
         predicted = chunk_lengths(predicted, "predicted_lengths", len(Y))
-        length_grid(lengths, predicted_lengths=predicted)
+        columns = grid_columns(predicted, lengths)
         if required_lengths is None:
             required_lengths = lengths[_required_columns(Y, target_recall)]
         return cls.from_predictions(
             predicted,
-            Y[np.arange(len(Y)), np.searchsorted(lengths, predicted)],
+            Y[np.arange(len(Y)), columns],
             positions=positions,
             target_recall=target_recall,
             required_lengths=required_lengths,

@@ -116,7 +116,7 @@ class RequiredLengthDisplay(Display):
         display : RequiredLengthDisplay
         """
         return cls.from_predictions(
-            sweep.required_lengths(check_target_recall(target_recall)),
+            sweep.required_lengths(target_recall),
             positions=getattr(sweep.chunks, "query_start", None),
             lengths=sweep.lengths,
             target_recall=target_recall,
