@@ -51,6 +51,7 @@ _EXPORTS = {
         "AppearanceVariation",
         "FixedSeqLength",
         "LeakyReLUMSELoss",
+        "QueryAdaptiveLength",
         "SeqLengthMLP",
         "SeqLengthModulator",
         "SeqLengthRegressor",

@@ -94,6 +94,29 @@ def check_finite(array, name, *, row_offset=0):
         raise ValueError(f"{name} must be finite: row {row} holds NaN or inf")
 
 
+def check_outcomes(outcomes, lengths, name="Y"):
+    """A recall table (2-D, see :func:`check_recall_table`) or per-query outcomes (3-D).
+
+    Per-query outcomes are a boolean array ``(n_chunks, query_size, len(lengths))``: whether
+    each query of each chunk is matched correctly at each length.
+    """
+    array = np.asarray(outcomes) if not hasattr(outcomes, "tocsr") else outcomes
+    if getattr(array, "ndim", None) != 3:
+        return check_recall_table(outcomes, lengths, name=name)
+    if array.dtype != bool:
+        raise TypeError(
+            f"{name} must be a recall table (n_chunks, n_lengths) or boolean per-query "
+            f"outcomes (n_chunks, query_size, n_lengths), got a 3-D array of dtype {array.dtype}"
+        )
+    if array.shape[2] != len(lengths) or array.shape[1] == 0:
+        raise ValueError(
+            f"{name} must hold per-query outcomes of shape (n_chunks, query_size, "
+            f"{len(lengths)}) whose last axis is the lengths {list(lengths)}, got shape "
+            f"{array.shape}"
+        )
+    return array
+
+
 def check_recall_table(recall, lengths, name="Y"):
     """Return a recall table of shape ``(n_chunks, len(lengths))`` with values in [0, 1]."""
     recall = check_numeric_array(recall, name, dtype=np.float64)

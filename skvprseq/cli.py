@@ -16,8 +16,9 @@ FIGURES = {
     "recall_sweep.png": "recall vs sequence length per chunk (paper Fig. 2a)",
     "required_lengths.png": "required length per chunk (paper Fig. 2b)",
     "ami_scores.png": "AMI score per feature and the threshold (paper Fig. 3a)",
-    "operating_curve.png": "Sects % of fixed lengths, with Ours (RobotCar-Dusk figure)",
+    "operating_curve.png": "Sects % of fixed lengths, with every method (RobotCar-Dusk figure)",
     "length_profile.png": "predicted length along the test route (paper Fig. 1)",
+    "length_profile_adaptive.png": "per-query lengths of Adaptive (query) along the test route",
 }
 
 
@@ -182,6 +183,13 @@ def _add_model_options(parser):
     )
     group.add_argument(
         "--no-ablation", action="store_true", help="skip Ours without feature selection"
+    )
+    group.add_argument(
+        "--coverage",
+        type=_fraction,
+        metavar="C",
+        help="also calibrate Fixed, Ours and Adaptive on the calibration chunks so that a "
+        "share C of the chunks meets the target, and report what the test part achieved",
     )
 
 
@@ -395,6 +403,7 @@ def _protocol(args, query, reference, ground_truth, *, target_recall, similarity
         alignment=args.alignment,
         similarity=similarity,
         ablation=not args.no_ablation,
+        coverage=args.coverage,
         random_state=args.seed,
         n_jobs=args.n_jobs,
         progress=_progress(args),
@@ -441,6 +450,10 @@ def _figures(out, sweep, target_recall, report=None):
             pass  # the model has no feature selection
         displays["operating_curve.png"] = plotting.OperatingCurveDisplay.from_report(report)
         displays["length_profile.png"] = plotting.LengthProfileDisplay.from_report(report)
+        if "Adaptive (query)" in report.test_lengths:
+            displays["length_profile_adaptive.png"] = plotting.LengthProfileDisplay.from_report(
+                report, method="Adaptive (query)"
+            )
     for name, display in displays.items():
         display.figure_.savefig(out / name, dpi=150, bbox_inches="tight")
         plt.close(display.figure_)

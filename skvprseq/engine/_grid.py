@@ -1,9 +1,11 @@
 """The rules of the sequence-length grid, each written once.
 
-A recall table ``Y`` has one row per chunk and one column per grid length. Everything that
-turns it into lengths or percentages lives here: the length a chunk requires, snapping a raw
-length to the grid, the column of a grid length, the share of chunks meeting the target, and
-the operating curve of fixed lengths with its interpolation at a median length.
+A recall table ``Y`` has one row per chunk and one column per grid length; per-query outcomes
+``correct`` add the queries of each chunk as a middle axis. Everything that turns them into
+lengths or percentages lives here: the length a chunk requires, snapping a raw length to the
+grid, the column of a grid length, a chunk's recall under per-chunk or per-query lengths, the
+share of chunks meeting the target (Sects %), the operating curve of fixed lengths with its
+interpolation at a median length, and the cheapest setting that reaches a coverage.
 
 The public functions validate their arguments; the ones starting with an underscore are the
 kernels, for callers that have validated theirs.
@@ -120,17 +122,60 @@ def grid_columns(values, lengths, *, name="predicted_lengths"):
     return columns
 
 
-def _sects(recall, columns, target_recall):
-    """Percentage of rows of ``recall`` whose value in their column meets the target."""
-    meets = recall[np.arange(recall.shape[0]), columns] >= target_recall
-    return 100.0 * float(meets.mean())
+def _recall_at(outcomes, columns):
+    """Recall of each chunk at its grid columns.
+
+    ``outcomes`` is a recall table ``(n_chunks, n_lengths)`` with one column per chunk, or
+    per-query outcomes ``correct`` ``(n_chunks, query_size, n_lengths)`` with one column per
+    chunk (every query uses it) or per query ``(n_chunks, query_size)``.
+    """
+    if outcomes.ndim == 2:
+        return outcomes[np.arange(outcomes.shape[0]), columns]
+    columns = np.broadcast_to(columns.reshape(columns.shape[0], -1), outcomes.shape[:2])
+    return _per_query_recall(outcomes, columns)
 
 
-def _operating_curve(recall, target_recall):
+def _sects(outcomes, columns, target_recall):
+    """Percentage of chunks whose recall at their columns meets the target (Sects %)."""
+    return 100.0 * float((_recall_at(outcomes, columns) >= target_recall).mean())
+
+
+def _recall_table(outcomes):
+    """The ``(n_chunks, n_lengths)`` recall table of a recall table or per-query outcomes."""
+    return outcomes if outcomes.ndim == 2 else outcomes.mean(axis=1)
+
+
+def _operating_curve(outcomes, target_recall):
     """Sects % of every fixed length: the share of chunks meeting the target, per column."""
-    return 100.0 * (recall >= target_recall).mean(axis=0)
+    return 100.0 * (_recall_table(outcomes) >= target_recall).mean(axis=0)
 
 
 def _curve_at(curve, lengths, length):
     """The operating curve linearly interpolated at ``length`` (flat beyond the grid)."""
     return float(np.interp(length, lengths, curve))
+
+
+def _per_query_recall(correct, columns):
+    """Recall of each chunk when each query uses its own grid column.
+
+    ``correct`` is ``(n_chunks, query_size, n_lengths)``, ``columns`` ``(n_chunks,
+    query_size)``: the mean over a chunk's queries of ``correct`` at their own length.
+    """
+    return np.take_along_axis(correct, columns[..., None], axis=-1)[..., 0].mean(axis=1)
+
+
+def _cheapest_reaching(sects, cost, coverage):
+    """Index of the cheapest setting whose Sects % reaches ``100 * coverage``.
+
+    ``sects`` and ``cost`` hold one value per candidate setting (the cost is the mean
+    length it uses). Ties in cost go to the higher Sects %, then to the first. Where no
+    setting reaches the coverage, the one with the highest Sects % (ties: the cheapest) and
+    ``False`` are returned; otherwise ``True``.
+    """
+    sects, cost = np.asarray(sects, dtype=np.float64), np.asarray(cost, dtype=np.float64)
+    # A float32 mean can land a hair below a share it equals exactly (e.g. 80 % of 5 chunks).
+    reaching = sects >= 100.0 * coverage - 1e-9
+    if not reaching.any():
+        return int(np.lexsort((cost, -sects))[0]), False
+    candidates = np.flatnonzero(reaching)
+    return int(candidates[np.lexsort((-sects[candidates], cost[candidates]))[0]]), True

@@ -165,12 +165,13 @@ def sequence_scores(band, valid, first_row, n_rows, offsets):
     return scores
 
 
-def window_argmax(scores, row_offset, col_offset, query_size, reference_size):
-    """Best candidate ``t`` of each chunk's reference window, for each length and query.
+def _candidate_windows(scores, row_offset, col_offset, query_size, reference_size):
+    """Each chunk's candidate block, as read-only strided views of ``scores``.
 
-    Chunk ``c``'s candidate block ``scores[:, row_offset[c] + a, col_offset[c] + t - a]``
-    (``a`` its query, ``t`` its reference frame) is a strided view of ``scores``. Ties go to the
-    smallest ``t``. Returns an int array of shape ``(n_lengths, n_chunks, query_size)``.
+    Chunk ``c``'s block ``scores[:, row_offset[c] + a, col_offset[c] + t - a]`` (``a`` its
+    query, ``t`` its reference frame) is a strided view. Yields ``(chunks, view)``: one view
+    of shape ``(n_lengths, n_chunks, query_size, reference_size)`` for all chunks when they
+    are evenly spaced in the band, else one ``(n_lengths, 1, ...)`` view per chunk.
     """
     n_lengths, _, width = scores.shape
     length_stride, row_stride, col_stride = scores.strides
@@ -178,25 +179,61 @@ def window_argmax(scores, row_offset, col_offset, query_size, reference_size):
     base = row_offset * width + col_offset
     chunk_steps = np.diff(base)
     window_shape = (query_size, reference_size)
+    flat = scores.reshape(-1)
     if chunk_steps.size == 0 or np.all(chunk_steps == chunk_steps[0]):
         chunk_stride = int(chunk_steps[0]) * col_stride if chunk_steps.size else 0
-        windows = as_strided(
-            scores.reshape(-1)[base[0] :],
-            shape=(n_lengths, len(base), *window_shape),
-            strides=(length_stride, chunk_stride, *window_strides),
-            writeable=False,
+        yield (
+            slice(None),
+            as_strided(
+                flat[base[0] :],
+                shape=(n_lengths, len(base), *window_shape),
+                strides=(length_stride, chunk_stride, *window_strides),
+                writeable=False,
+            ),
         )
-        return windows.argmax(axis=-1)
-    best = np.empty((n_lengths, len(base), query_size), dtype=np.intp)
+        return
     for chunk, start in enumerate(base):
-        windows = as_strided(
-            scores.reshape(-1)[start:],
-            shape=(n_lengths, *window_shape),
-            strides=(length_stride, *window_strides),
-            writeable=False,
+        yield (
+            slice(chunk, chunk + 1),
+            as_strided(
+                flat[start:],
+                shape=(n_lengths, 1, *window_shape),
+                strides=(length_stride, 0, *window_strides),
+                writeable=False,
+            ),
         )
-        best[:, chunk] = windows.argmax(axis=-1)
-    return best
+
+
+def _hypothesis_strength(windows, best, exclusion):
+    """Best score minus the best score farther than ``exclusion`` candidates from the best.
+
+    ``+inf`` where every candidate lies within ``exclusion`` of the best one.
+    """
+    others = np.array(windows)  # a contiguous copy, masked below
+    near = np.clip(best[..., None] + np.arange(-exclusion, exclusion + 1), 0, others.shape[-1] - 1)
+    best_score = np.take_along_axis(others, best[..., None], axis=-1)[..., 0]
+    np.put_along_axis(others, near, -np.inf, axis=-1)
+    strength = best_score - others.max(axis=-1)
+    return strength.astype(np.float32, copy=False)
+
+
+def window_best(scores, row_offset, col_offset, query_size, reference_size, exclusion=None):
+    """Best candidate ``t`` of each chunk's reference window, for each length and query.
+
+    Ties go to the smallest ``t``. Returns an int array of shape ``(n_lengths, n_chunks,
+    query_size)`` and, when ``exclusion`` is an int, the float32 hypothesis strength of
+    each best candidate (see :func:`_hypothesis_strength`), of the same shape.
+    """
+    n_chunks = len(row_offset)
+    best = np.empty((scores.shape[0], n_chunks, query_size), dtype=np.intp)
+    strength = None if exclusion is None else np.empty(best.shape, dtype=np.float32)
+    for chunks, windows in _candidate_windows(
+        scores, row_offset, col_offset, query_size, reference_size
+    ):
+        best[:, chunks] = windows.argmax(axis=-1)
+        if exclusion is not None:
+            strength[:, chunks] = _hypothesis_strength(windows, best[:, chunks], exclusion)
+    return best, strength
 
 
 def ground_truth_band(ground_truth, lo, hi, d0, width):

@@ -1,7 +1,7 @@
 """The sequence-length sweep: Recall@1 of every chunk at every length."""
 
 from contextlib import nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from joblib import Parallel, cpu_count, delayed
@@ -22,7 +22,7 @@ from ._matching import (
     sequence_offsets,
     sequence_scores,
     valid_cells,
-    window_argmax,
+    window_best,
 )
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
@@ -47,6 +47,15 @@ class SweepResult:
         The windows of the rows of ``recall``.
     metric, alignment : str
         How frames were compared and how sequences were placed.
+    correct : ndarray of bool, shape (n_chunks, query_size, n_lengths), or None
+        With ``per_query=True``: whether query ``q`` of chunk ``c`` is matched correctly at
+        each length; ``recall`` is ``correct.mean(axis=1)``.
+    confidence : ndarray of float32, shape (n_chunks, query_size, n_lengths), or None
+        With ``per_query=True``: the hypothesis strength of each match, its sequence score
+        minus the best score among the window's candidates farther than ``exclusion``
+        frames from it (``+inf`` where there is none).
+    exclusion : int or None
+        The ``exclusion`` of ``confidence``.
     """
 
     recall: np.ndarray
@@ -54,10 +63,21 @@ class SweepResult:
     chunks: object
     metric: str = "cosine"
     alignment: str = "centered"
+    correct: np.ndarray | None = field(default=None, repr=False)
+    confidence: np.ndarray | None = field(default=None, repr=False)
+    exclusion: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "recall", read_only(self.recall, np.float64))
         object.__setattr__(self, "lengths", read_only(self.lengths, np.int64))
+        for name, dtype in (("correct", bool), ("confidence", np.float32)):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, read_only(getattr(self, name), dtype))
+
+    @property
+    def per_query(self):
+        """Whether the per-query outcomes ``correct`` and ``confidence`` are there."""
+        return self.correct is not None
 
     def required_lengths(self, target_recall):
         """The length each chunk needs to reach ``target_recall`` (see :func:`required_lengths`)."""
@@ -139,6 +159,8 @@ def sequence_sweep(
     alignment="centered",
     similarity=None,
     block_size=None,
+    per_query=False,
+    exclusion=2,
     n_jobs=None,
     progress=None,
 ):
@@ -176,6 +198,13 @@ def sequence_sweep(
         frames, as a robot localizing online would.
     similarity : array-like of shape (n_query, n_reference), optional
         Precomputed frame similarities (higher is better), used instead of ``metric``.
+    per_query : bool, default=False
+        Also keep, for every query of every chunk at every length, whether its match is
+        correct and how strong the match is (``correct`` and ``confidence`` of the result).
+    exclusion : int, default=2
+        With ``per_query``: the hypothesis strength of a match is its sequence score minus
+        the best score among the window's candidates farther than ``exclusion`` frames from
+        it (SeqSLAM's uniqueness; ``+inf`` where no candidate is that far).
     block_size : int, optional
         Chunks per block. By default about 32 MiB of candidate scores per block.
     n_jobs : int, optional
@@ -210,6 +239,9 @@ def sequence_sweep(
         raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
     if block_size is not None:
         block_size = check_int(block_size, "block_size", minimum=1)
+    if not isinstance(per_query, (bool, np.bool_)):
+        raise TypeError(f"per_query must be True or False, got {per_query!r}")
+    exclusion = check_int(exclusion, "exclusion", minimum=0) if per_query else None
     if n_jobs is not None and check_int(n_jobs, "n_jobs") == 0:
         raise ValueError("n_jobs must be a non-zero integer or None (-1: every core), got 0")
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
@@ -251,15 +283,20 @@ def sequence_sweep(
             band, valid, candidate_lo - lo, candidate_hi - candidate_lo, offsets
         )
         row_offset, col_offset = starts - candidate_lo, lags - d0
-        best = window_argmax(scores, row_offset, col_offset, query_size, reference_size)
-
-        correct = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width)
+        best, strength = window_best(
+            scores, row_offset, col_offset, query_size, reference_size, exclusion
+        )
+        truth = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width)
         queries = np.arange(query_size)
         rows = row_offset[:, None] + queries
         cols = col_offset[:, None] + best - queries
-        return first, stop, correct[rows, cols].mean(axis=-1).T
+        # (n_lengths, n_chunks, query_size) -> (n_chunks, query_size, n_lengths)
+        hits = truth[rows, cols].transpose(1, 2, 0)
+        return first, stop, hits, None if strength is None else strength.transpose(1, 2, 0)
 
-    recall = np.empty((len(chunks), len(lengths)), dtype=np.float64)
+    per_query_shape = (len(chunks), query_size, len(lengths))
+    correct = np.empty(per_query_shape, dtype=bool)
+    confidence = np.empty(per_query_shape, dtype=np.float32) if per_query else None
     # Threads of this process, whatever joblib backend is active: the blocks share the
     # inputs in memory, which a process or Dask backend would have to ship.
     if n_jobs is None:
@@ -277,9 +314,18 @@ def sequence_sweep(
         else:
             parallel = Parallel(n_workers, backend="threading", return_as="generator_unordered")
             results = parallel(delayed(block_recall)(first, stop) for first, stop in blocks)
-        for first, stop, block in results:
-            recall[order[first:stop]] = block
+        for first, stop, hits, strength in results:
+            correct[order[first:stop]] = hits
+            if per_query:
+                confidence[order[first:stop]] = strength
             bar.update(stop - first)
     return SweepResult(
-        recall, lengths, chunks, metric if similarity is None else "precomputed", alignment
+        correct.mean(axis=1),
+        lengths,
+        chunks,
+        metric if similarity is None else "precomputed",
+        alignment,
+        correct=correct if per_query else None,
+        confidence=confidence,
+        exclusion=exclusion if per_query else None,
     )

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .._validation import check_lengths, check_recall_table, check_target_recall
+from .._validation import check_lengths, check_outcomes, check_target_recall
 from ..engine._grid import _curve_at, _operating_curve, _sects, grid_columns
 from ..model._tree import grid_settings
 
@@ -10,15 +10,17 @@ from ..model._tree import grid_settings
 def _check_predictions(Y, predicted_lengths, lengths, target_recall):
     """The validated ``(Y, columns of the predicted lengths, lengths, target_recall)``."""
     lengths = check_lengths(lengths)
-    Y = check_recall_table(Y, lengths, name="Y")
+    Y = check_outcomes(Y, lengths, name="Y")
     target_recall = check_target_recall(target_recall)
     if Y.shape[0] == 0:
         raise ValueError("Y must hold at least one chunk, got 0 rows")
     predicted = np.asarray(predicted_lengths)
-    if predicted.shape != (Y.shape[0],):
+    shapes = [(Y.shape[0],)] + ([Y.shape[:2]] if Y.ndim == 3 else [])
+    if predicted.shape not in shapes:
+        expected = " or ".join(str(shape) for shape in shapes)
         raise ValueError(
-            f"predicted_lengths must have shape ({Y.shape[0]},), one length per chunk of Y, "
-            f"got shape {predicted.shape}"
+            f"predicted_lengths must have shape {expected} (one length per chunk of Y"
+            f"{', or per query' if Y.ndim == 3 else ''}), got shape {predicted.shape}"
         )
     return Y, grid_columns(predicted, lengths), lengths, target_recall
 
@@ -27,14 +29,18 @@ def sects_score(Y, predicted_lengths, *, lengths, target_recall):
     """Percentage of chunks whose Recall@1 at the predicted length meets the target (Sects%).
 
     ``100 * mean_c [Y[c, column of predicted_lengths[c]] >= target_recall]``, the paper's
-    headline metric (Sect. IV-C).
+    headline metric (Sect. IV-C). With per-query outcomes and per-query lengths, a chunk's
+    recall is the mean over its queries of ``Y[c, q, column of predicted_lengths[c, q]]``.
 
     Parameters
     ----------
-    Y : array-like of shape (n_chunks, n_lengths)
-        Recall table: Recall@1 of each chunk at each length of ``lengths``.
-    predicted_lengths : array-like of shape (n_chunks,)
-        One sequence length per chunk, each one of ``lengths``.
+    Y : array-like of shape (n_chunks, n_lengths) or (n_chunks, query_size, n_lengths)
+        Recall table: Recall@1 of each chunk at each length of ``lengths``; or per-query
+        outcomes (boolean): whether each query is matched correctly at each length
+        (``SweepResult.correct``).
+    predicted_lengths : array-like of shape (n_chunks,) or (n_chunks, query_size)
+        One sequence length per chunk, each one of ``lengths``; with per-query outcomes,
+        also one per query.
     lengths : array-like of int, shape (n_lengths,)
         The lengths of the columns of ``Y``, strictly increasing.
     target_recall : float
@@ -68,10 +74,11 @@ def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
 
     Parameters
     ----------
-    Y : array-like of shape (n_chunks, n_lengths)
-        Recall table: Recall@1 of each chunk at each length of ``lengths``.
-    predicted_lengths : array-like of shape (n_chunks,)
-        One sequence length per chunk, each one of ``lengths``.
+    Y : array-like of shape (n_chunks, n_lengths) or (n_chunks, query_size, n_lengths)
+        Recall table, or per-query outcomes, as for :func:`sects_score`.
+    predicted_lengths : array-like of shape (n_chunks,) or (n_chunks, query_size)
+        One sequence length per chunk (or per query), each one of ``lengths``; the median
+        is over all of them.
     lengths : array-like of int, shape (n_lengths,)
         The lengths of the columns of ``Y``, strictly increasing.
     target_recall : float

@@ -16,10 +16,8 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.feature_selection import SelectorMixin
 from sklearn.model_selection import GridSearchCV
-from sklearn.pipeline import Pipeline
-from sklearn.utils import get_tags
 
-from .._validation import check_numeric_array, check_target_recall
+from .._validation import check_numeric_array, check_real, check_target_recall
 from ..engine._chunks import make_chunks
 from ..engine._grid import (
     _curve_at,
@@ -30,7 +28,13 @@ from ..engine._grid import (
     grid_columns,
 )
 from ..engine._sweep import SweepResult, sequence_sweep
-from ..model._modulation import FixedSeqLength, SeqLengthModulator, paper_pipeline
+from ..model._adaptive import QueryAdaptiveLength, threshold_trade_off
+from ..model._modulation import (
+    FixedSeqLength,
+    SeqLengthModulator,
+    paper_pipeline,
+    precomputed_head,
+)
 from ._metrics import neg_median_length_scorer, operating_margin_scorer, sects_scorer
 from ._report import ABLATION_NAME, ProtocolReport, ReportRow
 from ._splits import BlockedKFold, chunk_gap, paper_split
@@ -139,22 +143,6 @@ def _tuning_folds(route, param_grid, cv):
     return cv, []
 
 
-def _precomputed_head(estimator, X):
-    """Apply the stateless leading steps of a pipeline once: ``(rest of the pipeline, X)``.
-
-    A step that needs no fitting (``requires_fit=False``, as :class:`AppearanceVariation`)
-    gives the same output in every candidate and fold, so a search need not recompute it.
-    """
-    while (
-        isinstance(estimator, Pipeline)
-        and len(estimator.steps) > 1
-        and not get_tags(estimator.steps[0][1]).requires_fit
-    ):
-        X = estimator.steps[0][1].transform(X)
-        estimator = estimator[1:]
-    return estimator, X
-
-
 def _silenced(model):
     """``model`` with every nested progress bar off: a search fits it many times."""
     quiet = {key: False for key in model.get_params() if key.endswith("progress")}
@@ -164,7 +152,7 @@ def _silenced(model):
 def _tune(model, route, param_grid, cv, n_jobs):
     """Grid search on the calibration chunks for the largest margin above the operating curve."""
     calibration = route.calibration
-    estimator, X = _precomputed_head(model.estimator, route.windows_of(calibration))
+    estimator, X = precomputed_head(model.estimator, route.windows_of(calibration))
     search = GridSearchCV(
         _silenced(model).set_params(estimator=estimator),
         dict(param_grid),
@@ -206,64 +194,177 @@ def _without_selection(model):
     return clone(model).set_params(**{f"estimator__{name}": "passthrough" for name in names})
 
 
-def _fit_models(model, route, ablation):
-    """Ours, Fixed (Train Len) and the ablation, fitted on the calibration chunks."""
-    windows, recall = route.windows_of(route.calibration), route.recall_of(route.calibration)
-    model.fit(windows, recall)
-    fixed = FixedSeqLength(target_recall=model.target_recall, lengths=route.lengths)
-    fixed.fit(windows, recall)
+def _fit_models(model, route, ablation, coverage):
+    """Every method, fitted on the calibration chunks only: ``{row name: estimator}``."""
+    part = route.calibration
+    windows, recall = route.windows_of(part), route.recall_of(part)
+    grid = {"target_recall": model.target_recall, "lengths": route.lengths}
+    models = {
+        "Ours": model.fit(windows, recall),
+        "Fixed (Train Len)": FixedSeqLength(**grid).fit(windows, recall),
+    }
     ablation_model = _without_selection(model) if ablation else None
     if ablation_model is not None:
-        ablation_model.fit(windows, recall)
-    return model, fixed, ablation_model
+        models[ABLATION_NAME] = ablation_model.fit(windows, recall)
+    sweep = route.sweep
+    if sweep.per_query:
+        outcomes = (sweep.confidence[part], sweep.correct[part])
+        models["Adaptive (query)"] = QueryAdaptiveLength(**grid).fit(*outcomes)
+    if coverage is not None:
+        models["Fixed (calibrated)"] = FixedSeqLength(**grid, coverage=coverage).fit(
+            windows, recall
+        )
+        folds = BlockedKFold(TUNING_FOLDS, gap=chunk_gap(sweep.chunks[part]))
+        calibrated = clone(model).set_params(coverage=coverage, cv=folds)
+        models["Ours (calibrated)"] = calibrated.fit(windows, recall)
+        if sweep.per_query:
+            adaptive = QueryAdaptiveLength(**grid, coverage=coverage)
+            models["Adaptive (calibrated)"] = adaptive.fit(*outcomes)
+    return models
 
 
-def _learned_rows(name, predicted, recall, lengths, target_recall, curve):
-    """The row of a learned length and the fixed length matching its median."""
-    median = float(np.median(predicted))
-    matched = int(_snap(median, lengths))
-    return (
-        ReportRow(name, _sects(recall, grid_columns(predicted, lengths), target_recall), median),
-        ReportRow("Fixed (Match Len)", float(curve[lengths == matched][0]), matched),
-    )
+def _lengths_on(model, route, part):
+    """The lengths ``model`` uses on the chunks ``part``: per chunk, or per query."""
+    if isinstance(model, QueryAdaptiveLength):
+        return model.predict(route.sweep.confidence[part])
+    return np.asarray(model.predict(route.windows_of(part)))
 
 
-def _score(models, route, target_recall, *, name, notes=(), tuning=None):
-    """The report of fitted models on the test part of ``route``."""
-    model, fixed_model, ablation_model = models
-    lengths = route.lengths
-    windows, recall = route.windows_of(route.test), route.recall_of(route.test)
-    curve = _operating_curve(recall, target_recall)
-    predicted = np.asarray(model.predict(windows))
-    ours, match_len = _learned_rows("Ours", predicted, recall, lengths, target_recall, curve)
-    fixed_length = int(fixed_model.length_)
+def _sects_on(lengths, route, part, target_recall):
+    """Sects % of per-chunk lengths (on the recall table) or per-query lengths (outcomes)."""
+    outcomes = route.sweep.correct[part] if lengths.ndim == 2 else route.recall_of(part)
+    return _sects(outcomes, grid_columns(lengths, route.lengths), target_recall)
+
+
+def _row(name, lengths, route, target_recall, curve):
+    """A method's report row on the test chunks, from the lengths it uses there."""
+    sects = _sects_on(lengths, route, route.test, target_recall)
+    median = float(np.median(lengths))
+    margin = sects - _curve_at(curve, route.lengths, median)
+    return ReportRow(name, sects, median, mean_length=float(lengths.mean()), margin=margin)
+
+
+def _fixed_row(name, length, curve, lengths):
+    sects = float(curve[lengths == length][0])
+    return ReportRow(name, sects, length, mean_length=float(length), margin=0.0)
+
+
+def _paper_rows(ours, fixed_length, curve, lengths):
+    """No Seq, Fixed (Train Len), Fixed (Match Len) and Fixed (Match Sects) around ``ours``."""
     reaching = np.flatnonzero(curve >= ours.sects)
     if reaching.size:
-        match_sects = ReportRow(
-            "Fixed (Match Sects)", float(curve[reaching[0]]), int(lengths[reaching[0]])
-        )
+        match_sects = _fixed_row("Fixed (Match Sects)", int(lengths[reaching[0]]), curve, lengths)
     else:
         match_sects = ReportRow("Fixed (Match Sects)", math.nan, math.nan)
-    rows = (
-        ReportRow("No Seq", float(curve[0]), 1),
+    return (
+        _fixed_row("No Seq", int(lengths[0]), curve, lengths),
         ours,
-        ReportRow("Fixed (Train Len)", float(curve[lengths == fixed_length][0]), fixed_length),
-        match_len,
+        _fixed_row("Fixed (Train Len)", fixed_length, curve, lengths),
+        _match_len(ours, curve, lengths),
         match_sects,
     )
-    ablation = None
-    if ablation_model is not None:
-        ablation = _learned_rows(
-            ABLATION_NAME,
-            np.asarray(ablation_model.predict(windows)),
-            recall,
-            lengths,
-            target_recall,
-            curve,
+
+
+def _match_len(row, curve, lengths):
+    """The fixed length nearest a learned length's median (ties to the longer)."""
+    return _fixed_row("Fixed (Match Len)", int(_snap(row.median_length, lengths)), curve, lengths)
+
+
+def _method_curves(models, test_lengths, route, target_recall):
+    """Each adaptive method's own operating curve on the test chunks, swept over its knob.
+
+    Ours over a grid offset added to its lengths; the query-adaptive length over its
+    threshold. ``{name: (median lengths, Sects %)}``.
+    """
+    curves = {}
+    lengths, test = route.lengths, route.test
+    if "Ours" in test_lengths:
+        columns = grid_columns(test_lengths["Ours"], lengths)
+        shifted = np.clip(columns + np.arange(-len(lengths) + 1, len(lengths))[:, None], 0, None)
+        shifted = np.minimum(shifted, len(lengths) - 1)
+        recall = route.recall_of(test)
+        curves["Ours (offset)"] = (
+            np.median(lengths[shifted], axis=1),
+            np.array([_sects(recall, cols, target_recall) for cols in shifted]),
         )
-    curve_at_ours = _curve_at(curve, lengths, ours.median_length)
+    if "Adaptive (query)" in models:
+        sweep = route.sweep
+        thresholds = models["Adaptive (query)"].calibration_["thresholds"]
+        sects, median, _ = threshold_trade_off(
+            sweep.confidence[test], sweep.correct[test], thresholds, lengths, target_recall
+        )
+        curves["Adaptive (threshold)"] = (median, sects)
+    return curves
+
+
+def _coverage_summary(models, route, coverage):
+    """Per calibrated method: the Sects % it reached on the calibration and on the test part."""
+    part = route.calibration
+    summary = {}
+    for name in ("Fixed (calibrated)", "Ours (calibrated)", "Adaptive (calibrated)"):
+        if name not in models:
+            continue
+        model = models[name]
+        if name == "Ours (calibrated)":
+            # Out of fold: the model's own fit saw these chunks.
+            found = model.coverage_
+            calibration = float(found["sects"][list(found["offsets"]).index(model.offset_)])
+        else:
+            lengths = _lengths_on(model, route, part)
+            calibration = _sects_on(lengths, route, part, model.target_recall)
+        summary[name] = {"calibration": calibration}
+    return {"asked": coverage, "methods": summary}
+
+
+def _coverage_notes(summary, rows, route, target_recall):
+    """Say how far the coverage promise held, and why not where it did not."""
+    asked = 100.0 * summary["asked"]
+    notes = []
+    best_test = float(_operating_curve(route.recall_of(route.test), target_recall).max())
+    best_calibration = float(
+        _operating_curve(route.recall_of(route.calibration), target_recall).max()
+    )
+    if best_calibration < asked:
+        notes.append(
+            f"Coverage {summary['asked']:g} asked, but no fixed length meets the target in more "
+            f"than {best_calibration:.1f} % of the calibration chunks: the calibrated methods "
+            "fall back to their highest Sects % there."
+        )
+    if best_test < asked:
+        notes.append(
+            f"On the test part no fixed length meets the target in more than "
+            f"{best_test:.1f} % of the chunks (calibration: {best_calibration:.1f} %): the test "
+            "part is harder than the calibration part."
+        )
+    for name, achieved in summary["methods"].items():
+        achieved["test"] = next(row.sects for row in rows if row.name == name)
+    return notes
+
+
+def _report(models, route, target_recall, *, coverage=None, name="", notes=(), tuning=None):
+    """The report of fitted models on the test part of ``route``."""
+    lengths, test = route.lengths, route.test
+    recall = route.recall_of(test)
+    curve = _operating_curve(recall, target_recall)
+    test_lengths = {
+        method: _lengths_on(model, route, test)
+        for method, model in models.items()
+        if method != "Fixed (Train Len)"
+    }
+    ours = _row("Ours", test_lengths["Ours"], route, target_recall, curve)
+    rows = _paper_rows(ours, int(models["Fixed (Train Len)"].length_), curve, lengths)
+    extra = [m for m in test_lengths if m not in ("Ours", ABLATION_NAME)]
+    rows += tuple(_row(m, test_lengths[m], route, target_recall, curve) for m in extra)
+    ablation = None
+    if ABLATION_NAME in test_lengths:
+        row = _row(ABLATION_NAME, test_lengths[ABLATION_NAME], route, target_recall, curve)
+        ablation = (row, _match_len(row, curve, lengths))
     notes = list(notes)
-    if math.isnan(match_sects.sects):
+    summary = None
+    if coverage is not None:
+        summary = _coverage_summary(models, route, coverage)
+        notes += _coverage_notes(summary, rows, route, target_recall)
+    if math.isnan(rows[4].sects):
         notes.append(
             f"No fixed length reaches Ours' {ours.sects:.1f} % of chunks on the test part: "
             "Fixed (Match Sects) does not exist."
@@ -273,26 +374,32 @@ def _score(models, route, target_recall, *, name, notes=(), tuning=None):
             f"No test chunk reaches the target {target_recall:g} at any length: every method "
             "scores 0 %. Choose a lower target from the sweep (skvprseq sweep)."
         )
+    sweep = route.sweep
     return ProtocolReport(
         rows=rows,
         ablation=ablation,
         lengths=lengths,
         operating_curve=curve,
-        curve_at_ours=curve_at_ours,
-        above_curve=bool(ours.sects > curve_at_ours),
+        curve_at_ours=_curve_at(curve, lengths, ours.median_length),
+        above_curve=bool(ours.margin > 0),
         target_recall=target_recall,
         split_sizes=route.split_sizes,
-        query_start=route.sweep.chunks.query_start[route.test],
-        predicted_lengths=predicted,
+        query_start=sweep.chunks.query_start[test],
+        predicted_lengths=test_lengths["Ours"],
         required_lengths=lengths[_required_columns(recall, target_recall)],
         test_recall=recall,
-        model=model,
-        fixed_model=fixed_model,
-        ablation_model=ablation_model,
+        model=models["Ours"],
+        fixed_model=models["Fixed (Train Len)"],
+        ablation_model=models.get(ABLATION_NAME),
         notes=tuple(notes),
         name=name,
         tuning=tuning,
-        sweep=route.sweep,
+        sweep=sweep,
+        models=models,
+        test_lengths=test_lengths,
+        test_correct=None if not sweep.per_query else sweep.correct[test],
+        method_curves=_method_curves(models, test_lengths, route, target_recall),
+        coverage=summary,
     )
 
 
@@ -306,6 +413,7 @@ def protocol_from_sweep(
     cv=None,
     fractions=(0.3, 0.2, 0.5),
     ablation=True,
+    coverage=None,
     random_state=0,
     n_jobs=None,
     progress=None,
@@ -317,7 +425,12 @@ def protocol_from_sweep(
     model's hyperparameters (by default the loss asymmetry ``gamma``) with blocked
     cross-validation, then fits Ours (:class:`SeqLengthModulator`, early stopping on the
     validation part), the Fixed (Train Len) baseline and, with ``ablation``, Ours without
-    feature selection; then reports on the test part.
+    feature selection; then reports on the test part. A sweep with per-query outcomes
+    (``per_query=True``) adds "Adaptive (query)", a :class:`QueryAdaptiveLength` whose
+    threshold is chosen on the calibration chunks. With ``coverage``, "Fixed (calibrated)",
+    "Ours (calibrated)" (out-of-fold offset on blocked folds) and "Adaptive (calibrated)"
+    are each fitted on the calibration chunks to meet the target in ``100 * coverage`` % of
+    them, and the report says what the test part achieved.
 
     Parameters
     ----------
@@ -348,6 +461,9 @@ def protocol_from_sweep(
     ablation : bool, default=True
         Also fit the model without its feature-selection step (Table III), when its
         pipeline has one.
+    coverage : float or None, default=None
+        The share of chunks, in (0, 1], that should meet the target: adds the calibrated
+        rows (see above).
     random_state : int or None, default=0
         Seed of the default networks.
     n_jobs : int, optional
@@ -374,16 +490,21 @@ def protocol_from_sweep(
     if cv is not None:
         tuning = _tune(model, route, param_grid, cv, n_jobs)
         model.set_params(**tuning["best_params"])
-    models = _fit_models(model, route, ablation)
-    return _score(models, route, target_recall, name=name, notes=notes, tuning=tuning)
+    if coverage is not None:
+        coverage = check_real(coverage, "coverage", low=0.0, high=1.0, low_open=True)
+    models = _fit_models(model, route, ablation, coverage)
+    return _report(
+        models, route, target_recall, coverage=coverage, name=name, notes=notes, tuning=tuning
+    )
 
 
 def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name=""):
     """Test the models of ``report``, fitted on one traverse pair, on another one (Table IV).
 
-    The models are not refitted: Ours, Fixed (Train Len) and the ablation keep what they
-    learned from the first pair's calibration chunks, and are scored on the test part of the
-    second pair (the same contiguous split).
+    The models are not refitted: Ours, Fixed (Train Len), the ablation and the other
+    methods keep what they learned from the first pair's calibration chunks, and are scored
+    on the test part of the second pair (the same contiguous split). The query-adaptive
+    methods need per-query outcomes in ``sweep``; without them they are left out.
 
     Parameters
     ----------
@@ -410,8 +531,14 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
             f"the sweep's lengths {sweep.lengths.tolist()} differ from the report's "
             f"{report.lengths.tolist()}"
         )
-    models = (report.model, report.fixed_model, report.ablation_model)
-    return _score(models, route, report.target_recall, name=name)
+    models = {
+        method: model
+        for method, model in report.models.items()
+        if sweep.per_query or not isinstance(model, QueryAdaptiveLength)
+    }
+    # The calibrated rows keep their calibration on the first pair; the coverage summary,
+    # which compares calibration with test chunks of one pair, does not apply.
+    return _report(models, route, report.target_recall, name=name)
 
 
 def paper_protocol(
@@ -471,6 +598,8 @@ def paper_protocol(
     {'train': 67, 'valid': 46, 'test': 113}
     """
     sweep_options = {key: options.pop(key) for key in _SWEEP_OPTIONS if key in options}
+    # Per-query outcomes give the query-adaptive rows.
+    sweep_options.setdefault("per_query", True)
     unknown = sorted(set(options) - _PROTOCOL_OPTIONS)
     if unknown:
         raise TypeError(f"paper_protocol() got unexpected keyword arguments {unknown}")

@@ -23,21 +23,36 @@ _ARRAYS = (
 
 @dataclass(frozen=True)
 class ReportRow:
-    """One method's line of the report: Sects % and median sequence length on the test chunks.
+    """One method's line of the report, on the test chunks.
 
-    ``sects`` and ``median_length`` are NaN where the method does not exist (no fixed length
-    reaches Ours' Sects %, for "Fixed (Match Sects)").
+    Attributes
+    ----------
+    name : str
+    sects : float
+        Sects %: the percentage of chunks meeting the target.
+    median_length : float
+        The median length the method uses (over chunks, or over queries for per-query
+        lengths): the paper's "Len".
+    mean_length : float
+        The mean length, what the sequences cost on average.
+    margin : float
+        ``sects`` minus the operating curve of fixed lengths at ``median_length``, in
+        points: above 0, a better trade-off than any fixed length (0 for a fixed length).
+
+    Values are NaN where the method does not exist (no fixed length reaches Ours' Sects %,
+    for "Fixed (Match Sects)").
     """
 
     name: str
     sects: float
     median_length: float
+    mean_length: float = math.nan
+    margin: float = math.nan
 
     def to_dict(self):
         return {
-            "name": self.name,
-            "sects": None if math.isnan(self.sects) else self.sects,
-            "median_length": None if math.isnan(self.median_length) else self.median_length,
+            name: None if isinstance(value, float) and math.isnan(value) else value
+            for name, value in vars(self).items()
         }
 
 
@@ -45,21 +60,31 @@ def _format(value, spec):
     return "n/a" if math.isnan(value) else format(value, spec)
 
 
+# Columns of the tables: header, format of the value, ReportRow attribute.
+_COLUMNS = (
+    ("Sects %", ".1f", "sects"),
+    ("Len", "g", "median_length"),
+    ("Mean len", ".1f", "mean_length"),
+    ("vs curve", "+.1f", "margin"),
+)
+
+
 def _table(rows, markdown):
+    headers = ["Method", *(header for header, _, _ in _COLUMNS)]
+    cells = [[r.name, *(_format(getattr(r, key), spec) for _, spec, key in _COLUMNS)] for r in rows]
     if markdown:
-        lines = ["| Method | Sects % | Len |", "|---|---:|---:|"]
-        lines += [
-            f"| {r.name} | {_format(r.sects, '.1f')} | {_format(r.median_length, 'g')} |"
-            for r in rows
-        ]
-        return lines
-    width = max(len(r.name) for r in rows)
-    lines = [f"{'Method':<{width}}  Sects %    Len", "-" * (width + 16)]
-    lines += [
-        f"{r.name:<{width}}  {_format(r.sects, '7.1f')}  {_format(r.median_length, '5g')}"
-        for r in rows
-    ]
-    return lines
+        lines = ["| " + " | ".join(headers) + " |", "|---|" + "---:|" * len(_COLUMNS)]
+        return lines + ["| " + " | ".join(row) + " |" for row in cells]
+    widths = [max(len(text) for text in column) for column in zip(headers, *cells)]
+
+    def line(texts):
+        name, *values = texts
+        return f"{name:<{widths[0]}}" + "".join(
+            f"  {value:>{width}}" for value, width in zip(values, widths[1:])
+        )
+
+    header = line(headers)
+    return [header, "-" * len(header), *(line(row) for row in cells)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,6 +128,22 @@ class ProtocolReport:
     sweep : SweepResult or None
         The sweep of the whole route the report was made from (all chunks, not only the
         test ones), for the figures of the sweep.
+    models : dict of str to estimator
+        Every method of the rows that was fitted, by row name: "Ours", "Fixed (Train Len)",
+        and where present the ablation, "Adaptive (query)" and the calibrated methods.
+    test_lengths : dict of str to ndarray
+        The lengths each fitted method uses on the test chunks, by row name: shape
+        ``(n_test,)`` for one length per chunk, ``(n_test, query_size)`` per query.
+    test_correct : ndarray of bool, shape (n_test, query_size, n_lengths), or None
+        Per-query outcomes of the test chunks, when the sweep kept them.
+    method_curves : dict of str to (ndarray, ndarray)
+        Each adaptive method's own operating curve on the test chunks, as (median lengths,
+        Sects %): "Ours (offset)" over a grid offset added to Ours' lengths, "Adaptive
+        (threshold)" over the query-adaptive threshold.
+    coverage : dict or None
+        With a requested coverage: ``asked`` (the fraction) and, per calibrated method, the
+        Sects % it reached on the ``calibration`` chunks (out of fold for Ours) and on the
+        ``test`` chunks.
 
     Notes
     -----
@@ -128,10 +169,26 @@ class ProtocolReport:
     name: str = ""
     tuning: dict | None = None
     sweep: object = field(repr=False, default=None)
+    models: dict = field(repr=False, default_factory=dict)
+    test_lengths: dict = field(repr=False, default_factory=dict)
+    test_correct: np.ndarray | None = field(repr=False, default=None)
+    method_curves: dict = field(repr=False, default_factory=dict)
+    coverage: dict | None = None
 
     def __post_init__(self):
         for name in _ARRAYS:
             object.__setattr__(self, name, read_only(getattr(self, name)))
+        if self.test_correct is not None:
+            object.__setattr__(self, "test_correct", read_only(self.test_correct))
+        frozen = {
+            "test_lengths": {k: read_only(v) for k, v in self.test_lengths.items()},
+            "method_curves": {
+                k: tuple(read_only(part) for part in curve)
+                for k, curve in self.method_curves.items()
+            },
+        }
+        for name, value in frozen.items():
+            object.__setattr__(self, name, value)
 
     def row(self, name):
         """The row called ``name`` (of ``rows`` or ``ablation``)."""
@@ -168,6 +225,15 @@ class ProtocolReport:
             f"margin above the operating curve): {best}. Candidates: {tried}.",
         )
 
+    def _coverage(self):
+        if self.coverage is None:
+            return ()
+        achieved = "; ".join(
+            f"{name} {values['calibration']:.1f} % on calibration, {values['test']:.1f} % on test"
+            for name, values in self.coverage["methods"].items()
+        )
+        return (f"Coverage asked: {100 * self.coverage['asked']:g} % of chunks. {achieved}.",)
+
     def _curve(self):
         pairs = ", ".join(
             f"{length}: {sects:.1f}"
@@ -181,7 +247,7 @@ class ProtocolReport:
         lines = [*title, *self._summary(), "", *_table(self.rows, markdown=False)]
         if self.ablation:
             lines += ["", "Ablation (Table III)", *_table(self.ablation, markdown=False)]
-        lines += ["", self._curve(), *self._tuning(), *self.notes]
+        lines += ["", self._curve(), *self._coverage(), *self._tuning(), *self.notes]
         return "\n".join(lines)
 
     __str__ = to_text
@@ -192,7 +258,8 @@ class ProtocolReport:
         lines = [*title, *self._summary(), "", *_table(self.rows, markdown=True)]
         if self.ablation:
             lines += ["", "Ablation (Table III):", "", *_table(self.ablation, markdown=True)]
-        lines += ["", self._curve(), *self._tuning(), *[f"> {note}" for note in self.notes]]
+        lines += ["", self._curve(), *self._coverage(), *self._tuning()]
+        lines += [f"> {note}" for note in self.notes]
         return "\n".join(lines) + "\n"
 
     def to_dict(self):
@@ -212,7 +279,13 @@ class ProtocolReport:
                 "predicted_length": self.predicted_lengths.tolist(),
                 "required_length": self.required_lengths.tolist(),
                 "recall": self.test_recall.tolist(),
+                "lengths": {name: v.tolist() for name, v in self.test_lengths.items()},
             },
+            "method_curves": {
+                name: {"median_length": median.tolist(), "sects": sects.tolist()}
+                for name, (median, sects) in self.method_curves.items()
+            },
+            "coverage": self.coverage,
             "tuning": self.tuning,
             "notes": list(self.notes),
         }

@@ -1,5 +1,6 @@
 """The estimators: appearance variation, AMI feature selection, the neural regressor, the
-modulators and selectors of the sequence length, and their persistence.
+selectors of the sequence length (the paper's modulator, the fixed length, the query-adaptive
+length), and their persistence.
 
 The regressor's module needs torch and skorch; it loads on first use of one of its names
 (or of :func:`paper_pipeline`), so importing this package does not import torch.
@@ -7,6 +8,7 @@ The regressor's module needs torch and skorch; it loads on first use of one of i
 
 import importlib
 
+from ._adaptive import QueryAdaptiveLength
 from ._ami import AMIFeatureSelector, feature_ami_scores
 from ._modulation import FixedSeqLength, SeqLengthModulator, paper_pipeline
 from ._persistence import load_modulator, save_modulator
@@ -19,6 +21,7 @@ __all__ = [
     "AppearanceVariation",
     "FixedSeqLength",
     "LeakyReLUMSELoss",
+    "QueryAdaptiveLength",
     "SeqLengthMLP",
     "SeqLengthModulator",
     "SeqLengthRegressor",

@@ -2,10 +2,12 @@
 fixed-length baseline it is compared with."""
 
 import copy
+import warnings
 from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, MetaEstimatorMixin, clone
+from sklearn.model_selection import check_cv, cross_val_predict
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils import get_tags
@@ -13,7 +15,15 @@ from sklearn.utils.validation import check_is_fitted
 
 from .._compat import HasMethods, Interval, _fit_context
 from .._validation import check_lengths, check_recall_table, n_samples
-from ..engine._grid import DEFAULT_LENGTHS, _required_columns, _sects, grid_columns, snap_to_grid
+from ..engine._grid import (
+    DEFAULT_LENGTHS,
+    _cheapest_reaching,
+    _operating_curve,
+    _required_columns,
+    _sects,
+    grid_columns,
+    snap_to_grid,
+)
 from ._ami import AMIFeatureSelector
 from ._tree import find_estimator
 from ._variation import AppearanceVariation
@@ -58,6 +68,33 @@ def paper_pipeline(**params):
         ]
     )
     return pipeline.set_params(**params)
+
+
+def precomputed_head(estimator, X):
+    """Apply the stateless leading steps of a pipeline once: ``(rest of the pipeline, X)``.
+
+    A step that needs no fitting (``requires_fit=False``, as :class:`AppearanceVariation`)
+    gives the same output in every fold and candidate, so a search or a cross-validation
+    need not recompute it (nor copy the windows of every training fold).
+    """
+    while (
+        isinstance(estimator, Pipeline)
+        and len(estimator.steps) > 1
+        and not get_tags(estimator.steps[0][1]).requires_fit
+    ):
+        X = estimator.steps[0][1].transform(X)
+        estimator = estimator[1:]
+    return estimator, X
+
+
+def _warn_unreached(coverage, best_sects, what):
+    warnings.warn(
+        f"no {what} reaches coverage={coverage:g} on the training chunks (at most "
+        f"{best_sects:.1f} % of them meet the target); keeping the {what} of the highest "
+        "Sects %",
+        UserWarning,
+        stacklevel=4,
+    )
 
 
 class _GridLengthMixin:
@@ -115,6 +152,13 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     ties to the longer one (:func:`snap_to_grid`; over-predicting is cheap). ``score`` is
     Sects%.
 
+    With ``coverage=c``, ``fit`` also calibrates a grid offset added to every prediction:
+    the cheapest (lowest mean length) offset whose Sects % on out-of-fold predictions of the
+    training chunks reaches ``100 c``, the "minimum acceptable performance" promise. The
+    folds come from ``cv``; give blocked folds with a gap
+    (``BlockedKFold(5, gap=chunk_gap(chunks))``) so that overlapping windows do not leak
+    into the out-of-fold predictions.
+
     Parameters
     ----------
     estimator : estimator or None, default=None
@@ -126,6 +170,14 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         Recall@1 each chunk should reach, in (0, 1].
     lengths : sequence of int, default=(1, 3, ..., 21)
         The sequence lengths of the columns of ``Y``, strictly increasing.
+    coverage : float or None, default=None
+        Calibrate ``offset_`` so that at least this fraction of the (out-of-fold) training
+        chunks meets the target; None adds no offset. Where no offset reaches it, fitting
+        warns and keeps the offset of the highest Sects %.
+    cv : int or cross-validation generator, default=5
+        The folds of the out-of-fold predictions for ``coverage``: an int is that many
+        contiguous, unshuffled folds (no gap); pass :class:`BlockedKFold` with a gap for
+        overlapping windows.
 
     Attributes
     ----------
@@ -133,6 +185,12 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         The fitted clone of ``estimator``.
     lengths_ : ndarray of int64
         The validated ``lengths``.
+    offset_ : int
+        Grid steps added to every prediction (clipped to the grid); 0 without ``coverage``.
+        May be negative when the model predicts longer than the coverage needs.
+    coverage_ : dict or None
+        With ``coverage``: the candidate ``offsets`` and their out-of-fold ``sects`` and
+        ``mean_length``, and whether the coverage was ``reached``.
 
     See Also
     --------
@@ -177,12 +235,24 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     _parameter_constraints = {
         "estimator": [HasMethods(["fit", "predict"]), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
+        "coverage": [Interval(Real, 0, 1, closed="right"), None],
+        "cv": ["cv_object"],
     }
 
-    def __init__(self, estimator=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS):
+    def __init__(
+        self,
+        estimator=None,
+        *,
+        target_recall=0.5,
+        lengths=DEFAULT_LENGTHS,
+        coverage=None,
+        cv=5,
+    ):
         self.estimator = estimator
         self.target_recall = target_recall
         self.lengths = lengths
+        self.coverage = coverage
+        self.cv = cv
 
     def _estimator(self):
         return paper_pipeline() if self.estimator is None else self.estimator
@@ -207,9 +277,32 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         """
         lengths, Y = self._check_table(X, Y)
         required = lengths[_required_columns(Y, self.target_recall)]
-        self.estimator_ = clone(self._estimator()).fit(X, required)
         self.lengths_ = lengths
+        self.offset_, self.coverage_ = 0, None
+        if self.coverage is not None:
+            self.offset_, self.coverage_ = self._calibrate_offset(X, Y, required)
+        self.estimator_ = clone(self._estimator()).fit(X, required)
         return self
+
+    def _calibrate_offset(self, X, Y, required):
+        """The cheapest grid offset whose out-of-fold Sects % reaches the coverage."""
+        estimator, X = precomputed_head(self._estimator(), X)
+        raw = cross_val_predict(clone(estimator), X, required, cv=check_cv(self.cv))
+        columns = grid_columns(snap_to_grid(raw, self.lengths_), self.lengths_)
+        n_lengths = len(self.lengths_)
+        offsets = np.arange(-(n_lengths - 1), n_lengths)
+        shifted = np.clip(columns[None] + offsets[:, None], 0, n_lengths - 1)
+        sects = np.array([_sects(Y, cols, self.target_recall) for cols in shifted])
+        mean = self.lengths_[shifted].mean(axis=1)
+        best, reached = _cheapest_reaching(sects, mean, self.coverage)
+        if not reached:
+            _warn_unreached(self.coverage, sects[best], "offset")
+        return int(offsets[best]), {
+            "offsets": offsets,
+            "sects": sects,
+            "mean_length": mean,
+            "reached": reached,
+        }
 
     def predict(self, X):
         """The grid length each chunk needs, as predicted.
@@ -224,7 +317,11 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
             Each one of ``lengths``.
         """
         check_is_fitted(self)
-        return snap_to_grid(self.estimator_.predict(X), self.lengths_)
+        predicted = snap_to_grid(self.estimator_.predict(X), self.lengths_)
+        if self.offset_ == 0:
+            return predicted
+        columns = grid_columns(predicted, self.lengths_) + self.offset_
+        return self.lengths_[np.clip(columns, 0, len(self.lengths_) - 1)]
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
@@ -238,7 +335,9 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
 
     With ``length=None`` it learns the paper's "Fixed (Train Len)": the smallest length
     whose *mean* recall over the training chunks meets ``target_recall``, or, when none
-    does, the length with the best mean recall (ties to the shorter).
+    does, the length with the best mean recall (ties to the shorter). With ``coverage=c``
+    it learns instead the shortest length at which at least ``100 c`` % of the training
+    chunks meet the target.
 
     Parameters
     ----------
@@ -248,6 +347,10 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         Recall@1 to reach, in (0, 1].
     lengths : sequence of int, default=(1, 3, ..., 21)
         The sequence lengths of the columns of ``Y``, strictly increasing.
+    coverage : float or None, default=None
+        Learn the shortest length that meets the target in this fraction of the training
+        chunks (with ``length=None`` only). Where no length reaches it, fitting warns and
+        keeps the length with the highest Sects %.
 
     Attributes
     ----------
@@ -279,12 +382,14 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     _parameter_constraints = {
         "length": [Interval(Integral, 1, None, closed="left"), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
+        "coverage": [Interval(Real, 0, 1, closed="right"), None],
     }
 
-    def __init__(self, length=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS):
+    def __init__(self, length=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS, coverage=None):
         self.length = length
         self.target_recall = target_recall
         self.lengths = lengths
+        self.coverage = coverage
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, Y):
@@ -302,7 +407,15 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         self : FixedSeqLength
         """
         lengths, Y = self._check_table(X, Y)
-        if self.length is None:
+        if self.length is not None and self.coverage is not None:
+            raise ValueError("give length or coverage, not both: coverage chooses the length")
+        if self.coverage is not None:
+            curve = _operating_curve(Y, self.target_recall)
+            best, reached = _cheapest_reaching(curve, lengths, self.coverage)
+            if not reached:
+                _warn_unreached(self.coverage, curve[best], "fixed length")
+            self.length_ = int(lengths[best])
+        elif self.length is None:
             # The required length of the route's mean recall.
             self.length_ = int(lengths[_required_columns(Y.mean(axis=0), self.target_recall)])
         elif self.length in lengths:

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from .._validation import check_lengths, check_recall_table, check_target_recall
-from ..engine._grid import _required_columns, grid_columns
+from .._validation import check_lengths, check_outcomes, check_target_recall
+from ..engine._grid import _recall_at, _recall_table, _required_columns, _snap, grid_columns
 from ..model._tree import grid_settings
 from ._base import (
     HEADROOM,
@@ -22,20 +22,35 @@ from ._base import (
 )
 
 
+def _lengths_of(values, name, shape=None):
+    """Per-chunk (1-D) or per-query (2-D) sequence lengths, positive integers; ``shape`` is
+    that of per-query lengths, or the number of chunks first."""
+    array = np.asarray(values)
+    if array.ndim == 2:
+        if shape is not None and array.shape != tuple(shape):
+            raise ValueError(f"{name} must have shape {tuple(shape)}, got {array.shape}")
+        return chunk_lengths(array.ravel(), name).reshape(array.shape)
+    return chunk_lengths(array, name, None if shape is None else shape[0])
+
+
 class LengthProfileDisplay(Display):
     """The predicted length along the route and the recall it achieves (the paper's Fig. 1).
 
     One bar per chunk at its window start frame: as high as the Recall@1 reached at the
     predicted length, coloured by that length, with the target as a black dotted line and,
-    optionally, the required length as a thin line on a second y axis. Create it with
-    :meth:`from_estimator`, :meth:`from_report` or :meth:`from_predictions`; the parameters
-    are stored as attributes.
+    optionally, the required length as a thin line on a second y axis. Per-query lengths
+    (one per query of each chunk, as :class:`~skvprseq.QueryAdaptiveLength` predicts) work
+    too: a bar is then as high as the chunk's recall with each query at its own length,
+    coloured by the median of its queries' lengths, and the second axis also shows the mean
+    length of its queries. Create it with :meth:`from_estimator`, :meth:`from_report` or
+    :meth:`from_predictions`; the parameters are stored as attributes.
 
     Parameters
     ----------
-    predicted_lengths : ndarray of int, shape (n_chunks,)
+    predicted_lengths : ndarray of int, shape (n_chunks,) or (n_chunks, query_size)
+        One length per chunk, or per query.
     recall_at_predicted : ndarray of shape (n_chunks,)
-        Recall@1 of each chunk at its predicted length.
+        Recall@1 of each chunk at its predicted length(s).
     lengths : ndarray of int
         The length grid (the colour scale).
     positions : ndarray of shape (n_chunks,) or None
@@ -52,6 +67,8 @@ class LengthProfileDisplay(Display):
     target_line_ : matplotlib.lines.Line2D or None
     required_line_ : matplotlib.lines.Line2D or None
         The required lengths, on ``ax2_``.
+    mean_line_ : matplotlib.lines.Line2D or None
+        With per-query lengths: the mean length of each chunk's queries, on ``ax2_``.
     ax2_ : matplotlib.axes.Axes or None
         The second y axis (lengths), when the required lengths are drawn.
     colorbar_ : matplotlib.colorbar.Colorbar
@@ -107,7 +124,11 @@ class LengthProfileDisplay(Display):
         ax = self._axes(ax)
         x = route_positions(ax, self.positions, len(self.predicted_lengths))
         colormap, norm = length_scale(self.lengths, cmap)
-        colors = colormap(norm(self.predicted_lengths))
+        per_query = self.predicted_lengths.ndim == 2
+        chunk_length = self.predicted_lengths
+        if per_query:
+            chunk_length = _snap(np.median(self.predicted_lengths, axis=1), self.lengths)
+        colors = colormap(norm(chunk_length))
         self.bars_ = bars(ax, x, self.recall_at_predicted, colors, kwargs)
         handles = []
         self.target_line_ = None
@@ -119,13 +140,27 @@ class LengthProfileDisplay(Display):
                 label=f"target Recall@1 = {self.target_recall:g} (met by {meets:.1f} % of chunks)",
             )
             handles.append(self.target_line_)
-        self.colorbar_ = colorbar(ax, colormap, norm, "predicted " + LENGTH_LABEL, self.lengths)
+        label = ("median of the queries' " if per_query else "predicted ") + LENGTH_LABEL
+        self.colorbar_ = colorbar(ax, colormap, norm, label, self.lengths)
         ax.set(ylabel=RECALL_LABEL + " at the predicted length", ylim=(0, HEADROOM))
         ax.set_yticks(np.linspace(0, 1, 6))
-        self.ax2_ = self.required_line_ = None
+        self.ax2_ = self.required_line_ = self.mean_line_ = None
         legend_ax = ax
-        if show_required and self.required_lengths is not None:
+        if per_query or (show_required and self.required_lengths is not None):
             self.ax2_ = legend_ax = ax.twinx()
+            self.ax2_.set(ylabel=LENGTH_LABEL, ylim=(0, HEADROOM * self.lengths[-1]))
+            length_ticks(self.ax2_.yaxis, self.lengths)
+        if per_query:
+            (self.mean_line_,) = self.ax2_.plot(
+                x,
+                self.predicted_lengths.mean(axis=1),
+                color="black",
+                linewidth=0.9,
+                alpha=0.8,
+                label="mean length of the chunk's queries",
+            )
+            handles.append(self.mean_line_)
+        if show_required and self.required_lengths is not None:
             (self.required_line_,) = self.ax2_.step(
                 x,
                 self.required_lengths,
@@ -136,8 +171,6 @@ class LengthProfileDisplay(Display):
                 label="required length",
             )
             handles.append(self.required_line_)
-            self.ax2_.set(ylabel="required " + LENGTH_LABEL, ylim=(0, HEADROOM * self.lengths[-1]))
-            length_ticks(self.ax2_.yaxis, self.lengths)
         if handles:
             legend_ax.legend(handles=handles, loc="upper center", ncols=2, fontsize="small")
         return self._finish(ax)
@@ -149,13 +182,15 @@ class LengthProfileDisplay(Display):
         Parameters
         ----------
         modulator : estimator
-            A fitted :class:`~skvprseq.SeqLengthModulator` or
-            :class:`~skvprseq.FixedSeqLength` (or a search wrapping one): ``predict(X)``
-            returns grid lengths, ``target_recall`` and ``lengths`` give the target and grid.
-        X : chunk windows
+            A fitted :class:`~skvprseq.SeqLengthModulator`,
+            :class:`~skvprseq.FixedSeqLength` or :class:`~skvprseq.QueryAdaptiveLength` (or
+            a search wrapping one): ``predict(X)`` returns grid lengths, ``target_recall``
+            and ``lengths`` give the target and grid.
+        X : chunk windows, or per-query confidences
             What ``modulator.predict`` accepts, one entry per chunk.
-        Y : array-like of shape (n_chunks, n_lengths)
-            Recall table of the chunks of ``X``, columns ``lengths``.
+        Y : array-like of shape (n_chunks, n_lengths) or (n_chunks, query_size, n_lengths)
+            Recall table of the chunks of ``X``, columns ``lengths``; for per-query lengths,
+            the per-query outcomes ``correct``.
         positions : array-like of shape (n_chunks,), optional
             Window start frame of each chunk (e.g. ``chunks.query_start``).
         ax : matplotlib Axes, default=None
@@ -168,20 +203,23 @@ class LengthProfileDisplay(Display):
         display : LengthProfileDisplay
         """
         target_recall, lengths = grid_settings(modulator)
-        return cls._from_recall_table(
+        return cls._from_outcomes(
             modulator.predict(X), Y, lengths, target_recall, positions=positions, ax=ax, **kwargs
         )
 
     @classmethod
-    def from_report(cls, report, *, ax=None, **kwargs):
-        """Draw the test chunks of a protocol report.
+    def from_report(cls, report, *, method="Ours", ax=None, **kwargs):
+        """Draw the lengths a method of a protocol report uses on the test chunks.
 
         Parameters
         ----------
         report : ProtocolReport
             From :func:`~skvprseq.paper_protocol` (any object with ``predicted_lengths``,
             ``test_recall``, ``lengths``, ``target_recall``, ``query_start`` and
-            ``required_lengths``).
+            ``required_lengths``; ``test_lengths`` and ``test_correct`` for other methods).
+        method : str, default="Ours"
+            The row whose lengths to draw, one of ``report.test_lengths`` (such as
+            ``"Adaptive (query)"``, whose lengths are per query).
         ax : matplotlib Axes, default=None
         **kwargs
             ``name``, the title of the axes (by default the report's name), and the
@@ -192,9 +230,13 @@ class LengthProfileDisplay(Display):
         display : LengthProfileDisplay
         """
         kwargs.setdefault("name", getattr(report, "name", None) or None)
-        return cls._from_recall_table(
-            report.predicted_lengths,
-            report.test_recall,
+        available = getattr(report, "test_lengths", {}) or {"Ours": report.predicted_lengths}
+        if method not in available:
+            raise ValueError(f"method must be one of {sorted(available)}, got {method!r}")
+        predicted = np.asarray(available[method])
+        return cls._from_outcomes(
+            predicted,
+            report.test_correct if predicted.ndim == 2 else report.test_recall,
             report.lengths,
             report.target_recall,
             positions=report.query_start,
@@ -204,18 +246,18 @@ class LengthProfileDisplay(Display):
         )
 
     @classmethod
-    def _from_recall_table(
+    def _from_outcomes(
         cls, predicted, Y, lengths, target_recall, *, positions, required_lengths=None, **kwargs
     ):
         lengths = check_lengths(lengths)
-        Y = check_recall_table(Y, lengths)
-        predicted = chunk_lengths(predicted, "predicted_lengths", len(Y))
+        Y = check_outcomes(Y, lengths)
+        predicted = _lengths_of(predicted, "predicted_lengths", Y.shape[: Y.ndim - 1])
         columns = grid_columns(predicted, lengths)
         if required_lengths is None:
-            required_lengths = lengths[_required_columns(Y, target_recall)]
+            required_lengths = lengths[_required_columns(_recall_table(Y), target_recall)]
         return cls.from_predictions(
             predicted,
-            Y[np.arange(len(Y)), columns],
+            _recall_at(Y, columns),
             positions=positions,
             target_recall=target_recall,
             required_lengths=required_lengths,
@@ -241,10 +283,10 @@ class LengthProfileDisplay(Display):
 
         Parameters
         ----------
-        predicted_lengths : array-like of int, shape (n_chunks,)
-            The length used for each chunk.
+        predicted_lengths : array-like of int, shape (n_chunks,) or (n_chunks, query_size)
+            The length used for each chunk, or for each query of each chunk.
         recall_at_predicted : array-like of shape (n_chunks,)
-            Recall@1 of each chunk at that length, in [0, 1].
+            Recall@1 of each chunk at that length (those lengths), in [0, 1].
         positions : array-like of shape (n_chunks,), optional
             Window start frame of each chunk; by default the chunk index.
         target_recall : float, optional
@@ -264,7 +306,7 @@ class LengthProfileDisplay(Display):
         -------
         display : LengthProfileDisplay
         """
-        predicted = chunk_lengths(predicted_lengths, "predicted_lengths")
+        predicted = _lengths_of(predicted_lengths, "predicted_lengths")
         n_chunks = len(predicted)
         recall = vector(recall_at_predicted, "recall_at_predicted", n_chunks)
         if recall.min() < 0 or recall.max() > 1:
@@ -272,7 +314,7 @@ class LengthProfileDisplay(Display):
         if required_lengths is not None:
             required_lengths = chunk_lengths(required_lengths, "required_lengths", n_chunks)
         lengths = length_grid(
-            lengths, predicted_lengths=predicted, required_lengths=required_lengths
+            lengths, predicted_lengths=predicted.ravel(), required_lengths=required_lengths
         )
         display = cls(
             predicted_lengths=predicted,

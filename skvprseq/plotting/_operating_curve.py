@@ -18,14 +18,29 @@ def _point(value, name):
     return float(point[0]), float(point[1])
 
 
+def _curve(value, name):
+    """A labelled curve ``(median lengths, Sects %)``, as two float arrays of one length."""
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise ValueError(f"{name} must be a pair (median lengths, Sects %), got {value!r}")
+    median, sects = (vector(part, name) for part in value)
+    if median.shape != sects.shape:
+        raise ValueError(f"{name} must pair equally many lengths and Sects %")
+    if median.min() <= 0 or sects.min() < 0 or sects.max() > 100:
+        raise ValueError(f"{name} must hold positive lengths and Sects % in [0, 100]")
+    return median, sects
+
+
 class OperatingCurveDisplay(Display):
     """Sects % of every fixed sequence length, and where the learned lengths land (the
     RobotCar-Dusk figure of the paper).
 
     The operating curve joins the Sects % of the fixed lengths; Ours is the point (median
     predicted length, Sects %), above the curve when it beats the fixed lengths of the same
-    median length. Other methods (the ablation, a model trained on another traverse, a
-    baseline) are extra labelled points. Create it with :meth:`from_report` or
+    median length. Other methods (the ablation, the query-adaptive length, the calibrated
+    methods, a model trained on another traverse, a baseline) are extra labelled points, and
+    an adaptive method's own operating curve, swept over its knob (an offset added to Ours'
+    lengths, the query-adaptive threshold), is a dashed line, to compare with the fixed
+    lengths' curve as a whole. Create it with :meth:`from_report` or
     :meth:`from_predictions`; the parameters are stored as attributes.
 
     Parameters
@@ -37,6 +52,8 @@ class OperatingCurveDisplay(Display):
         Our ``(median_length, sects)``.
     others : dict of str to (float, float)
         More labelled ``(median_length, sects)`` points.
+    curves : dict of str to (ndarray, ndarray)
+        More labelled curves, as (median lengths, Sects %).
     name : str or None, default=None
         Title of the axes.
 
@@ -48,6 +65,8 @@ class OperatingCurveDisplay(Display):
         Our point.
     others_ : dict of str to matplotlib.lines.Line2D
         The other points.
+    curves_ : dict of str to matplotlib.lines.Line2D
+        The other curves.
     fill_ : matplotlib.collections.PolyCollection or None
         The region above the curve, when shaded.
     ax_ : matplotlib.axes.Axes
@@ -63,11 +82,12 @@ class OperatingCurveDisplay(Display):
     [[4.0, 66.0]]
     """
 
-    def __init__(self, *, lengths, fixed_sects, ours, others=None, name=None):
+    def __init__(self, *, lengths, fixed_sects, ours, others=None, curves=None, name=None):
         self.lengths = lengths
         self.fixed_sects = fixed_sects
         self.ours = ours
         self.others = others
+        self.curves = curves
         self.name = name
 
     def plot(self, ax=None, *, shade=True, **kwargs):
@@ -115,9 +135,21 @@ class OperatingCurveDisplay(Display):
             zorder=5,
             label=f"Ours ({sects:.1f} % at length {median:g})",
         )
-        self.others_ = {}
         markers = "sD^vPX<>"
         colors = ["tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive"]
+        self.curves_ = {}
+        for i, (name, (median, sects)) in enumerate((self.curves or {}).items()):
+            (self.curves_[name],) = ax.plot(
+                median,
+                sects,
+                linestyle="--",
+                marker=".",
+                linewidth=1.2,
+                color=colors[-1 - i % len(colors)],
+                zorder=3,
+                label=f"{name}, swept",
+            )
+        self.others_ = {}
         for i, (name, (median, sects)) in enumerate((self.others or {}).items()):
             (self.others_[name],) = ax.plot(
                 [median],
@@ -143,7 +175,11 @@ class OperatingCurveDisplay(Display):
     def from_report(
         cls, report, *, baselines=("Fixed (Train Len)",), others=None, ax=None, **kwargs
     ):
-        """Draw the operating curve of a protocol report, with Ours and the ablation.
+        """Draw the operating curve of a protocol report, with every method's point.
+
+        Ours, the ablation, the baselines, and every other fitted method of the report
+        (the query-adaptive and the calibrated rows) are points; the report's
+        ``method_curves`` are curves.
 
         Parameters
         ----------
@@ -151,7 +187,8 @@ class OperatingCurveDisplay(Display):
             From :func:`~skvprseq.paper_protocol` (any object with ``lengths``,
             ``operating_curve``, ``row(name)`` returning rows with ``sects`` and
             ``median_length``, and ``ablation``, None or holding the row
-            ``"Ours (no feat. sel.)"``).
+            ``"Ours (no feat. sel.)"``; ``test_lengths`` and ``method_curves`` are used
+            when present).
         baselines : sequence of str, default=("Fixed (Train Len)",)
             Report rows to mark as extra points; rows without a value (NaN) are skipped.
         others : dict of str to (float, float), optional
@@ -167,7 +204,10 @@ class OperatingCurveDisplay(Display):
         display : OperatingCurveDisplay
         """
         kwargs.setdefault("name", getattr(report, "name", None) or None)
-        owners = dict.fromkeys(baselines, report)
+        fitted = [
+            m for m in getattr(report, "test_lengths", {}) if m not in ("Ours", ABLATION_NAME)
+        ]
+        owners = dict.fromkeys([*baselines, *fitted], report)
         ablation = getattr(report, "ablation", None)
         if ablation is not None:
             # A ProtocolReport finds the ablation's rows itself; other reports may nest them.
@@ -184,13 +224,14 @@ class OperatingCurveDisplay(Display):
             report.operating_curve,
             ours=(ours.median_length, ours.sects),
             others=points,
+            curves=dict(getattr(report, "method_curves", {})),
             ax=ax,
             **kwargs,
         )
 
     @classmethod
     def from_predictions(
-        cls, lengths, fixed_sects, *, ours, others=None, name=None, ax=None, **kwargs
+        cls, lengths, fixed_sects, *, ours, others=None, curves=None, name=None, ax=None, **kwargs
     ):
         """Draw given Sects % values.
 
@@ -204,6 +245,8 @@ class OperatingCurveDisplay(Display):
             Our ``(median_length, sects)``.
         others : dict of str to (float, float), optional
             More labelled ``(median_length, sects)`` points.
+        curves : dict of str to (array-like, array-like), optional
+            More labelled curves: median lengths and Sects % (0-100) of equal lengths.
         name : str, optional
             Title of the axes.
         ax : matplotlib Axes, default=None
@@ -230,11 +273,19 @@ class OperatingCurveDisplay(Display):
         others = {
             str(name): _point(point, f"others[{name!r}]") for name, point in (others or {}).items()
         }
+        if curves is not None and not isinstance(curves, dict):
+            raise TypeError(
+                f"curves must be a dict of label to (median lengths, Sects %), got {curves!r}"
+            )
         display = cls(
             lengths=lengths,
             fixed_sects=fixed_sects,
             ours=_point(ours, "ours"),
             others=others,
+            curves={
+                str(label): _curve(curve, f"curves[{label!r}]")
+                for label, curve in (curves or {}).items()
+            },
             name=name,
         )
         return display.plot(ax=ax, **kwargs)
