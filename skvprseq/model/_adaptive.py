@@ -1,0 +1,261 @@
+"""QueryAdaptiveLength: per query, the shortest sequence length whose match is confident enough."""
+
+import copy
+import warnings
+from numbers import Real
+
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted
+
+from .._compat import Interval, _fit_context
+from .._validation import check_lengths, check_numeric_array, check_outcomes
+from ..engine._grid import (
+    DEFAULT_LENGTHS,
+    _cheapest_reaching,
+    _curve_at,
+    _operating_curve,
+    _sects,
+)
+
+# Candidate thresholds tried by fit: quantiles of the calibration confidences.
+N_CANDIDATES = 256
+# Elements of one (thresholds, chunks, queries, lengths) comparison block.
+_BLOCK_ELEMENTS = 1 << 24
+
+
+def _check_confidence(confidence, lengths, name="confidence"):
+    confidence = check_numeric_array(confidence, name, ndim=3, finite=False)
+    if confidence.shape[2] != len(lengths) or confidence.shape[1] == 0:
+        raise ValueError(
+            f"{name} must have shape (n_chunks, query_size, {len(lengths)}), one value per "
+            f"query and length of {list(lengths)}, got shape {confidence.shape}"
+        )
+    if np.isnan(confidence).any() or np.isneginf(confidence).any():
+        raise ValueError(f"{name} must not hold NaN or -inf (+inf means unrivalled)")
+    return confidence
+
+
+def _columns(running_max, thresholds):
+    """Grid column of every query for each threshold: the first length whose confidence
+    reaches it (``running_max`` is the running maximum over the lengths), else the last.
+
+    Returns an int array of shape ``(n_thresholds, n_chunks, query_size)``.
+    """
+    n_lengths = running_max.shape[-1]
+    below = running_max[None] < thresholds.reshape(-1, 1, 1, 1)
+    return np.minimum(below.sum(axis=-1), n_lengths - 1)
+
+
+def threshold_trade_off(confidence, correct, thresholds, lengths, target_recall):
+    """Sects %, median and mean per-query length under each threshold (validated inputs)."""
+    running_max = np.maximum.accumulate(confidence, axis=-1)
+    per_block = max(1, _BLOCK_ELEMENTS // running_max.size)
+    sects, median, mean = (np.empty(len(thresholds)) for _ in range(3))
+    for start in range(0, len(thresholds), per_block):
+        part = slice(start, start + per_block)
+        columns = _columns(running_max, thresholds[part])
+        chosen = lengths[columns].reshape(len(columns), -1)
+        median[part], mean[part] = np.median(chosen, axis=1), chosen.mean(axis=1)
+        sects[part] = [_sects(correct, block, target_recall) for block in columns]
+    return sects, median, mean
+
+
+class QueryAdaptiveLength(BaseEstimator):
+    """Per query, the shortest grid length whose hypothesis strength reaches a threshold.
+
+    A query's match at length ``L`` is trusted when its *confidence* (the hypothesis
+    strength of :func:`sequence_sweep` with ``per_query=True``: the sequence score of the best
+    candidate minus the best score farther than ``exclusion`` frames from it) reaches
+    ``threshold_``; the query uses the shortest such length, or the longest where none
+    reaches it. This is SeqSLAM's uniqueness test used to stop growing the sequence, as in
+    Bruce, Jacobson and Milford, "Look no further" (RA-L 2017). Unlike
+    :class:`SeqLengthModulator`, which predicts one length per window from the reference
+    appearance before matching, it decides per query from the match itself.
+
+    ``fit(confidence, correct)`` chooses ``threshold_`` on calibration chunks: by default
+    the one whose Sects % lies furthest above the calibration chunks' operating curve of
+    fixed lengths, at its median length (:func:`operating_margin_score`); with ``coverage``,
+    the cheapest one (the lowest mean length) whose Sects % reaches ``100 * coverage``.
+
+    Parameters
+    ----------
+    threshold : float or None, default=None
+        The confidence that stops the sequence, in similarity units (e.g. cosine
+        similarity); None chooses it in :meth:`fit`.
+    target_recall : float, default=0.5
+        Recall@1 each chunk should reach, in (0, 1].
+    lengths : sequence of int, default=(1, 3, ..., 21)
+        The lengths of the last axis of ``confidence`` and ``correct``, increasing.
+    coverage : float or None, default=None
+        Choose the cheapest threshold whose Sects % on the calibration chunks is at least
+        ``100 * coverage`` (the "minimum acceptable performance" promise), instead of the
+        largest margin. Where no threshold reaches it, fitting warns and keeps the threshold
+        of the highest Sects %.
+
+    Attributes
+    ----------
+    threshold_ : float
+        The threshold in use.
+    lengths_ : ndarray of int64
+        The validated ``lengths``.
+    calibration_ : dict
+        What the choice saw on the calibration chunks: the candidate ``thresholds`` and
+        their ``sects``, ``median_length`` and ``mean_length`` (arrays), and whether the
+        coverage was ``reached``. Empty when ``threshold`` was given.
+
+    See Also
+    --------
+    SeqLengthModulator : The paper's method: one length per window, from its appearance.
+    sequence_sweep : ``per_query=True`` gives ``confidence`` and ``correct``.
+
+    Notes
+    -----
+    The threshold is calibrated on chunks whose windows overlap and are not exchangeable
+    with the test chunks, so a coverage promise holds on new chunks only as far as they
+    resemble the calibration ones: a route whose test part is harder than its calibration
+    part gets less; and chunks no length brings to the target never count, whatever the
+    threshold.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import QueryAdaptiveLength
+    >>> confidence = np.array([[[0.01, 0.2, 0.3], [0.3, 0.4, 0.5]]])  # 1 chunk, 2 queries
+    >>> adaptive = QueryAdaptiveLength(0.1, lengths=[1, 3, 5]).fit(confidence, confidence > 0.1)
+    >>> adaptive.predict(confidence)
+    array([[3, 1]])
+    """
+
+    _parameter_constraints = {
+        "threshold": [Interval(Real, 0, None, closed="left"), None],
+        "target_recall": [Interval(Real, 0, 1, closed="right")],
+        "coverage": [Interval(Real, 0, 1, closed="right"), None],
+    }
+
+    def __init__(
+        self, threshold=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS, coverage=None
+    ):
+        self.threshold = threshold
+        self.target_recall = target_recall
+        self.lengths = lengths
+        self.coverage = coverage
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, confidence, correct):
+        """Choose the threshold on calibration chunks.
+
+        Parameters
+        ----------
+        confidence : array-like of shape (n_chunks, query_size, n_lengths)
+            Hypothesis strength of each query's match at each length
+            (``SweepResult.confidence``).
+        correct : array-like of bool, same shape
+            Whether each of these matches is correct (``SweepResult.correct``).
+
+        Returns
+        -------
+        self : QueryAdaptiveLength
+        """
+        lengths = check_lengths(self.lengths)
+        confidence = _check_confidence(confidence, lengths)
+        correct = check_outcomes(correct, lengths, name="correct")
+        if correct.ndim != 3 or correct.shape != confidence.shape:
+            raise ValueError(
+                f"correct must be boolean per-query outcomes of the shape of confidence "
+                f"{confidence.shape}, got shape {correct.shape}"
+            )
+        if self.threshold is not None and self.coverage is not None:
+            raise ValueError("give threshold or coverage, not both: coverage chooses threshold")
+        self.lengths_ = lengths
+        if self.threshold is not None:
+            self.threshold_ = float(self.threshold)
+            self.calibration_ = {}
+            return self
+        thresholds = self._candidates(confidence)
+        sects, median, mean = threshold_trade_off(
+            confidence, correct, thresholds, lengths, self.target_recall
+        )
+        reached = True
+        if self.coverage is None:
+            curve = _operating_curve(correct, self.target_recall)
+            margin = sects - np.array([_curve_at(curve, lengths, m) for m in median])
+            best = int(np.lexsort((mean, -margin))[0])
+        else:
+            best, reached = _cheapest_reaching(sects, mean, self.coverage)
+            if not reached:
+                warnings.warn(
+                    f"no threshold reaches coverage={self.coverage:g} on the calibration "
+                    f"chunks (at most {sects[best]:.1f} % of them meet the target); keeping "
+                    "the threshold of the highest Sects %",
+                    UserWarning,
+                    stacklevel=3,
+                )
+        self.threshold_ = float(thresholds[best])
+        self.calibration_ = {
+            "thresholds": thresholds,
+            "sects": sects,
+            "median_length": median,
+            "mean_length": mean,
+            "reached": reached,
+        }
+        return self
+
+    @staticmethod
+    def _candidates(confidence):
+        """0 (always the shortest length), quantiles of the finite confidences, +inf."""
+        finite = confidence[np.isfinite(confidence)]
+        quantiles = np.quantile(finite, np.linspace(0, 1, N_CANDIDATES)) if finite.size else []
+        return np.unique(np.concatenate([[0.0], quantiles, [np.inf]]))
+
+    def predict(self, confidence):
+        """The length each query uses: the shortest whose confidence reaches ``threshold_``.
+
+        Parameters
+        ----------
+        confidence : array-like of shape (n_chunks, query_size, n_lengths)
+
+        Returns
+        -------
+        lengths : ndarray of int64, shape (n_chunks, query_size)
+            Each one of ``lengths``.
+        """
+        return self.lengths_[self._predict_columns(confidence)]
+
+    def _predict_columns(self, confidence):
+        check_is_fitted(self)
+        confidence = _check_confidence(confidence, self.lengths_)
+        running_max = np.maximum.accumulate(confidence, axis=-1)
+        return _columns(running_max, np.array([self.threshold_]))[0]
+
+    def score(self, confidence, correct):
+        """Sects %: the percentage of chunks meeting the target with the per-query lengths.
+
+        Parameters
+        ----------
+        confidence : array-like of shape (n_chunks, query_size, n_lengths)
+        correct : array-like of bool, same shape
+
+        Returns
+        -------
+        score : float
+            Between 0 and 100.
+        """
+        columns = self._predict_columns(confidence)
+        correct = check_outcomes(correct, self.lengths_, name="correct")
+        if correct.shape[:2] != columns.shape:
+            raise ValueError(
+                f"correct must have the shape of confidence, got {correct.shape[:2]} chunks x "
+                f"queries against {columns.shape}"
+            )
+        return _sects(correct, columns, self.target_recall)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags = copy.deepcopy(tags.input_tags)
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        tags.target_tags.required = True
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = False
+        return tags
