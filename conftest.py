@@ -1,8 +1,23 @@
-"""Pytest setup for the tests and the doctests: draw figures off screen and close them after use."""
+"""Pytest setup for the tests and the doctests: draw figures off screen and close them after use;
+the fixtures the tests share: the plain-loop oracles, the paper's length grid, the real data.
 
+The oracles restate the definitions of DESIGN.md as plain loops, one chunk, query or feature at
+a time. They never call skvprseq: a test compares the package against them, not against itself.
+"""
+
+import math
 import sys
+from pathlib import Path
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
+from hypothesis import settings
+
+# No per-example deadline: the suite shares two cores with other work, and a slow example is
+# not a wrong one.
+settings.register_profile("skvprseq", deadline=None)
+settings.load_profile("skvprseq")
 
 try:
     import matplotlib
@@ -12,6 +27,9 @@ except ImportError:
 else:
     matplotlib.use("Agg")
 
+# The project's shared data, beside this checkout; read only through the fixtures below.
+DATA = Path(__file__).resolve().parent.parent / "shared" / "data"
+
 
 @pytest.fixture(autouse=True)
 def _close_figures():
@@ -20,3 +38,205 @@ def _close_figures():
     pyplot = sys.modules.get("matplotlib.pyplot")
     if pyplot is not None:
         pyplot.close("all")
+
+
+# Matching (DESIGN section 3).
+
+
+def cosine(query, reference):
+    query = query.astype(np.float64)
+    reference = reference.astype(np.float64)
+    dots = query @ reference.T
+    return dots / np.outer(np.linalg.norm(query, axis=1), np.linalg.norm(reference, axis=1))
+
+
+def euclidean(query, reference):
+    query = query.astype(np.float64)
+    reference = reference.astype(np.float64)
+    return -np.sqrt(((query[:, None, :] - reference[None, :, :]) ** 2).sum(axis=-1))
+
+
+def sweep(similarity, ground_truth, chunks, lengths, alignment="centered"):
+    """Recall@1 straight from the definition: a loop over chunks, queries, candidates, offsets."""
+    n_query, n_reference = similarity.shape
+    correct = ground_truth.toarray()
+    recall = np.zeros((len(chunks), len(lengths)))
+    for column, length in enumerate(lengths):
+        if alignment == "centered":
+            offsets = range(-(length // 2), length - length // 2)
+        else:
+            offsets = range(-(length - 1), 1)
+        for c in range(len(chunks)):
+            s, r = chunks.query_start[c], chunks.reference_start[c]
+            hits = 0
+            for i in range(s, s + chunks.query_size):
+                best_score, best_j = -np.inf, None
+                for j in range(r, r + chunks.reference_size):
+                    terms = [
+                        similarity[i + k, j + k]
+                        for k in offsets
+                        if 0 <= i + k < n_query and 0 <= j + k < n_reference
+                    ]
+                    score = sum(terms) / len(terms)
+                    if score > best_score:  # strict: ties keep the smallest j
+                        best_score, best_j = score, j
+                hits += correct[i, best_j]
+            recall[c, column] = hits / chunks.query_size
+    return recall
+
+
+# Ground truth (DESIGN section 2).
+
+
+def dense_ground_truth(pairs, n_query, n_reference):
+    """The boolean matrix with True at each (query, reference) pair."""
+    dense = np.zeros((n_query, n_reference), dtype=bool)
+    for query, reference in pairs:
+        dense[query, reference] = True
+    return dense
+
+
+def tolerance_band(n_query, n_reference, tolerance):
+    """Query i matches reference j when |i - j| <= tolerance."""
+    return np.array([[abs(i - j) <= tolerance for j in range(n_reference)] for i in range(n_query)])
+
+
+def within_radius(query_xy, reference_xy, radius):
+    """Query i matches reference j when their positions are at most ``radius`` apart."""
+    return np.array([[math.dist(q, r) <= radius for r in reference_xy] for q in query_xy])
+
+
+# The rules of the length grid (DESIGN sections 4-6).
+
+
+def required_lengths(recall, lengths, target):
+    """The paper's label rule, one chunk at a time: the shortest length meeting the target,
+    else the shortest of the lengths with the best recall."""
+    required = []
+    for row in recall:
+        meeting = [length for length, value in zip(lengths, row) if value >= target]
+        if meeting:
+            required.append(min(meeting))
+        else:
+            best = max(row)
+            required.append(min(length for length, value in zip(lengths, row) if value == best))
+    return np.array(required, dtype=np.int64)
+
+
+def snap(raw, lengths):
+    """The grid length nearest to each raw length, ties to the longer one."""
+    snapped = []
+    for value in raw:
+        distances = [abs(value - length) for length in lengths]
+        nearest = min(distances)
+        snapped.append(max(length for length, d in zip(lengths, distances) if d == nearest))
+    return np.array(snapped, dtype=np.int64)
+
+
+def recall_at(Y, predicted, lengths):
+    """Each chunk's recall at its own predicted length."""
+    lengths = list(lengths)
+    return [row[lengths.index(length)] for row, length in zip(Y, predicted)]
+
+
+def sects(Y, predicted, lengths, target):
+    """Sects %: the percentage of chunks whose recall at their length meets the target."""
+    hits = sum(value >= target for value in recall_at(Y, predicted, lengths))
+    return 100.0 * hits / len(Y)
+
+
+def operating_curve(Y, lengths, target):
+    """Sects % of every fixed length."""
+    return [sects(Y, [length] * len(Y), lengths, target) for length in lengths]
+
+
+def curve_at(curve, lengths, length):
+    """The curve linearly interpolated between its two grid neighbours; flat beyond the grid."""
+    lengths = list(lengths)
+    if length <= lengths[0]:
+        return curve[0]
+    if length >= lengths[-1]:
+        return curve[-1]
+    for left, right, low, high in zip(lengths, lengths[1:], curve, curve[1:]):
+        if left <= length <= right:
+            return low + (high - low) * (length - left) / (right - left)
+
+
+def median(values):
+    """The middle value, or the mean of the two middle ones."""
+    ordered = sorted(values)
+    middle = len(ordered) // 2
+    return ordered[middle] if len(ordered) % 2 else (ordered[middle - 1] + ordered[middle]) / 2
+
+
+def margin(Y, predicted, lengths, target):
+    """Sects % minus the operating curve at the median predicted length."""
+    curve = operating_curve(Y, lengths, target)
+    return sects(Y, predicted, lengths, target) - curve_at(curve, lengths, median(predicted))
+
+
+def fixed_train_length(Y, lengths, target):
+    """Fixed (Train Len): the shortest length whose mean recall meets the target, else the
+    length with the best mean recall."""
+    # Column means summed as the estimator sums them: a mean exactly at the target must not
+    # depend on the summation order.
+    means = list(np.asarray(Y).mean(axis=0))
+    meeting = [length for length, mean in zip(lengths, means) if mean >= target]
+    return min(meeting) if meeting else lengths[int(np.argmax(means))]
+
+
+@pytest.fixture(scope="session")
+def oracle():
+    """The definitions as plain loops, independent of the package: ``oracle.sweep(...)``."""
+    return SimpleNamespace(
+        cosine=cosine,
+        curve_at=curve_at,
+        dense_ground_truth=dense_ground_truth,
+        euclidean=euclidean,
+        fixed_train_length=fixed_train_length,
+        margin=margin,
+        operating_curve=operating_curve,
+        recall_at=recall_at,
+        required_lengths=required_lengths,
+        sects=sects,
+        snap=snap,
+        sweep=sweep,
+        tolerance_band=tolerance_band,
+        within_radius=within_radius,
+    )
+
+
+@pytest.fixture(scope="session")
+def paper_lengths():
+    """The paper's grid, odd lengths 1 to 21 (the estimators' default), written out here so
+    that a change of the package's default shows."""
+    lengths = np.arange(1, 22, 2)
+    lengths.setflags(write=False)
+    return lengths
+
+
+def _data_folder(name, *content):
+    folder = DATA / name
+    missing = [part for part in content if not (folder / part).exists()]
+    if missing:
+        pytest.skip(f"the shared {name} data is absent: no {folder / missing[0]}")
+    return folder
+
+
+@pytest.fixture(scope="session")
+def corridor():
+    """The corridor pair's folder (111 frames, see its README); skips the test when absent."""
+    return _data_folder(
+        "corridor",
+        "query",
+        "ref",
+        "similarity",
+        "ground_truth_pairs.npy",
+        "ground_truth_new.npy",
+    )
+
+
+@pytest.fixture(scope="session")
+def nordland_folder():
+    """The Nordland summer/winter folder (1788 frames each); skips the test when absent."""
+    return _data_folder("nordland", "summer", "winter")

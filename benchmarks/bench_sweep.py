@@ -2,7 +2,9 @@
 
 1. Nordland size: 11923 x 4096 float32 query and reference, lengths 1, 3, ..., 21, windows of
    75 frames, step 5. The baseline builds the whole similarity matrix, shifts and adds it once
-   per length, and takes each chunk's argmax; both must give the same recall table.
+   per length, and takes each chunk's argmax; both must give the same recall table. Also the
+   time of the same sweep with ``per_query=True`` (per-query outcomes and confidences), as a
+   ratio to the sweep without.
 2. Scale: a 120,000-frame pair with 1024 features read from memory-mapped ``.npy`` files; the
    peak of the memory the sweep allocates (tracemalloc) must be bounded by its blocks, not by
    the traverse.
@@ -112,6 +114,17 @@ def nordland(repeat):
         repeat=repeat,
     )
     assert np.array_equal(threaded.recall, sweep.recall)
+    outcomes, t_per_query = timed(
+        sv.sequence_sweep,
+        query,
+        reference,
+        ground_truth,
+        chunks,
+        per_query=True,
+        progress=False,
+        repeat=repeat,
+    )
+    assert np.array_equal(outcomes.recall, sweep.recall)
     _, peak = peak_allocated(
         sv.sequence_sweep, query, reference, ground_truth, chunks, progress=False
     )
@@ -123,6 +136,10 @@ def nordland(repeat):
     print(f"                              (inputs {inputs:.0f} MiB)")
     print(f"  full-matrix sweep {t_full:7.3f} s  (similarity matrix alone {matrix:.0f} MiB)")
     print(f"  banded, n_jobs=-1 {t_threads:7.3f} s  (one thread per core, same recall)")
+    print(
+        f"  per_query=True    {t_per_query:7.3f} s  ({t_per_query / t_band:.2f}x the sweep "
+        "without; same recall, plus correct and confidence per query)"
+    )
     print(f"  speed-up          {t_full / t_band:7.1f}x  (n_jobs=-1: {t_full / t_threads:.1f}x)")
     print(
         f"  recall tables: max difference {differ.max():.4f}, "

@@ -1,7 +1,6 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,8 +8,14 @@ import pytest
 from skvprseq.cli import FIGURES, main
 from skvprseq.datasets import make_traverse_pair
 
-CORRIDOR = Path(__file__).parents[1] / ".." / "shared" / "data" / "corridor"
-ROWS = ["No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)"]
+ROWS = [
+    "No Seq",
+    "Ours",
+    "Fixed (Train Len)",
+    "Fixed (Match Len)",
+    "Fixed (Match Sects)",
+    "Adaptive (query)",
+]
 
 
 @pytest.fixture(scope="module")
@@ -159,17 +164,16 @@ def test_demo_runs_the_whole_protocol(tmp_path, capsys):
     assert report["tuning"]["best_params"]
 
 
-@pytest.mark.skipif(not CORRIDOR.is_dir(), reason="the shared corridor data is absent")
-def test_corridor_images_end_to_end(tmp_path, capsys):
+def test_corridor_images_end_to_end(corridor, tmp_path, capsys):
     out = tmp_path / "corridor-report"
     args = [
         "evaluate",
         "--query-images",
-        CORRIDOR / "query",
+        corridor / "query",
         "--reference-images",
-        CORRIDOR / "ref",
+        corridor / "ref",
         "--ground-truth",
-        CORRIDOR / "ground_truth_pairs.npy",
+        corridor / "ground_truth_pairs.npy",
         "--target-recall",
         "0.6",
         "--chunk-size",
@@ -188,14 +192,13 @@ def test_corridor_images_end_to_end(tmp_path, capsys):
     assert set(FIGURES) <= {p.name for p in out.iterdir()}
 
 
-@pytest.mark.skipif(not CORRIDOR.is_dir(), reason="the shared corridor data is absent")
-def test_pickled_ground_truth_needs_consent(tmp_path, capsys):
+def test_pickled_ground_truth_needs_consent(corridor, tmp_path, capsys):
     args = [
         "sweep",
         "--similarity",
-        CORRIDOR / "similarity" / "HybridNet.npy",
+        corridor / "similarity" / "HybridNet.npy",
         "--ground-truth",
-        CORRIDOR / "ground_truth_new.npy",
+        corridor / "ground_truth_new.npy",
         "--chunk-size",
         "25",
         "--out",

@@ -19,26 +19,23 @@ from skvprseq import (
     sects_scorer,
 )
 
-LENGTHS = np.arange(1, 22, 2)
+
+@st.composite
+def tables_and_columns(draw):
+    """A recall table of 11 lengths, a column per chunk (its predicted length) and a target."""
+    Y = draw(
+        arrays(np.float64, st.tuples(st.integers(1, 30), st.just(11)), elements=st.floats(0, 1))
+    )
+    columns = draw(arrays(np.int64, Y.shape[0], elements=st.integers(0, 10)))
+    return Y, columns, draw(st.floats(0.01, 1.0))
 
 
-def _plain_sects(Y, predicted, lengths, target):
-    hits = 0
-    for row, length in zip(Y, predicted):
-        column = list(lengths).index(length)
-        hits += row[column] >= target
-    return 100.0 * hits / len(Y)
-
-
-@given(
-    Y=arrays(np.float64, st.tuples(st.integers(1, 30), st.just(11)), elements=st.floats(0, 1)),
-    target=st.floats(0.01, 1.0),
-    data=st.data(),
-)
-def test_sects_score_is_the_percentage_of_chunks_meeting_the_target(Y, target, data):
-    predicted = data.draw(arrays(np.int64, Y.shape[0], elements=st.sampled_from(LENGTHS.tolist())))
-    got = sects_score(Y, predicted, lengths=LENGTHS, target_recall=target)
-    assert got == pytest.approx(_plain_sects(Y, predicted, LENGTHS, target), abs=1e-12)
+@given(case=tables_and_columns())
+def test_sects_score_is_the_percentage_of_chunks_meeting_the_target(oracle, paper_lengths, case):
+    Y, columns, target = case
+    predicted = paper_lengths[columns]
+    got = sects_score(Y, predicted, lengths=paper_lengths, target_recall=target)
+    assert got == pytest.approx(oracle.sects(Y, predicted, paper_lengths, target), abs=1e-12)
     assert 0.0 <= got <= 100.0
 
 
@@ -57,7 +54,7 @@ def test_sects_score_numbers_and_float_lengths():
         ([[0.5, np.nan, 0.5]], [1], {}, ValueError, "must be finite"),
         ([[0.5, 0.5, 0.5]], [2], {}, ValueError, r"lengths of the grid \[1, 3, 5\], got \[2\]"),
         ([[0.5, 0.5, 0.5]], [3.5], {}, ValueError, "lengths of the grid"),
-        ([[0.5, 0.5, 0.5]], [1, 3], {}, ValueError, r"shape \(1,\), one length per chunk"),
+        ([[0.5, 0.5, 0.5]], [1, 3], {}, ValueError, r"shape \(1,\) \(one length per chunk of Y\)"),
         ([[0.5, 0.5, 0.5]], ["a"], {}, TypeError, "predicted_lengths must hold numbers"),
         ([[0.5, 0.5, 0.5]], [1], {"target_recall": 0.0}, ValueError, "target_recall"),
         ([[0.5, 0.5, 0.5]], [1], {"target_recall": 1.5}, ValueError, "target_recall"),
@@ -76,11 +73,11 @@ def _table(n=12, seed=0):
     return np.sort(np.random.default_rng(seed).random((n, 11)), axis=1)
 
 
-def test_scorers_read_settings_through_wrappers():
+def test_scorers_read_settings_through_wrappers(oracle, paper_lengths):
     Y = _table()
     X = np.zeros((12, 3, 2))
     fixed = FixedSeqLength(7, target_recall=0.6).fit(X, Y)
-    want = _plain_sects(Y, [7] * 12, LENGTHS, 0.6)
+    want = oracle.sects(Y, [7] * 12, paper_lengths, 0.6)
     assert sects_scorer(fixed, X, Y) == pytest.approx(want)
     assert neg_median_length_scorer(fixed, X, Y) == -7.0
     # A pipeline whose last step is the baseline, and a fitted search around it.
@@ -90,7 +87,9 @@ def test_scorers_read_settings_through_wrappers():
         FixedSeqLength(target_recall=0.6), {"length": [5, 7]}, scoring=sects_scorer, cv=2
     ).fit(X, Y)
     best = search.best_estimator_.length_
-    assert sects_scorer(search, X, Y) == pytest.approx(_plain_sects(Y, [best] * 12, LENGTHS, 0.6))
+    assert sects_scorer(search, X, Y) == pytest.approx(
+        oracle.sects(Y, [best] * 12, paper_lengths, 0.6)
+    )
 
 
 def test_scorers_reject_estimators_without_settings():
@@ -167,34 +166,16 @@ def test_scorers_in_a_search_with_a_modulator_are_consistent():
     assert search.best_index_ == most_sects_then_shortest(search.cv_results_)
 
 
-def _plain_margin(Y, predicted, lengths, target):
-    lengths = list(lengths)
-    curve = [_plain_sects(Y, [length] * len(Y), lengths, target) for length in lengths]
-    ordered = sorted(predicted)
-    middle = len(ordered) // 2
-    median = ordered[middle] if len(ordered) % 2 else (ordered[middle - 1] + ordered[middle]) / 2
-    for left, right, low, high in zip(lengths, lengths[1:], curve, curve[1:]):
-        if left <= median <= right:
-            at_median = low + (high - low) * (median - left) / (right - left)
-            break
-    else:
-        at_median = curve[lengths.index(median)]
-    return _plain_sects(Y, predicted, lengths, target) - at_median
-
-
-@given(
-    Y=arrays(np.float64, st.tuples(st.integers(1, 30), st.just(11)), elements=st.floats(0, 1)),
-    target=st.floats(0.01, 1.0),
-    data=st.data(),
-)
-def test_operating_margin_is_sects_minus_the_interpolated_fixed_curve(Y, target, data):
-    predicted = data.draw(arrays(np.int64, Y.shape[0], elements=st.sampled_from(LENGTHS.tolist())))
-    got = operating_margin_score(Y, predicted, lengths=LENGTHS, target_recall=target)
-    assert got == pytest.approx(_plain_margin(Y, predicted, LENGTHS, target), abs=1e-9)
+@given(case=tables_and_columns())
+def test_operating_margin_is_sects_minus_the_interpolated_fixed_curve(oracle, paper_lengths, case):
+    Y, columns, target = case
+    predicted = paper_lengths[columns]
+    got = operating_margin_score(Y, predicted, lengths=paper_lengths, target_recall=target)
+    assert got == pytest.approx(oracle.margin(Y, predicted, paper_lengths, target), abs=1e-9)
     # A fixed length sits on the curve.
     for length in (1, 11, 21):
         fixed = np.full(Y.shape[0], length)
-        assert operating_margin_score(Y, fixed, lengths=LENGTHS, target_recall=target) == 0
+        assert operating_margin_score(Y, fixed, lengths=paper_lengths, target_recall=target) == 0
 
 
 def test_operating_margin_scorer_reads_the_estimator():

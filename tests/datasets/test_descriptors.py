@@ -1,5 +1,3 @@
-from pathlib import Path
-
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -9,8 +7,6 @@ from sklearn.base import clone
 
 from skvprseq import HOGDescriptor, PatchNormalizedThumbnail
 from skvprseq.datasets import load_ground_truth, load_image_folder
-
-CORRIDOR = Path(__file__).parents[1] / ".." / "shared" / "data" / "corridor"
 
 
 def plain_patch_normalize(thumbnail, patch):
@@ -133,7 +129,7 @@ def test_scikit_learn_conventions(images):
         ({"thumbnail_shape": (32,)}, None, ValueError, "thumbnail_shape must be a pair"),
         ({"thumbnail_shape": (0, 8)}, None, ValueError, "thumbnail_shape must be a pair"),
         ({"patch_size": 0}, None, ValueError, "patch_size must be >= 1"),
-        ({"patch_size": 2.0}, None, ValueError, "'patch_size' parameter"),
+        ({"patch_size": 2.0}, None, TypeError, "patch_size must be an integer"),
         ({}, np.zeros((4, 4)), ValueError, r"shape \(n_images, H, W\).* got shape \(4, 4\)"),
         ({}, np.zeros((2, 4, 4, 2)), ValueError, r"got an image of shape \(4, 4, 2\)"),
         ({}, [], ValueError, "X holds no images"),
@@ -180,15 +176,13 @@ def recall_at_1(query, reference, ground_truth):
     ("transformer", "floor"),
     [(PatchNormalizedThumbnail(), 0.4), (HOGDescriptor(), 0.35)],
 )
-def test_corridor_images_localize_well_above_chance(transformer, floor):
-    if not (CORRIDOR / "query").is_dir():
-        pytest.skip("the corridor data is not available")
-    query = transformer.fit_transform(load_image_folder(CORRIDOR / "query"))
-    reference = transformer.transform(load_image_folder(CORRIDOR / "ref"))
-    ground_truth = load_ground_truth(CORRIDOR / "ground_truth_pairs.npy", 111, 111).toarray()
+def test_corridor_images_localize_well_above_chance(corridor, transformer, floor):
+    query = transformer.fit_transform(load_image_folder(corridor / "query"))
+    reference = transformer.transform(load_image_folder(corridor / "ref"))
+    ground_truth = load_ground_truth(corridor / "ground_truth_pairs.npy", 111, 111).toarray()
     chance = ground_truth.sum() / ground_truth.size
     recall = recall_at_1(query.astype(np.float64), reference.astype(np.float64), ground_truth)
     # Measured: 0.477 with the thumbnails, 0.414 with HOG; VPR-Bench's HOG has 0.477.
     assert recall > floor
     assert floor > 7 * chance
-    assert sp.issparse(load_ground_truth(CORRIDOR / "ground_truth_pairs.npy", 111, 111))
+    assert sp.issparse(load_ground_truth(corridor / "ground_truth_pairs.npy", 111, 111))

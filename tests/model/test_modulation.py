@@ -28,33 +28,9 @@ from skvprseq import (
     paper_pipeline,
     sects_scorer,
     sequence_sweep,
-    snap_to_grid,
 )
 
-LENGTHS = np.arange(1, 22, 2)
 SMALL = {"regress__hidden_layer_sizes": (16,), "regress__max_epochs": 15}
-
-
-def _plain_required(Y, lengths, target):
-    """The paper's label rule, one chunk at a time."""
-    out = []
-    for row in Y:
-        meeting = [length for length, recall in zip(lengths, row) if recall >= target]
-        if meeting:
-            out.append(min(meeting))
-        else:
-            best = max(row)
-            out.append(min(length for length, recall in zip(lengths, row) if recall == best))
-    return np.array(out)
-
-
-def _plain_snap(raw, lengths):
-    out = []
-    for value in raw:
-        distances = [abs(value - length) for length in lengths]
-        nearest = min(distances)
-        out.append(max(length for length, d in zip(lengths, distances) if d == nearest))
-    return np.array(out)
 
 
 def _route(n_frames=1000, n_features=32, informative=12, seed=0):
@@ -93,35 +69,19 @@ def test_paper_pipeline_steps_and_params():
         paper_pipeline(regress__nope=1)
 
 
-@given(raw=st.lists(st.floats(-5, 30, allow_nan=False), min_size=1, max_size=30))
-def test_snap_to_grid_is_the_nearest_length_ties_to_the_longer(raw):
-    np.testing.assert_array_equal(snap_to_grid(raw, LENGTHS), _plain_snap(raw, LENGTHS))
-
-
-def test_snap_to_grid_numbers_and_bad_input():
-    assert snap_to_grid([2.0, 4.0, 3.99, 6.0, 0.0, 99.0], LENGTHS).tolist() == [3, 5, 3, 7, 1, 21]
-    assert snap_to_grid(np.array([[2.5]]), [1, 2, 4]).tolist() == [2]
-    assert snap_to_grid([7.3], [5]).tolist() == [5]
-    with pytest.raises(ValueError, match="must be finite"):
-        snap_to_grid([np.nan], LENGTHS)
-    with pytest.raises(ValueError, match="must be 1-D"):
-        snap_to_grid(np.zeros((2, 2)), LENGTHS)
-
-
 @given(
     Y=arrays(np.float64, st.tuples(st.integers(2, 25), st.just(11)), elements=st.floats(0, 1)),
     target=st.floats(0.05, 1.0),
 )
-def test_modulator_fits_its_estimator_to_the_required_lengths(Y, target):
+def test_modulator_fits_its_estimator_to_the_required_lengths(oracle, paper_lengths, Y, target):
     # A 1-nearest-neighbour regressor returns its training labels on the training rows, so
     # the modulator's predictions there are exactly the labels it derived from Y.
     X = np.arange(len(Y), dtype=np.float64)[:, None]
     modulator = SeqLengthModulator(KNeighborsRegressor(n_neighbors=1), target_recall=target)
     predicted = modulator.fit(X, Y).predict(X)
-    required = _plain_required(Y, LENGTHS, target)
+    required = oracle.required_lengths(Y, paper_lengths, target)
     np.testing.assert_array_equal(predicted, required)
-    hits = [Y[c, list(LENGTHS).index(length)] >= target for c, length in enumerate(required)]
-    assert modulator.score(X, Y) == pytest.approx(100 * np.mean(hits))
+    assert modulator.score(X, Y) == pytest.approx(oracle.sects(Y, required, paper_lengths, target))
     assert predicted.dtype == np.int64
 
 
@@ -129,13 +89,11 @@ def test_modulator_fits_its_estimator_to_the_required_lengths(Y, target):
     Y=arrays(np.float64, st.tuples(st.integers(1, 25), st.just(11)), elements=st.floats(0, 1)),
     target=st.floats(0.05, 1.0),
 )
-def test_fixed_train_length_is_the_smallest_meeting_the_target_on_average(Y, target):
+def test_fixed_train_length_is_the_smallest_meeting_the_target_on_average(
+    oracle, paper_lengths, Y, target
+):
     fixed = FixedSeqLength(target_recall=target).fit(np.zeros((len(Y), 2)), Y)
-    # Column means summed as the estimator sums them: a mean exactly at the target must
-    # not depend on the summation order.
-    means = list(Y.mean(axis=0))
-    meeting = [length for length, mean in zip(LENGTHS, means) if mean >= target]
-    want = min(meeting) if meeting else LENGTHS[int(np.argmax(means))]
+    want = oracle.fixed_train_length(Y, paper_lengths, target)
     assert fixed.length_ == want
     np.testing.assert_array_equal(fixed.predict(np.zeros((3, 5, 2))), [want] * 3)
 
@@ -149,14 +107,14 @@ def test_fixed_length_given():
         FixedSeqLength(4).fit([None] * 4, Y)
 
 
-def test_paper_model_on_windows_predicts_grid_lengths(route):
+def test_paper_model_on_windows_predicts_grid_lengths(oracle, paper_lengths, route):
     chunks, windows, Y = route
     model = paper_pipeline(regress__random_state=0, **SMALL)
     modulator = SeqLengthModulator(model, target_recall=0.5).fit(windows, Y)
     predicted = modulator.predict(windows)
-    assert predicted.shape == (len(chunks),) and np.isin(predicted, LENGTHS).all()
+    assert predicted.shape == (len(chunks),) and np.isin(predicted, paper_lengths).all()
     raw = modulator.estimator_.predict(windows)
-    np.testing.assert_array_equal(predicted, _plain_snap(raw, LENGTHS))
+    np.testing.assert_array_equal(predicted, oracle.snap(raw, paper_lengths))
     # A sequence of 2-D windows is the same input.
     np.testing.assert_array_equal(modulator.predict(list(windows)), predicted)
     assert modulator.estimator is model and modulator.estimator_ is not model
@@ -241,7 +199,7 @@ def test_predict_and_score_before_fit(model):
         model.score(X, Y)
 
 
-def test_grid_search_picks_most_sects_then_shortest(route):
+def test_grid_search_picks_most_sects_then_shortest(oracle, paper_lengths, route):
     chunks, windows, Y = route
     base = SeqLengthModulator(paper_pipeline(regress__random_state=0, **SMALL), target_recall=0.5)
     grid = {
@@ -271,9 +229,8 @@ def test_grid_search_picks_most_sects_then_shortest(route):
     for k, (train, test) in enumerate(folds):
         fitted = clone(candidate).fit(windows[train], Y[train])
         predicted = fitted.predict(windows[test])
-        hits = Y[test][np.arange(len(test)), np.searchsorted(LENGTHS, predicted)] >= 0.5
         assert results[f"split{k}_test_sects"][search.best_index_] == pytest.approx(
-            100 * hits.mean()
+            oracle.sects(Y[test], predicted, paper_lengths, 0.5)
         )
         assert results[f"split{k}_test_median_length"][search.best_index_] == -np.median(predicted)
 

@@ -7,14 +7,6 @@ from hypothesis import strategies as st
 from skvprseq import as_ground_truth, ground_truth_from_positions, ground_truth_from_tolerance
 
 
-def dense_from_sets(sets, n_reference):
-    dense = np.zeros((len(sets), n_reference), dtype=bool)
-    for query, refs in enumerate(sets):
-        for ref in refs:
-            dense[query, ref] = True
-    return dense
-
-
 def check_csr(matrix, shape):
     assert isinstance(matrix, sp.csr_array)
     assert matrix.dtype == bool
@@ -32,12 +24,12 @@ def ground_truth_sets(draw):
 
 
 @given(ground_truth_sets())
-def test_every_form_gives_the_same_matrix(case):
+def test_every_form_gives_the_same_matrix(oracle, case):
     sets, n_reference = case
     n_query = len(sets)
-    expected = dense_from_sets(sets, n_reference)
     pairs = np.array([(q, r) for q, refs in enumerate(sets) for r in refs], dtype=np.int64)
     pairs = pairs.reshape(-1, 2)
+    expected = oracle.dense_ground_truth(pairs, n_query, n_reference)
     rows = np.empty((n_query, 2), dtype=object)
     for q, refs in enumerate(sets):
         rows[q, 0], rows[q, 1] = q, sorted(refs)
@@ -105,12 +97,10 @@ def test_bad_sizes():
 
 
 @given(st.integers(1, 40), st.integers(1, 40), st.integers(0, 6))
-def test_tolerance_matches_definition(n_query, n_reference, tolerance):
+def test_tolerance_matches_definition(oracle, n_query, n_reference, tolerance):
     matrix = ground_truth_from_tolerance(n_query, n_reference, tolerance=tolerance)
     check_csr(matrix, (n_query, n_reference))
-    expected = np.array(
-        [[abs(i - j) <= tolerance for j in range(n_reference)] for i in range(n_query)]
-    )
+    expected = oracle.tolerance_band(n_query, n_reference, tolerance)
     np.testing.assert_array_equal(matrix.toarray(), expected)
 
 
@@ -128,18 +118,13 @@ def test_tolerance_defaults_to_square():
     st.floats(0.05, 3.0),
     st.integers(0, 2**31 - 1),
 )
-def test_positions_match_definition(n_query, n_reference, radius, seed):
+def test_positions_match_definition(oracle, n_query, n_reference, radius, seed):
     rng = np.random.default_rng(seed)
     query_xy = rng.uniform(0, 5, size=(n_query, 2))
     reference_xy = rng.uniform(0, 5, size=(n_reference, 2))
     matrix = ground_truth_from_positions(query_xy, reference_xy, radius=radius)
     check_csr(matrix, (n_query, n_reference))
-    expected = np.array(
-        [
-            [np.hypot(*(query_xy[i] - reference_xy[j])) <= radius for j in range(n_reference)]
-            for i in range(n_query)
-        ]
-    )
+    expected = oracle.within_radius(query_xy, reference_xy, radius)
     np.testing.assert_array_equal(matrix.toarray(), expected)
 
 

@@ -96,8 +96,17 @@ def test_indexing_returns_chunks():
 
 def test_starts_cannot_be_changed():
     chunks = make_chunks(50, size=10, step=5)
-    with pytest.raises(ValueError, match="read-only"):
-        chunks.query_start[0] = 3
+    for starts in (chunks.query_start, chunks.reference_start):
+        with pytest.raises(ValueError, match="read-only"):
+            starts[0] = 3
+    with pytest.raises(AttributeError):
+        chunks.query_start = np.arange(9)
+    # Built from the caller's arrays, the chunks keep copies of them.
+    starts = np.arange(0, 40, 10)
+    copied = Chunks(starts, starts, 10, 10, 50, 50)
+    starts[0] = 5
+    assert copied.query_start[0] == copied.reference_start[0] == 0
+    assert not copied.reference_start.flags.writeable
 
 
 @pytest.mark.parametrize(

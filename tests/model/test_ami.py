@@ -11,7 +11,7 @@ from sklearn.preprocessing import KBinsDiscretizer
 from sklearn.utils._param_validation import InvalidParameterError
 from sklearn.utils.estimator_checks import check_estimator
 
-from skvprseq import AMIFeatureSelector
+from skvprseq import AMIFeatureSelector, feature_ami_scores
 from skvprseq.model._ami import _adjusted_mutual_info_scores, _quantile_codes
 
 
@@ -54,6 +54,38 @@ def test_scores_equal_sklearn_per_feature(n_samples, n_features, n_bins):
     selector = fit_quietly(AMIFeatureSelector(n_bins=n_bins), X, y)
     np.testing.assert_allclose(selector.scores_, reference_scores(X, y, n_bins), rtol=0, atol=1e-9)
     assert selector.scores_.dtype == np.float64
+
+
+@pytest.mark.parametrize("n_bins", [2, 4, 10, None])
+def test_feature_ami_scores_equal_sklearn_per_feature(n_bins):
+    rng = np.random.default_rng(8)
+    y = random_lengths(rng, 150)
+    X = rng.normal(size=(150, 12))
+    X[:, :4] += 0.5 * y[:, None]
+    X[:, 4] = np.round(X[:, 4])  # ties
+    X[:, 5] = 2.0  # constant
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        scores = feature_ami_scores(X, y, n_bins=n_bins)
+    np.testing.assert_allclose(scores, reference_scores(X, y, n_bins), rtol=0, atol=1e-9)
+    assert scores.dtype == np.float64 and scores.shape == (12,)
+    # The selector thresholds these very scores.
+    selector = fit_quietly(AMIFeatureSelector(n_bins=n_bins), X, y)
+    np.testing.assert_array_equal(selector.scores_, scores)
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "error", "match"),
+    [
+        ((np.zeros((4, 2)), np.arange(4)), {"n_bins": 1}, ValueError, "n_bins must be >= 2"),
+        ((np.zeros((4, 2)), np.arange(4)), {"n_bins": 2.5}, TypeError, "n_bins must be an integer"),
+        ((np.zeros((4, 2)), np.arange(5)), {}, ValueError, "inconsistent numbers of samples"),
+        ((np.full((4, 2), np.nan), np.arange(4)), {}, ValueError, "Input X contains NaN"),
+    ],
+)
+def test_feature_ami_scores_bad_input(args, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        feature_ami_scores(*args, **kwargs)
 
 
 def test_scores_at_paper_scale():

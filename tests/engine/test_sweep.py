@@ -1,5 +1,3 @@
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -10,53 +8,8 @@ from skvprseq import (
     as_ground_truth,
     ground_truth_from_tolerance,
     make_chunks,
-    required_lengths,
     sequence_sweep,
 )
-
-CORRIDOR = Path(__file__).parents[1] / ".." / "shared" / "data" / "corridor"
-
-
-def plain_sweep(similarity, ground_truth, chunks, lengths, alignment="centered"):
-    """Recall@1 straight from the definition: a loop over chunks, queries, candidates, offsets."""
-    n_query, n_reference = similarity.shape
-    correct = ground_truth.toarray()
-    recall = np.zeros((len(chunks), len(lengths)))
-    for column, length in enumerate(lengths):
-        if alignment == "centered":
-            offsets = range(-(length // 2), length - length // 2)
-        else:
-            offsets = range(-(length - 1), 1)
-        for c in range(len(chunks)):
-            s, r = chunks.query_start[c], chunks.reference_start[c]
-            hits = 0
-            for i in range(s, s + chunks.query_size):
-                best_score, best_j = -np.inf, None
-                for j in range(r, r + chunks.reference_size):
-                    terms = [
-                        similarity[i + k, j + k]
-                        for k in offsets
-                        if 0 <= i + k < n_query and 0 <= j + k < n_reference
-                    ]
-                    score = sum(terms) / len(terms)
-                    if score > best_score:  # strict: ties keep the smallest j
-                        best_score, best_j = score, j
-                hits += correct[i, best_j]
-            recall[c, column] = hits / chunks.query_size
-    return recall
-
-
-def cosine(query, reference):
-    query = query.astype(np.float64)
-    reference = reference.astype(np.float64)
-    dots = query @ reference.T
-    return dots / np.outer(np.linalg.norm(query, axis=1), np.linalg.norm(reference, axis=1))
-
-
-def euclidean(query, reference):
-    query = query.astype(np.float64)
-    reference = reference.astype(np.float64)
-    return -np.sqrt(((query[:, None, :] - reference[None, :, :]) ** 2).sum(axis=-1))
 
 
 def noisy_route(n_query, n_reference, n_features, seed, noise=0.8):
@@ -69,12 +22,29 @@ def noisy_route(n_query, n_reference, n_features, seed, noise=0.8):
     return query.astype(np.float32), reference
 
 
+def check_precomputed(oracle, similarity, ground_truth, chunks, lengths, alignment, **options):
+    """The sweep of a precomputed similarity matrix, checked against the definition."""
+    sweep = sequence_sweep(
+        None,
+        None,
+        ground_truth,
+        chunks,
+        lengths=lengths,
+        alignment=alignment,
+        similarity=similarity,
+        **options,
+    )
+    expected = oracle.sweep(similarity, ground_truth, chunks, lengths, alignment)
+    np.testing.assert_array_equal(sweep.recall, expected)
+    return sweep
+
+
 LENGTHS = [1, 2, 3, 4, 5, 8, 11]
 
 
 @pytest.mark.parametrize("alignment", ["centered", "trailing"])
-@pytest.mark.parametrize("metric, similarity", [("cosine", cosine), ("euclidean", euclidean)])
-def test_descriptors_match_the_definition(alignment, metric, similarity):
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+def test_descriptors_match_the_definition(oracle, alignment, metric):
     query, reference = noisy_route(90, 90, 6, seed=3)
     ground_truth = ground_truth_from_tolerance(90, tolerance=1)
     # Windows at both traverse ends, sequences reaching past them.
@@ -82,14 +52,15 @@ def test_descriptors_match_the_definition(alignment, metric, similarity):
     sweep = sequence_sweep(
         query, reference, ground_truth, chunks, lengths=LENGTHS, metric=metric, alignment=alignment
     )
-    expected = plain_sweep(similarity(query, reference), ground_truth, chunks, LENGTHS, alignment)
+    similarity = getattr(oracle, metric)(query, reference)
+    expected = oracle.sweep(similarity, ground_truth, chunks, LENGTHS, alignment)
     np.testing.assert_array_equal(sweep.recall, expected)
     assert 0 < sweep.recall.mean() < 1  # the case must not be trivial
 
 
 @pytest.mark.parametrize("ref_scale", [2.0, 1.5, 0.6])
 @pytest.mark.parametrize("alignment", ["centered", "trailing"])
-def test_ref_scale_matches_the_definition(ref_scale, alignment):
+def test_ref_scale_matches_the_definition(oracle, ref_scale, alignment):
     n_query = 80
     chunks_geometry = make_chunks(n_query, size=10, step=3, n_reference=1000, ref_scale=ref_scale)
     n_reference = int(chunks_geometry.reference_start[-1]) + chunks_geometry.reference_size + 2
@@ -103,7 +74,9 @@ def test_ref_scale_matches_the_definition(ref_scale, alignment):
     sweep = sequence_sweep(
         query, reference, ground_truth, chunks, lengths=LENGTHS, alignment=alignment, block_size=4
     )
-    expected = plain_sweep(cosine(query, reference), ground_truth, chunks, LENGTHS, alignment)
+    expected = oracle.sweep(
+        oracle.cosine(query, reference), ground_truth, chunks, LENGTHS, alignment
+    )
     np.testing.assert_array_equal(sweep.recall, expected)
 
 
@@ -119,7 +92,7 @@ def test_ref_scale_matches_the_definition(ref_scale, alignment):
     seed=st.integers(0, 2**31 - 1),
 )
 def test_precomputed_ties_and_ends_match_the_definition(
-    n_query, extra_reference, size, step, lengths, alignment, block_size, seed
+    oracle, n_query, extra_reference, size, step, lengths, alignment, block_size, seed
 ):
     # Small integer similarities make exact ties common: they must go to the smallest j.
     rng = np.random.default_rng(seed)
@@ -128,18 +101,9 @@ def test_precomputed_ties_and_ends_match_the_definition(
     ground_truth = as_ground_truth(rng.random((n_query, n_reference)) < 0.3, n_query, n_reference)
     size = min(size, n_query)
     chunks = make_chunks(n_query, size=size, step=step, n_reference=n_reference)
-    sweep = sequence_sweep(
-        None,
-        None,
-        ground_truth,
-        chunks,
-        lengths=lengths,
-        alignment=alignment,
-        similarity=similarity,
-        block_size=block_size,
+    sweep = check_precomputed(
+        oracle, similarity, ground_truth, chunks, lengths, alignment, block_size=block_size
     )
-    expected = plain_sweep(similarity, ground_truth, chunks, lengths, alignment)
-    np.testing.assert_array_equal(sweep.recall, expected)
     assert np.all((sweep.recall >= 0) & (sweep.recall <= 1))
 
 
@@ -205,7 +169,7 @@ def test_memory_mapped_descriptors(tmp_path):
     np.testing.assert_array_equal(mapped.recall, in_memory.recall)
 
 
-def test_result_and_required_lengths():
+def test_result_and_required_lengths(oracle):
     query, reference = noisy_route(120, 120, 6, seed=7, noise=1.2)
     ground_truth = ground_truth_from_tolerance(120, tolerance=1)
     chunks = make_chunks(120, size=20, step=10)
@@ -217,56 +181,22 @@ def test_result_and_required_lengths():
     np.testing.assert_allclose(sweep.mean_recall(), sweep.recall.mean(axis=0))
     for target in (0.2, 0.5, 0.9, 1.0):
         np.testing.assert_array_equal(
-            sweep.required_lengths(target), plain_required(sweep.recall, [1, 3, 5], target)
+            sweep.required_lengths(target), oracle.required_lengths(sweep.recall, [1, 3, 5], target)
         )
     assert "n_chunks=11" in repr(sweep)
 
 
-def plain_required(recall, lengths, target):
-    required = []
-    for row in recall:
-        meeting = [length for length, value in zip(lengths, row) if value >= target]
-        if meeting:
-            required.append(meeting[0])
-        else:
-            best = max(row)
-            required.append(next(length for length, value in zip(lengths, row) if value == best))
-    return required
-
-
-@given(
-    recall=st.lists(
-        st.lists(st.sampled_from([0.0, 0.2, 0.4, 0.5, 0.6, 0.8, 1.0]), min_size=4, max_size=4),
-        min_size=1,
-        max_size=20,
-    ),
-    target=st.sampled_from([0.1, 0.5, 0.55, 0.8, 1.0]),
-)
-def test_required_lengths_rule(recall, target):
-    lengths = [1, 3, 7, 21]
-    assert required_lengths(recall, lengths, target_recall=target).tolist() == plain_required(
-        recall, lengths, target
-    )
-
-
-@pytest.mark.parametrize(
-    "kwargs, error, message",
-    [
-        (dict(target_recall=0), ValueError, r"target_recall must be in \(0, 1\]"),
-        (dict(target_recall=1.5), ValueError, r"target_recall must be in \(0, 1\]"),
-        (dict(target_recall="0.5"), TypeError, "target_recall must be a real number"),
-        (dict(target_recall=0.5, lengths=[1, 3]), ValueError, r"shape \(n_chunks, 2\)"),
-        (dict(target_recall=0.5, lengths=[3, 1, 5]), ValueError, "strictly increasing"),
-        (dict(target_recall=0.5, recall=[[0.1, 1.2, 0.3]]), ValueError, r"values in \[0, 1\]"),
-        (dict(target_recall=0.5, recall=[[0.1, np.nan, 0.3]]), ValueError, "must be finite"),
-    ],
-)
-def test_required_lengths_bad_input(kwargs, error, message):
-    arguments = dict(recall=[[0.1, 0.6, 0.9]], lengths=[1, 3, 5]) | kwargs
-    with pytest.raises(error, match=message):
-        required_lengths(
-            arguments["recall"], arguments["lengths"], target_recall=arguments["target_recall"]
-        )
+def test_result_arrays_are_read_only_copies():
+    recall, lengths = np.full((4, 3), 0.5), np.array([1, 3, 5])
+    sweep = SweepResult(recall, lengths, make_chunks(40, size=10, step=10))
+    for name in ("recall", "lengths"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(sweep, name)[0] = 1
+    # A copy: the caller's arrays stay writeable, and changing them leaves the result alone.
+    recall[0, 0], lengths[0] = 0.9, 2
+    assert sweep.recall[0, 0] == 0.5 and sweep.lengths[0] == 1
+    with pytest.raises(AttributeError):
+        sweep.recall = recall
 
 
 @pytest.fixture
@@ -315,11 +245,11 @@ def test_bad_input(small_case, change, error, message):
 
 @pytest.mark.parametrize("name", ["query", "reference", "similarity"])
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
-def test_non_finite_input_is_named(small_case, name, bad):
+def test_non_finite_input_is_named(oracle, small_case, name, bad):
     query, reference, ground_truth, chunks = small_case
     arrays = dict(query=query.copy(), reference=reference.copy(), similarity=None)
     if name == "similarity":
-        arrays["similarity"] = cosine(query, reference)
+        arrays["similarity"] = oracle.cosine(query, reference)
     arrays[name][37, 1] = bad
     with pytest.raises(ValueError, match=f"{name} must be finite: row 37"):
         sequence_sweep(
@@ -349,24 +279,12 @@ def test_progress_bar_can_be_forced(small_case, capsys):
     assert capsys.readouterr().err == ""
 
 
-@pytest.mark.skipif(not CORRIDOR.is_dir(), reason="the shared corridor data is absent")
 @pytest.mark.parametrize("technique", ["HybridNet", "NetVLAD", "CALC", "CoHOG"])
 @pytest.mark.parametrize("alignment", ["centered", "trailing"])
-def test_real_corridor_similarities(technique, alignment):
-    similarity = np.load(CORRIDOR / "similarity" / f"{technique}.npy")
-    pairs = np.load(CORRIDOR / "ground_truth_pairs.npy")
-    ground_truth = as_ground_truth(pairs, 111, 111)
+def test_real_corridor_similarities(oracle, corridor, technique, alignment):
+    similarity = np.load(corridor / "similarity" / f"{technique}.npy")
+    ground_truth = as_ground_truth(np.load(corridor / "ground_truth_pairs.npy"), 111, 111)
     chunks = make_chunks(111, size=25, step=2)
     lengths = [1, 2, 3, 5, 9]
-    sweep = sequence_sweep(
-        None,
-        None,
-        ground_truth,
-        chunks,
-        lengths=lengths,
-        similarity=similarity,
-        alignment=alignment,
-    )
-    expected = plain_sweep(similarity, ground_truth, chunks, lengths, alignment)
-    np.testing.assert_array_equal(sweep.recall, expected)
+    sweep = check_precomputed(oracle, similarity, ground_truth, chunks, lengths, alignment)
     assert sweep.metric == "precomputed"

@@ -1,6 +1,5 @@
 import math
 import sys
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -15,8 +14,6 @@ from skvprseq.datasets import (
     load_image_folder,
     load_positions,
 )
-
-CORRIDOR = Path(__file__).parents[1] / ".." / "shared" / "data" / "corridor"
 
 
 @pytest.fixture
@@ -150,18 +147,11 @@ def test_descriptor_file_errors(tmp_path):
         load_descriptors(tmp_path / "ok.npy", key="x")
 
 
-def _expected(pairs, n_query, n_reference):
-    dense = np.zeros((n_query, n_reference), dtype=bool)
-    for query, reference in pairs:
-        dense[query, reference] = True
-    return dense
-
-
 PAIRS = [(0, 0), (0, 1), (1, 1), (2, 1), (2, 3), (3, 3)]
 
 
-def test_ground_truth_pairs_from_every_format(tmp_path):
-    expected = _expected(PAIRS, 4, 5)
+def test_ground_truth_pairs_from_every_format(oracle, tmp_path):
+    expected = oracle.dense_ground_truth(PAIRS, 4, 5)
     pairs = np.array(PAIRS)
     np.save(tmp_path / "pairs.npy", pairs)
     np.savez(tmp_path / "pairs.npz", gt=pairs)
@@ -178,8 +168,8 @@ def test_ground_truth_pairs_from_every_format(tmp_path):
         np.testing.assert_array_equal(gt.toarray(), expected, err_msg=name)
 
 
-def test_ground_truth_dense_matrices(tmp_path):
-    expected = _expected(PAIRS, 4, 5)
+def test_ground_truth_dense_matrices(oracle, tmp_path):
+    expected = oracle.dense_ground_truth(PAIRS, 4, 5)
     np.save(tmp_path / "dense.npy", expected)
     scipy.io.savemat(tmp_path / "logical.mat", {"gt": expected})  # loads as uint8 0/1
     np.savetxt(tmp_path / "dense.csv", expected.astype(int), fmt="%d", delimiter=",")
@@ -189,7 +179,7 @@ def test_ground_truth_dense_matrices(tmp_path):
         )
 
 
-def test_ground_truth_vpr_bench_pickle_needs_the_opt_in(tmp_path):
+def test_ground_truth_vpr_bench_pickle_needs_the_opt_in(oracle, tmp_path):
     rows = np.empty((4, 2), dtype=object)
     for query in range(4):
         rows[query, 0] = query
@@ -199,7 +189,7 @@ def test_ground_truth_vpr_bench_pickle_needs_the_opt_in(tmp_path):
     with pytest.raises(ValueError, match="pass allow_pickle=True only for a file you trust"):
         load_ground_truth(path, 4, 5)
     gt = load_ground_truth(path, 4, 5, allow_pickle=True)
-    np.testing.assert_array_equal(gt.toarray(), _expected(PAIRS, 4, 5))
+    np.testing.assert_array_equal(gt.toarray(), oracle.dense_ground_truth(PAIRS, 4, 5))
 
 
 def test_ground_truth_frame_count_mismatch_names_the_file(tmp_path):
@@ -228,10 +218,8 @@ def test_ground_truth_file_errors(tmp_path):
         load_ground_truth(tmp_path / "empty.txt", 2, 2)
 
 
-def test_corridor_ground_truth_files_agree():
-    pairs, pickled = CORRIDOR / "ground_truth_pairs.npy", CORRIDOR / "ground_truth_new.npy"
-    if not (pairs.exists() and pickled.exists()):
-        pytest.skip("the corridor data is not available")
+def test_corridor_ground_truth_files_agree(corridor):
+    pairs, pickled = corridor / "ground_truth_pairs.npy", corridor / "ground_truth_new.npy"
     from_pairs = load_ground_truth(pairs, 111, 111)
     from_pickle = load_ground_truth(pickled, 111, 111, allow_pickle=True)
     assert from_pairs.nnz == 549
@@ -274,17 +262,13 @@ def test_lat_lon_positions_give_metric_distances(tmp_path):
     assert east == pytest.approx(haversine(59.0, 10.0, 59.0, 10.002), rel=5e-3)
 
 
-def test_ground_truth_from_position_files(tmp_path):
+def test_ground_truth_from_position_files(oracle, tmp_path):
     rng = np.random.default_rng(0)
     query, reference = rng.uniform(0, 20, (15, 2)), rng.uniform(0, 20, (25, 2))
     np.savetxt(tmp_path / "q.csv", query, delimiter=",", header="easting,northing", comments="")
     np.savetxt(tmp_path / "r.csv", reference, delimiter=",", header="x,y", comments="")
     gt = ground_truth_from_position_files(tmp_path / "q.csv", tmp_path / "r.csv", radius=4.0)
-    expected = np.zeros((15, 25), dtype=bool)
-    for i in range(15):
-        for j in range(25):
-            expected[i, j] = math.dist(query[i], reference[j]) <= 4.0
-    np.testing.assert_array_equal(gt.toarray(), expected)
+    np.testing.assert_array_equal(gt.toarray(), oracle.within_radius(query, reference, 4.0))
     (tmp_path / "gps.csv").write_text("lat,lon\n" + "59,10\n" * 25)
     with pytest.raises(ValueError, match="different kinds of positions"):
         ground_truth_from_position_files(tmp_path / "q.csv", tmp_path / "gps.csv", radius=4.0)
@@ -341,11 +325,24 @@ def test_image_folder_errors(tmp_path):
         load_image_folder(broken)
 
 
-def test_corridor_image_folders():
-    if not (CORRIDOR / "query").is_dir():
-        pytest.skip("the corridor data is not available")
-    query = load_image_folder(CORRIDOR / "query")
-    reference = load_image_folder(CORRIDOR / "ref")
+def test_corridor_image_folders(corridor):
+    query = load_image_folder(corridor / "query")
+    reference = load_image_folder(corridor / "ref")
     assert query.shape == reference.shape == (111, 120, 160, 3)
-    with Image.open(CORRIDOR / "query" / "0000010.jpg") as first:
+    with Image.open(corridor / "query" / "0000010.jpg") as first:
         np.testing.assert_array_equal(query[10], np.asarray(first.convert("RGB")))
+
+
+def test_nordland_image_folders_in_natural_order(nordland_folder):
+    summer = load_image_folder(nordland_folder / "summer")
+    winter = load_image_folder(nordland_folder / "winter")
+    assert summer.shape == winter.shape == (1788, 32, 64, 3) and summer.dtype == np.uint8
+    # images-00010.png ... images-17880.png, in the order of the numbers in the names.
+    for index in (0, 9, 99, 1787):
+        name = f"images-{10 * (index + 1):05d}.png"
+        with Image.open(nordland_folder / "winter" / name) as frame:
+            np.testing.assert_array_equal(winter[index], np.asarray(frame.convert("RGB")))
+    # Grey values in RGB files; the train stands in a dark station for the first 17 summer frames.
+    assert (summer[..., 0] == summer[..., 2]).all() and (winter[..., 1] == winter[..., 2]).all()
+    brightness = summer.mean(axis=(1, 2, 3))
+    assert brightness[:17].max() < 1 and brightness[17:].mean() > 20

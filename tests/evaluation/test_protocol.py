@@ -3,17 +3,16 @@ import math
 
 import numpy as np
 import pytest
-from sklearn.linear_model import Ridge
-from sklearn.pipeline import Pipeline
-from sklearn.preprocessing import StandardScaler
 
 from skvprseq import (
-    AMIFeatureSelector,
-    AppearanceVariation,
+    BlockedKFold,
     ProtocolReport,
+    SeqLengthModulator,
     SweepResult,
+    chunk_gap,
     ground_truth_from_tolerance,
     make_chunks,
+    operating_margin_score,
     paper_protocol,
     protocol_from_sweep,
     sequence_sweep,
@@ -21,82 +20,34 @@ from skvprseq import (
 )
 
 
-def route(n_frames, seed, n_features=48):
-    """A random-walk route whose rate of change varies; the query is a noisy copy."""
-    rng = np.random.default_rng(seed)
-    rate = np.repeat(rng.uniform(0.05, 1.0, size=n_frames // 100 + 1), 100)[:n_frames]
-    steps = rng.normal(size=(n_frames, n_features)) * rate[:, None]
-    reference = np.maximum(np.cumsum(steps, axis=0), 0).astype(np.float32) + 0.05
-    query = reference + rng.normal(scale=1.0, size=reference.shape).astype(np.float32)
-    return query.astype(np.float32), reference
-
-
-def ridge_pipeline():
-    return Pipeline(
-        [
-            ("variation", AppearanceVariation()),
-            ("select", AMIFeatureSelector(alpha=0.02)),
-            ("scale", StandardScaler()),
-            ("regress", Ridge()),
-        ]
-    )
-
-
-@pytest.fixture(scope="module")
-def case():
-    query, reference = route(1300, seed=0)
-    chunks = make_chunks(1300, size=40, step=5)
-    ground_truth = ground_truth_from_tolerance(1300, tolerance=2)
-    sweep = sequence_sweep(query, reference, ground_truth, chunks, progress=False)
-    return query, reference, ground_truth, sweep, chunks.reference_windows(reference)
-
-
-def plain_rows(report, sweep, predicted, ablation_predicted, target):
+def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
     """The table's numbers straight from the definitions of DESIGN section 6."""
     n = len(sweep.recall)
     n_train, n_first_two = int(0.3 * n), int(0.5 * n)
     calibration, test = sweep.recall[:n_first_two], sweep.recall[n_first_two:]
     lengths = list(sweep.lengths)
-
-    def sects_at(column):
-        return 100 * np.mean([row[column] >= target for row in test])
-
-    curve = [sects_at(c) for c in range(len(lengths))]
-    ours = 100 * np.mean([test[i, lengths.index(p)] >= target for i, p in enumerate(predicted)])
+    curve = oracle.operating_curve(test, lengths, target)
+    ours = oracle.sects(test, predicted, lengths, target)
     median = float(np.median(predicted))
-    means = calibration.mean(axis=0)
-    meeting = [length for length, m in zip(lengths, means) if m >= target]
-    train_len = meeting[0] if meeting else lengths[int(np.argmax(means))]
-
-    def match_len(value):
-        best = min(abs(length - value) for length in lengths)
-        return max(length for length in lengths if abs(length - value) == best)
-
+    train_len = oracle.fixed_train_length(calibration, lengths, target)
+    match_len = oracle.snap([median], lengths)[0]
     reaching = [length for length, s in zip(lengths, curve) if s >= ours]
     rows = {
         "No Seq": (curve[0], 1),
         "Ours": (ours, median),
         "Fixed (Train Len)": (curve[lengths.index(train_len)], train_len),
-        "Fixed (Match Len)": (curve[lengths.index(match_len(median))], match_len(median)),
+        "Fixed (Match Len)": (curve[lengths.index(match_len)], match_len),
         "Fixed (Match Sects)": (
             (curve[lengths.index(reaching[0])], reaching[0]) if reaching else (math.nan, math.nan)
         ),
     }
-    # Linear interpolation of the curve at the median, by hand.
-    upper = next(i for i, length in enumerate(lengths) if length >= median)
-    if lengths[upper] == median:
-        at_median = curve[upper]
-    else:
-        x0, x1 = lengths[upper - 1], lengths[upper]
-        at_median = curve[upper - 1] + (curve[upper] - curve[upper - 1]) * (median - x0) / (x1 - x0)
-    ablation_ours = 100 * np.mean(
-        [test[i, lengths.index(p)] >= target for i, p in enumerate(ablation_predicted)]
-    )
+    at_median = oracle.curve_at(curve, lengths, median)
+    ablation_ours = oracle.sects(test, ablation_predicted, lengths, target)
     return rows, curve, at_median, (n_train, n_first_two - n_train, n - n_first_two), ablation_ours
 
 
 @pytest.mark.parametrize("target", [0.5, 0.8])
-def test_rows_follow_the_definitions(case, target):
+def test_rows_follow_the_definitions(oracle, case, ridge_pipeline, target):
     _, _, _, sweep, windows = case
     report = protocol_from_sweep(
         sweep, windows, target_recall=target, estimator=ridge_pipeline(), param_grid=None
@@ -106,7 +57,7 @@ def test_rows_follow_the_definitions(case, target):
     predicted = report.model.predict(test_windows)
     ablation_predicted = report.ablation_model.predict(test_windows)
     rows, curve, at_median, sizes, ablation_ours = plain_rows(
-        report, sweep, predicted, ablation_predicted, target
+        oracle, sweep, predicted, ablation_predicted, target
     )
     assert [row.name for row in report.rows] == list(rows)
     for row in report.rows:
@@ -124,34 +75,7 @@ def test_rows_follow_the_definitions(case, target):
     assert report.ablation_model.estimator_.named_steps["select"] == "passthrough"
 
 
-def test_report_renders_as_text_markdown_and_json(case, tmp_path):
-    _, _, _, sweep, windows = case
-    report = protocol_from_sweep(
-        sweep,
-        windows,
-        target_recall=0.6,
-        estimator=ridge_pipeline(),
-        param_grid=None,
-        name="random walk",
-    )
-    text = str(report)
-    for name in ("No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)"):
-        assert f"\n{name} " in text
-    assert "Ours (no feat. sel.)" in text and "operating curve" in text
-    markdown = report.to_markdown()
-    assert "| Ours |" in markdown and markdown.startswith("## random walk")
-    path = tmp_path / "report.json"
-    loaded = json.loads(report.to_json(path))
-    assert json.loads(path.read_text()) == loaded
-    assert [row["name"] for row in loaded["rows"]][1] == "Ours"
-    assert loaded["rows"][1]["sects"] == pytest.approx(report.row("Ours").sects)
-    assert loaded["lengths"] == sweep.lengths.tolist()
-    assert len(loaded["test_chunks"]["predicted_length"]) == report.split_sizes["test"]
-    with pytest.raises(KeyError, match="no row named 'Nope'"):
-        report.row("Nope")
-
-
-def test_unreachable_target_is_reported_not_a_crash(case):
+def test_unreachable_target_is_reported_not_a_crash(case, ridge_pipeline):
     _, _, _, sweep, windows = case
     impossible = SweepResult(sweep.recall * 0.5, sweep.lengths, sweep.chunks)
     with pytest.warns(UserWarning, match="no calibration chunk reaches target_recall=0.9"):
@@ -169,7 +93,7 @@ def test_unreachable_target_is_reported_not_a_crash(case):
     assert "No test chunk reaches the target" in str(report)
 
 
-def test_paper_protocol_runs_the_whole_chain(case):
+def test_paper_protocol_runs_the_whole_chain(case, ridge_pipeline):
     query, reference, ground_truth, sweep, _ = case
     report = paper_protocol(
         query,
@@ -200,7 +124,7 @@ def test_default_model_is_the_paper_pipeline(case):
     )
 
 
-def test_tuning_picks_the_largest_margin_on_blocked_folds(case):
+def test_tuning_picks_the_largest_margin_on_blocked_folds(case, ridge_pipeline):
     _, _, _, sweep, windows = case
     grid = {"estimator__regress__alpha": [0.01, 1.0, 100.0]}
     report = protocol_from_sweep(
@@ -221,8 +145,6 @@ def test_tuning_picks_the_largest_margin_on_blocked_folds(case):
     # The margin of a candidate is the mean over folds of Sects% minus the fixed-length curve
     # at its median length, each fold scored on its own recall table.
     n_calibration = int(0.5 * len(sweep.recall))
-    from skvprseq import BlockedKFold, SeqLengthModulator, chunk_gap, operating_margin_score
-
     X, Y = windows[:n_calibration], sweep.recall[:n_calibration]
     margins = []
     for train, test in BlockedKFold(5, gap=chunk_gap(sweep.chunks)).split(Y):
@@ -238,7 +160,7 @@ def test_tuning_picks_the_largest_margin_on_blocked_folds(case):
     assert max(c["margin"] for c in candidates) == pytest.approx(np.mean(margins))
 
 
-def test_transfer_keeps_the_calibrated_models(case):
+def test_transfer_keeps_the_calibrated_models(case, route, ridge_pipeline):
     _, _, _, sweep, windows = case
     source = protocol_from_sweep(
         sweep, windows, target_recall=0.6, estimator=ridge_pipeline(), param_grid=None
@@ -257,7 +179,7 @@ def test_transfer_keeps_the_calibrated_models(case):
     )
 
 
-def test_bad_input(case):
+def test_bad_input(case, ridge_pipeline):
     _, reference, _, sweep, windows = case
     with pytest.raises(TypeError, match="sweep must be a SweepResult"):
         protocol_from_sweep(sweep.recall, windows, target_recall=0.5)

@@ -57,16 +57,12 @@ def test_segments_are_contiguous_and_long_enough(pair):
     assert 100 < lengths.mean() < 400
 
 
-def test_ground_truth_is_the_tolerance_band():
+def test_ground_truth_is_the_tolerance_band(oracle):
     pair = make_traverse_pair(40, 64, tolerance=3, random_state=1)
     gt = pair.ground_truth
     assert isinstance(gt, sp.csr_array)
     assert gt.dtype == bool
-    expected = np.zeros((40, 40), dtype=bool)
-    for i in range(40):
-        for j in range(40):
-            expected[i, j] = abs(i - j) <= 3
-    np.testing.assert_array_equal(gt.toarray(), expected)
+    np.testing.assert_array_equal(gt.toarray(), oracle.tolerance_band(40, 40, 3))
 
 
 def test_same_seed_same_pair_and_different_seeds_differ():

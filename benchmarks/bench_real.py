@@ -1,0 +1,129 @@
+"""The protocol's report rows on real data: the Nordland half (winter query, summer reference).
+
+For targets 0.6, 0.7 and 0.8 and random_state 0, 1, 2, runs ``paper_protocol`` (chunks of 75
+frames, step 5, tolerance 2, the default ``PatchNormalizedThumbnail``, per-query outcomes,
+``coverage=0.8``) and prints, per target, each row's Sects %, median length (Len), mean
+length and margin above the fixed-length operating curve at its median, over the seeds
+(min..max where they differ), the spread of Ours' Sects % over the seeds, and whether each
+calibrated method kept the coverage promise on the test part. Every number of the README's
+real-data table comes from this script.
+
+Run: ``python benchmarks/bench_real.py`` (``--seeds 0`` for one seed; ``--data DIR`` for
+another copy of the Nordland folders, with ``summer/`` and ``winter/`` image folders).
+"""
+
+import argparse
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+import skvprseq as sv
+from skvprseq.datasets import load_image_folder
+
+NORDLAND = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "nordland"
+ROWS = (
+    "No Seq",
+    "Ours",
+    "Fixed (Train Len)",
+    "Fixed (Match Len)",
+    "Fixed (Match Sects)",
+    "Adaptive (query)",
+    "Fixed (calibrated)",
+    "Ours (calibrated)",
+    "Adaptive (calibrated)",
+)
+
+
+def descriptors(folder):
+    return sv.PatchNormalizedThumbnail().fit_transform(load_image_folder(folder))
+
+
+def span(values, spec):
+    """``a`` when every seed gives ``a``, else ``min..max``."""
+    values = [v for v in values if np.isfinite(v)]
+    if not values:
+        return "n/a"
+    low, high = min(values), max(values)
+    if low == high:
+        return format(low, spec)
+    return f"{format(low, spec)}..{format(high, spec)}"
+
+
+def table(reports, target):
+    print(f"\nTarget Recall@1 {target:g} (test part: {reports[0].split_sizes['test']} chunks)")
+    header = (
+        f"{'method':<22}{'Sects %':>13}  {'Len':>7}  {'mean len':>10}  {'vs curve':>13}  "
+        f"{'at mean':>13}"
+    )
+    print(header)
+    print("-" * len(header))
+    for name in ROWS:
+        rows = [r.row(name) for r in reports if name in {x.name for x in r.rows}]
+        if not rows:
+            continue
+        print(
+            f"{name:<22}{span([r.sects for r in rows], '.1f'):>13}  "
+            f"{span([r.median_length for r in rows], 'g'):>7}  "
+            f"{span([r.mean_length for r in rows], '.1f'):>10}  "
+            f"{span([r.margin for r in rows], '+.1f'):>13}  "
+            f"{span([r.mean_margin for r in rows], '+.1f'):>13}"
+        )
+    ours = [r.row("Ours").sects for r in reports]
+    print(
+        f"Ours' Sects % over the seeds: {', '.join(f'{s:.1f}' for s in ours)}; spread "
+        f"{max(ours) - min(ours):.1f} points"
+    )
+    coverage = reports[0].coverage
+    if coverage is not None:
+        for name, values in coverage["methods"].items():
+            print(
+                f"{name}: calibration {values['calibration']:.1f} %, test "
+                f"{values['test']:.1f} % (asked {100 * coverage['asked']:g} %)"
+            )
+    for note in dict.fromkeys(note for r in reports for note in r.notes):
+        print(f"note: {note}")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, default=NORDLAND, help="the Nordland folder")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--targets", type=float, nargs="+", default=[0.6, 0.7, 0.8])
+    parser.add_argument("--coverage", type=float, default=0.8)
+    parser.add_argument("--n-jobs", type=int, default=None)
+    args = parser.parse_args()
+    if not (args.data / "summer").is_dir():
+        raise SystemExit(f"no Nordland data at {args.data}: pass --data")
+    query, reference = descriptors(args.data / "winter"), descriptors(args.data / "summer")
+    ground_truth = sv.ground_truth_from_tolerance(len(query), tolerance=2)
+    print(
+        f"Nordland half: {len(query)} winter queries, {len(reference)} summer references, "
+        f"{query.shape[1]} features (PatchNormalizedThumbnail), chunks of 75, step 5"
+    )
+    for target in args.targets:
+        reports, elapsed = [], []
+        for seed in args.seeds:
+            start = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                reports.append(
+                    sv.paper_protocol(
+                        query,
+                        reference,
+                        ground_truth,
+                        target_recall=target,
+                        coverage=args.coverage,
+                        random_state=seed,
+                        n_jobs=args.n_jobs,
+                        progress=False,
+                    )
+                )
+            elapsed.append(time.perf_counter() - start)
+        table(reports, target)
+        print(f"protocol time per seed: {', '.join(f'{t:.1f} s' for t in elapsed)}")
+
+
+if __name__ == "__main__":
+    main()

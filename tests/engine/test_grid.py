@@ -1,0 +1,159 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from skvprseq import required_lengths, snap_to_grid
+from skvprseq.engine._grid import _curve_at, _operating_curve, _sects, grid_columns
+
+
+@st.composite
+def grids(draw, max_size=8):
+    """A strictly increasing grid of positive lengths."""
+    return sorted(draw(st.sets(st.integers(1, 60), min_size=1, max_size=max_size)))
+
+
+@st.composite
+def tables_and_predictions(draw):
+    """A recall table on a grid, a grid length per chunk and a target."""
+    lengths = draw(grids())
+    n_chunks = draw(st.integers(1, 30))
+    Y = draw(arrays(np.float64, (n_chunks, len(lengths)), elements=st.floats(0, 1)))
+    predicted = draw(st.lists(st.sampled_from(lengths), min_size=n_chunks, max_size=n_chunks))
+    return Y, predicted, lengths, draw(st.floats(0.01, 1.0))
+
+
+# Required lengths
+
+
+@given(
+    recall=st.lists(
+        st.lists(st.sampled_from([0.0, 0.2, 0.4, 0.5, 0.6, 0.8, 1.0]), min_size=4, max_size=4),
+        min_size=1,
+        max_size=20,
+    ),
+    target=st.sampled_from([0.1, 0.5, 0.55, 0.8, 1.0]),
+)
+def test_required_lengths_rule(oracle, recall, target):
+    lengths = [1, 3, 7, 21]
+    assert (
+        required_lengths(recall, lengths, target_recall=target).tolist()
+        == oracle.required_lengths(recall, lengths, target).tolist()
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, message",
+    [
+        (dict(target_recall=0), ValueError, r"target_recall must be in \(0, 1\]"),
+        (dict(target_recall=1.5), ValueError, r"target_recall must be in \(0, 1\]"),
+        (dict(target_recall="0.5"), TypeError, "target_recall must be a real number"),
+        (dict(target_recall=0.5, lengths=[1, 3]), ValueError, r"shape \(n_chunks, 2\)"),
+        (dict(target_recall=0.5, lengths=[3, 1, 5]), ValueError, "strictly increasing"),
+        (dict(target_recall=0.5, recall=[[0.1, 1.2, 0.3]]), ValueError, r"values in \[0, 1\]"),
+        (dict(target_recall=0.5, recall=[[0.1, np.nan, 0.3]]), ValueError, "must be finite"),
+    ],
+)
+def test_required_lengths_bad_input(kwargs, error, message):
+    arguments = dict(recall=[[0.1, 0.6, 0.9]], lengths=[1, 3, 5]) | kwargs
+    with pytest.raises(error, match=message):
+        required_lengths(
+            arguments["recall"], arguments["lengths"], target_recall=arguments["target_recall"]
+        )
+
+
+# Snapping to the grid
+
+
+@given(raw=st.lists(st.floats(-5, 30, allow_nan=False), min_size=1, max_size=30))
+def test_snap_to_grid_is_the_nearest_length_ties_to_the_longer(oracle, paper_lengths, raw):
+    np.testing.assert_array_equal(snap_to_grid(raw, paper_lengths), oracle.snap(raw, paper_lengths))
+
+
+def test_snap_to_grid_numbers_and_bad_input(paper_lengths):
+    assert snap_to_grid([2.0, 4.0, 3.99, 6.0, 0.0, 99.0], paper_lengths).tolist() == [
+        3,
+        5,
+        3,
+        7,
+        1,
+        21,
+    ]
+    assert snap_to_grid(np.array([[2.5]]), [1, 2, 4]).tolist() == [2]
+    assert snap_to_grid([7.3], [5]).tolist() == [5]
+    with pytest.raises(ValueError, match="must be finite"):
+        snap_to_grid([np.nan], paper_lengths)
+    with pytest.raises(ValueError, match="must be 1-D"):
+        snap_to_grid(np.zeros((2, 2)), paper_lengths)
+
+
+# Columns of grid lengths
+
+
+@given(data=st.data())
+def test_grid_columns_are_the_positions_on_the_grid(data):
+    lengths = data.draw(grids())
+    values = data.draw(st.lists(st.sampled_from(lengths), max_size=20))
+    as_float = data.draw(st.booleans())
+    columns = grid_columns(np.array(values, dtype=float if as_float else int), np.array(lengths))
+    assert columns.tolist() == [lengths.index(value) for value in values]
+
+
+def test_grid_columns_name_the_values_off_the_grid():
+    lengths = np.array([1, 3, 5, 7, 9, 11, 13])
+    with pytest.raises(
+        ValueError,
+        match=r"^predicted_lengths must be lengths of the grid \[1, 3, 5, 7, 9, 11, 13\]",
+    ):
+        grid_columns([1, 2], lengths)
+    # The distinct offending values, sorted, the first five of them.
+    with pytest.raises(ValueError, match=r"^Y_len must be .*, got \[0, 2, 4, 6, 8\]$"):
+        grid_columns([3, 10, 8, 6, 4, 2, 0, 2, 5], lengths, name="Y_len")
+    with pytest.raises(ValueError, match=r"got \[3.5, 30.0\]$"):
+        grid_columns([3.5, 30.0, 3.0], lengths)
+    with pytest.raises(TypeError, match=r"predicted_lengths must hold numbers, got .* dtype <U1"):
+        grid_columns(["a"], lengths)
+
+
+# Sects % and the operating curve
+
+
+@given(case=tables_and_predictions())
+def test_sects_is_the_percentage_of_chunks_meeting_the_target(oracle, case):
+    Y, predicted, lengths, target = case
+    columns = [lengths.index(length) for length in predicted]
+    assert _sects(Y, np.array(columns), target) == pytest.approx(
+        oracle.sects(Y, predicted, lengths, target), abs=1e-12
+    )
+
+
+@given(case=tables_and_predictions())
+def test_operating_curve_is_the_sects_of_each_fixed_length(oracle, case):
+    Y, _, lengths, target = case
+    np.testing.assert_allclose(
+        _operating_curve(Y, target), oracle.operating_curve(Y, lengths, target), rtol=0, atol=1e-12
+    )
+
+
+@given(data=st.data())
+def test_curve_at_interpolates_linearly_and_is_flat_beyond_the_grid(oracle, data):
+    lengths = data.draw(grids())
+    curve = data.draw(st.lists(st.floats(0, 100), min_size=len(lengths), max_size=len(lengths)))
+    length = data.draw(st.one_of(st.sampled_from(lengths), st.floats(0, 70)))
+    assert _curve_at(np.array(curve), np.array(lengths), length) == pytest.approx(
+        oracle.curve_at(curve, lengths, length), abs=1e-9
+    )
+
+
+def test_curve_at_numbers():
+    curve, lengths = np.array([10.0, 40.0, 50.0]), np.array([1, 3, 7])
+    assert [_curve_at(curve, lengths, x) for x in (0.5, 1, 2, 3, 5, 7, 9)] == [
+        10.0,
+        10.0,
+        25.0,
+        40.0,
+        45.0,
+        50.0,
+        50.0,
+    ]

@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib.pyplot")
+
+from skvprseq.plotting import OperatingCurveDisplay
+
+
+def test_operating_curve_points_and_shading(artists):
+    sects = [20.0, 45.0, 60.0, 70.0]
+    display = OperatingCurveDisplay.from_predictions(
+        [1, 3, 5, 7], sects, ours=(4, 66.0), others={"Ours (no feat. sel.)": (5, 58.0)}
+    )
+    np.testing.assert_array_equal(display.curve_.get_xdata(), [1, 3, 5, 7])
+    np.testing.assert_array_equal(display.curve_.get_ydata(), sects)
+    assert display.ours_.get_xydata().tolist() == [[4.0, 66.0]]
+    assert display.ours_.get_marker() == "*"
+    other = display.others_["Ours (no feat. sel.)"]
+    assert other.get_xydata().tolist() == [[5.0, 58.0]]
+    assert other.get_marker() != display.ours_.get_marker()
+    assert display.fill_ is not None
+    assert artists.legend_texts(display.ax_) == [
+        "fixed lengths (operating curve)",
+        "above the operating curve",
+        "Ours (66.0 % at length 4)",
+        "Ours (no feat. sel.) (58.0 % at length 5)",
+    ]
+    assert display.ax_.get_ylabel() == "Sects % (chunks meeting the target)"
+    assert display.ax_.get_xlabel().startswith("sequence length (frames")
+    bare = OperatingCurveDisplay.from_predictions([1, 3], [10, 20], ours=(3, 30), shade=False)
+    assert bare.fill_ is None and bare.others_ == {}
+
+
+@pytest.mark.parametrize("ablation", ["nested", "flat"])
+def test_operating_curve_from_report(report_stand_in, ablation):
+    report = report_stand_in(ablation)
+    display = OperatingCurveDisplay.from_report(
+        report, baselines=("Fixed (Train Len)", "Fixed (Match Sects)"), others={"Ford 3": (9, 50)}
+    )
+    np.testing.assert_array_equal(display.curve_.get_ydata(), report.operating_curve)
+    assert display.ours_.get_xydata().tolist() == [[7.0, 72.5]]
+    # "Fixed (Match Sects)" has no value (NaN) and is left out.
+    assert list(display.others_) == ["Ours (no feat. sel.)", "Fixed (Train Len)", "Ford 3"]
+    assert display.others_["Ours (no feat. sel.)"].get_xydata().tolist() == [[9.0, 61.0]]
+    assert display.others_["Fixed (Train Len)"].get_xydata().tolist() == [[5.0, 55.0]]
+
+
+def test_operating_curve_from_report_without_ablation(report_stand_in):
+    display = OperatingCurveDisplay.from_report(report_stand_in(ablation=None))
+    assert list(display.others_) == ["Fixed (Train Len)"]
+
+
+def test_operating_curve_from_a_real_report(real_report):
+    curve = OperatingCurveDisplay.from_report(real_report)
+    assert curve.others_["Ours (no feat. sel.)"].get_xydata().tolist() == [[9.0, 61.0]]
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "error", "match"),
+    [
+        (
+            ([1, 3], [10.0]),
+            {"ours": (3, 30)},
+            ValueError,
+            r"fixed_sects must hold one Sects % per length \(2\)",
+        ),
+        (([1, 3], [10.0, 120.0]), {"ours": (3, 30)}, ValueError, r"percentages in \[0, 100\]"),
+        (([1, 3], [10.0, np.nan]), {"ours": (3, 30)}, ValueError, "fixed_sects must be finite"),
+        (
+            ([3, 1], [10.0, 20.0]),
+            {"ours": (3, 30)},
+            ValueError,
+            "lengths must be strictly increasing",
+        ),
+        (([1, 3], [10.0, 20.0]), {"ours": (3, 30, 1)}, ValueError, "ours must be a pair"),
+        (
+            ([1, 3], [10.0, 20.0]),
+            {"ours": (3, 130)},
+            ValueError,
+            r"ours's sects must be in \[0, 100\]",
+        ),
+        (([1, 3], [10.0, 20.0]), {"ours": (0, 30)}, ValueError, "ours's median_length must be in"),
+        (
+            ([1, 3], [10.0, 20.0]),
+            {"ours": (3, 30), "others": [(3, 30)]},
+            TypeError,
+            "others must be a dict",
+        ),
+        (
+            ([1, 3], [10.0, 20.0]),
+            {"ours": (3, 30), "others": {"A": 5}},
+            ValueError,
+            r"others\['A'\] must be a pair",
+        ),
+    ],
+)
+def test_operating_curve_rejects_bad_input(args, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        OperatingCurveDisplay.from_predictions(*args, **kwargs)
