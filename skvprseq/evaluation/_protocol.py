@@ -239,14 +239,20 @@ def _sects_on(lengths, route, part, target_recall):
 def _row(name, lengths, route, target_recall, curve):
     """A method's report row on the test chunks, from the lengths it uses there."""
     sects = _sects_on(lengths, route, route.test, target_recall)
-    median = float(np.median(lengths))
-    margin = sects - _curve_at(curve, route.lengths, median)
-    return ReportRow(name, sects, median, mean_length=float(lengths.mean()), margin=margin)
+    median, mean = float(np.median(lengths)), float(lengths.mean())
+    return ReportRow(
+        name,
+        sects,
+        median,
+        mean_length=mean,
+        margin=sects - _curve_at(curve, route.lengths, median),
+        mean_margin=sects - _curve_at(curve, route.lengths, mean),
+    )
 
 
 def _fixed_row(name, length, curve, lengths):
     sects = float(curve[lengths == length][0])
-    return ReportRow(name, sects, length, mean_length=float(length), margin=0.0)
+    return ReportRow(name, sects, length, mean_length=float(length), margin=0.0, mean_margin=0.0)
 
 
 def _paper_rows(ours, fixed_length, curve, lengths):
@@ -592,8 +598,9 @@ def paper_protocol(
     >>> report = paper_protocol(pair.query, pair.reference, pair.ground_truth,
     ...                         target_recall=0.7, param_grid=None, ablation=False,
     ...                         progress=False)
-    >>> [row.name for row in report.rows]
-    ['No Seq', 'Ours', 'Fixed (Train Len)', 'Fixed (Match Len)', 'Fixed (Match Sects)']
+    >>> [row.name for row in report.rows]  # doctest: +NORMALIZE_WHITESPACE
+    ['No Seq', 'Ours', 'Fixed (Train Len)', 'Fixed (Match Len)', 'Fixed (Match Sects)',
+     'Adaptive (query)']
     >>> report.split_sizes
     {'train': 67, 'valid': 46, 'test': 113}
     """

@@ -38,6 +38,10 @@ class ReportRow:
     margin : float
         ``sects`` minus the operating curve of fixed lengths at ``median_length``, in
         points: above 0, a better trade-off than any fixed length (0 for a fixed length).
+    mean_margin : float
+        ``sects`` minus the operating curve at ``mean_length``: the same comparison at
+        equal cost. For per-query lengths, which are skewed, it can differ a lot from
+        ``margin``.
 
     Values are NaN where the method does not exist (no fixed length reaches Ours' Sects %,
     for "Fixed (Match Sects)").
@@ -48,6 +52,7 @@ class ReportRow:
     median_length: float
     mean_length: float = math.nan
     margin: float = math.nan
+    mean_margin: float = math.nan
 
     def to_dict(self):
         return {
@@ -66,6 +71,7 @@ _COLUMNS = (
     ("Len", "g", "median_length"),
     ("Mean len", ".1f", "mean_length"),
     ("vs curve", "+.1f", "margin"),
+    ("at mean", "+.1f", "mean_margin"),
 )
 
 

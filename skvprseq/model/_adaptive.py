@@ -20,6 +20,8 @@ from ..engine._grid import (
 
 # Candidate thresholds tried by fit: quantiles of the calibration confidences.
 N_CANDIDATES = 256
+# Points of margin within which fit prefers the cheaper threshold.
+MARGIN_TOLERANCE = 1.0
 # Elements of one (thresholds, chunks, queries, lengths) comparison block.
 _BLOCK_ELEMENTS = 1 << 24
 
@@ -75,8 +77,14 @@ class QueryAdaptiveLength(BaseEstimator):
 
     ``fit(confidence, correct)`` chooses ``threshold_`` on calibration chunks: by default
     the one whose Sects % lies furthest above the calibration chunks' operating curve of
-    fixed lengths, at its median length (:func:`operating_margin_score`); with ``coverage``,
-    the cheapest one (the lowest mean length) whose Sects % reaches ``100 * coverage``.
+    fixed lengths, measured both at its median length (the paper's "Len",
+    :func:`operating_margin_score`) and at its mean length (what the sequences cost): the
+    largest of the smaller of the two margins (among thresholds within 1 point of the
+    largest, the cheapest). Per-query lengths are skewed (many short, a few long), so the
+    median alone would favour thresholds that keep most queries at the shortest length
+    whatever the recall, and the mean alone sees only the cost. With
+    ``coverage``, the cheapest threshold (the lowest mean length) whose Sects % reaches
+    ``100 * coverage``.
 
     Parameters
     ----------
@@ -179,8 +187,14 @@ class QueryAdaptiveLength(BaseEstimator):
         reached = True
         if self.coverage is None:
             curve = _operating_curve(correct, self.target_recall)
-            margin = sects - np.array([_curve_at(curve, lengths, m) for m in median])
-            best = int(np.lexsort((mean, -margin))[0])
+            margin = np.minimum(
+                sects - np.array([_curve_at(curve, lengths, m) for m in median]),
+                sects - np.array([_curve_at(curve, lengths, m) for m in mean]),
+            )
+            # Margins within MARGIN_TOLERANCE of the best are not told apart by a few
+            # calibration chunks: take the cheapest of them.
+            close = np.flatnonzero(margin >= margin.max() - MARGIN_TOLERANCE)
+            best = int(close[np.argmin(mean[close])])
         else:
             best, reached = _cheapest_reaching(sects, mean, self.coverage)
             if not reached:
