@@ -56,33 +56,73 @@ def euclidean(query, reference):
     return -np.sqrt(((query[:, None, :] - reference[None, :, :]) ** 2).sum(axis=-1))
 
 
-def sweep(similarity, ground_truth, chunks, lengths, alignment="centered"):
-    """Recall@1 straight from the definition: a loop over chunks, queries, candidates, offsets."""
+def offsets_of(length, alignment):
+    """The offsets k of a sequence of ``length`` frames (DESIGN section 3)."""
+    if alignment == "centered":
+        return range(-(length // 2), length - length // 2)
+    return range(-(length - 1), 1)
+
+
+def sequence_score(similarity, i, j, length, alignment):
+    """Mean of the frame similarities along the sequence, terms outside the traverses dropped."""
     n_query, n_reference = similarity.shape
-    correct = ground_truth.toarray()
-    recall = np.zeros((len(chunks), len(lengths)))
+    terms = [
+        similarity[i + k, j + k]
+        for k in offsets_of(length, alignment)
+        if 0 <= i + k < n_query and 0 <= j + k < n_reference
+    ]
+    return sum(terms) / len(terms)
+
+
+def per_query(similarity, ground_truth, chunks, lengths, alignment="centered", exclusion=2):
+    """Per-query outcomes straight from the definitions (DESIGN sections 3 and 9): for every
+    chunk, query and length, whether the best candidate is correct, and its hypothesis
+    strength (best score minus the best score farther than ``exclusion`` from it)."""
+    correct_matrix = ground_truth.toarray()
+    shape = (len(chunks), chunks.query_size, len(lengths))
+    correct, confidence = np.zeros(shape, dtype=bool), np.zeros(shape)
     for column, length in enumerate(lengths):
-        if alignment == "centered":
-            offsets = range(-(length // 2), length - length // 2)
-        else:
-            offsets = range(-(length - 1), 1)
         for c in range(len(chunks)):
             s, r = chunks.query_start[c], chunks.reference_start[c]
-            hits = 0
-            for i in range(s, s + chunks.query_size):
-                best_score, best_j = -np.inf, None
-                for j in range(r, r + chunks.reference_size):
-                    terms = [
-                        similarity[i + k, j + k]
-                        for k in offsets
-                        if 0 <= i + k < n_query and 0 <= j + k < n_reference
-                    ]
-                    score = sum(terms) / len(terms)
-                    if score > best_score:  # strict: ties keep the smallest j
-                        best_score, best_j = score, j
-                hits += correct[i, best_j]
-            recall[c, column] = hits / chunks.query_size
-    return recall
+            for a, i in enumerate(range(s, s + chunks.query_size)):
+                candidates = range(r, r + chunks.reference_size)
+                scores = [sequence_score(similarity, i, j, length, alignment) for j in candidates]
+                best = 0
+                for t, score in enumerate(scores):
+                    if score > scores[best]:  # strict: ties keep the smallest j
+                        best = t
+                far = [score for t, score in enumerate(scores) if abs(t - best) > exclusion]
+                correct[c, a, column] = correct_matrix[i, r + best]
+                confidence[c, a, column] = scores[best] - max(far) if far else np.inf
+    return correct, confidence
+
+
+def sweep(similarity, ground_truth, chunks, lengths, alignment="centered"):
+    """Recall@1 straight from the definition: the share of each chunk's queries matched
+    correctly."""
+    correct, _ = per_query(similarity, ground_truth, chunks, lengths, alignment)
+    return correct.mean(axis=1)
+
+
+def adaptive_lengths(confidence, threshold, lengths):
+    """Per query, the shortest length whose confidence reaches the threshold, else the longest."""
+    chosen = np.empty(confidence.shape[:2], dtype=np.int64)
+    for c, chunk in enumerate(confidence):
+        for q, values in enumerate(chunk):
+            reaching = [
+                length for length, value in zip(lengths, values) if float(value) >= threshold
+            ]
+            chosen[c, q] = reaching[0] if reaching else lengths[-1]
+    return chosen
+
+
+def per_query_recall(correct, chosen, lengths):
+    """Each chunk's recall when each query uses its own length."""
+    lengths = list(lengths)
+    return [
+        sum(row[lengths.index(length)] for row, length in zip(chunk, chunk_lengths)) / len(chunk)
+        for chunk, chunk_lengths in zip(correct, chosen)
+    ]
 
 
 # Ground truth (DESIGN section 2).
@@ -189,13 +229,17 @@ def fixed_train_length(Y, lengths, target):
 def oracle():
     """The definitions as plain loops, independent of the package: ``oracle.sweep(...)``."""
     return SimpleNamespace(
+        adaptive_lengths=adaptive_lengths,
         cosine=cosine,
         curve_at=curve_at,
         dense_ground_truth=dense_ground_truth,
         euclidean=euclidean,
         fixed_train_length=fixed_train_length,
         margin=margin,
+        median=median,
         operating_curve=operating_curve,
+        per_query=per_query,
+        per_query_recall=per_query_recall,
         recall_at=recall_at,
         required_lengths=required_lengths,
         sects=sects,

@@ -234,7 +234,8 @@ class QueryAdaptiveLength(BaseEstimator):
         lengths : ndarray of int64, shape (n_chunks, query_size)
             Each one of ``lengths``.
         """
-        return self.lengths_[self._predict_columns(confidence)]
+        columns = self._predict_columns(confidence)
+        return self.lengths_[columns]
 
     def _predict_columns(self, confidence):
         check_is_fitted(self)

@@ -87,13 +87,13 @@ def precomputed_head(estimator, X):
     return estimator, X
 
 
-def _warn_unreached(coverage, best_sects, what):
+def _warn_unreached(coverage, best_sects, what, stacklevel):
     warnings.warn(
         f"no {what} reaches coverage={coverage:g} on the training chunks (at most "
         f"{best_sects:.1f} % of them meet the target); keeping the {what} of the highest "
         "Sects %",
         UserWarning,
-        stacklevel=4,
+        stacklevel=stacklevel + 1,
     )
 
 
@@ -296,7 +296,8 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         mean = self.lengths_[shifted].mean(axis=1)
         best, reached = _cheapest_reaching(sects, mean, self.coverage)
         if not reached:
-            _warn_unreached(self.coverage, sects[best], "offset")
+            # Above: _calibrate_offset, fit, its validation wrapper, then the caller.
+            _warn_unreached(self.coverage, sects[best], "offset", stacklevel=4)
         return int(offsets[best]), {
             "offsets": offsets,
             "sects": sects,
@@ -413,7 +414,7 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
             curve = _operating_curve(Y, self.target_recall)
             best, reached = _cheapest_reaching(curve, lengths, self.coverage)
             if not reached:
-                _warn_unreached(self.coverage, curve[best], "fixed length")
+                _warn_unreached(self.coverage, curve[best], "fixed length", stacklevel=3)
             self.length_ = int(lengths[best])
         elif self.length is None:
             # The required length of the route's mean recall.

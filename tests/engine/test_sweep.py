@@ -288,3 +288,117 @@ def test_real_corridor_similarities(oracle, corridor, technique, alignment):
     lengths = [1, 2, 3, 5, 9]
     sweep = check_precomputed(oracle, similarity, ground_truth, chunks, lengths, alignment)
     assert sweep.metric == "precomputed"
+
+
+# Per-query outcomes (DESIGN section 9).
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+@pytest.mark.parametrize("exclusion", [0, 2, 5])
+def test_per_query_outcomes_match_the_definition(oracle, alignment, metric, exclusion):
+    query, reference = noisy_route(70, 70, 6, seed=7)
+    ground_truth = ground_truth_from_tolerance(70, tolerance=1)
+    # Windows at both traverse ends; at size 9, exclusion 5 leaves some best candidates with
+    # no rival farther than 5 frames (+inf).
+    chunks = make_chunks(70, size=9, step=6)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        ground_truth,
+        chunks,
+        lengths=LENGTHS,
+        metric=metric,
+        alignment=alignment,
+        per_query=True,
+        exclusion=exclusion,
+    )
+    similarity = getattr(oracle, metric)(query, reference)
+    correct, confidence = oracle.per_query(
+        similarity, ground_truth, chunks, LENGTHS, alignment, exclusion
+    )
+    np.testing.assert_array_equal(sweep.correct, correct)
+    assert sweep.confidence.dtype == np.float32
+    np.testing.assert_array_equal(np.isinf(sweep.confidence), np.isinf(confidence))
+    finite = np.isfinite(confidence)
+    np.testing.assert_allclose(sweep.confidence[finite], confidence[finite], rtol=1e-4, atol=1e-5)
+    assert (sweep.confidence >= 0).all()
+    # The recall table is the mean over each chunk's queries, exactly.
+    np.testing.assert_array_equal(sweep.recall, sweep.correct.mean(axis=1))
+    assert sweep.exclusion == exclusion and sweep.per_query
+
+
+@settings(max_examples=30)
+@given(
+    n_query=st.integers(8, 30),
+    size=st.integers(1, 8),
+    step=st.integers(1, 6),
+    lengths=st.lists(st.integers(1, 9), min_size=1, max_size=3, unique=True).map(sorted),
+    alignment=st.sampled_from(["centered", "trailing"]),
+    exclusion=st.integers(0, 4),
+    block_size=st.sampled_from([None, 1, 3]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_per_query_ties_and_ends_match_the_definition(
+    oracle, n_query, size, step, lengths, alignment, exclusion, block_size, seed
+):
+    # Integer similarities: exact ties everywhere, and exact confidences.
+    rng = np.random.default_rng(seed)
+    similarity = rng.integers(0, 4, size=(n_query, n_query + 3)).astype(np.float64)
+    ground_truth = as_ground_truth(rng.random(similarity.shape) < 0.3, *similarity.shape)
+    chunks = make_chunks(n_query, size=min(size, n_query), step=step, n_reference=n_query + 3)
+    sweep = sequence_sweep(
+        None,
+        None,
+        ground_truth,
+        chunks,
+        lengths=lengths,
+        alignment=alignment,
+        similarity=similarity,
+        per_query=True,
+        exclusion=exclusion,
+        block_size=block_size,
+    )
+    correct, confidence = oracle.per_query(
+        similarity, ground_truth, chunks, lengths, alignment, exclusion
+    )
+    np.testing.assert_array_equal(sweep.correct, correct)
+    np.testing.assert_allclose(sweep.confidence, confidence, rtol=1e-6)
+
+
+def test_per_query_outcomes_do_not_change_the_recall_and_keep_chunk_order():
+    query, reference = noisy_route(300, 300, 8, seed=5, noise=1.5)
+    ground_truth = ground_truth_from_tolerance(300, tolerance=2)
+    chunks = make_chunks(300, size=30, step=7)
+    plain = sequence_sweep(query, reference, ground_truth, chunks, lengths=LENGTHS)
+    assert plain.correct is None and plain.confidence is None and not plain.per_query
+    detailed = sequence_sweep(
+        query, reference, ground_truth, chunks, lengths=LENGTHS, per_query=True, n_jobs=2
+    )
+    np.testing.assert_array_equal(detailed.recall, plain.recall)
+    order = np.random.default_rng(1).permutation(len(chunks))
+    shuffled = sequence_sweep(
+        query, reference, ground_truth, chunks[order], lengths=LENGTHS, per_query=True
+    )
+    np.testing.assert_array_equal(shuffled.correct, detailed.correct[order])
+    np.testing.assert_array_equal(shuffled.confidence, detailed.confidence[order])
+    for name in ("correct", "confidence"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(detailed, name)[0, 0, 0] = 0
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "match"),
+    [
+        ({"per_query": 1}, TypeError, "per_query must be True or False"),
+        ({"per_query": True, "exclusion": -1}, ValueError, "exclusion must be >= 0"),
+        ({"per_query": True, "exclusion": 1.5}, TypeError, "exclusion must be an integer"),
+    ],
+)
+def test_per_query_options_are_checked(options, error, match):
+    query, reference = noisy_route(40, 40, 4, seed=0)
+    chunks = make_chunks(40, size=10, step=10)
+    with pytest.raises(error, match=match):
+        sequence_sweep(
+            query, reference, ground_truth_from_tolerance(40), chunks, lengths=[1, 3], **options
+        )

@@ -56,3 +56,13 @@ def case():
     ground_truth = ground_truth_from_tolerance(1300, tolerance=2)
     sweep = sequence_sweep(query, reference, ground_truth, chunks, progress=False)
     return query, reference, ground_truth, sweep, chunks.reference_windows(reference)
+
+
+@pytest.fixture(scope="session")
+def per_query_case(case):
+    """The sweep of ``case`` with its per-query outcomes, and its reference windows."""
+    query, reference, ground_truth, sweep, windows = case
+    detailed = sequence_sweep(
+        query, reference, ground_truth, sweep.chunks, per_query=True, progress=False
+    )
+    return detailed, windows

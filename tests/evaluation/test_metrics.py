@@ -186,3 +186,49 @@ def test_operating_margin_scorer_reads_the_estimator():
     assert operating_margin_scorer(fixed, X, Y) == 0
     with pytest.raises(ValueError, match="predicted_lengths must be lengths of the grid"):
         operating_margin_score(Y, np.full(40, 2), lengths=[1, 3, 5], target_recall=0.4)
+
+
+@st.composite
+def outcomes_and_lengths(draw):
+    """Per-query outcomes at 11 lengths, per-query (or per-chunk) lengths and a target."""
+    shape = (draw(st.integers(1, 12)), draw(st.integers(1, 6)), 11)
+    correct = draw(arrays(np.bool_, shape))
+    per_query = draw(st.booleans())
+    columns = draw(
+        arrays(np.int64, shape[:2] if per_query else shape[:1], elements=st.integers(0, 10))
+    )
+    return correct, columns, draw(st.floats(0.01, 1.0))
+
+
+@given(case=outcomes_and_lengths())
+def test_sects_of_per_query_lengths_is_the_share_of_chunks_meeting_the_target(
+    oracle, paper_lengths, case
+):
+    correct, columns, target = case
+    predicted = paper_lengths[columns]
+    chosen = (
+        predicted if predicted.ndim == 2 else np.repeat(predicted[:, None], correct.shape[1], 1)
+    )
+    recall = oracle.per_query_recall(correct, chosen, paper_lengths)
+    expected = 100.0 * sum(r >= target for r in recall) / len(recall)
+    got = sects_score(correct, predicted, lengths=paper_lengths, target_recall=target)
+    assert got == pytest.approx(expected, abs=1e-12)
+    # The operating curve is that of the chunks' recall tables, at the median of all lengths.
+    table = correct.mean(axis=1)
+    curve = oracle.operating_curve(table, paper_lengths, target)
+    margin = operating_margin_score(correct, predicted, lengths=paper_lengths, target_recall=target)
+    at = oracle.curve_at(curve, paper_lengths, oracle.median(chosen.ravel().tolist()))
+    assert margin == pytest.approx(expected - at, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("Y", "predicted", "error", "match"),
+    [
+        (np.zeros((2, 3, 3)), [[1, 1, 1], [1, 1, 1]], TypeError, "boolean per-query outcomes"),
+        (np.zeros((2, 3, 2), bool), [1, 1], ValueError, r"shape \(n_chunks, query_size, 3\)"),
+        (np.zeros((2, 3, 3), bool), [[1, 1], [1, 1]], ValueError, r"\(2,\) or \(2, 3\)"),
+    ],
+)
+def test_per_query_sects_rejects_bad_input(Y, predicted, error, match):
+    with pytest.raises(error, match=match):
+        sects_score(Y, predicted, lengths=[1, 3, 5], target_recall=0.5)

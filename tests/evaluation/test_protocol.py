@@ -199,3 +199,109 @@ def test_bad_input(case, ridge_pipeline):
         transfer_protocol(None, sweep, windows)
     with pytest.raises(ValueError, match="reference must be a 2-D array"):
         paper_protocol(None, reference[0], None, target_recall=0.5)
+
+
+# The query-adaptive and calibrated rows (DESIGN section 9).
+
+
+def plain_per_query_sects(oracle, correct, chosen, lengths, target):
+    recall = oracle.per_query_recall(correct, chosen, lengths)
+    return 100.0 * sum(r >= target for r in recall) / len(recall)
+
+
+def test_adaptive_and_calibrated_rows_follow_the_definitions(
+    oracle, per_query_case, ridge_pipeline
+):
+    sweep, windows = per_query_case
+    target, coverage = 0.6, 0.7
+    report = protocol_from_sweep(
+        sweep,
+        windows,
+        target_recall=target,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        coverage=coverage,
+    )
+    names = [row.name for row in report.rows]
+    assert names[5:] == [
+        "Adaptive (query)",
+        "Fixed (calibrated)",
+        "Ours (calibrated)",
+        "Adaptive (calibrated)",
+    ]
+    n_first_two = int(0.5 * len(sweep.recall))
+    calibration, test = slice(None, n_first_two), slice(n_first_two, None)
+    lengths = list(sweep.lengths)
+    curve = oracle.operating_curve(sweep.recall[test], lengths, target)
+    for name in ("Adaptive (query)", "Adaptive (calibrated)"):
+        model = report.models[name]
+        chosen = oracle.adaptive_lengths(sweep.confidence[test], model.threshold_, lengths)
+        np.testing.assert_array_equal(report.test_lengths[name], chosen)
+        row = report.row(name)
+        expected = plain_per_query_sects(oracle, sweep.correct[test], chosen, lengths, target)
+        assert row.sects == pytest.approx(expected)
+        median, mean = oracle.median(chosen.ravel().tolist()), chosen.mean()
+        assert (row.median_length, row.mean_length) == pytest.approx((median, mean))
+        assert row.margin == pytest.approx(expected - oracle.curve_at(curve, lengths, median))
+        assert row.mean_margin == pytest.approx(expected - oracle.curve_at(curve, lengths, mean))
+    # Fixed (calibrated): the shortest length meeting the target in 70 % of the calibration
+    # chunks (or the best one).
+    calibration_curve = oracle.operating_curve(sweep.recall[calibration], lengths, target)
+    reaching = [n for n, s in zip(lengths, calibration_curve) if s >= 100 * coverage]
+    best = lengths[int(np.argmax(calibration_curve))]
+    assert report.models["Fixed (calibrated)"].length_ == (reaching[0] if reaching else best)
+    fixed = report.row("Fixed (calibrated)")
+    assert fixed.sects == pytest.approx(curve[lengths.index(fixed.median_length)])
+    # Ours (calibrated): the same model, moved by its offset, chosen on blocked folds.
+    calibrated = report.models["Ours (calibrated)"]
+    assert calibrated.coverage == coverage and isinstance(calibrated.cv, BlockedKFold)
+    assert calibrated.cv.gap == chunk_gap(sweep.chunks[calibration])
+    ours = oracle.snap(calibrated.estimator_.predict(windows[test]), lengths)
+    moved = [lengths[min(max(lengths.index(o) + calibrated.offset_, 0), 10)] for o in ours]
+    np.testing.assert_array_equal(report.test_lengths["Ours (calibrated)"], moved)
+    # What the coverage summary says, per calibrated method.
+    summary = report.coverage
+    assert summary["asked"] == coverage
+    assert summary["methods"]["Fixed (calibrated)"]["calibration"] == pytest.approx(
+        calibration_curve[lengths.index(fixed.median_length)]
+    )
+    for name, values in summary["methods"].items():
+        assert values["test"] == report.row(name).sects
+    assert "Coverage asked: 70 % of chunks" in str(report)
+
+
+def test_method_curves_pass_through_the_methods_rows(per_query_case, ridge_pipeline):
+    sweep, windows = per_query_case
+    report = protocol_from_sweep(
+        sweep, windows, target_recall=0.6, estimator=ridge_pipeline(), param_grid=None
+    )
+    median, sects = report.method_curves["Ours (offset)"]
+    ours = report.row("Ours")
+    # Offset 0 sits in the middle of the offsets -10 .. 10.
+    assert (median[10], sects[10]) == pytest.approx((ours.median_length, ours.sects))
+    median, sects = report.method_curves["Adaptive (threshold)"]
+    adaptive = report.models["Adaptive (query)"]
+    at = list(adaptive.calibration_["thresholds"]).index(adaptive.threshold_)
+    row = report.row("Adaptive (query)")
+    assert (median[at], sects[at]) == pytest.approx((row.median_length, row.sects))
+    data = json.loads(report.to_json())
+    assert set(data["method_curves"]) == {"Ours (offset)", "Adaptive (threshold)"}
+    assert len(data["test_chunks"]["lengths"]["Adaptive (query)"][0]) == sweep.chunks.query_size
+
+
+def test_transfer_keeps_the_adaptive_models_where_it_can(case, per_query_case, ridge_pipeline):
+    sweep, windows = per_query_case
+    source = protocol_from_sweep(
+        sweep, windows, target_recall=0.6, estimator=ridge_pipeline(), param_grid=None
+    )
+    again = transfer_protocol(source, sweep, windows)
+    assert again.row("Adaptive (query)") == source.row("Adaptive (query)")
+    _, _, _, plain_sweep, _ = case
+    without = transfer_protocol(source, plain_sweep, windows)
+    assert "Adaptive (query)" not in [row.name for row in without.rows]
+
+
+def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
+    _, _, _, sweep, windows = case
+    with pytest.raises(ValueError, match=r"coverage must be in \(0, 1\]"):
+        protocol_from_sweep(sweep, windows, target_recall=0.5, coverage=1.5)

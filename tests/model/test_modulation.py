@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -283,3 +285,80 @@ def test_pipeline_memory_computes_the_variation_once_per_fold(route, tmp_path, m
     assert results[None][0] == 3 * 2 + 1
     assert results[str(tmp_path)][0] == 2 + 1
     np.testing.assert_array_equal(results[None][1], results[str(tmp_path)][1])
+
+
+# Coverage (DESIGN section 9): the cheapest setting whose Sects % reaches 100 c.
+
+
+def plain_cheapest(sects, costs, coverage):
+    """The cheapest setting reaching the coverage (ties: more Sects %, then the first), else
+    the highest Sects % (ties: the cheapest); and whether it was reached."""
+    settings = list(range(len(sects)))
+    reaching = [i for i in settings if sects[i] >= 100 * coverage - 1e-9]
+    if reaching:
+        return min(reaching, key=lambda i: (costs[i], -sects[i], i)), True
+    return min(settings, key=lambda i: (-sects[i], costs[i], i)), False
+
+
+@given(
+    Y=arrays(np.float64, st.tuples(st.integers(2, 25), st.just(11)), elements=st.floats(0, 1)),
+    target=st.floats(0.05, 1.0),
+    coverage=st.floats(0.05, 1.0),
+)
+def test_fixed_coverage_is_the_shortest_length_reaching_it(
+    oracle, paper_lengths, Y, target, coverage
+):
+    curve = oracle.operating_curve(Y, list(paper_lengths), target)
+    column, reached = plain_cheapest(curve, list(paper_lengths), coverage)
+    fixed = FixedSeqLength(target_recall=target, coverage=coverage)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fixed.fit(np.zeros((len(Y), 1)), Y)
+    assert fixed.length_ == paper_lengths[column]
+    assert any("coverage" in str(w.message) for w in caught) == (not reached)
+
+
+def test_modulator_coverage_offset_is_the_cheapest_out_of_fold(oracle, paper_lengths, route):
+    chunks, windows, recall = route
+    variation = AppearanceVariation().fit_transform(windows)
+    estimator = Pipeline([("scale", StandardScaler()), ("knn", KNeighborsRegressor(5))])
+    folds = BlockedKFold(4, gap=chunk_gap(chunks))
+    target, coverage = 0.6, 0.5
+    modulator = SeqLengthModulator(estimator, target_recall=target, coverage=coverage, cv=folds)
+    modulator.fit(variation, recall)
+    # Out-of-fold predictions by hand, then every offset's Sects %.
+    required = oracle.required_lengths(recall, list(paper_lengths), target)
+    raw = np.empty(len(recall))
+    for train, test in folds.split(variation):
+        raw[test] = clone(estimator).fit(variation[train], required[train]).predict(variation[test])
+    columns = [
+        list(paper_lengths).index(length) for length in oracle.snap(raw, list(paper_lengths))
+    ]
+    offsets = range(-10, 11)
+    shifted = [[min(max(c + k, 0), 10) for c in columns] for k in offsets]
+    predicted = [[paper_lengths[c] for c in cols] for cols in shifted]
+    sects = [oracle.sects(recall, p, list(paper_lengths), target) for p in predicted]
+    costs = [np.mean(p) for p in predicted]
+    best, reached = plain_cheapest(sects, costs, coverage)
+    assert modulator.offset_ == offsets[best]
+    assert modulator.coverage_["reached"] == reached
+    # Predictions are the fitted estimator's, snapped, then moved by the offset.
+    base = oracle.snap(modulator.estimator_.predict(variation), list(paper_lengths))
+    moved = [
+        paper_lengths[min(max(list(paper_lengths).index(b) + modulator.offset_, 0), 10)]
+        for b in base
+    ]
+    np.testing.assert_array_equal(modulator.predict(variation), moved)
+
+
+def test_coverage_is_checked():
+    Y = np.full((4, 11), 0.5)
+    X = np.zeros((4, 1))
+    with pytest.raises(ValueError, match="give length or coverage"):
+        FixedSeqLength(3, coverage=0.5).fit(X, Y)
+    for model in (FixedSeqLength(coverage=1.5), SeqLengthModulator(coverage=0.0)):
+        with pytest.raises(InvalidParameterError, match="'coverage' parameter"):
+            model.fit(X, Y)
+    modulator = SeqLengthModulator(KNeighborsRegressor(1), coverage=0.5, cv="folds")
+    with pytest.raises(InvalidParameterError, match="'cv' parameter"):
+        modulator.fit(X, Y)

@@ -5,8 +5,19 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from sklearn.linear_model import Ridge
+from sklearn.pipeline import Pipeline
 
-from skvprseq import ProtocolReport, ReportRow, SweepResult, make_chunks
+from skvprseq import (
+    AppearanceVariation,
+    ProtocolReport,
+    ReportRow,
+    SweepResult,
+    ground_truth_from_tolerance,
+    make_chunks,
+    protocol_from_sweep,
+    sequence_sweep,
+)
 
 
 def heights(bars):
@@ -111,4 +122,24 @@ def real_report(report_stand_in):
         model=None,
         fixed_model=None,
         name="stand-in pair",
+    )
+
+
+@pytest.fixture(scope="session")
+def per_query_report():
+    """A protocol report with per-query outcomes, hence the query-adaptive rows (quick model)."""
+    rng = np.random.default_rng(3)
+    reference = np.maximum(np.cumsum(rng.normal(size=(700, 16)), axis=0), 0) + 0.05
+    query = reference + rng.normal(scale=1.0, size=reference.shape)
+    chunks = make_chunks(700, size=30, step=5)
+    sweep = sequence_sweep(
+        query, reference, ground_truth_from_tolerance(700), chunks, per_query=True, progress=False
+    )
+    estimator = Pipeline([("variation", AppearanceVariation()), ("regress", Ridge())])
+    return protocol_from_sweep(
+        sweep,
+        chunks.reference_windows(reference),
+        target_recall=0.6,
+        estimator=estimator,
+        param_grid=None,
     )

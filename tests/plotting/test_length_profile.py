@@ -131,3 +131,22 @@ def test_length_profile_from_estimator_checks_the_table(windows_and_table):
         LengthProfileDisplay.from_estimator(fixed, windows, Y[:, :3])
     with pytest.raises(ValueError, match="predicted_lengths must hold one value per chunk"):
         LengthProfileDisplay.from_estimator(fixed, windows, Y[:5])
+
+
+def test_length_profile_of_per_query_lengths(oracle, artists, paper_lengths, per_query_report):
+    report = per_query_report
+    display = LengthProfileDisplay.from_report(report, method="Adaptive (query)")
+    chosen = report.test_lengths["Adaptive (query)"]
+    recall = oracle.per_query_recall(report.test_correct, chosen, paper_lengths)
+    np.testing.assert_allclose(artists.heights(display.bars_), recall)
+    np.testing.assert_allclose(display.mean_line_.get_ydata(), chosen.mean(axis=1))
+    np.testing.assert_array_equal(display.predicted_lengths, chosen)
+    assert "median of the queries'" in display.colorbar_.ax.get_ylabel()
+    with pytest.raises(ValueError, match="method must be one of"):
+        LengthProfileDisplay.from_report(report, method="Nope")
+    with pytest.raises(ValueError, match=r"must have shape \(3, 4\)"):
+        LengthProfileDisplay.from_estimator(
+            report.models["Adaptive (query)"],
+            np.zeros((3, 5, len(paper_lengths))),
+            np.zeros((3, 4, len(paper_lengths)), bool),
+        )

@@ -97,3 +97,36 @@ def test_operating_curve_from_a_real_report(real_report):
 def test_operating_curve_rejects_bad_input(args, kwargs, error, match):
     with pytest.raises(error, match=match):
         OperatingCurveDisplay.from_predictions(*args, **kwargs)
+
+
+def test_operating_curve_draws_method_curves_and_every_fitted_method():
+    display = OperatingCurveDisplay.from_predictions(
+        [1, 3, 5],
+        [10.0, 40.0, 60.0],
+        ours=(3, 55.0),
+        others={"Adaptive (query)": (1, 50.0)},
+        curves={"Adaptive (threshold)": ([1, 1, 3, 5], [10.0, 30.0, 58.0, 62.0])},
+    )
+    np.testing.assert_array_equal(
+        display.curves_["Adaptive (threshold)"].get_xydata(),
+        [[1, 10.0], [1, 30.0], [3, 58.0], [5, 62.0]],
+    )
+    assert display.curves_["Adaptive (threshold)"].get_linestyle() == "--"
+    assert display.others_["Adaptive (query)"].get_xydata().tolist() == [[1.0, 50.0]]
+    with pytest.raises(ValueError, match="equally many"):
+        OperatingCurveDisplay.from_predictions(
+            [1, 3], [1.0, 2.0], ours=(1, 1.0), curves={"c": ([1, 3], [1.0])}
+        )
+    with pytest.raises(ValueError, match=r"Sects % in \[0, 100\]"):
+        OperatingCurveDisplay.from_predictions(
+            [1, 3], [1.0, 2.0], ours=(1, 1.0), curves={"c": ([1, 3], [1.0, 120.0])}
+        )
+
+
+def test_operating_curve_from_a_protocol_with_adaptive_rows(per_query_report):
+    display = OperatingCurveDisplay.from_report(per_query_report)
+    assert set(display.curves_) == {"Ours (offset)", "Adaptive (threshold)"}
+    row = per_query_report.row("Adaptive (query)")
+    assert display.others_["Adaptive (query)"].get_xydata().tolist() == [
+        [row.median_length, row.sects]
+    ]

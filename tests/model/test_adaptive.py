@@ -1,0 +1,169 @@
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from skvprseq import (
+    PatchNormalizedThumbnail,
+    QueryAdaptiveLength,
+    ground_truth_from_tolerance,
+    make_chunks,
+    sects_score,
+    sequence_sweep,
+)
+from skvprseq._compat import InvalidParameterError
+from skvprseq.datasets import load_image_folder
+
+LENGTHS = [1, 3, 5, 9]
+
+
+@st.composite
+def outcomes(draw, max_chunks=6, max_queries=5):
+    """Per-query confidences (some unrivalled: +inf) and outcomes of a few chunks."""
+    shape = (draw(st.integers(1, max_chunks)), draw(st.integers(1, max_queries)), len(LENGTHS))
+    finite = st.floats(0, 1, width=32)
+    confidence = draw(arrays(np.float32, shape, elements=st.one_of(finite, st.just(np.inf))))
+    correct = draw(arrays(np.bool_, shape))
+    return confidence, correct
+
+
+def plain_trade_off(oracle, confidence, correct, threshold, target):
+    """Sects %, median and mean length of one threshold, from the definitions."""
+    chosen = oracle.adaptive_lengths(confidence, threshold, LENGTHS)
+    recall = oracle.per_query_recall(correct, chosen, LENGTHS)
+    sects = 100.0 * sum(r >= target for r in recall) / len(recall)
+    values = chosen.ravel().tolist()
+    return sects, oracle.median(values), sum(values) / len(values)
+
+
+@given(case=outcomes(), threshold=st.floats(0, 1.2))
+def test_predict_is_the_shortest_length_reaching_the_threshold(oracle, case, threshold):
+    confidence, correct = case
+    adaptive = QueryAdaptiveLength(threshold, lengths=LENGTHS).fit(confidence, correct)
+    assert adaptive.threshold_ == threshold and adaptive.calibration_ == {}
+    np.testing.assert_array_equal(
+        adaptive.predict(confidence), oracle.adaptive_lengths(confidence, threshold, LENGTHS)
+    )
+    sects, _, _ = plain_trade_off(oracle, confidence, correct, threshold, 0.5)
+    assert adaptive.score(confidence, correct) == pytest.approx(sects, abs=1e-12)
+
+
+@given(case=outcomes(), target=st.floats(0.1, 1.0))
+def test_default_threshold_beats_the_curve_at_median_and_mean(oracle, case, target):
+    confidence, correct = case
+    adaptive = QueryAdaptiveLength(target_recall=target, lengths=LENGTHS)
+    adaptive.fit(confidence, correct)
+    table = correct.mean(axis=1)
+    curve = oracle.operating_curve(table, LENGTHS, target)
+    scores, costs = [], []
+    for threshold in adaptive.calibration_["thresholds"]:
+        sects, median, mean = plain_trade_off(oracle, confidence, correct, threshold, target)
+        scores.append(
+            min(
+                sects - oracle.curve_at(curve, LENGTHS, median),
+                sects - oracle.curve_at(curve, LENGTHS, mean),
+            )
+        )
+        costs.append(mean)
+    # The cheapest of the thresholds within a point of the best.
+    close = [i for i, score in enumerate(scores) if score >= max(scores) - 1.0 - 1e-9]
+    cheapest = min(costs[i] for i in close)
+    chosen = list(adaptive.calibration_["thresholds"]).index(adaptive.threshold_)
+    assert chosen in close and costs[chosen] == pytest.approx(cheapest)
+
+
+@given(case=outcomes(), target=st.floats(0.1, 1.0), coverage=st.floats(0.05, 1.0))
+def test_coverage_threshold_is_the_cheapest_reaching_it(oracle, case, target, coverage):
+    confidence, correct = case
+    adaptive = QueryAdaptiveLength(target_recall=target, lengths=LENGTHS, coverage=coverage)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        adaptive.fit(confidence, correct)
+    thresholds = adaptive.calibration_["thresholds"]
+    trade = [plain_trade_off(oracle, confidence, correct, t, target) for t in thresholds]
+    reaching = [i for i, (sects, _, _) in enumerate(trade) if sects >= 100 * coverage - 1e-9]
+    chosen = list(thresholds).index(adaptive.threshold_)
+    if reaching:
+        assert chosen in reaching
+        assert trade[chosen][2] == pytest.approx(min(trade[i][2] for i in reaching))
+        assert not caught
+    else:
+        assert trade[chosen][0] == max(sects for sects, _, _ in trade)
+        assert "no threshold reaches coverage" in str(caught[0].message)
+    assert adaptive.calibration_["reached"] == bool(reaching)
+
+
+def test_candidates_span_always_shortest_to_always_longest():
+    confidence = np.random.default_rng(0).random((3, 4, len(LENGTHS))).astype(np.float32)
+    adaptive = QueryAdaptiveLength(lengths=LENGTHS).fit(confidence, confidence > 0.5)
+    thresholds = adaptive.calibration_["thresholds"]
+    assert thresholds[0] == 0 and thresholds[-1] == np.inf
+    assert np.all(np.diff(thresholds) > 0)
+    np.testing.assert_array_equal(
+        QueryAdaptiveLength(0.0, lengths=LENGTHS)
+        .fit(confidence, confidence > 0)
+        .predict(confidence),
+        1,
+    )
+
+
+@pytest.mark.parametrize(
+    ("params", "args", "error", "match"),
+    [
+        ({}, (np.zeros((2, 3, 3)), np.zeros((2, 3, 3), bool)), ValueError, r"shape \(n_chunks"),
+        ({}, (np.zeros((2, 3, 4)), np.zeros((2, 3, 4))), TypeError, "boolean per-query"),
+        ({}, (np.zeros((2, 3, 4)), np.zeros((2, 2, 4), bool)), ValueError, "shape of confidence"),
+        ({}, (np.full((1, 1, 4), np.nan), np.zeros((1, 1, 4), bool)), ValueError, "NaN"),
+        ({}, (np.full((1, 1, 4), -np.inf), np.zeros((1, 1, 4), bool)), ValueError, "-inf"),
+        ({}, (np.zeros((2, 4)), np.zeros((2, 4), bool)), ValueError, "3-D"),
+        ({"threshold": 0.1, "coverage": 0.5}, None, ValueError, "not both"),
+        ({"threshold": -1.0}, None, InvalidParameterError, "'threshold' parameter"),
+        ({"coverage": 1.5}, None, InvalidParameterError, "'coverage' parameter"),
+        ({"lengths": [3, 1, 5, 9]}, None, ValueError, "strictly increasing"),
+    ],
+)
+def test_bad_input(params, args, error, match):
+    if args is None:
+        args = (np.zeros((2, 3, 4)), np.zeros((2, 3, 4), bool))
+    with pytest.raises(error, match=match):
+        QueryAdaptiveLength(**{"lengths": LENGTHS, **params}).fit(*args)
+
+
+def test_predict_before_fit_and_on_another_grid():
+    confidence = np.zeros((2, 3, 4))
+    with pytest.raises(Exception, match="not fitted"):
+        QueryAdaptiveLength(lengths=LENGTHS).predict(confidence)
+    adaptive = QueryAdaptiveLength(0.5, lengths=LENGTHS).fit(confidence, confidence > 0)
+    with pytest.raises(ValueError, match="one value per query and length"):
+        adaptive.predict(np.zeros((2, 3, 5)))
+
+
+@pytest.fixture(scope="module")
+def nordland_sweep(nordland_folder):
+    """The real Nordland half, swept with per-query outcomes (75-frame chunks, step 5)."""
+    describe = PatchNormalizedThumbnail()
+    query = describe.fit_transform(load_image_folder(nordland_folder / "winter"))
+    reference = describe.fit_transform(load_image_folder(nordland_folder / "summer"))
+    chunks = make_chunks(len(query), size=75, step=5)
+    ground_truth = ground_truth_from_tolerance(len(query), tolerance=2)
+    return sequence_sweep(query, reference, ground_truth, chunks, per_query=True, progress=False)
+
+
+@pytest.mark.parametrize("target", [0.6, 0.7, 0.8])
+def test_on_real_nordland_it_lies_above_the_fixed_lengths(nordland_sweep, target):
+    # Calibrated on the first half of the chunks, tested on the second (a disjoint part of
+    # the route but for the windows at the boundary).
+    sweep = nordland_sweep
+    half = len(sweep.recall) // 2
+    adaptive = QueryAdaptiveLength(target_recall=target).fit(
+        sweep.confidence[:half], sweep.correct[:half]
+    )
+    lengths = adaptive.predict(sweep.confidence[half:])
+    sects = sects_score(sweep.correct[half:], lengths, lengths=sweep.lengths, target_recall=target)
+    curve = 100 * (sweep.recall[half:] >= target).mean(axis=0)
+    for statistic in (np.median, np.mean):
+        assert sects > np.interp(statistic(lengths), sweep.lengths, curve) + 3
+    assert sects >= 85
