@@ -1,5 +1,5 @@
 """scikit-learn's common estimator checks: all of them for the 2-D estimators, the data-free
-ones for the estimators that take 3-D windows."""
+ones for the estimators that take 3-D windows or per-query outcomes."""
 
 import pytest
 from sklearn.utils import estimator_checks
@@ -9,6 +9,7 @@ from skvprseq import (
     AMIFeatureSelector,
     AppearanceVariation,
     FixedSeqLength,
+    QueryAdaptiveLength,
     SeqLengthModulator,
     SeqLengthRegressor,
     paper_pipeline,
@@ -53,6 +54,11 @@ WINDOW_ESTIMATORS = [
     SeqLengthModulator(paper_pipeline(regress__random_state=0), target_recall=0.7),
     FixedSeqLength(),
     FixedSeqLength(5, target_recall=0.9),
+    FixedSeqLength(coverage=0.8),
+    SeqLengthModulator(coverage=0.8, cv=3),
+    QueryAdaptiveLength(),
+    QueryAdaptiveLength(0.05, target_recall=0.8),
+    QueryAdaptiveLength(coverage=0.9),
 ]
 
 
