@@ -406,8 +406,8 @@ def make_traverse_pair(
     >>> pair = make_traverse_pair(500, 128, random_state=0)
     >>> pair.query.shape, pair.reference.dtype, pair.ground_truth.shape
     ((500, 128), dtype('float32'), (500, 500))
-    >>> pair.place_features.sum(), pair.recommended_target_recall
-    (np.int64(64), 0.7)
+    >>> int(pair.place_features.sum()), pair.recommended_target_recall
+    (64, 0.7)
     """
     n_frames = check_int(n_frames, "n_frames", minimum=2)
     n_features = check_int(n_features, "n_features", minimum=2 * N_CELLS)

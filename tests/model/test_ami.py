@@ -16,11 +16,18 @@ from skvprseq.model._ami import _adjusted_mutual_info_scores, _quantile_codes
 
 
 def reference_codes(X, n_bins):
+    # The two explicit values are the plain call's defaults from scikit-learn 1.9 on; 1.7 and
+    # 1.8 need them spelled out (and warn without them).
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        return KBinsDiscretizer(n_bins=n_bins, encode="ordinal", strategy="quantile").fit_transform(
-            X
+        discretizer = KBinsDiscretizer(
+            n_bins=n_bins,
+            encode="ordinal",
+            strategy="quantile",
+            quantile_method="averaged_inverted_cdf",
+            subsample=None,
         )
+        return discretizer.fit_transform(X)
 
 
 def reference_scores(X, y, n_bins):
@@ -300,3 +307,19 @@ def test_sklearn_check_estimator():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         check_estimator(AMIFeatureSelector())
+
+
+# Issue 11: boolean features are binned as 0/1 numbers, not a numpy error.
+
+
+def test_issue11_boolean_features_score_as_their_0_1_values():
+    rng = np.random.default_rng(0)
+    X = rng.random((40, 3)) > 0.5
+    y = np.where(X[:, 0], 3, 1) + rng.integers(0, 2, 40) * 2
+    selector = AMIFeatureSelector(alpha=0.0).fit(X, y)
+    expected = [
+        adjusted_mutual_info_score(code, y) for code in reference_codes(X.astype(float), 10).T
+    ]
+    np.testing.assert_allclose(selector.scores_, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(feature_ami_scores(X, y), expected, rtol=1e-12, atol=1e-12)
+    assert selector.transform(X).shape[0] == 40
