@@ -4,8 +4,8 @@ An implementation of Malone, Vora, Peynot and Milford, "Dynamically Modulating V
 Place Recognition Sequence Length For Minimum Acceptable Performance Scenarios"
 (IROS 2024), as scikit-learn estimators. Data flows one way: descriptors -> chunks ->
 sweep -> (windows, recall table) -> estimators -> metrics and report, through the
-subpackages ``engine``, ``model`` and ``evaluation``; ``plotting`` draws and ``datasets``
-provides.
+subpackages ``engine``, ``model`` and ``evaluation``; ``plotting`` draws, ``datasets``
+provides, and ``online`` localizes a robot frame by frame.
 
 Every public name below is importable from here; each loads its subpackage on first use,
 so ``import skvprseq`` is quick and imports neither scikit-learn nor torch, and the names
@@ -60,9 +60,18 @@ _EXPORTS = {
         "paper_pipeline",
         "save_modulator",
     ),
+    "online": (
+        "LocalizationResult",
+        "OnlineLocalizer",
+        "OnlineMatch",
+        "aligned_windows",
+        "load_localizer",
+        "save_localizer",
+        "windows_from_positions",
+    ),
 }
 _HOME = {name: module for module, names in _EXPORTS.items() for name in names}
-_SUBPACKAGES = ("cli", "datasets", "engine", "evaluation", "model", "plotting")
+_SUBPACKAGES = ("cli", "datasets", "engine", "evaluation", "model", "online", "plotting")
 
 __all__ = sorted(_HOME)
 

@@ -39,19 +39,33 @@ def check_target_recall(target_recall):
     return check_real(target_recall, "target_recall", low=0.0, high=1.0, low_open=True)
 
 
+def shown(values):
+    """``values`` for an error message: numpy scalars as plain numbers (``[1, 3]``, not
+    ``[np.int64(1), np.int64(3)]``)."""
+    try:
+        return repr(np.asarray(values).tolist())
+    except (TypeError, ValueError):
+        return repr(values)
+
+
 def check_lengths(lengths, name="lengths"):
     """Return sequence lengths as a strictly increasing int64 array of positive integers."""
     if isinstance(lengths, numbers.Integral) and not isinstance(lengths, bool):
         lengths = [lengths]
-    array = np.asarray(lengths)
+    try:
+        array = np.asarray(lengths)
+    except (TypeError, ValueError):
+        array = np.empty(0)  # ragged: reported below
     if array.ndim != 1 or array.size == 0:
-        raise ValueError(f"{name} must be a non-empty 1-D sequence of integers, got {lengths!r}")
+        raise ValueError(
+            f"{name} must be a non-empty 1-D sequence of integers, got {shown(lengths)}"
+        )
     if array.dtype.kind not in "iu":
         integral = array.dtype.kind == "f" and np.all(
             np.isfinite(array) & (array == np.round(array))
         )
         if not integral:
-            raise TypeError(f"{name} must hold integers, got {lengths!r}")
+            raise TypeError(f"{name} must hold integers, got {shown(lengths)}")
     array = array.astype(np.int64)
     if array[0] < 1 or np.any(np.diff(array) <= 0):
         raise ValueError(
@@ -84,8 +98,12 @@ def check_numeric_array(array, name, *, ndim=None, finite=True, dtype=None):
 
 def check_finite(array, name, *, row_offset=0):
     """Raise a ValueError naming the first row of ``array`` that holds NaN or inf."""
-    if array.dtype.kind != "f" or np.isfinite(array.sum()):
+    if array.dtype.kind != "f":
         return
+    # One sum is the fast test; it may overflow (float16, huge values), then look closer.
+    with np.errstate(over="ignore", invalid="ignore"):
+        if np.isfinite(array.sum()):
+            return
     bad = ~np.isfinite(array)
     if bad.ndim > 1:
         bad = bad.reshape(bad.shape[0], -1).any(axis=1)
@@ -111,7 +129,7 @@ def check_outcomes(outcomes, lengths, name="Y"):
     if array.shape[2] != len(lengths) or array.shape[1] == 0:
         raise ValueError(
             f"{name} must hold per-query outcomes of shape (n_chunks, query_size, "
-            f"{len(lengths)}) whose last axis is the lengths {list(lengths)}, got shape "
+            f"{len(lengths)}) whose last axis is the lengths {shown(lengths)}, got shape "
             f"{array.shape}"
         )
     return array
@@ -123,7 +141,7 @@ def check_recall_table(recall, lengths, name="Y"):
     if recall.ndim != 2 or recall.shape[1] != len(lengths):
         raise ValueError(
             f"{name} must be a recall table of shape (n_chunks, {len(lengths)}) whose columns are "
-            f"the lengths {list(lengths)}, got shape {recall.shape}"
+            f"the lengths {shown(lengths)}, got shape {recall.shape}"
         )
     if recall.size and (recall.min() < 0 or recall.max() > 1):
         raise ValueError(f"{name} must hold recall values in [0, 1]")

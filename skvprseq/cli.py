@@ -1,6 +1,8 @@
-"""The ``skvprseq`` command: the paper's protocol from a terminal (demo, evaluate, sweep)."""
+"""The ``skvprseq`` command: the paper's protocol from a terminal (demo, evaluate, sweep), and
+online localization of a traverse (localize)."""
 
 import argparse
+import csv
 import os
 import sys
 import time
@@ -9,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._validation import check_finite
 from .engine import DEFAULT_LENGTHS, ground_truth_from_tolerance, make_chunks, sequence_sweep
 from .evaluation import paper_protocol
 
@@ -113,7 +116,7 @@ def _add_output_options(parser, command):
     )
 
 
-def _add_data_options(parser, *, need_reference):
+def _add_traverse_options(parser):
     data = parser.add_argument_group(
         "traverses", "descriptor files (.npy, .npz, .mat, .h5) or folders of images, in route order"
     )
@@ -132,15 +135,11 @@ def _add_data_options(parser, *, need_reference):
     data.add_argument(
         "--reference-images", type=Path, metavar="DIR", help="folder of reference images"
     )
-    similarity_help = "precomputed (n_query, n_reference) similarity matrix, higher = better"
-    if need_reference:
-        similarity_help += "; the model still needs --reference or --reference-images"
-    data.add_argument("--similarity", type=Path, metavar="FILE", help=similarity_help)
-    data.add_argument("--similarity-key", metavar="KEY", help="array name in the similarity file")
+    return data
 
-    truth = parser.add_argument_group(
-        "ground truth", "one of: a file, a frame tolerance, or position files with a radius"
-    )
+
+def _add_ground_truth_options(parser, description):
+    truth = parser.add_argument_group("ground truth", description)
     truth.add_argument(
         "--ground-truth",
         type=Path,
@@ -161,12 +160,105 @@ def _add_data_options(parser, *, need_reference):
         metavar="T",
         help="index-aligned traverses: query i matches references |i - j| <= T",
     )
+    return truth
+
+
+def _add_data_options(parser, *, need_reference):
+    data = _add_traverse_options(parser)
+    similarity_help = "precomputed (n_query, n_reference) similarity matrix, higher = better"
+    if need_reference:
+        similarity_help += "; the model still needs --reference or --reference-images"
+    data.add_argument("--similarity", type=Path, metavar="FILE", help=similarity_help)
+    data.add_argument("--similarity-key", metavar="KEY", help="array name in the similarity file")
+
+    truth = _add_ground_truth_options(
+        parser, "one of: a file, a frame tolerance, or position files with a radius"
+    )
     truth.add_argument("--query-positions", type=Path, metavar="CSV", help="query x, y per frame")
     truth.add_argument(
         "--reference-positions", type=Path, metavar="CSV", help="reference x, y per frame"
     )
     truth.add_argument(
         "--radius", type=float, metavar="R", help="match radius for position files (same unit)"
+    )
+
+
+def _add_localize_options(parser):
+    _add_traverse_options(parser)
+    length = parser.add_argument_group("length", "one of: a saved model, or a fixed length")
+    length.add_argument(
+        "--model",
+        type=Path,
+        metavar="DIR",
+        help="a folder from save_localizer (its selector and settings), or from save_modulator "
+        "(a SeqLengthModulator or FixedSeqLength, with --metric and --exclusion)",
+    )
+    length.add_argument("--length", type=int, metavar="L", help="a fixed sequence length")
+    length.add_argument(
+        "--metric",
+        choices=["cosine", "euclidean"],
+        help="frame similarity (default: the saved localizer's, else cosine)",
+    )
+    length.add_argument(
+        "--exclusion",
+        type=int,
+        metavar="E",
+        help="candidates within E frames of the best one are not its rivals in the confidence "
+        "(default: the saved localizer's, else 2)",
+    )
+    prior = parser.add_argument_group(
+        "prior",
+        "the window of candidate reference frames of each query: --window, or position files "
+        "with --radius",
+    )
+    prior.add_argument(
+        "--window",
+        type=int,
+        metavar="M",
+        help="a window of M reference frames centred on each query's index-aligned reference "
+        "frame floor(i * ref_scale), shifted to stay inside the reference traverse near its "
+        "ends (the paper's windows hold 75)",
+    )
+    prior.add_argument(
+        "--ref-scale",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="reference frames per query frame, for --window (default: 1.0)",
+    )
+    prior.add_argument(
+        "--query-positions", type=Path, metavar="CSV", help="query x, y per frame (e.g. GPS)"
+    )
+    prior.add_argument(
+        "--reference-positions", type=Path, metavar="CSV", help="reference x, y per frame"
+    )
+    prior.add_argument(
+        "--radius",
+        type=float,
+        metavar="R",
+        help="a query's window is the run of consecutive reference frames within R of its "
+        "position (same unit) around its nearest one",
+    )
+    prior.add_argument(
+        "--outside",
+        choices=["raise", "nearest"],
+        default="raise",
+        help="a query with no reference frame within R: stop with an error (raise, the "
+        "default), or use the window of its nearest reference frame",
+    )
+    _add_ground_truth_options(
+        parser, "optional, for Recall@1 and the correct column: a file or a frame tolerance"
+    )
+    output = parser.add_argument_group("output")
+    output.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="folder for matches.csv; must not exist or be empty (default: a new folder "
+        "skvprseq-localize-<date-time> here)",
+    )
+    output.add_argument(
+        "--no-progress", action="store_true", help="hide the progress bar (shown on a terminal)"
     )
 
 
@@ -268,6 +360,17 @@ def build_parser():
     )
     _add_sweep_options(sweep)
     _add_output_options(sweep, "sweep")
+
+    localize = commands.add_parser(
+        "localize",
+        help="localize a query traverse online, frame by frame",
+        description="Stream the query traverse through an online localizer: each frame is "
+        "matched by a trailing sequence (itself and the frames before it) against the "
+        "reference frames of its prior window, with the length of a saved model or a fixed "
+        "length. Writes matches.csv (query, match, length, confidence, score and, with ground "
+        "truth, correct) and prints Recall@1, the median length and the frames per second.",
+    )
+    _add_localize_options(localize)
     return parser
 
 
@@ -479,6 +582,11 @@ def _write_report(out, report):
 def _run_demo(args):
     from .datasets import make_traverse_pair
 
+    if args.frames < args.chunk_size:
+        raise CommandError(
+            f"--frames {args.frames} is too few for windows of --chunk-size {args.chunk_size} "
+            "frames: give more --frames (the default is 6000) or a smaller --chunk-size"
+        )
     out = _output_folder(args.out, "demo")
     pair = make_traverse_pair(
         n_frames=args.frames,
@@ -547,7 +655,169 @@ def _run_sweep(args):
     return 0
 
 
-COMMANDS = {"demo": _run_demo, "evaluate": _run_evaluate, "sweep": _run_sweep}
+# Query frames per call of OnlineLocalizer.localize while streaming: the progress bar and the
+# CSV advance this often.
+_STREAM_BLOCK = 256
+
+
+def _localizer(args, reference):
+    from .model import load_modulator
+    from .online import OnlineLocalizer, load_localizer
+
+    if (args.model is None) == (args.length is None):
+        raise CommandError("give --model DIR (a saved localizer or modulator) or --length L")
+    settings = {
+        "metric": args.metric or "cosine",
+        "exclusion": 2 if args.exclusion is None else args.exclusion,
+    }
+    if args.length is not None:
+        return OnlineLocalizer(reference, length=args.length, **settings)
+    try:
+        localizer = load_localizer(args.model, reference)
+    except FileNotFoundError:
+        try:
+            selector = load_modulator(args.model)
+        except FileNotFoundError:
+            raise CommandError(
+                f"--model {args.model} is not a folder from save_localizer or save_modulator"
+            ) from None
+        return OnlineLocalizer(reference, selector=selector, lengths=selector.lengths_, **settings)
+    for option in ("metric", "exclusion"):
+        given, saved = getattr(args, option), getattr(localizer, option)
+        if given is not None and given != saved:
+            raise CommandError(
+                f"--{option} {given} differs from the saved localizer's {saved!r}; leave it out"
+            )
+    return localizer
+
+
+def _prior_windows(args, n_query, n_reference):
+    from .datasets import load_positions
+    from .online import aligned_windows, windows_from_positions
+
+    positions = [args.query_positions, args.reference_positions, args.radius]
+    if (args.window is None) == all(value is None for value in positions):
+        raise CommandError(
+            "give one prior: --window M, or --query-positions/--reference-positions with --radius"
+        )
+    if args.window is not None:
+        return aligned_windows(n_query, n_reference, size=args.window, ref_scale=args.ref_scale)
+    if any(value is None for value in positions):
+        raise CommandError(
+            "a position prior needs --query-positions, --reference-positions and --radius"
+        )
+    query_xy = load_positions(args.query_positions)
+    reference_xy = load_positions(args.reference_positions)
+    if (len(query_xy), len(reference_xy)) != (n_query, n_reference):
+        raise CommandError(
+            f"the position files give {len(query_xy)} query and {len(reference_xy)} reference "
+            f"positions, but the traverses have {n_query} and {n_reference} frames"
+        )
+    return windows_from_positions(query_xy, reference_xy, radius=args.radius, outside=args.outside)
+
+
+def _optional_ground_truth(args, n_query, n_reference):
+    from .datasets import load_ground_truth
+
+    if args.ground_truth is not None and args.tolerance is not None:
+        raise CommandError("give at most one ground truth: --ground-truth FILE or --tolerance T")
+    if args.ground_truth is not None:
+        return load_ground_truth(
+            args.ground_truth,
+            n_query,
+            n_reference,
+            key=args.ground_truth_key,
+            allow_pickle=args.allow_pickle,
+        )
+    if args.tolerance is not None:
+        return ground_truth_from_tolerance(n_query, n_reference, tolerance=args.tolerance)
+    return None
+
+
+def _stream(args, localizer, query, windows, truth, out):
+    """Localize the query traverse block by block, writing matches.csv as it goes."""
+    from tqdm.auto import tqdm
+
+    n_query = len(query)
+    lengths, hits, elapsed = [], [], 0.0
+    with (
+        (out / "matches.csv").open("w", encoding="utf-8", newline="") as file,
+        tqdm(
+            total=n_query, desc="localize", unit="frame", disable=True if args.no_progress else None
+        ) as bar,
+    ):
+        writer = csv.writer(file)
+        writer.writerow(
+            ["query", "match", "length", "confidence", "score"]
+            + ([] if truth is None else ["correct"])
+        )
+        for first in range(0, n_query, _STREAM_BLOCK):
+            stop = min(first + _STREAM_BLOCK, n_query)
+            began = time.perf_counter()
+            block = np.asarray(query[first:stop], dtype=np.float32)
+            check_finite(block, "the query traverse", row_offset=first)  # rows of the traverse
+            result = localizer.localize(
+                block, windows[first:stop], reset=first == 0, progress=False
+            )
+            elapsed += time.perf_counter() - began
+            columns = [
+                range(first, stop),
+                result.reference.tolist(),
+                result.length.tolist(),
+                [f"{value:.9g}" for value in result.confidence.tolist()],
+                [f"{value:.9g}" for value in result.score.tolist()],
+            ]
+            if truth is not None:
+                correct = np.asarray(truth[np.arange(first, stop), result.reference]).ravel()
+                hits.append(correct)
+                columns.append(correct.astype(int).tolist())
+            writer.writerows(zip(*columns))
+            lengths.append(result.length)
+            bar.update(stop - first)
+    return lengths, hits, elapsed
+
+
+def _run_localize(args):
+    out = _output_folder(args.out, "localize")
+    query, reference = _descriptors(args, "query"), _descriptors(args, "reference")
+    if query is None or reference is None:
+        raise CommandError(
+            "localize needs the query and reference traverses: --query/--reference files or "
+            "--query-images/--reference-images folders"
+        )
+    localizer = _localizer(args, reference)
+    windows = _prior_windows(args, len(query), len(reference))
+    truth = _optional_ground_truth(args, len(query), len(reference))
+    n_query = len(query)
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        lengths, hits, elapsed = _stream(args, localizer, query, windows, truth, out)
+    except BaseException:
+        # A traverse that fails part way (a frame holding NaN, an interruption) leaves nothing
+        # behind, so that the same --out can be given again.
+        (out / "matches.csv").unlink(missing_ok=True)
+        if created:
+            out.rmdir()
+        raise
+    recall = (
+        f"Recall@1 {np.concatenate(hits).mean():.3f}" if hits else "Recall@1 n/a (no ground truth)"
+    )
+    median = np.median(np.concatenate(lengths)) if lengths else float("nan")
+    print(
+        f"{n_query} frames: {recall}, median length {median:g}, "
+        f"{n_query / max(elapsed, 1e-9):,.0f} frames/s"
+    )
+    print(f"wrote matches.csv to {out}/")
+    return 0
+
+
+COMMANDS = {
+    "demo": _run_demo,
+    "evaluate": _run_evaluate,
+    "sweep": _run_sweep,
+    "localize": _run_localize,
+}
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

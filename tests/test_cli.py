@@ -218,3 +218,33 @@ def test_help_lists_every_command():
     assert result.returncode == 0
     for command in ("demo", "evaluate", "sweep"):
         assert command in result.stdout
+
+
+# Issue 11: too few demo frames, unbounded lengths.
+
+
+def test_issue11_demo_with_too_few_frames_names_the_frames(tmp_path, capsys):
+    status, _, err = run(["demo", "--frames", 10, "--out", tmp_path / "out"], capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert "--frames 10 is too few for windows of --chunk-size 75 frames" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path, capsys):
+    args = [
+        "sweep",
+        "--query",
+        pair_files / "query.npy",
+        "--reference",
+        pair_files / "reference.npy",
+        "--tolerance",
+        "2",
+        "--lengths",
+        f"1,{2**40}",
+        "--out",
+        tmp_path / "out",
+        "--no-progress",
+    ]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert "lengths must be at most n_query + n_reference = 1800" in err

@@ -6,11 +6,13 @@ Every error names the file and says what was expected, in one line.
 import csv
 import os
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .._optional import import_optional
+from .._validation import check_finite, check_int
 from ..engine._ground_truth import as_ground_truth, ground_truth_from_positions
 
 DESCRIPTOR_EXTENSIONS = (".npy", ".npz", ".mat", ".h5", ".hdf5")
@@ -86,6 +88,15 @@ def _read_npy(path, allow_pickle, mmap):
 
 
 def _read_npz(path, key, allow_pickle):
+    with open(path, "rb") as handle:
+        magic = handle.read(4)
+    if magic not in (b"PK\x03\x04", b"PK\x05\x06"):
+        # np.load would unpickle anything that is neither a zip nor a .npy file, running
+        # its code when allow_pickle is set: only the arrays inside an archive may be pickles.
+        raise ValueError(
+            f"cannot read {path} as a .npz file: it does not start with the zip magic of an "
+            ".npz archive"
+        )
     try:
         archive = np.load(path, allow_pickle=allow_pickle)
     except (OSError, ValueError, EOFError) as error:
@@ -100,11 +111,34 @@ def _read_npz(path, key, allow_pickle):
             raise ValueError(f"cannot read {name!r} from {path}: {error}") from error
 
 
-def _hdf5_datasets(h5py, group):
+def _hdf5_datasets(h5py, group, path, prefix="", seen=None):
+    """Paths of the datasets under ``group``, through hard and external links.
+
+    Soft links are aliases of objects listed under their own path; a group reached twice
+    (hard links, link cycles) is listed once.
+    """
+    seen = set() if seen is None else seen
     names = []
-    group.visititems(
-        lambda name, item: names.append(name) if isinstance(item, h5py.Dataset) else None
-    )
+    for name in group:
+        link = group.get(name, getlink=True)
+        if isinstance(link, h5py.SoftLink):
+            continue
+        try:
+            item = group[name]
+        except (KeyError, OSError) as error:
+            if isinstance(link, h5py.ExternalLink):
+                raise ValueError(
+                    f"{path}: {prefix + name!r} is an external link to {link.path!r} in "
+                    f"{link.filename}, which cannot be opened: {error}"
+                ) from error
+            raise ValueError(f"{path}: cannot read {prefix + name!r}: {error}") from error
+        if isinstance(item, h5py.Dataset):
+            names.append(prefix + name)
+        elif isinstance(item, h5py.Group):
+            identity = (item.file.filename, h5py.h5o.get_info(item.id).addr)
+            if identity not in seen:
+                seen.add(identity)
+                names.extend(_hdf5_datasets(h5py, item, path, f"{prefix}{name}/", seen))
     return names
 
 
@@ -115,7 +149,7 @@ def _read_hdf5(path, key, mmap, matlab):
     except OSError as error:
         raise ValueError(f"cannot read {path} as an HDF5 file: {error}") from error
     with handle:
-        names = _hdf5_datasets(h5py, handle)
+        names = _hdf5_datasets(h5py, handle, path)
         if matlab:
             # MATLAB keeps cell and struct contents under #refs#: not variables.
             names = [name for name in names if not name.startswith("#")]
@@ -126,9 +160,14 @@ def _read_hdf5(path, key, mmap, matlab):
             )
         offset = dataset.id.get_offset()
         if mmap and not matlab and offset is not None and dataset.size:
-            # Contiguous, unfiltered storage is a plain array at a known place in the file.
+            # Contiguous, unfiltered storage is a plain array at a known place in the file
+            # that holds it (another file, behind an external link).
             return np.memmap(
-                path, dtype=dataset.dtype, mode="r", offset=offset, shape=dataset.shape
+                dataset.file.filename,
+                dtype=dataset.dtype,
+                mode="r",
+                offset=offset,
+                shape=dataset.shape,
             )
         array = dataset[()]
     if matlab:
@@ -230,6 +269,13 @@ def load_descriptors(path, *, key=None, allow_pickle=False, mmap=True):
             f"{path}: descriptors must be a 2-D (n_frames, n_features) array, got shape "
             f"{array.shape}"
         )
+    if extension == ".mat" and 1 in array.shape:
+        # MATLAB has no 1-D arrays: a vector, saved from numpy or MATLAB, loads as a 1 x n
+        # row (or an n x 1 column), which is not a traverse of frames.
+        raise ValueError(
+            f"{path}: descriptors must be an (n_frames, n_features) matrix, got a MATLAB "
+            f"vector of shape {array.shape} (a 1-D vector is stored as a 1 x n row)"
+        )
     return array
 
 
@@ -238,7 +284,11 @@ def _sniff_delimiter(line):
 
 
 def _read_table(path):
-    """A numeric text table, with an optional header line, as (header, float array)."""
+    """A numeric text table, with an optional header line, as (header, float array).
+
+    Columns are separated by commas, by semicolons, or by any run of whitespace (spaces,
+    tabs), whichever the first line uses.
+    """
     try:
         with open(path, newline="", encoding="utf-8-sig") as handle:
             lines = [line for line in handle if line.strip() and not line.startswith("#")]
@@ -247,8 +297,11 @@ def _read_table(path):
     if not lines:
         raise ValueError(f"{path} holds no data")
     delimiter = _sniff_delimiter(lines[0])
-    rows = list(csv.reader(lines, delimiter=delimiter or " ", skipinitialspace=True))
-    rows = [[cell.strip() for cell in row if cell.strip()] for row in rows]
+    if delimiter is None:
+        rows = [line.split() for line in lines]
+    else:
+        rows = list(csv.reader(lines, delimiter=delimiter, skipinitialspace=True))
+        rows = [[cell.strip() for cell in row if cell.strip()] for row in rows]
     header = None
     try:
         [float(cell) for cell in rows[0]]
@@ -328,9 +381,9 @@ def load_ground_truth(path, n_query, n_reference, *, allow_pickle=False, key=Non
         array = _read_table(path)[1]
     else:
         array = _read_array(path, extension, key=key, allow_pickle=allow_pickle, mmap=False)
-    if array.dtype == object and array.ndim == 1:
-        array = list(array)
-    else:
+    # A 1-D object array is per-query reference lists, whatever their lengths: as_ground_truth
+    # takes it as such, never as pairs or matrix rows.
+    if not (array.dtype == object and array.ndim == 1):
         array = _ground_truth_array(np.asarray(array), n_query, n_reference)
     try:
         return as_ground_truth(array, n_query, n_reference)
@@ -368,17 +421,20 @@ def load_positions(path, *, columns=None):
       ``(easting, northing)``;
     - ``lat``/``latitude`` and ``lon``/``lng``/``long``/``longitude``, in degrees: returned as
       Earth-centred (ECEF, WGS84) coordinates ``(X, Y, Z)`` in metres, whose Euclidean
-      distances are metric at any place on Earth and need no common projection.
+      distances are metric at any place on Earth and need no common projection. Latitudes
+      must lie in [-90, 90], longitudes in [-180, 360] (both conventions).
 
     Without a header the first two columns are ``x`` and ``y``. Other columns (time stamps,
-    altitude) are ignored.
+    altitude) are ignored. Every position must be finite: a NaN or inf (a GPS dropout) is
+    an error naming the file and the data row.
 
     Parameters
     ----------
     path : str or path-like
-        The file: comma-, semicolon- or whitespace-separated, ``#`` starts a comment.
+        The file: comma-, semicolon- or whitespace-separated (spaces or tabs), ``#`` starts
+        a comment.
     columns : pair of str or of int, optional
-        The x and y columns, by header name or by index, when they have other names.
+        The x and y columns, by header name or by 0-based index, when they have other names.
 
     Returns
     -------
@@ -398,17 +454,30 @@ def load_positions(path, *, columns=None):
     path = _existing_file(path)
     _extension(path, (".csv", ".txt"), "positions")
     header, table = _read_table(path)
+    positions = _positions(path, header, table, columns)
+    check_finite(positions, f"{path}: positions")
+    return positions
+
+
+def _check_columns(columns):
+    if isinstance(columns, (str, bytes)) or not hasattr(columns, "__len__") or len(columns) != 2:
+        raise ValueError(f"columns must be a pair (x column, y column), got {columns!r}")
+    return [
+        column if isinstance(column, str) else check_int(column, "columns", minimum=0)
+        for column in columns
+    ]
+
+
+def _positions(path, header, table, columns):
+    """The position columns of a table: as given by ``columns``, or found by the header."""
     if columns is not None:
-        if len(columns) != 2:
-            raise ValueError(f"columns must name the x and y columns, got {columns!r}")
         indices = []
-        for column in columns:
+        for column in _check_columns(columns):
             if isinstance(column, str):
                 if header is None or column.lower() not in header:
                     raise ValueError(f"{path}: no column named {column!r}; the header is {header}")
-                indices.append(header.index(column.lower()))
-            else:
-                indices.append(int(column))
+                column = header.index(column.lower())
+            indices.append(column)
         if max(indices) >= table.shape[1]:
             raise ValueError(f"{path} has {table.shape[1]} columns, asked for {columns!r}")
         return table[:, indices]
@@ -423,7 +492,20 @@ def load_positions(path, *, columns=None):
     lat = _find_column(header, ("lat", "latitude"))
     lon = _find_column(header, ("lon", "lng", "long", "longitude"))
     if lat is not None and lon is not None:
-        return _geodetic_to_ecef(table[:, lat], table[:, lon])
+        latitude, longitude = table[:, lat], table[:, lon]
+        for name, values, low, high in (
+            ("latitude", latitude, -90.0, 90.0),
+            ("longitude", longitude, -180.0, 360.0),
+        ):
+            check_finite(values, f"{path}: {name}")
+            outside = (values < low) | (values > high)
+            if outside.any():
+                row = int(np.flatnonzero(outside)[0])
+                raise ValueError(
+                    f"{path}: {name} must be in degrees in [{low:g}, {high:g}], got "
+                    f"{values[row]:g} in data row {row}"
+                )
+        return _geodetic_to_ecef(latitude, longitude)
     raise ValueError(
         f"{path}: found no position columns in the header {header}; expected x and y, "
         "easting and northing, or lat and lon (or pass columns=)"
@@ -462,19 +544,131 @@ def _natural_key(name):
     return [int(part) if part.isdigit() else part.lower() for part in re.split(r"(\d+)", name)]
 
 
+def _traverse_order(item):
+    # The name breaks ties of the natural key ("1.png" and "01.png", "A.png" and "a.png"),
+    # so the order never depends on the order in which the file system lists the folder.
+    return _natural_key(item.name), item.name
+
+
+def _check_extensions(extensions):
+    if isinstance(extensions, str):
+        extensions = (extensions,)
+    if not hasattr(extensions, "__iter__"):
+        raise TypeError(f"extensions must be a string or a sequence of strings, got {extensions!r}")
+    extensions = tuple(extensions)
+    if not extensions or not all(isinstance(extension, str) for extension in extensions):
+        raise TypeError(
+            f"extensions must be a string or a non-empty sequence of strings, got {extensions!r}"
+        )
+    return {
+        (extension if extension.startswith(".") else "." + extension).lower()
+        for extension in extensions
+    }
+
+
+# Pillow modes decoded to gray, and the largest value of the high-depth ones among them.
+_GRAY_MODES = {"1", "L", "LA", "La", "I", "F"}
+_SIXTEEN_BIT_MAX = 65535
+
+
+def _is_gray(mode):
+    return mode in _GRAY_MODES or mode.startswith("I;16")
+
+
+def _open_image(Image, file):
+    """Open ``file`` with Pillow, refusing decompression bombs and multi-page files."""
+    with warnings.catch_warnings():
+        # Pillow only warns between MAX_IMAGE_PIXELS and twice that: refuse those too.
+        warnings.simplefilter("error", Image.DecompressionBombWarning)
+        try:
+            image = Image.open(file)
+        except (Image.DecompressionBombWarning, Image.DecompressionBombError) as error:
+            raise ValueError(
+                f"refusing image {file}: {error} Raise PIL.Image.MAX_IMAGE_PIXELS only for "
+                "files you trust"
+            ) from error
+        except OSError as error:
+            raise ValueError(f"cannot read image {file}: {error}") from error
+    pages = getattr(image, "n_frames", 1)
+    if pages > 1:
+        image.close()
+        raise ValueError(
+            f"{file} holds {pages} pages or frames (a multi-page TIFF or an animation); a "
+            "traverse needs one image per file: split it into one file per frame"
+        )
+    return image
+
+
+def _high_depth_gray(image, file):
+    """A 16-bit, 32-bit integer or float gray image scaled to uint8 over its full range.
+
+    16-bit (``I;16*``) and 32-bit integer (``I``) images are read as 16-bit intensities,
+    ``0 .. 65535`` -> ``0 .. 255`` (what 16-bit PNG and TIFF files decode to); float images
+    (``F``) as intensities in ``[0, 1]``. Pillow's own conversion would clip them at 255.
+    """
+    values = np.asarray(image)
+    if image.mode == "F":
+        high, expected = 1.0, "floats in [0, 1]"
+    else:
+        high, expected = _SIXTEEN_BIT_MAX, "16-bit intensities in [0, 65535]"
+    if not np.isfinite(values).all():
+        found = "NaN or inf"
+    elif values.min() < 0 or values.max() > high:
+        found = f"values from {values.min():g} to {values.max():g}"
+    else:
+        return np.rint(values.astype(np.float64) * (255.0 / high)).astype(np.uint8)
+    raise ValueError(
+        f"image {file} of mode {image.mode} must hold {expected}, got {found}; convert it "
+        "to 8 or 16 bits"
+    )
+
+
+def _pixels(image, file, gray):
+    """The pixels of an open image as uint8, gray ``(H, W)`` or RGB ``(H, W, 3)``."""
+    mode = image.mode
+    if mode in ("I", "F") or mode.startswith("I;16"):
+        values = _high_depth_gray(image, file)
+        return values if gray else np.repeat(values[..., None], 3, axis=-1)
+    if gray:
+        # "1" becomes 0/255, "LA" drops its alpha channel.
+        return np.asarray(image.convert("L"))
+    if mode in ("P", "PA") and (mode == "PA" or "transparency" in image.info):
+        # Through RGBA, as Pillow asks for palettes with transparency; alpha is dropped.
+        image = image.convert("RGBA")
+    try:
+        return np.asarray(image.convert("RGB"))
+    except ValueError as error:
+        raise ValueError(f"cannot convert image {file} of mode {mode} to RGB: {error}") from error
+
+
 def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
     """Load every image of a folder, in traverse order, as one uint8 array.
 
-    Files are sorted by name in natural order (``2.jpg`` before ``10.jpg``); sub-folders
-    and files with other extensions are skipped. Images are decoded with Pillow: if all
-    are grayscale the result is ``(n, H, W)``, otherwise every image is converted to RGB.
+    Files are sorted by name in natural order (``2.jpg`` before ``10.jpg``), names with the
+    same natural key by the name itself (``01.jpg`` before ``1.jpg``), so the order never
+    depends on the file system; sub-folders and files with other extensions are skipped.
+
+    Images are decoded with Pillow. If all are grayscale the result is ``(n, H, W)``,
+    otherwise every image is converted to RGB ``(n, H, W, 3)``. Per Pillow mode:
+
+    - ``L`` as is; ``1`` (bilevel) as 0 and 255; ``LA`` without its alpha channel;
+    - ``I;16`` (16-bit gray PNG and TIFF) and ``I`` (32-bit integer, read as 16-bit
+      intensities 0 to 65535) scaled to the full range, ``round(v * 255 / 65535)``; ``F``
+      (float) read as intensities in [0, 1], ``round(v * 255)``. Values outside those ranges
+      are an error;
+    - ``RGB`` as is; ``RGBA`` and palette images (``P``, ``PA``) as RGB, alpha dropped;
+      ``CMYK`` and ``YCbCr`` through Pillow's conversion to RGB.
+
+    Files Pillow would warn about as possible decompression bombs (more than
+    ``PIL.Image.MAX_IMAGE_PIXELS`` pixels) are refused, as are files with several pages or
+    frames (multi-page TIFF, animated GIF or PNG): a traverse has one image per file.
 
     Parameters
     ----------
     path : str or path-like
         The folder.
-    extensions : sequence of str, default=IMAGE_EXTENSIONS
-        File extensions to read, case-insensitive.
+    extensions : str or sequence of str, default=IMAGE_EXTENSIONS
+        File extensions to read, case-insensitive; the leading dot may be left out.
 
     Returns
     -------
@@ -497,22 +691,19 @@ def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
         raise FileNotFoundError(f"no such folder: {folder}")
     if not folder.is_dir():
         raise NotADirectoryError(f"{folder} is not a folder")
-    wanted = {extension.lower() for extension in extensions}
+    wanted = _check_extensions(extensions)
     files = sorted(
         (item for item in folder.iterdir() if item.is_file() and item.suffix.lower() in wanted),
-        key=lambda item: _natural_key(item.name),
+        key=_traverse_order,
     )
     if not files:
         raise ValueError(f"{folder} holds no images with extensions {', '.join(sorted(wanted))}")
     Image = import_optional("PIL.Image", f"reading the images in {folder}")
     sizes, gray = [], True
     for file in files:
-        try:
-            with Image.open(file) as image:
-                sizes.append(image.size)
-                gray &= image.mode in ("1", "L", "LA")
-        except OSError as error:
-            raise ValueError(f"cannot read image {file}: {error}") from error
+        with _open_image(Image, file) as image:
+            sizes.append(image.size)
+            gray &= _is_gray(image.mode)
         if sizes[-1] != sizes[0]:
             raise ValueError(
                 f"{file} is {sizes[-1][0]}x{sizes[-1][1]} but {files[0].name} is "
@@ -521,9 +712,9 @@ def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
     width, height = sizes[0]
     images = np.empty((len(files), height, width) + (() if gray else (3,)), dtype=np.uint8)
     for index, file in enumerate(files):
-        try:
-            with Image.open(file) as image:
-                images[index] = np.asarray(image.convert("L" if gray else "RGB"))
-        except OSError as error:
-            raise ValueError(f"cannot read image {file}: {error}") from error
+        with _open_image(Image, file) as image:
+            try:
+                images[index] = _pixels(image, file, gray)
+            except OSError as error:
+                raise ValueError(f"cannot read image {file}: {error}") from error
     return images

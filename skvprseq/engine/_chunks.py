@@ -44,8 +44,30 @@ class Chunks:
     n_reference: int
 
     def __post_init__(self):
-        for name in ("query_start", "reference_start"):
-            object.__setattr__(self, name, read_only(getattr(self, name), np.int64))
+        for name in ("query_size", "reference_size", "n_query", "n_reference"):
+            object.__setattr__(self, name, check_int(getattr(self, name), name, minimum=1))
+        for name, size, n_frames in (
+            ("query_start", self.query_size, self.n_query),
+            ("reference_start", self.reference_size, self.n_reference),
+        ):
+            starts = np.asarray(getattr(self, name))
+            if starts.ndim != 1 or (starts.size and starts.dtype.kind not in "iu"):
+                raise TypeError(
+                    f"{name} must be a 1-D array of integer frame indices, got dtype "
+                    f"{starts.dtype} and shape {starts.shape}"
+                )
+            if starts.size and (starts.min() < 0 or starts.max() + size > n_frames):
+                raise ValueError(
+                    f"{name} must place every window inside the traverse: starts from "
+                    f"{starts.min()} to {starts.max()} with windows of {size} frames, in "
+                    f"{n_frames} frames"
+                )
+            object.__setattr__(self, name, read_only(starts, np.int64))
+        if len(self.query_start) != len(self.reference_start):
+            raise ValueError(
+                f"query_start and reference_start must have one entry per chunk, got "
+                f"{len(self.query_start)} and {len(self.reference_start)}"
+            )
 
     def __len__(self):
         return len(self.query_start)
@@ -176,7 +198,14 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
     if size > n_query:
         raise ValueError(f"size={size} is larger than the query traverse (n_query={n_query})")
-    reference_size = round(size * ref_scale)
+    scaled_size = size * ref_scale
+    if not scaled_size <= n_reference + 0.5:
+        # Also before rounding: an overflowing product has no integer to round to.
+        raise ValueError(
+            f"size * ref_scale = {size} * {ref_scale:g} reference frames per window is more than "
+            f"the reference traverse (n_reference={n_reference}); pass a smaller ref_scale"
+        )
+    reference_size = round(scaled_size)
     if reference_size < 1:
         raise ValueError(
             f"size * ref_scale must round to at least one reference frame, got {size} * {ref_scale}"

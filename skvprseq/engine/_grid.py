@@ -91,7 +91,10 @@ def snap_to_grid(raw_lengths, lengths):
     [1, 3, 5, 9, 9]
     """
     lengths = check_lengths(lengths)
-    raw = np.asarray(raw_lengths)
+    try:
+        raw = np.asarray(raw_lengths)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"raw_lengths must be a 1-D array of numbers: {error}") from error
     if raw.dtype.kind not in "biuf":
         raise TypeError(f"raw_lengths must hold numbers, got an array of dtype {raw.dtype}")
     raw = raw.astype(np.float64)

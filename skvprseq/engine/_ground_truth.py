@@ -1,6 +1,8 @@
 """Ground truth: which reference frames are correct matches for each query, as a sparse matrix."""
 
+import math
 import numbers
+import warnings
 
 import numpy as np
 import scipy.sparse as sp
@@ -20,17 +22,20 @@ def _csr(rows, cols, n_query, n_reference):
 def _check_indices(values, name, bound):
     values = np.asarray(values)
     if values.size == 0:
-        return values.astype(np.int64)
+        return np.zeros(0, dtype=np.int64)
     if values.dtype.kind not in "iu":
-        integral = values.dtype.kind == "f" and np.all(values == np.round(values))
+        integral = (
+            values.dtype.kind == "f"
+            and np.isfinite(values).all()
+            and np.all(values == np.round(values))
+        )
         if not integral:
             raise TypeError(f"{name} must be integer frame indices, got dtype {values.dtype}")
-    values = values.astype(np.int64)
     if values.min() < 0 or values.max() >= bound:
         raise ValueError(
             f"{name} must lie in [0, {bound}), got indices from {values.min()} to {values.max()}"
         )
-    return values
+    return values.astype(np.int64)
 
 
 def _from_matrix(gt, n_query, n_reference):
@@ -51,43 +56,150 @@ def _from_matrix(gt, n_query, n_reference):
     return matrix
 
 
-def _from_lists(gt, n_query, n_reference):
+# Wording shared by the errors that tell a caller how to say which form they mean.
+_EXPLICIT_FORMS = (
+    "say which form you mean: (query, reference) pairs as an integer array of shape "
+    "(n_pairs, 2) (np.asarray(ground_truth)), a boolean matrix (np.asarray(ground_truth, "
+    "dtype=bool)), or per-query lists as sets ([set(refs) for refs in ground_truth])"
+)
+
+
+def _reference_list(refs, query):
+    """The reference indices of one query's entry, as a 1-D array (not yet range-checked)."""
+    where = f"ground_truth entry {query} (the references of query {query})"
+    if refs is None:
+        raise TypeError(
+            f"{where} is None; give an empty list for a query without a correct reference"
+        )
+    if isinstance(refs, (bool, np.bool_)):
+        raise TypeError(
+            f"{where} is the boolean {refs!r}, not a reference index; for a boolean matrix "
+            "pass np.asarray(ground_truth, dtype=bool)"
+        )
+    if isinstance(refs, numbers.Number):
+        return np.asarray([refs])
+    if isinstance(refs, (str, bytes)) or not hasattr(refs, "__iter__"):
+        raise TypeError(
+            f"{where} must be an integer or an iterable of reference indices, got "
+            f"{type(refs).__name__}"
+        )
+    if isinstance(refs, np.ndarray) and refs.dtype != object:
+        values = refs.ravel()
+    else:
+        items = list(refs)
+        for item in items:
+            if isinstance(item, (bool, np.bool_)):
+                raise TypeError(
+                    f"{where} holds the boolean {item!r}, not a reference index; for a boolean "
+                    "matrix pass np.asarray(ground_truth, dtype=bool)"
+                )
+            if np.ndim(item) != 0 or isinstance(item, (str, bytes)):
+                raise ValueError(
+                    f"{where} must be a flat list of reference indices, got an item {item!r}"
+                )
+        values = np.asarray(items)
+    if values.dtype == bool:
+        raise TypeError(
+            f"{where} holds booleans, not reference indices; for a boolean matrix pass "
+            "np.asarray(ground_truth, dtype=bool)"
+        )
+    return values
+
+
+def _check_unambiguous(gt, entries, n_reference):
+    """Reject a list that reads as per-query lists but also as pairs or as a 0/1 matrix.
+
+    Only Python sequences whose entries are all ordered (lists, tuples, arrays) of one
+    common length ``k`` can be mistaken: for ``k == 2`` as ``(query, reference)`` pairs, for
+    ``k == n_reference`` with every value 0 or 1 as the rows of a 0/1 matrix.
+    """
+    if not all(isinstance(refs, (list, tuple, np.ndarray)) for refs in gt):
+        return
+    widths = {values.size for values in entries}
+    if len(widths) != 1:
+        return
+    width = widths.pop()
+    if width == 2:
+        other = "(query, reference) pairs"
+    elif width == n_reference and all(np.isin(values, (0, 1)).all() for values in entries):
+        other = "the 0/1 rows of a matrix"
+    else:
+        return
+    raise ValueError(
+        f"ground_truth is ambiguous: a list of {len(gt)} lists of {width} numbers each reads "
+        f"as per-query reference lists but also as {other}; {_EXPLICIT_FORMS}"
+    )
+
+
+def _from_lists(gt, n_query, n_reference, *, explicit=False):
     if len(gt) != n_query:
         raise ValueError(
-            f"ground_truth lists one entry per query: expected {n_query}, got {len(gt)}"
+            f"ground_truth lists one entry per query: expected {n_query}, got {len(gt)} (a "
+            "list is read as per-query reference lists; pass (query, reference) pairs as an "
+            "integer array of shape (n_pairs, 2))"
         )
-    rows, cols = [], []
-    for query, refs in enumerate(gt):
-        if isinstance(refs, numbers.Integral):
-            refs = [refs]
-        refs = np.asarray(list(refs)).ravel()
-        rows.append(np.full(refs.size, query, dtype=np.int64))
-        cols.append(refs)
-    cols = _check_indices(np.concatenate(cols), "ground_truth reference indices", n_reference)
+    entries = [_reference_list(refs, query) for query, refs in enumerate(gt)]
+    if not explicit:
+        _check_unambiguous(gt, entries, n_reference)
+    rows = [np.full(values.size, query, dtype=np.int64) for query, values in enumerate(entries)]
+    cols = _check_indices(np.concatenate(entries), "ground_truth reference indices", n_reference)
     return _csr(np.concatenate(rows), cols, n_query, n_reference)
 
 
 def _from_object_rows(gt, n_query, n_reference):
-    queries = _check_indices(
-        np.array([np.asarray(q).item() for q in gt[:, 0]]), "ground_truth query indices", n_query
-    )
+    queries = []
+    for row, query in enumerate(gt[:, 0]):
+        if np.ndim(query) != 0 or query is None or isinstance(query, (bool, np.bool_, str)):
+            raise TypeError(f"ground_truth row {row} must start with a query index, got {query!r}")
+        queries.append(query)
+    queries = _check_indices(np.asarray(queries), "ground_truth query indices", n_query)
     lists = [[] for _ in range(n_query)]
     for query, refs in zip(queries, gt[:, 1]):
-        refs = [refs] if isinstance(refs, numbers.Integral) else list(np.ravel(refs))
-        lists[query].extend(refs)
-    return _from_lists(lists, n_query, n_reference)
+        lists[query].extend(_reference_list(refs, query).tolist())
+    return _from_lists(lists, n_query, n_reference, explicit=True)
+
+
+def _warn_uncovered(matrix):
+    n_query = matrix.shape[0]
+    covered = int(np.count_nonzero(np.diff(matrix.indptr)))
+    if 2 * covered < n_query:
+        warnings.warn(
+            f"ground_truth names a correct reference for only {covered} of {n_query} queries: "
+            "most queries have none, and count as misses in every chunk. Check that the "
+            "indices are 0-based and cover the query traverse.",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 def as_ground_truth(gt, n_query, n_reference):
     """Convert any common ground-truth form to a boolean sparse matrix.
 
+    The form is decided by the type of ``gt``, never guessed from its values:
+
+    - a scipy sparse matrix, or a numpy array of dtype bool: the matrix itself, of shape
+      ``(n_query, n_reference)``;
+    - a numpy array of numbers: ``(query, reference)`` pairs, shape ``(n_pairs, 2)`` (a
+      numeric matrix is refused: a matrix must have dtype bool);
+    - the ``(n_rows, 2)`` object array ``[query, list_of_references]`` of VPR-Bench and the
+      paper's notebooks (rows keyed by their query index, which may repeat);
+    - a 1-D object array, or a Python list or tuple, of ``n_query`` per-query entries: each
+      an integer, or a flat iterable (list, tuple, set, range, 1-D array) of reference indices,
+      possibly empty; the entries may differ in length (ragged).
+
+    A Python list of lists is ambiguous when it would read as another form too, and is then
+    refused with a ValueError that names the explicit forms: when every entry is a list,
+    tuple or array of the same length ``k`` and either ``k == 2`` (it also reads as
+    ``(query, reference)`` pairs) or ``k == n_reference`` with every value 0 or 1 (it also
+    reads as the rows of a 0/1 matrix, as ``np.eye(4, dtype=int).tolist()`` does). Give such
+    per-query lists as sets, or as a 1-D object array, instead. Booleans are never reference
+    indices (``[[True], ...]`` is refused), and an entry ``None`` is refused (an empty list
+    says "no correct reference").
+
     Parameters
     ----------
     gt : sparse matrix, ndarray or sequence
-        One of: a sparse or dense boolean matrix of shape ``(n_query, n_reference)``; a
-        sequence of ``n_query`` iterables of reference indices; the ``(n_rows, 2)`` object
-        array ``[query, list_of_references]`` of VPR-Bench and the paper's notebooks; an
-        integer array of ``(query, reference)`` pairs of shape ``(n_pairs, 2)``.
+        One of the forms above.
     n_query, n_reference : int
         Traverse lengths.
 
@@ -95,6 +207,13 @@ def as_ground_truth(gt, n_query, n_reference):
     -------
     ground_truth : scipy.sparse.csr_array of bool, shape (n_query, n_reference)
         ``ground_truth[i, j]`` is True where reference ``j`` is a correct match for query ``i``.
+
+    Warns
+    -----
+    UserWarning
+        When fewer than half of the queries have a correct reference: the others count as
+        misses in every chunk, which usually means the indices are off (1-based, or a
+        subset of the traverse).
 
     Examples
     --------
@@ -107,9 +226,17 @@ def as_ground_truth(gt, n_query, n_reference):
            [0, 0, 1]])
     >>> as_ground_truth([[0, 1], [1], [2, 1]], 3, 3).nnz
     5
+    >>> as_ground_truth([{0, 1}, {1, 2}, {2, 0}], 3, 3).nnz  # sets: never pairs nor rows
+    6
     """
     n_query = check_int(n_query, "n_query", minimum=1)
     n_reference = check_int(n_reference, "n_reference", minimum=1)
+    matrix = _convert(gt, n_query, n_reference)
+    _warn_uncovered(matrix)
+    return matrix
+
+
+def _convert(gt, n_query, n_reference):
     if sp.issparse(gt):
         return _from_matrix(gt, n_query, n_reference)
     if isinstance(gt, (str, bytes)) or not hasattr(gt, "__len__"):
@@ -117,22 +244,33 @@ def as_ground_truth(gt, n_query, n_reference):
             f"ground_truth must be a matrix, a sequence of per-query reference lists or an "
             f"array of (query, reference) pairs, got {type(gt).__name__}"
         )
-    if isinstance(gt, np.ndarray) and gt.dtype == object and gt.ndim == 2 and gt.shape[1] == 2:
-        return _from_object_rows(gt, n_query, n_reference)
-    if isinstance(gt, np.ndarray) and gt.dtype != object:
-        if gt.dtype == bool:
-            if gt.ndim != 2:
-                raise ValueError(f"a boolean ground_truth must be 2-D, got shape {gt.shape}")
-            return _from_matrix(gt, n_query, n_reference)
+    if not isinstance(gt, np.ndarray):
+        return _from_lists(gt, n_query, n_reference)
+    if gt.dtype == object:
+        if gt.ndim == 1:
+            return _from_lists(gt, n_query, n_reference, explicit=True)
         if gt.ndim == 2 and gt.shape[1] == 2:
-            queries = _check_indices(gt[:, 0], "ground_truth query indices", n_query)
-            refs = _check_indices(gt[:, 1], "ground_truth reference indices", n_reference)
-            return _csr(queries, refs, n_query, n_reference)
+            return _from_object_rows(gt, n_query, n_reference)
         raise ValueError(
-            "a numeric ground_truth array must be (query, reference) pairs of shape "
-            f"(n_pairs, 2); a matrix must have dtype bool. Got dtype {gt.dtype}, shape {gt.shape}"
+            "an object ground_truth array must be per-query reference lists (1-D) or "
+            f"[query, list_of_references] rows of shape (n_rows, 2), got shape {gt.shape}"
         )
-    return _from_lists(gt, n_query, n_reference)
+    if gt.dtype == bool:
+        if gt.ndim != 2:
+            raise ValueError(f"a boolean ground_truth must be 2-D, got shape {gt.shape}")
+        return _from_matrix(gt, n_query, n_reference)
+    if gt.dtype.kind not in "iuf":
+        raise TypeError(
+            f"ground_truth must hold integer indices or booleans, got an array of dtype {gt.dtype}"
+        )
+    if gt.ndim == 2 and gt.shape[1] == 2:
+        queries = _check_indices(gt[:, 0], "ground_truth query indices", n_query)
+        refs = _check_indices(gt[:, 1], "ground_truth reference indices", n_reference)
+        return _csr(queries, refs, n_query, n_reference)
+    raise ValueError(
+        "a numeric ground_truth array must be (query, reference) pairs of shape "
+        f"(n_pairs, 2); a matrix must have dtype bool. Got dtype {gt.dtype}, shape {gt.shape}"
+    )
 
 
 def ground_truth_from_tolerance(n_query, n_reference=None, *, tolerance=2):
@@ -165,11 +303,25 @@ def ground_truth_from_tolerance(n_query, n_reference=None, *, tolerance=2):
         n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
     )
     tolerance = check_int(tolerance, "tolerance", minimum=0)
-    offsets = np.arange(-tolerance, tolerance + 1)
-    rows = np.repeat(np.arange(n_query), offsets.size)
-    cols = rows + np.tile(offsets, n_query)
-    keep = (cols >= 0) & (cols < n_reference)
-    return _csr(rows[keep], cols[keep], n_query, n_reference)
+    if tolerance >= max(n_query, n_reference) and n_query * n_reference > 1:
+        warnings.warn(
+            f"tolerance={tolerance} reaches past both traverses ({n_query} query and "
+            f"{n_reference} reference frames): every reference is a correct match for every "
+            "query",
+            UserWarning,
+            stacklevel=2,
+        )
+    # Row i holds the columns [max(0, i - tolerance), min(n_reference, i + tolerance + 1)):
+    # built from the row bounds, the work is the number of matches, whatever the tolerance.
+    rows = np.arange(n_query, dtype=np.int64)
+    first = np.clip(rows - tolerance, 0, n_reference)
+    counts = np.clip(rows + tolerance + 1, 0, n_reference) - first
+    counts = np.maximum(counts, 0)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    indices = np.arange(indptr[-1], dtype=np.int64) - np.repeat(indptr[:-1] - first, counts)
+    return sp.csr_array(
+        (np.ones(indptr[-1], dtype=bool), indices, indptr), shape=(n_query, n_reference)
+    )
 
 
 def ground_truth_from_positions(query_xy, reference_xy, *, radius):
@@ -203,10 +355,22 @@ def ground_truth_from_positions(query_xy, reference_xy, *, radius):
             f"query_xy and reference_xy must have the same number of coordinates, got "
             f"{query_xy.shape[1]} and {reference_xy.shape[1]}"
         )
+    for name, positions in (("query_xy", query_xy), ("reference_xy", reference_xy)):
+        if positions.shape[0] == 0 or positions.shape[1] == 0:
+            raise ValueError(
+                f"{name} must hold at least one position of at least one coordinate, got "
+                f"shape {positions.shape}"
+            )
     radius = check_real(radius, "radius", low=0.0, low_open=True)
+    # Distances square the coordinates: scaled by a power of two (exactly, and the same for
+    # every distance) so that the largest coordinate or the radius is about 1, positions
+    # around 1e300 do not overflow nor positions around 1e-300 underflow.
+    largest = max(np.abs(query_xy).max(), np.abs(reference_xy).max(), radius)
+    exponent = -math.frexp(largest)[1]
+    query_xy, reference_xy = np.ldexp(query_xy, exponent), np.ldexp(reference_xy, exponent)
     # Two k-d trees find the pairs within the radius in O(n log n + pairs), never looking at
     # all n_query * n_reference distances.
     pairs = KDTree(query_xy).sparse_distance_matrix(
-        KDTree(reference_xy), radius, output_type="ndarray"
+        KDTree(reference_xy), math.ldexp(radius, exponent), output_type="ndarray"
     )
     return _csr(pairs["i"], pairs["j"], len(query_xy), len(reference_xy))

@@ -37,8 +37,9 @@ class DescriptorSimilarity:
     """Frame similarities computed on demand from query and reference descriptors.
 
     ``"cosine"`` is the cosine similarity, ``"euclidean"`` the negative Euclidean distance.
-    Rows are read (from memory or a memory map) one band at a time, converted to float32 and
-    checked for NaN or inf as they are read.
+    Rows are read (from memory or a memory map) one band at a time in their own precision
+    (float64 stays float64), checked for NaN or inf, and made ready for float32 products by
+    :func:`prepare_rows`.
     """
 
     dtype = np.dtype(np.float32)
@@ -50,8 +51,7 @@ class DescriptorSimilarity:
         self.n_query, self.n_reference = len(query), len(reference)
 
     def _rows(self, name, start, stop):
-        array = getattr(self, name)
-        rows = np.array(array[start:stop], dtype=np.float32)
+        rows = read_rows(getattr(self, name), start, stop)
         check_finite(rows, name, row_offset=start)
         return rows
 
@@ -60,31 +60,126 @@ class DescriptorSimilarity:
         ref_hi = min(self.n_reference, hi + d0 + width - 1)
         query = self._rows("query", lo, hi)
         reference = self._rows("reference", ref_lo, ref_hi)
-        if self.metric == "cosine":
-            for rows in (query, reference):
-                norms = np.sqrt(np.einsum("ij,ij->i", rows, rows))
-                rows /= np.maximum(norms, np.finfo(np.float32).tiny)[:, None]
+        shift = scale = None
+        if self.metric == "euclidean":
+            # Centring on the references close to the band keeps |q|^2 + |r|^2 - 2 q.r from
+            # cancelling catastrophically in float32; one scale for both sides keeps the
+            # squares in range (see prepare_rows).
+            shift = reference.mean(axis=0, dtype=np.float64)
+            scale = common_scale(query, reference, shift=shift)
+        query, query_sq = prepare_rows(query, self.metric, shift, scale)
+        reference, reference_sq = prepare_rows(reference, self.metric, shift, scale)
 
-            def tile(q0, q1, r0, r1):
-                return query[q0 - lo : q1 - lo] @ reference[r0 - ref_lo : r1 - ref_lo].T
-
-        else:
-            # Distances do not change under a common shift; centring on the references close
-            # to the band keeps |q|^2 + |r|^2 - 2 q.r from cancelling catastrophically in float32.
-            shift = reference.mean(axis=0, dtype=np.float64).astype(np.float32)
-            query -= shift
-            reference -= shift
-            query_sq = np.einsum("ij,ij->i", query, query)
-            reference_sq = np.einsum("ij,ij->i", reference, reference)
-
-            def tile(q0, q1, r0, r1):
-                q, r = slice(q0 - lo, q1 - lo), slice(r0 - ref_lo, r1 - ref_lo)
-                squared = (
-                    query_sq[q, None] + reference_sq[None, r] - 2 * (query[q] @ reference[r].T)
-                )
-                return -np.sqrt(np.maximum(squared, 0, out=squared), out=squared)
+        def tile(q0, q1, r0, r1):
+            q, r = slice(q0 - lo, q1 - lo), slice(r0 - ref_lo, r1 - ref_lo)
+            squared = (None, None) if query_sq is None else (query_sq[q], reference_sq[r])
+            return frame_similarity(query[q], reference[r], self.metric, *squared, scale=scale)
 
         return _band_from_tiles(tile, lo, hi, d0, width, self.n_reference, self.dtype)
+
+
+def read_rows(array, start, stop):
+    """Rows ``start:stop`` of ``array`` as floats: float32 and float64 kept, others as float64."""
+    rows = np.asarray(array[start:stop])
+    if rows.dtype not in (np.float32, np.float64):
+        rows = rows.astype(np.float64)
+    return rows
+
+
+def _power_of_two(magnitude):
+    """A power of two near ``magnitude`` (1 for 0): dividing by it is exact in floating point."""
+    magnitude = np.asarray(magnitude, dtype=np.float64)
+    exponent = np.round(np.log2(np.where(magnitude > 0, magnitude, 1.0)))
+    return np.exp2(exponent)
+
+
+def common_scale(*arrays, shift=None):
+    """The power of two near the largest magnitude of ``arrays`` (minus ``shift``): the scale
+    of the Euclidean arithmetic, shared by both sides of a product."""
+    top = max(float(np.max(np.abs(a - (0 if shift is None else shift)), initial=0)) for a in arrays)
+    return float(_power_of_two(top))
+
+
+def prepare_rows(rows, metric, shift=None, scale=None, *, out=None):
+    """Descriptor rows made ready for float32 products in :func:`frame_similarity`.
+
+    Returns ``(prepared, squared)``, float32. ``"cosine"``: each row divided by its norm
+    (``squared`` is None); a zero row stays zero. ``"euclidean"``: ``(rows - shift) /
+    scale`` (distances do not change under a common shift, and a shift close to the rows
+    keeps ``|q|^2 + |r|^2 - 2 q.r`` from cancelling in float32), and ``squared`` their
+    squared norms; ``scale``, a power of two (by default :func:`common_scale` of these rows),
+    keeps the squares inside float32, and :func:`frame_similarity` multiplies it back.
+
+    Both metrics are scale-invariant down to the float32 range: a row is first divided by a
+    power of two near its largest magnitude (cosine) or by the common ``scale``
+    (euclidean), in the rows' own precision, which changes no rounding; float64 rows are
+    shifted and scaled before they are cast. The result goes to ``out`` when given. The
+    offline sweep and the online localizer both prepare rows here, so that they share the
+    arithmetic.
+    """
+    if metric == "cosine":
+        return _unit_rows(rows, out), None
+    scale = common_scale(rows, shift=shift) if scale is None else scale
+    centred = np.asarray(np.subtract(rows, shift, dtype=np.float64) / scale, dtype=np.float32)
+    if out is not None:
+        out[...] = centred
+        centred = out
+    return centred, np.einsum("ij,ij->i", centred, centred)
+
+
+# Rows whose float32 norm is below this (squares near float32's smallest numbers) or not
+# finite (squares beyond its largest) are rescaled before they are normalized.
+_TINY_NORM = 2.0**-60
+
+
+def _unit_rows(rows, out=None):
+    """Each row divided by its norm, in float32; a zero row stays zero.
+
+    Rows whose squares would underflow or overflow in float32 (all float64 rows, and the few
+    float32 rows whose norm is tiny or not finite) are first divided by a power of two near
+    their largest value, in their own precision: that changes no rounding, so a float64 row
+    holding float32 numbers gives the same unit row as its float32 copy.
+    """
+    if rows.dtype == np.float64:
+        magnitude = np.max(np.abs(rows), axis=1, keepdims=True, initial=0)
+        rows = (rows / _power_of_two(magnitude)).astype(np.float32)
+    norms = np.sqrt(np.einsum("ij,ij->i", rows, rows))
+    extreme = ~np.isfinite(norms) | (norms < _TINY_NORM)
+    if extreme.any():
+        rows = rows.copy()
+        magnitude = np.max(np.abs(rows[extreme]), axis=1, keepdims=True, initial=0)
+        rows[extreme] /= _power_of_two(magnitude).astype(np.float32)
+        norms[extreme] = np.sqrt(np.einsum("ij,ij->i", rows[extreme], rows[extreme]))
+    out = np.empty(rows.shape, dtype=np.float32) if out is None else out
+    return np.divide(rows, np.where(norms > 0, norms, 1)[:, None], out=out)
+
+
+def _matmul_dot(query, reference):
+    return query @ reference.T
+
+
+def frame_similarity(
+    query, reference, metric, query_sq=None, reference_sq=None, *, scale=None, dot=None
+):
+    """Frame similarities ``S[i, j]`` of rows prepared by :func:`prepare_rows`.
+
+    ``"cosine"``: the dot products of the unit rows; ``"euclidean"``: ``-sqrt(|q|^2 + |r|^2 -
+    2 q.r)`` times the ``scale`` the rows were prepared with. ``dot(query, reference)``
+    computes the ``(n_query, n_reference)`` dot products; by default a matrix product.
+    """
+    products = (dot or _matmul_dot)(query, reference)
+    if metric == "cosine":
+        return products
+    squared = query_sq[:, None] + reference_sq[None, :] - 2 * products
+    distance = np.sqrt(np.maximum(squared, 0, out=squared), out=squared)
+    if scale is not None and scale != 1:
+        distance *= np.float32(scale)
+        if not np.isfinite(distance).all():
+            raise ValueError(
+                "the Euclidean distances between the descriptors exceed the float32 range; "
+                "divide the descriptors by a common factor"
+            )
+    return np.negative(distance, out=distance)
 
 
 class PrecomputedSimilarity:
@@ -209,12 +304,18 @@ def _hypothesis_strength(windows, best, exclusion):
 
     ``+inf`` where every candidate lies within ``exclusion`` of the best one.
     """
-    others = np.array(windows)  # a contiguous copy, masked below
-    near = np.clip(best[..., None] + np.arange(-exclusion, exclusion + 1), 0, others.shape[-1] - 1)
-    best_score = np.take_along_axis(others, best[..., None], axis=-1)[..., 0]
-    np.put_along_axis(others, near, -np.inf, axis=-1)
+    n_candidates = windows.shape[-1]
+    # A contiguous copy, one row per window, masked around each best candidate by flat
+    # indexing (several times faster than put_along_axis).
+    others = np.array(windows).reshape(-1, n_candidates)
+    starts = np.arange(others.shape[0]) * n_candidates
+    best = best.reshape(-1)
+    near = np.clip(best[:, None] + np.arange(-exclusion, exclusion + 1), 0, n_candidates - 1)
+    flat = others.reshape(-1)
+    best_score = flat[starts + best]
+    flat[(starts[:, None] + near).ravel()] = -np.inf
     strength = best_score - others.max(axis=-1)
-    return strength.astype(np.float32, copy=False)
+    return strength.astype(np.float32, copy=False).reshape(windows.shape[:-1])
 
 
 def window_best(scores, row_offset, col_offset, query_size, reference_size, exclusion=None):

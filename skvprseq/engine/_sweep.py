@@ -138,14 +138,24 @@ def _check_chunks(chunks):
         raise TypeError(f"chunks must be a Chunks from make_chunks, got {type(chunks).__name__}")
     if len(chunks) == 0:
         raise ValueError("chunks must hold at least one chunk")
-    for name, starts, size, n_frames in (
-        ("query", chunks.query_start, chunks.query_size, chunks.n_query),
-        ("reference", chunks.reference_start, chunks.reference_size, chunks.n_reference),
-    ):
-        if starts.min() < 0 or starts.max() + size > n_frames:
-            raise ValueError(
-                f"chunks have {name} windows outside the {name} traverse ({n_frames} frames)"
-            )
+    # Chunks checks at construction that its windows lie inside the traverses.
+
+
+def _check_sweep_lengths(lengths, chunks):
+    """Lengths of the grid, at most ``n_query + n_reference``.
+
+    A sequence's terms lie where it overlaps both traverses, so every length from
+    ``2 * min(n_query, n_reference)`` on (``min(...)`` for trailing sequences) scores exactly
+    as that one: a longer length adds no frame, only cost.
+    """
+    lengths = check_lengths(lengths)
+    longest = chunks.n_query + chunks.n_reference
+    if lengths[-1] > longest:
+        raise ValueError(
+            f"lengths must be at most n_query + n_reference = {longest} (a longer sequence adds "
+            f"no frame of either traverse), got {int(lengths[-1])}"
+        )
+    return lengths
 
 
 def sequence_sweep(
@@ -189,7 +199,8 @@ def sequence_sweep(
     chunks : Chunks
         The windows, from :func:`make_chunks`.
     lengths : sequence of int, default=(1, 3, ..., 21)
-        Sequence lengths to sweep, strictly increasing (odd and even lengths both work).
+        Sequence lengths to sweep, strictly increasing (odd and even lengths both work), at
+        most ``n_query + n_reference`` (no longer sequence scores differently).
     metric : {"cosine", "euclidean"}, default="cosine"
         Frame similarity: cosine similarity, or negative Euclidean distance.
     alignment : {"centered", "trailing"}, default="centered"
@@ -234,7 +245,7 @@ def sequence_sweep(
     True
     """
     _check_chunks(chunks)
-    lengths = check_lengths(lengths)
+    lengths = _check_sweep_lengths(lengths, chunks)
     if alignment not in ALIGNMENTS:
         raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
     if block_size is not None:

@@ -9,7 +9,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from .._compat import Interval, _fit_context
-from .._validation import check_lengths, check_numeric_array, check_outcomes
+from .._validation import check_lengths, check_numeric_array, check_outcomes, shown
 from ..engine._grid import (
     DEFAULT_LENGTHS,
     _cheapest_reaching,
@@ -31,7 +31,7 @@ def _check_confidence(confidence, lengths, name="confidence"):
     if confidence.shape[2] != len(lengths) or confidence.shape[1] == 0:
         raise ValueError(
             f"{name} must have shape (n_chunks, query_size, {len(lengths)}), one value per "
-            f"query and length of {list(lengths)}, got shape {confidence.shape}"
+            f"query and length of {shown(lengths)}, got shape {confidence.shape}"
         )
     if np.isnan(confidence).any() or np.isneginf(confidence).any():
         raise ValueError(f"{name} must not hold NaN or -inf (+inf means unrivalled)")

@@ -120,7 +120,8 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
         -------
         self : AMIFeatureSelector
         """
-        X, y = validate_data(self, X, y)
+        # Booleans and integers are binned as the numbers they are, as KBinsDiscretizer does.
+        X, y = validate_data(self, X, y, dtype=(np.float64, np.float32))
         self.scores_ = _feature_ami_scores(X, y, self.n_bins)
         if not np.any(self.scores_ > self.alpha):
             best = int(np.argmax(self.scores_))
@@ -183,7 +184,7 @@ def feature_ami_scores(X, y, *, n_bins=10):
     """
     if n_bins is not None:
         n_bins = check_int(n_bins, "n_bins", minimum=2)
-    X, y = check_X_y(X, y)
+    X, y = check_X_y(X, y, dtype=(np.float64, np.float32))
     return _feature_ami_scores(X, y, n_bins)
 
 

@@ -3,7 +3,7 @@ fixed-length baseline it is compared with."""
 
 import copy
 import warnings
-from numbers import Integral, Real
+from numbers import Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, MetaEstimatorMixin, clone
@@ -14,7 +14,7 @@ from sklearn.utils import get_tags
 from sklearn.utils.validation import check_is_fitted
 
 from .._compat import HasMethods, Interval, _fit_context
-from .._validation import check_lengths, check_recall_table, n_samples
+from .._validation import check_int, check_lengths, check_recall_table, n_samples
 from ..engine._grid import (
     DEFAULT_LENGTHS,
     _cheapest_reaching,
@@ -257,6 +257,23 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     def _estimator(self):
         return paper_pipeline() if self.estimator is None else self.estimator
 
+    def set_params(self, **params):
+        """Set the parameters of this estimator and of ``estimator`` (``estimator__<name>``).
+
+        With ``estimator=None`` there is no estimator to set nested parameters on: pass the
+        pipeline explicitly, ``SeqLengthModulator(paper_pipeline(), ...)``.
+        """
+        nested = sorted(key for key in params if key.startswith("estimator__"))
+        if nested and self.estimator is None and params.get("estimator") is None:
+            raise ValueError(
+                f"cannot set {', '.join(nested)} on SeqLengthModulator(estimator=None): None "
+                "stands for paper_pipeline() built at fit time, which has no parameters to "
+                "set before. Pass the pipeline explicitly: SeqLengthModulator(paper_pipeline(), "
+                "...) (e.g. GridSearchCV(SeqLengthModulator(paper_pipeline(), target_recall=0.5), "
+                '{"estimator__select__alpha": [...]}))'
+            )
+        return super().set_params(**params)
+
     # The nested estimator validates its own parameters when it is fitted.
     @_fit_context(prefer_skip_nested_validation=False)
     def fit(self, X, Y):
@@ -380,8 +397,8 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     array([5])
     """
 
+    # ``length`` is checked by check_int in fit (an Integral interval would take True for 1).
     _parameter_constraints = {
-        "length": [Interval(Integral, 1, None, closed="left"), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
         "coverage": [Interval(Real, 0, 1, closed="right"), None],
     }
@@ -408,7 +425,8 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         self : FixedSeqLength
         """
         lengths, Y = self._check_table(X, Y)
-        if self.length is not None and self.coverage is not None:
+        length = None if self.length is None else check_int(self.length, "length", minimum=1)
+        if length is not None and self.coverage is not None:
             raise ValueError("give length or coverage, not both: coverage chooses the length")
         if self.coverage is not None:
             curve = _operating_curve(Y, self.target_recall)
@@ -416,13 +434,13 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
             if not reached:
                 _warn_unreached(self.coverage, curve[best], "fixed length", stacklevel=3)
             self.length_ = int(lengths[best])
-        elif self.length is None:
+        elif length is None:
             # The required length of the route's mean recall.
             self.length_ = int(lengths[_required_columns(Y.mean(axis=0), self.target_recall)])
-        elif self.length in lengths:
-            self.length_ = int(self.length)
+        elif length in lengths:
+            self.length_ = length
         else:
-            raise ValueError(f"length={self.length} is not one of lengths {lengths.tolist()}")
+            raise ValueError(f"length={length} is not one of lengths {lengths.tolist()}")
         self.lengths_ = lengths
         return self
 

@@ -10,6 +10,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from ._adaptive import QueryAdaptiveLength
 from ._ami import AMIFeatureSelector
 from ._modulation import FixedSeqLength, SeqLengthModulator
 from ._variation import AppearanceVariation
@@ -27,6 +28,7 @@ _CLASSES = {
         AppearanceVariation,
         FixedSeqLength,
         Pipeline,
+        QueryAdaptiveLength,
         SeqLengthModulator,
         StandardScaler,
     )
@@ -78,7 +80,14 @@ class _Writer:
                 f"{key!r}; use joblib.dump for other models (loading a pickle runs code)"
             )
         params = estimator.get_params(deep=False)
-        spec = {"class": name, "params": {}, "children": {}, "fitted": {}, "arrays": {}}
+        spec = {
+            "class": name,
+            "params": {},
+            "children": {},
+            "fitted": {},
+            "arrays": {},
+            "mappings": {},
+        }
         if isinstance(estimator, Pipeline):
             spec["steps"] = [
                 [step_name, self._step(step, f"{key}.{step_name}")]
@@ -93,18 +102,35 @@ class _Writer:
             if not attribute.endswith("_") or attribute.startswith("_"):
                 continue
             where = f"{key}.{attribute}"
-            if attribute == "net_" and name == _NEURAL:
-                spec["net"] = self._net(value, where)
+            if name == _NEURAL and attribute == "net_":
+                continue  # nets_[0], saved with nets_
+            if name == _NEURAL and attribute == "nets_":
+                spec.update(self._nets(value, key))
             elif hasattr(value, "get_params"):
                 spec["children"][attribute] = self.describe(value, where)
             elif isinstance(value, np.ndarray):
                 spec["arrays"][attribute] = self._array(value, where)
+            elif isinstance(value, dict):
+                # Diagnostics such as QueryAdaptiveLength.calibration_: arrays and scalars by name.
+                spec["mappings"][attribute] = self._mapping(value, where)
             else:
                 spec["fitted"][attribute] = _plain(value, where)
         return spec
 
     def _step(self, step, key):
         return step if step is None or step == "passthrough" else self.describe(step, key)
+
+    def _mapping(self, mapping, key):
+        entries = {}
+        for name, value in mapping.items():
+            if not isinstance(name, str):
+                raise TypeError(f"{key} has a key {name!r} that is not a string")
+            where = f"{key}.{name}"
+            if isinstance(value, np.ndarray):
+                entries[name] = {"array": self._array(value, where)}
+            else:
+                entries[name] = {"value": _plain(value, where)}
+        return entries
 
     def _array(self, array, key):
         kind = "str" if array.dtype == object else "plain"
@@ -114,6 +140,12 @@ class _Writer:
             array = array.astype(str)
         self.arrays[key] = array
         return {"key": key, "kind": kind}
+
+    def _nets(self, nets, key):
+        # One network keeps the files and manifest entry of a save from before ensembles.
+        if len(nets) == 1:
+            return {"net": self._net(nets[0], f"{key}.net_")}
+        return {"nets": [self._net(net, f"{key}.nets_.{i}") for i, net in enumerate(nets)]}
 
     def _net(self, net, key):
         files = {"f_params": f"{key}.safetensors", "f_history": f"{key}.history.json"}
@@ -146,13 +178,23 @@ class _Reader:
             ]
         estimator = cls(**params)
         for name, entry in spec["arrays"].items():
-            array = self.arrays[entry["key"]]
-            fitted[name] = array.astype(object) if entry["kind"] == "str" else array
+            fitted[name] = self._array(entry)
+        for name, entries in spec.get("mappings", {}).items():
+            fitted[name] = {
+                key: self._array(entry["array"]) if "array" in entry else entry["value"]
+                for key, entry in entries.items()
+            }
         for name, value in fitted.items():
             setattr(estimator, name, value)
-        if "net" in spec:
-            estimator.net_ = self._net(estimator, spec["net"])
+        files = spec["nets"] if "nets" in spec else [spec["net"]] if "net" in spec else []
+        if files:
+            estimator.nets_ = [self._net(estimator, entry) for entry in files]
+            estimator.net_ = estimator.nets_[0]
         return estimator
+
+    def _array(self, entry):
+        array = self.arrays[entry["key"]]
+        return array.astype(object) if entry["kind"] == "str" else array
 
     def _net(self, regressor, files):
         net = regressor._make_net(
@@ -223,6 +265,29 @@ def save_modulator(modulator, path, *, overwrite=False):
             f"{type(modulator).__name__}"
         )
     check_is_fitted(modulator)
+    if Path(path).exists() and not Path(path).is_dir():
+        raise FileExistsError(
+            f"{path} is a file: save_modulator writes a directory, and overwrite=True replaces "
+            "an earlier save, never a file; choose another path"
+        )
+    return save_tree(modulator, path, overwrite=overwrite)
+
+
+def save_tree(
+    estimator,
+    path,
+    *,
+    overwrite=False,
+    manifest=_MANIFEST,
+    format=_FORMAT,
+    key="modulator",
+    **extra,
+):
+    """Write ``estimator`` (fitted, or None) and the JSON fields ``extra`` to ``path``.
+
+    The directory format of :func:`save_modulator`, shared with other savers (such as
+    ``save_localizer``), which name their own ``manifest`` file, ``format`` and ``key``.
+    """
     directory = Path(path)
     if (
         directory.exists()
@@ -235,13 +300,14 @@ def save_modulator(modulator, path, *, overwrite=False):
         )
     directory.mkdir(parents=True, exist_ok=True)
     writer = _Writer(directory)
-    manifest = {
-        "format": _FORMAT,
+    contents = {
+        "format": format,
         "version": _VERSION,
-        "estimator": writer.describe(modulator, "modulator"),
+        **extra,
+        "estimator": None if estimator is None else writer.describe(estimator, key),
     }
     np.savez(directory / _ARRAYS, **writer.arrays)
-    (directory / _MANIFEST).write_text(json.dumps(manifest, indent=1))
+    (directory / manifest).write_text(json.dumps(contents, indent=1))
     return directory
 
 
@@ -262,16 +328,23 @@ def load_modulator(path):
     modulator : SeqLengthModulator or FixedSeqLength
         Fitted; predicts as the saved one did.
     """
+    return load_tree(path)[0]
+
+
+def load_tree(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_modulator"):
+    """Read a directory of :func:`save_tree`: ``(estimator or None, manifest as a dict)``."""
     directory = Path(path)
-    manifest_path = directory / _MANIFEST
+    manifest_path = directory / manifest
     if not manifest_path.is_file():
-        raise FileNotFoundError(f"{manifest_path} not found: not a directory from save_modulator")
-    manifest = json.loads(manifest_path.read_text())
-    if manifest.get("format") != _FORMAT or manifest.get("version") != _VERSION:
+        raise FileNotFoundError(f"{manifest_path} not found: not a directory from {saver}")
+    contents = json.loads(manifest_path.read_text())
+    if contents.get("format") != format or contents.get("version") != _VERSION:
         raise ValueError(
-            f"{manifest_path} is not a {_FORMAT} version {_VERSION} manifest "
-            f"(format={manifest.get('format')!r}, version={manifest.get('version')!r})"
+            f"{manifest_path} is not a {format} version {_VERSION} manifest "
+            f"(format={contents.get('format')!r}, version={contents.get('version')!r})"
         )
+    if contents.get("estimator") is None:
+        return None, contents
     with np.load(directory / _ARRAYS, allow_pickle=False) as arrays:
         reader = _Reader(directory, {key: arrays[key] for key in arrays.files})
-        return reader.build(manifest["estimator"])
+        return reader.build(contents["estimator"]), contents

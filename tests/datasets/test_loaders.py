@@ -1,5 +1,7 @@
 import math
+import pickle
 import sys
+import warnings
 
 import h5py
 import numpy as np
@@ -346,3 +348,266 @@ def test_nordland_image_folders_in_natural_order(nordland_folder):
     assert (summer[..., 0] == summer[..., 2]).all() and (winter[..., 1] == winter[..., 2]).all()
     brightness = summer.mean(axis=(1, 2, 3))
     assert brightness[:17].max() < 1 and brightness[17:].mean() > 20
+
+
+# Issue 11, item 2: a pickle renamed .npz must not run, even with allow_pickle=True.
+
+
+class _Payload:
+    """Unpickling it creates a file: proof that the pickle's code ran."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_issue11_a_pickle_renamed_npz_is_refused_unread(tmp_path):
+    marker = tmp_path / "payload_ran"
+    path = tmp_path / "descriptors.npz"
+    path.write_bytes(pickle.dumps(_Payload(marker)))
+    with pytest.raises(ValueError, match=r"descriptors\.npz as a \.npz file: it does not start"):
+        load_descriptors(path, allow_pickle=True)
+    with pytest.raises(ValueError, match="does not start with the zip magic"):
+        load_ground_truth(path, 4, 5, allow_pickle=True)
+    assert not marker.exists()
+    # A real archive of object arrays still loads with the opt-in.
+    rows = np.empty(2, dtype=object)
+    rows[:] = [np.zeros(3), np.ones(3)]
+    np.savez(tmp_path / "rows.npz", rows=rows)
+    np.testing.assert_array_equal(
+        load_descriptors(tmp_path / "rows.npz", allow_pickle=True), [[0, 0, 0], [1, 1, 1]]
+    )
+
+
+# Issue 11, item 4: every Pillow mode a camera writes, multi-page files, decompression bombs.
+
+RAMP16 = (np.arange(24, dtype=np.uint32).reshape(4, 6) * 2849).astype(np.uint16)  # 0..65527
+
+
+def _scaled16(values):
+    """16-bit intensities on the 8-bit scale: round(v * 255 / 65535), one pixel at a time."""
+    return np.array([[round(int(v) * 255 / 65535) for v in row] for row in values], dtype=np.uint8)
+
+
+def _mode_image(mode):
+    """An image of ``mode`` and the uint8 pixels the loader must return for it."""
+    gray = np.arange(24, dtype=np.uint8).reshape(4, 6) * 10
+    if mode == "1":
+        bits = np.arange(24).reshape(4, 6) % 3 == 0
+        return Image.fromarray(bits), np.where(bits, 255, 0).astype(np.uint8)
+    if mode == "L":
+        return Image.fromarray(gray), gray
+    if mode == "I;16":
+        return Image.fromarray(RAMP16), _scaled16(RAMP16)
+    if mode == "I":
+        return Image.fromarray(RAMP16.astype(np.int32)), _scaled16(RAMP16)
+    if mode == "F":
+        values = np.linspace(0, 1, 24, dtype=np.float32).reshape(4, 6)
+        expected = np.array([[round(float(v) * 255) for v in row] for row in values])
+        return Image.fromarray(values), expected.astype(np.uint8)
+    colour = np.stack([gray, 255 - gray, np.full_like(gray, 7)], axis=-1)
+    if mode == "RGB":
+        return Image.fromarray(colour), colour
+    if mode == "RGBA":
+        alpha = np.full_like(gray, 100)[..., None]
+        return Image.fromarray(np.concatenate([colour, alpha], axis=-1)), colour
+    if mode == "P":
+        image = Image.fromarray(gray // 10).convert("P")
+        palette = [(i, 255 - i, i // 2) for i in range(256)]
+        image.putpalette([channel for entry in palette for channel in entry])
+        expected = np.array([[palette[v] for v in row] for row in gray // 10], dtype=np.uint8)
+        return image, expected
+    if mode == "CMYK":
+        image = Image.new("CMYK", (6, 4), (10, 20, 30, 40))
+        # Pillow's rule: R = (255 - C) (255 - K) / 255, rounded.
+        pixel = [round((255 - value) * (255 - 40) / 255) for value in (10, 20, 30)]
+        return image, np.broadcast_to(np.array(pixel, np.uint8), (4, 6, 3))
+    raise AssertionError(mode)
+
+
+@pytest.mark.parametrize(
+    "mode, extension",
+    [
+        ("1", ".png"),
+        ("L", ".png"),
+        ("I;16", ".png"),
+        ("I;16", ".tif"),
+        ("I", ".tif"),
+        ("F", ".tif"),
+        ("RGB", ".png"),
+        ("RGBA", ".png"),
+        ("P", ".png"),
+        ("CMYK", ".tif"),
+        ("CMYK", ".jpg"),
+    ],
+)
+def test_issue11_every_camera_mode_loads_at_full_range(tmp_path, mode, extension):
+    image, expected = _mode_image(mode)
+    image.save(tmp_path / f"0{extension}")
+    with Image.open(tmp_path / f"0{extension}") as saved:
+        assert saved.mode == mode
+    loaded = load_image_folder(tmp_path)
+    assert loaded.dtype == np.uint8 and loaded.shape == (1, *expected.shape)
+    if extension == ".jpg":  # lossy
+        assert np.abs(loaded[0].astype(int) - expected).max() <= 3
+    else:
+        np.testing.assert_array_equal(loaded[0], expected)
+
+
+def test_issue11_sixteen_bit_gray_is_scaled_not_clipped(tmp_path):
+    Image.fromarray(RAMP16).save(tmp_path / "0.png")
+    _save(tmp_path, "1.png", np.zeros((4, 6, 3), dtype=np.uint8))  # mixed: all RGB
+    loaded = load_image_folder(tmp_path)
+    assert loaded.shape == (2, 4, 6, 3)
+    assert loaded[0].max() == 255 and len(np.unique(loaded[0])) == 24
+    np.testing.assert_array_equal(loaded[0, ..., 1], _scaled16(RAMP16))
+
+
+@pytest.mark.parametrize(
+    "mode, values, message",
+    [
+        ("I", np.full((4, 6), 70000, dtype=np.int32), r"16-bit intensities in \[0, 65535\]"),
+        ("I", np.full((4, 6), -1, dtype=np.int32), r"16-bit .*, got values from -1 to -1"),
+        ("F", np.full((4, 6), 2.5, dtype=np.float32), r"floats in \[0, 1\], got values from"),
+        ("F", np.full((4, 6), np.nan, dtype=np.float32), r"floats in \[0, 1\], got NaN or inf"),
+    ],
+)
+def test_issue11_high_depth_values_outside_their_range_are_refused(tmp_path, mode, values, message):
+    Image.fromarray(values).save(tmp_path / "0.tif")
+    with pytest.raises(ValueError, match=f"0.tif of mode {mode} must hold {message}"):
+        load_image_folder(tmp_path)
+
+
+def test_issue11_multi_page_files_are_refused(tmp_path):
+    pages = [Image.fromarray(np.full((4, 6), value, dtype=np.uint8)) for value in (1, 2, 3)]
+    pages[0].save(tmp_path / "0.tif", save_all=True, append_images=pages[1:])
+    with pytest.raises(ValueError, match=r"0.tif holds 3 pages or frames .* one image per file"):
+        load_image_folder(tmp_path)
+
+
+@pytest.mark.parametrize("limit", [20, 10])  # warns (25 > 20), errs (25 > 2 * 10) in Pillow
+def test_issue11_decompression_bombs_are_refused(tmp_path, monkeypatch, limit):
+    _save(tmp_path, "bomb.png", np.zeros((5, 5), dtype=np.uint8))
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", limit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # not only a warning: an error
+        with pytest.raises(ValueError, match=r"refusing image .*bomb.png: .*decompression bomb"):
+            load_image_folder(tmp_path)
+
+
+# Issue 11, item 10: tables, GPS values, MATLAB vectors, extensions, order, HDF5 links.
+
+
+def test_issue11_tab_separated_tables_load(oracle, tmp_path):
+    (tmp_path / "pairs.txt").write_text(
+        "query\treference\n" + "".join(f"{q}\t{r}\n" for q, r in PAIRS)
+    )
+    np.testing.assert_array_equal(
+        load_ground_truth(tmp_path / "pairs.txt", 4, 5).toarray(),
+        oracle.dense_ground_truth(PAIRS, 4, 5),
+    )
+    (tmp_path / "xy.txt").write_text("x\ty\n1.5\t2\n3 \t 4\n")
+    np.testing.assert_array_equal(load_positions(tmp_path / "xy.txt"), [[1.5, 2], [3, 4]])
+
+
+@pytest.mark.parametrize(
+    "rows, message",
+    [
+        ("95,10\n", r"latitude must be in degrees in \[-90, 90\], got 95 in data row 1"),
+        ("59,400\n", r"longitude must be in degrees in \[-180, 360\], got 400 in data row 1"),
+        ("nan,10\n", "latitude must be finite: row 1 holds NaN or inf"),
+        ("59,inf\n", "longitude must be finite: row 1 holds NaN or inf"),
+    ],
+)
+def test_issue11_impossible_gps_values_name_the_file(tmp_path, rows, message):
+    (tmp_path / "gps.csv").write_text("lat,lon\n59,10\n" + rows)
+    with pytest.raises(ValueError, match=f"gps.csv: {message}"):
+        load_positions(tmp_path / "gps.csv")
+
+
+def test_issue11_nan_positions_name_the_file(tmp_path):
+    (tmp_path / "xy.csv").write_text("x,y\n1,2\n3,nan\n")
+    with pytest.raises(ValueError, match=r"xy\.csv: positions must be finite: row 1 holds NaN"):
+        load_positions(tmp_path / "xy.csv")
+    with pytest.raises(ValueError, match=r"xy\.csv: positions must be finite"):
+        ground_truth_from_position_files(tmp_path / "xy.csv", tmp_path / "xy.csv", radius=1.0)
+
+
+@pytest.mark.parametrize(
+    "columns, error, message",
+    [
+        ((1.7, 0), TypeError, "columns must be an integer, got 1.7"),
+        ((True, 0), TypeError, "columns must be an integer, got True"),
+        ((-1, 0), ValueError, "columns must be >= 0"),
+        ("xy", ValueError, r"columns must be a pair \(x column, y column\)"),
+        ((0,), ValueError, "columns must be a pair"),
+    ],
+)
+def test_issue11_position_columns_are_checked(tmp_path, columns, error, message):
+    (tmp_path / "named.csv").write_text("t,px,py\n0,1,2\n")
+    with pytest.raises(error, match=message):
+        load_positions(tmp_path / "named.csv", columns=columns)
+
+
+@pytest.mark.parametrize("vector", [np.arange(5.0), np.arange(5.0)[:, None]])
+def test_issue11_a_matlab_vector_is_not_one_frame(tmp_path, vector):
+    scipy.io.savemat(tmp_path / "v5.mat", {"d": vector})
+    _write_matlab_v73(tmp_path / "v73.mat", {"d": np.atleast_2d(vector)})
+    for name in ("v5.mat", "v73.mat"):
+        with pytest.raises(ValueError, match=f"{name}: .* got a MATLAB vector of shape"):
+            load_descriptors(tmp_path / name)
+
+
+def test_issue11_a_single_extension_string_is_one_extension(tmp_path):
+    _save(tmp_path, "0.png", np.zeros((4, 6), dtype=np.uint8))
+    _save(tmp_path, "1.bmp", np.zeros((4, 6), dtype=np.uint8))
+    (tmp_path / "p").write_bytes(b"not an image")  # its suffix '' is no extension either
+    assert load_image_folder(tmp_path, extensions=".png").shape == (1, 4, 6)
+    assert load_image_folder(tmp_path, extensions="png").shape == (1, 4, 6)
+    assert load_image_folder(tmp_path, extensions=["PNG", ".bmp"]).shape == (2, 4, 6)
+    with pytest.raises(TypeError, match="extensions must be a string or"):
+        load_image_folder(tmp_path, extensions=[1])
+
+
+def test_issue11_equal_natural_keys_sort_by_name_whatever_the_listing(tmp_path, monkeypatch):
+    names = ["1.png", "01.png", "a.png", "A.png", "001.png", "2.png"]
+    for value, name in enumerate(names):
+        _save(tmp_path, name, np.full((4, 6), value, dtype=np.uint8))
+    expected = ["001.png", "01.png", "1.png", "2.png", "A.png", "a.png"]
+    listing = sorted(tmp_path.iterdir())
+    orders = []
+    for order in (listing, listing[::-1]):
+        monkeypatch.setattr(type(tmp_path), "iterdir", lambda self, order=order: iter(order))
+        orders.append(load_image_folder(tmp_path)[:, 0, 0].tolist())
+    assert orders[0] == orders[1] == [names.index(name) for name in expected]
+
+
+def test_issue11_hdf5_external_links_are_followed(tmp_path, matrix):
+    with h5py.File(tmp_path / "data.h5", "w") as handle:
+        handle["group/descriptors"] = matrix
+    with h5py.File(tmp_path / "links.h5", "w") as handle:
+        handle["query"] = h5py.ExternalLink("data.h5", "/group/descriptors")
+        handle["alias"] = h5py.SoftLink("/query")
+    for mmap in (True, False):
+        loaded = load_descriptors(tmp_path / "links.h5", mmap=mmap)
+        np.testing.assert_array_equal(loaded, matrix)
+    (tmp_path / "data.h5").unlink()
+    with pytest.raises(
+        ValueError,
+        match=r"links.h5: 'query' is an external link to "
+        r"'/group/descriptors' in data.h5, which cannot be opened",
+    ):
+        load_descriptors(tmp_path / "links.h5")
+
+
+def test_issue11_pickled_per_query_lists_of_equal_length_are_not_ambiguous(oracle, tmp_path):
+    lists = np.empty(4, dtype=object)
+    lists[:] = [[0, 1], [1, 2], [2, 3], [3, 4]]  # two references each: pairs-like, but 1-D
+    np.save(tmp_path / "lists.npy", lists, allow_pickle=True)
+    expected = oracle.dense_ground_truth(
+        [(q, r) for q, refs in enumerate(lists) for r in refs], 4, 5
+    )
+    gt = load_ground_truth(tmp_path / "lists.npy", 4, 5, allow_pickle=True)
+    np.testing.assert_array_equal(gt.toarray(), expected)

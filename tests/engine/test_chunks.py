@@ -136,3 +136,27 @@ def test_reference_windows_bad_input():
         chunks.reference_windows(np.zeros(20))
     with pytest.raises(TypeError, match="real numbers"):
         chunks.reference_windows(np.zeros((20, 2), dtype=complex))
+
+
+# Issue 11: Chunks built by hand are checked at construction, not deep inside the sweep.
+
+
+@pytest.mark.parametrize(
+    "arguments, error, message",
+    [
+        (([0], [0], 0, 1, 5, 5), ValueError, "query_size must be >= 1, got 0"),
+        (([0], [0], 1, 0, 5, 5), ValueError, "reference_size must be >= 1, got 0"),
+        (([0], [0], 1, 1, 0, 5), ValueError, "n_query must be >= 1"),
+        (([0], [0], True, 1, 5, 5), TypeError, "query_size must be an integer"),
+        (([0], [0], 1.0, 1, 5, 5), TypeError, "query_size must be an integer"),
+        (([0.5], [0], 1, 1, 5, 5), TypeError, "query_start must be a 1-D array of integer"),
+        (([[0]], [0], 1, 1, 5, 5), TypeError, "query_start must be a 1-D array"),
+        (([4], [0], 2, 1, 5, 5), ValueError, "query_start must place every window inside"),
+        (([0], [-1], 1, 1, 5, 5), ValueError, "reference_start must place every window"),
+        (([0, 1], [0], 1, 1, 5, 5), ValueError, "one entry per chunk, got 2 and 1"),
+    ],
+)
+def test_issue11_chunks_are_checked_at_construction(arguments, error, message):
+    query_start, reference_start, *sizes = arguments
+    with pytest.raises(error, match=message):
+        Chunks(np.array(query_start), np.array(reference_start), *sizes)

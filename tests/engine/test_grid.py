@@ -157,3 +157,39 @@ def test_curve_at_numbers():
         50.0,
         50.0,
     ]
+
+
+# Issue 11: named errors for odd raw lengths and grids; plain numbers in messages.
+
+
+@pytest.mark.parametrize(
+    "raw, error, message",
+    [
+        (["a"], TypeError, "raw_lengths must hold numbers"),
+        ([[1.0, 2.0], [3.0]], ValueError, "raw_lengths must be a 1-D array of numbers"),
+        ([None], TypeError, "raw_lengths must hold numbers"),
+        ([np.nan], ValueError, "raw_lengths must be finite"),
+    ],
+)
+def test_issue11_snap_to_grid_names_raw_lengths(raw, error, message):
+    with pytest.raises(error, match=message):
+        snap_to_grid(raw, [1, 3])
+
+
+@pytest.mark.parametrize(
+    "lengths, error, message",
+    [
+        ([[1], [1, 2]], ValueError, r"lengths must be a non-empty 1-D sequence of integers"),
+        ([np.float64(1.5), np.float64(2.0)], TypeError, r"must hold integers, got \[1.5, 2.0\]"),
+    ],
+)
+def test_issue11_bad_grids_are_named_with_plain_numbers(lengths, error, message):
+    with pytest.raises(error, match=message) as info:
+        snap_to_grid([1.0], lengths)
+    assert "np.float64" not in str(info.value)
+
+
+def test_issue11_recall_table_messages_print_plain_lengths():
+    with pytest.raises(ValueError, match=r"the lengths \[1, 3, 5, 7\], got shape") as info:
+        required_lengths(np.zeros((2, 3)), np.array([1, 3, 5, 7]), target_recall=0.5)
+    assert "np.int64" not in str(info.value)

@@ -1,3 +1,6 @@
+import time
+import warnings
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -23,6 +26,16 @@ def ground_truth_sets(draw):
     return sets, n_reference
 
 
+def ambiguous(lists, n_reference):
+    """The documented rule: equal-length ordered entries of 2 numbers, or of n_reference 0/1s."""
+    widths = {len(refs) for refs in lists}
+    if len(widths) != 1:
+        return False
+    width = widths.pop()
+    return width == 2 or (width == n_reference and all(set(refs) <= {0, 1} for refs in lists))
+
+
+@pytest.mark.filterwarnings("ignore:ground_truth names a correct reference:UserWarning")
 @given(ground_truth_sets())
 def test_every_form_gives_the_same_matrix(oracle, case):
     sets, n_reference = case
@@ -33,16 +46,28 @@ def test_every_form_gives_the_same_matrix(oracle, case):
     rows = np.empty((n_query, 2), dtype=object)
     for q, refs in enumerate(sets):
         rows[q, 0], rows[q, 1] = q, sorted(refs)
+    per_query = np.empty(n_query, dtype=object)
+    per_query[:] = [sorted(refs) for refs in sets]
     forms = [
         expected,
         sp.csr_matrix(expected),
         sp.coo_array(expected.astype(np.float64)),
-        [sorted(refs) for refs in sets],
         [set(refs) for refs in sets],
-        [np.array(sorted(refs), dtype=np.int32) for refs in sets],
+        per_query,
         pairs,
         rows[::-1],  # the object form is keyed by its query column, not its row order
     ]
+    ordered = [
+        [sorted(refs) for refs in sets],
+        [tuple(sorted(refs)) for refs in sets],
+        [np.array(sorted(refs), dtype=np.int32) for refs in sets],
+    ]
+    if ambiguous(ordered[0], n_reference):
+        for form in ordered:
+            with pytest.raises(ValueError, match="ground_truth is ambiguous"):
+                as_ground_truth(form, n_query, n_reference)
+    else:
+        forms += ordered
     for form in forms:
         matrix = as_ground_truth(form, n_query, n_reference)
         check_csr(matrix, (n_query, n_reference))
@@ -96,6 +121,7 @@ def test_bad_sizes():
         as_ground_truth([[0]], 1, 2.0)
 
 
+@pytest.mark.filterwarnings("ignore:tolerance=.* reaches past both traverses:UserWarning")
 @given(st.integers(1, 40), st.integers(1, 40), st.integers(0, 6))
 def test_tolerance_matches_definition(oracle, n_query, n_reference, tolerance):
     matrix = ground_truth_from_tolerance(n_query, n_reference, tolerance=tolerance)
@@ -150,3 +176,121 @@ def test_positions_utm_scale():
 def test_bad_positions(query_xy, reference_xy, radius, error, message):
     with pytest.raises(error, match=message):
         ground_truth_from_positions(query_xy, reference_xy, radius=radius)
+
+
+# Issue 11: ambiguous lists, raw errors, unbounded tolerance, queries without a match.
+
+
+@pytest.mark.parametrize(
+    "form, n_reference, other",
+    [
+        (np.eye(4, dtype=int).tolist(), 4, "the 0/1 rows of a matrix"),
+        ([[0, 1], [1, 2], [2, 3], [3, 0]], 4, r"\(query, reference\) pairs"),
+        ([(0, 1), (1, 2), (2, 3), (3, 0)], 4, r"\(query, reference\) pairs"),
+        ([np.array([0, 0, 1])] * 4, 3, "the 0/1 rows of a matrix"),
+        ([[0], [0], [0], [0]], 1, "the 0/1 rows of a matrix"),
+    ],
+)
+def test_issue11_ambiguous_lists_are_refused_naming_the_explicit_forms(form, n_reference, other):
+    with pytest.raises(ValueError, match=f"ambiguous: .* also as {other}") as info:
+        as_ground_truth(form, 4, n_reference)
+    for alternative in ("pairs as an integer array", "a boolean matrix", "per-query lists"):
+        assert alternative in str(info.value)
+
+
+def test_issue11_the_explicit_forms_of_an_ambiguous_list_are_read_as_they_say(oracle):
+    rows = np.eye(4, dtype=int).tolist()
+    np.testing.assert_array_equal(
+        as_ground_truth(np.asarray(rows, dtype=bool), 4, 4).toarray(), np.eye(4, dtype=bool)
+    )
+    pairs = [[0, 1], [1, 2], [2, 3], [3, 0]]
+    np.testing.assert_array_equal(
+        as_ground_truth(np.asarray(pairs), 4, 4).toarray(),
+        oracle.dense_ground_truth(pairs, 4, 4),
+    )
+    sets = as_ground_truth([set(refs) for refs in pairs], 4, 4).toarray()
+    np.testing.assert_array_equal(
+        sets,
+        oracle.dense_ground_truth([(q, r) for q, refs in enumerate(pairs) for r in refs], 4, 4),
+    )
+    per_query = np.empty(4, dtype=object)
+    per_query[:] = pairs
+    np.testing.assert_array_equal(as_ground_truth(per_query, 4, 4).toarray(), sets)
+
+
+def test_issue11_unambiguous_lists_still_work(oracle):
+    # Ragged per-query lists of ints (DESIGN section 2), scalars and empty entries.
+    lists = [[0, 1, 2], [1], [], 3, range(2, 4)]
+    expected = oracle.dense_ground_truth(
+        [(0, 0), (0, 1), (0, 2), (1, 1), (3, 3), (4, 2), (4, 3)], 5, 4
+    )
+    np.testing.assert_array_equal(as_ground_truth(lists, 5, 4).toarray(), expected)
+    # Equal lengths, but 3 values per query with a 2 in them: neither pairs nor 0/1 rows.
+    assert as_ground_truth([[0, 1, 2]] * 3, 3, 3).nnz == 9
+
+
+@pytest.mark.parametrize(
+    "form, error, message",
+    [
+        ([[True], [False], [True]], TypeError, "holds the boolean True, not a reference index"),
+        ([True, 1, 2], TypeError, "is the boolean True"),
+        ([np.array([True]), [1], [2]], TypeError, "holds booleans"),
+        ([[0], None, [1]], TypeError, "entry 1 .* is None; give an empty list"),
+        ([[0, [1, 2]], [1], [2]], ValueError, "entry 0 .* must be a flat list"),
+        ([[0], "ab", [1]], TypeError, "entry 1 .* must be an integer or an iterable"),
+        ([[0], [1.5], [1]], TypeError, "must be integer frame indices"),
+        ([[0], [np.inf], [1]], TypeError, "must be integer frame indices"),
+        ([[0], [object()], [1]], TypeError, "must be integer frame indices"),
+        (np.array([[0.0, np.inf]]), TypeError, "reference indices must be integer frame"),
+        (np.array([["a", "b"]]), TypeError, "must hold integer indices or booleans"),
+        (np.empty((3, 3), dtype=object), ValueError, "an object ground_truth array must be"),
+    ],
+)
+def test_issue11_ragged_none_and_boolean_entries_raise_named_errors(form, error, message):
+    with pytest.raises(error, match=message):
+        as_ground_truth(form, 3, 3)
+
+
+def test_issue11_vpr_bench_rows_with_bad_entries_raise_named_errors():
+    rows = np.empty((2, 2), dtype=object)
+    rows[0], rows[1] = [0, [1]], [None, [0]]
+    with pytest.raises(TypeError, match="row 1 must start with a query index, got None"):
+        as_ground_truth(rows, 2, 2)
+    rows[1] = [1, [[0, 1], [1]]]
+    with pytest.raises(ValueError, match="must be a flat list of reference indices"):
+        as_ground_truth(rows, 2, 2)
+
+
+def test_issue11_ground_truth_naming_few_queries_warns():
+    with pytest.warns(UserWarning, match="only 1 of 40 queries: most queries have none"):
+        as_ground_truth(np.array([[0, 3]]), 40, 40)
+    rows = np.empty((1, 2), dtype=object)
+    rows[0] = [0, [1, 2]]
+    with pytest.warns(UserWarning, match="only 1 of 40 queries"):
+        as_ground_truth(rows, 40, 40)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        as_ground_truth(np.c_[np.arange(20), np.arange(20)], 40, 40)  # half: no warning
+        ground_truth_from_tolerance(40)
+
+
+def test_issue11_a_huge_tolerance_is_cheap_and_warns(oracle):
+    with pytest.warns(UserWarning, match="tolerance=300000 reaches past both traverses"):
+        start = time.perf_counter()
+        matrix = ground_truth_from_tolerance(200, tolerance=300_000)
+        elapsed = time.perf_counter() - start
+    assert elapsed < 0.5  # 8 s and 3 GB before the fix
+    assert matrix.nnz == 200 * 200
+    with pytest.warns(UserWarning, match="reaches past both traverses"):
+        ragged = ground_truth_from_tolerance(7, 30, tolerance=30)
+    np.testing.assert_array_equal(ragged.toarray(), oracle.tolerance_band(7, 30, 30))
+
+
+@pytest.mark.parametrize(
+    "query_xy, reference_xy",
+    [(np.zeros((0, 2)), np.zeros((3, 2))), (np.zeros((3, 2)), np.zeros((0, 2)))],
+)
+def test_issue11_positions_without_rows_raise_a_named_error(query_xy, reference_xy):
+    name = "query_xy" if len(query_xy) == 0 else "reference_xy"
+    with pytest.raises(ValueError, match=f"{name} must hold at least one position"):
+        ground_truth_from_positions(query_xy, reference_xy, radius=1.0)

@@ -402,3 +402,98 @@ def test_per_query_options_are_checked(options, error, match):
         sequence_sweep(
             query, reference, ground_truth_from_tolerance(40), chunks, lengths=[1, 3], **options
         )
+
+
+# Issue 9: lengths longer than both traverses are refused before any work.
+
+
+@pytest.mark.parametrize("length", [81, 3_000_000, 2**40])
+def test_issue9_lengths_beyond_both_traverses_are_refused(length):
+    query, reference = noisy_route(40, 40, 4, seed=0)
+    chunks = make_chunks(40, size=10, step=10)
+    with pytest.raises(
+        ValueError, match=f"lengths must be at most n_query \\+ n_reference = 80.*got {length}"
+    ):
+        sequence_sweep(
+            query, reference, ground_truth_from_tolerance(40), chunks, lengths=[1, length]
+        )
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+def test_issue9_the_longest_accepted_length_still_matches_the_definition(oracle, alignment):
+    rng = np.random.default_rng(5)
+    similarity = rng.integers(0, 4, size=(12, 15)).astype(np.float64)
+    ground_truth = as_ground_truth(rng.random((12, 15)) < 0.3, 12, 15)
+    chunks = make_chunks(12, size=4, step=3, n_reference=15)
+    check_precomputed(oracle, similarity, ground_truth, chunks, [1, 24, 27], alignment)
+
+
+# Precision (issue 11, item 5): the sweep must not depend on the descriptors' scale.
+
+
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+@pytest.mark.parametrize("exponent", [66, -83, 120])
+def test_scaling_by_a_power_of_two_changes_nothing(metric, exponent):
+    # 2**66 ~ 7e19 (whose squares overflow float32), 2**-83 ~ 1e-25 (whose squares
+    # underflow); dividing by a power of two is exact, so the sweep must be bit-identical.
+    query, reference = noisy_route(200, 200, 16, seed=2, noise=1.0)
+    ground_truth = ground_truth_from_tolerance(200, tolerance=1)
+    chunks = make_chunks(200, size=30, step=10)
+    options = {"lengths": LENGTHS, "metric": metric, "per_query": True}
+    plain = sequence_sweep(query, reference, ground_truth, chunks, **options)
+    factor = np.float32(2.0**exponent) if exponent < 120 else 2.0**exponent
+    dtype = np.float32 if exponent < 120 else np.float64  # 2**120 * x overflows float32
+    scaled = sequence_sweep(
+        (query * factor).astype(dtype),
+        (reference * factor).astype(dtype),
+        ground_truth,
+        chunks,
+        **options,
+    )
+    np.testing.assert_array_equal(scaled.correct, plain.correct)
+    expected = plain.confidence * (factor if metric == "euclidean" else 1)
+    if dtype == np.float64 and metric == "euclidean":
+        return  # the distances themselves exceed float32: see the next test
+    np.testing.assert_array_equal(scaled.confidence, expected.astype(np.float32))
+
+
+def test_distances_beyond_float32_are_a_clear_error_and_values_a_finite_one():
+    query, reference = noisy_route(60, 60, 8, seed=1)
+    ground_truth = ground_truth_from_tolerance(60)
+    chunks = make_chunks(60, size=20, step=20)
+    huge = 2.0**900 * query.astype(np.float64), 2.0**900 * reference.astype(np.float64)
+    # Cosine similarities of float64 descriptors far beyond float32 are fine...
+    cosine = sequence_sweep(*huge, ground_truth, chunks, lengths=[1, 3])
+    plain = sequence_sweep(query, reference, ground_truth, chunks, lengths=[1, 3])
+    np.testing.assert_array_equal(cosine.recall, plain.recall)
+    # ... their distances cannot be float32 numbers: said so, not "NaN or inf".
+    with pytest.raises(ValueError, match="distances between the descriptors exceed the float32"):
+        sequence_sweep(*huge, ground_truth, chunks, lengths=[1, 3], metric="euclidean")
+    bad = query.astype(np.float64)
+    bad[7, 2] = np.inf
+    with pytest.raises(ValueError, match="query must be finite: row 7 holds NaN or inf"):
+        sequence_sweep(bad, reference, ground_truth, chunks, lengths=[1, 3])
+
+
+def test_a_large_common_offset_in_float64_keeps_euclidean_precision():
+    query, reference = noisy_route(150, 150, 12, seed=4, noise=0.8)
+    ground_truth = ground_truth_from_tolerance(150, tolerance=1)
+    chunks = make_chunks(150, size=30, step=10)
+    plain = sequence_sweep(query, reference, ground_truth, chunks, metric="euclidean")
+    offset = 1e8  # in float32 (ulp 8 at 1e8) the descriptors' detail would be gone
+    shifted = sequence_sweep(
+        query.astype(np.float64) + offset,
+        reference.astype(np.float64) + offset,
+        ground_truth,
+        chunks,
+        metric="euclidean",
+    )
+    np.testing.assert_allclose(shifted.recall, plain.recall, atol=1 / 30)
+    lost = sequence_sweep(
+        (query.astype(np.float64) + offset).astype(np.float32),
+        (reference.astype(np.float64) + offset).astype(np.float32),
+        ground_truth,
+        chunks,
+        metric="euclidean",
+    )
+    assert lost.recall.mean() < shifted.recall.mean() - 0.05  # what a float32 cast costs

@@ -292,3 +292,112 @@ def test_split_rows_cover_head_and_tail(n, fraction):
     train, valid = reg._split_rows(n)
     assert train.tolist() == list(range(n - n_valid))
     assert valid.tolist() == list(range(n - n_valid, n))
+
+
+def _member_seeds(random_state, n_networks):
+    # The documented draw: one (init, shuffle) pair per network, in order.
+    rng = np.random.RandomState(random_state)
+    return [tuple(int(s) for s in pair) for pair in rng.randint(2**31 - 1, size=(n_networks, 2))]
+
+
+def _fit_one_network(X, y, init_seed, shuffle_seed, **params):
+    """One network fitted as the single-network regressor always fitted it, by hand."""
+    reg = SeqLengthRegressor(**params)
+    train, valid = reg._split_rows(len(X))
+    mean, scale = y[train].mean(), y[train].std()
+    target = ((y - mean) / scale).astype(np.float32)[:, None]
+    net = reg._make_net(X.shape[1], (train, valid), init_seed, shuffle_seed)
+    net.fit(X.astype(np.float32), target)
+    return net, mean, scale
+
+
+def _raw_outputs(net, X):
+    with torch.no_grad():
+        return net.module_(torch.as_tensor(X, dtype=torch.float32))[:, 0].double().numpy()
+
+
+def test_one_network_is_the_single_network_regressor():
+    X, y = _data()
+    reg = SeqLengthRegressor(**SMALL, n_networks=1, random_state=3).fit(X, y)
+    assert reg.get_params()["n_networks"] == 1 == SeqLengthRegressor().n_networks
+    ((init_seed, shuffle_seed),) = _member_seeds(3, 1)
+    # The seeds a single network always drew: randint(int32 max, size=2).
+    assert [init_seed, shuffle_seed] == np.random.RandomState(3).randint(2**31 - 1, size=2).tolist()
+    net, mean, scale = _fit_one_network(X, y, init_seed, shuffle_seed, **SMALL)
+    want = mean + scale * net.predict(X.astype(np.float32)).reshape(-1).astype(np.float64)
+    np.testing.assert_array_equal(reg.predict(X), want)
+    assert reg.nets_ == [reg.net_]
+    assert reg.n_iter_ == len(net.history) == len(reg.net_.history)
+
+
+def test_ensemble_predicts_the_mean_of_its_networks():
+    X, y = _data()
+    reg = SeqLengthRegressor(**SMALL, n_networks=3, random_state=0).fit(X, y)
+    assert len(reg.nets_) == 3 and reg.net_ is reg.nets_[0]
+    outputs = []
+    for member, (init_seed, shuffle_seed) in zip(reg.nets_, _member_seeds(0, 3)):
+        net, mean, scale = _fit_one_network(X, y, init_seed, shuffle_seed, **SMALL)
+        # Each member is the network fitted alone with its seeds.
+        np.testing.assert_array_equal(_raw_outputs(member, X), _raw_outputs(net, X))
+        outputs.append(_raw_outputs(net, X))
+    assert not np.array_equal(outputs[0], outputs[1])
+    total = np.zeros(len(X))
+    for output in outputs:
+        total += output
+    want = mean + scale * total / 3
+    np.testing.assert_allclose(reg.predict(X), want, rtol=1e-12, atol=1e-9)
+    assert reg.n_iter_ == max(len(net.history) for net in reg.nets_)
+    # Its first network is the single network of the same random_state.
+    single = SeqLengthRegressor(**SMALL, random_state=0).fit(X, y)
+    np.testing.assert_array_equal(_raw_outputs(reg.nets_[0], X), _raw_outputs(single.net_, X))
+
+
+def test_ensemble_is_reproducible():
+    X, y = _data()
+    params = {**SMALL, "n_networks": 3}
+    torch.manual_seed(1)
+    first = SeqLengthRegressor(**params, random_state=5).fit(X, y).predict(X)
+    torch.manual_seed(2)
+    again = SeqLengthRegressor(**params, random_state=5).fit(X, y).predict(X)
+    np.testing.assert_array_equal(first, again)
+    other = SeqLengthRegressor(**params, random_state=6).fit(X, y).predict(X)
+    assert not np.array_equal(first, other)
+
+
+@pytest.mark.parametrize("n_networks", [0, -2, 2.5, "3", None])
+def test_bad_n_networks(n_networks):
+    X, y = _data()
+    match = r"'n_networks' parameter of SeqLengthRegressor must be an int in the range \[1, inf\)"
+    with pytest.raises(ValueError, match=match):
+        SeqLengthRegressor(**SMALL, n_networks=n_networks).fit(X, y)
+
+
+def test_ensemble_save_and_load(tmp_path):
+    pytest.importorskip("safetensors")
+    from skvprseq import SeqLengthModulator, load_modulator, paper_pipeline, save_modulator
+
+    rng = np.random.default_rng(0)
+    windows = rng.standard_normal((90, 12, 16)).astype(np.float32)
+    windows[:, :, :4] *= np.linspace(0.2, 3, 90)[:, None, None]
+    Y = np.sort(rng.random((90, 11)), axis=1)
+    model = paper_pipeline(
+        select__alpha=0.0,
+        regress__hidden_layer_sizes=(16, 8),
+        regress__max_epochs=10,
+        regress__n_networks=3,
+        regress__random_state=0,
+    )
+    modulator = SeqLengthModulator(model, target_recall=0.6).fit(windows, Y)
+    directory = save_modulator(modulator, tmp_path / "model")
+    weights = sorted(path.name for path in directory.glob("*.safetensors"))
+    assert weights == [f"modulator.estimator_.regress.nets_.{i}.safetensors" for i in range(3)]
+    loaded = load_modulator(directory)
+    regress = loaded.estimator_["regress"]
+    assert len(regress.nets_) == 3 and regress.net_ is regress.nets_[0]
+    assert regress.n_networks == 3
+    np.testing.assert_array_equal(
+        loaded.estimator_.predict(windows), modulator.estimator_.predict(windows)
+    )
+    np.testing.assert_array_equal(loaded.predict(windows), modulator.predict(windows))
+    for saved, restored in zip(modulator.estimator_["regress"].nets_, regress.nets_):
+        assert len(saved.history) == len(restored.history)

@@ -154,3 +154,45 @@ def test_an_existing_directory_is_not_overwritten_unless_asked(tmp_path):
         save_modulator(fixed, tmp_path / "saved")
     assert load_modulator(save_modulator(fixed, tmp_path / "saved", overwrite=True)).length_ == 1
     assert (folder / "notes.txt").read_text() == "mine"
+
+
+# Issue 11: saving onto a file names the file.
+
+
+def test_issue11_saving_onto_a_file_names_it(tmp_path):
+    fixed = FixedSeqLength(target_recall=0.5).fit([0, 0], np.full((2, 11), 0.6))
+    path = tmp_path / "model.json"
+    path.write_text("{}")
+    for overwrite in (False, True):
+        with pytest.raises(FileExistsError, match=f"{path} is a file: save_modulator writes a"):
+            save_modulator(fixed, path, overwrite=overwrite)
+    assert path.read_text() == "{}"
+
+
+def test_query_adaptive_length_and_its_calibration_dict_round_trip(tmp_path):
+    from skvprseq import OnlineLocalizer, QueryAdaptiveLength, load_localizer, save_localizer
+
+    rng = np.random.default_rng(2)
+    confidence = rng.random((6, 5, 11)).astype(np.float32)
+    adaptive = QueryAdaptiveLength(target_recall=0.5).fit(confidence, confidence > 0.4)
+    reference = np.ones((10, 3))
+    directory = save_localizer(OnlineLocalizer(reference, selector=adaptive), tmp_path / "qal")
+    manifest = json.loads((directory / "localizer.json").read_text())
+    assert manifest["estimator"]["class"] == "QueryAdaptiveLength"
+    assert set(manifest["estimator"]["mappings"]["calibration_"]) == set(adaptive.calibration_)
+    loaded = load_localizer(directory, reference).selector
+    assert loaded.threshold_ == adaptive.threshold_
+    for key, value in adaptive.calibration_.items():
+        assert type(loaded.calibration_[key]) is type(value)
+        np.testing.assert_array_equal(loaded.calibration_[key], value)
+    np.testing.assert_array_equal(loaded.predict(confidence), adaptive.predict(confidence))
+
+
+def test_manifests_without_mappings_still_load(tmp_path):
+    # Files written before fitted dicts were stored have no "mappings" entries.
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    manifest = json.loads((directory / "modulator.json").read_text())
+    del manifest["estimator"]["mappings"]
+    (directory / "modulator.json").write_text(json.dumps(manifest))
+    assert load_modulator(directory).length_ == 5

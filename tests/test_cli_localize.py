@@ -1,0 +1,289 @@
+"""The ``skvprseq localize`` command: round trips against the Python API on the real corridor
+and Nordland traverses, the position prior, and one-line errors."""
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from skvprseq import (
+    FixedSeqLength,
+    OnlineLocalizer,
+    PatchNormalizedThumbnail,
+    QueryAdaptiveLength,
+    aligned_windows,
+    ground_truth_from_tolerance,
+    make_chunks,
+    save_localizer,
+    save_modulator,
+    sequence_sweep,
+    windows_from_positions,
+)
+from skvprseq.cli import main
+from skvprseq.datasets import load_ground_truth, load_image_folder, make_traverse_pair
+
+
+def run(args, capsys):
+    status = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def read_matches(path):
+    with path.open(newline="") as file:
+        rows = list(csv.DictReader(file))
+    columns = {name: [row[name] for row in rows] for name in rows[0]}
+    return {
+        name: np.array(values, dtype=np.float32 if name in ("confidence", "score") else np.int64)
+        for name, values in columns.items()
+    }
+
+
+def assert_same_matches(matches, result, truth=None):
+    np.testing.assert_array_equal(matches["query"], np.arange(len(result)))
+    np.testing.assert_array_equal(matches["match"], result.reference)
+    np.testing.assert_array_equal(matches["length"], result.length)
+    # Written with 9 significant digits: float32 values read back exactly.
+    np.testing.assert_array_equal(matches["confidence"], result.confidence)
+    np.testing.assert_array_equal(matches["score"], result.score)
+    if truth is not None:
+        correct = np.asarray(truth[np.arange(len(result)), result.reference]).ravel()
+        np.testing.assert_array_equal(matches["correct"], correct.astype(np.int64))
+
+
+def describe(folder):
+    return PatchNormalizedThumbnail().fit_transform(load_image_folder(folder))
+
+
+@pytest.fixture(scope="module")
+def pair_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("pair")
+    pair = make_traverse_pair(n_frames=300, n_features=64, random_state=2)
+    np.save(folder / "query.npy", pair.query)
+    np.save(folder / "reference.npy", pair.reference)
+    return folder
+
+
+def test_corridor_images_round_trip(corridor, tmp_path, capsys):
+    out = tmp_path / "corridor"
+    args = [
+        "localize",
+        "--query-images",
+        corridor / "query",
+        "--reference-images",
+        corridor / "ref",
+        "--ground-truth",
+        corridor / "ground_truth_pairs.npy",
+        "--window",
+        25,
+        "--length",
+        5,
+        "--out",
+        out,
+        "--no-progress",
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    query, reference = describe(corridor / "query"), describe(corridor / "ref")
+    truth = load_ground_truth(corridor / "ground_truth_pairs.npy", 111, 111)
+    result = OnlineLocalizer(reference, length=5).localize(query, aligned_windows(111, size=25))
+    matches = read_matches(out / "matches.csv")
+    assert_same_matches(matches, result, truth)
+    summary = text.splitlines()[0]
+    recall = matches["correct"].mean()
+    assert summary.startswith(f"111 frames: Recall@1 {recall:.3f}, median length 5, ")
+    assert summary.endswith(" frames/s")
+    assert text.splitlines()[1] == f"wrote matches.csv to {out}/"
+    assert [p.name for p in out.iterdir()] == ["matches.csv"]
+
+
+@pytest.fixture(scope="module")
+def nordland(nordland_folder):
+    """Winter (query) and summer (reference) descriptors, and the first half's adaptive model."""
+    query, reference = describe(nordland_folder / "winter"), describe(nordland_folder / "summer")
+    truth = ground_truth_from_tolerance(len(query), tolerance=2)
+    chunks = make_chunks(len(query), size=75, step=75)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        alignment="trailing",
+        per_query=True,
+        progress=False,
+    )
+    calibration = slice(0, len(chunks) // 2)
+    adaptive = QueryAdaptiveLength(target_recall=0.7).fit(
+        sweep.confidence[calibration], sweep.correct[calibration]
+    )
+    return query, reference, truth, adaptive
+
+
+def test_nordland_with_a_saved_adaptive_localizer(nordland, nordland_folder, tmp_path, capsys):
+    query, reference, truth, adaptive = nordland
+    localizer = OnlineLocalizer(reference, selector=adaptive)
+    model = save_localizer(localizer, tmp_path / "model")
+    out = tmp_path / "nordland"
+    args = [
+        "localize",
+        "--model",
+        model,
+        "--query-images",
+        nordland_folder / "winter",
+        "--reference-images",
+        nordland_folder / "summer",
+        "--tolerance",
+        2,
+        "--window",
+        75,
+        "--out",
+        out,
+        "--no-progress",
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    result = localizer.localize(query, aligned_windows(len(query), size=75))
+    matches = read_matches(out / "matches.csv")
+    assert_same_matches(matches, result, truth)
+    assert len(np.unique(matches["length"])) > 1
+    assert f"median length {np.median(result.length):g}" in text
+    # Conflicting settings are refused rather than silently overridden.
+    status, _, err = run([*args[:-3], "--out", tmp_path / "again", "--metric", "euclidean"], capsys)
+    assert status == 1 and "--metric euclidean differs from the saved localizer's" in err
+
+
+def test_nordland_with_a_saved_modulator_and_a_fixed_length(
+    nordland, nordland_folder, tmp_path, capsys
+):
+    query, reference, truth, _ = nordland
+    model = save_modulator(FixedSeqLength(9).fit([0], np.ones((1, 11))), tmp_path / "fixed")
+    outputs = {}
+    for name, option in (("model", ["--model", model]), ("length", ["--length", 9])):
+        outputs[name] = tmp_path / name
+        args = [
+            "localize",
+            *option,
+            "--query-images",
+            nordland_folder / "winter",
+            "--reference-images",
+            nordland_folder / "summer",
+            "--tolerance",
+            2,
+            "--window",
+            75,
+            "--out",
+            outputs[name],
+            "--no-progress",
+        ]
+        status, _, err = run(args, capsys)
+        assert status == 0, err
+    result = OnlineLocalizer(reference, length=9).localize(
+        query, aligned_windows(len(query), size=75)
+    )
+    for folder in outputs.values():
+        assert_same_matches(read_matches(folder / "matches.csv"), result, truth)
+
+
+def test_position_prior_without_ground_truth(pair_files, tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    reference_xy = np.c_[np.arange(300.0), np.zeros(300)]
+    query_xy = reference_xy + rng.normal(scale=3.0, size=(300, 2))
+    for name, xy in (("query", query_xy), ("reference", reference_xy)):
+        np.savetxt(tmp_path / f"{name}.csv", xy, delimiter=",", header="x,y", comments="")
+    out = tmp_path / "positions"
+    args = [
+        "localize",
+        "--query",
+        pair_files / "query.npy",
+        "--reference",
+        pair_files / "reference.npy",
+        "--query-positions",
+        tmp_path / "query.csv",
+        "--reference-positions",
+        tmp_path / "reference.csv",
+        "--radius",
+        15,
+        "--length",
+        3,
+        "--metric",
+        "euclidean",
+        "--out",
+        out,
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    query, reference = np.load(pair_files / "query.npy"), np.load(pair_files / "reference.npy")
+    windows = windows_from_positions(query_xy, reference_xy, radius=15)
+    result = OnlineLocalizer(reference, length=3, metric="euclidean").localize(query, windows)
+    matches = read_matches(out / "matches.csv")
+    assert "correct" not in matches
+    assert_same_matches(matches, result)
+    assert "Recall@1 n/a (no ground truth)" in text
+
+
+def test_existing_output_is_never_overwritten(pair_files, tmp_path, capsys):
+    out = tmp_path / "taken"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    args = ["localize", "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--window", 20, "--length", 3, "--out", out]
+    status, _, err = run(args, capsys)
+    assert status == 1
+    assert err.count("\n") == 1 and "already exists and is not empty" in err
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (["--length", 3], "give one prior: --window M, or --query-positions"),
+        (["--length", 3, "--window", 20, "--radius", 2], "give one prior"),
+        (["--length", 3, "--radius", 2], "a position prior needs --query-positions"),
+        (["--window", 20], "give --model DIR (a saved localizer or modulator) or --length L"),
+        (["--window", 20, "--length", 3, "--model", "m"], "give --model DIR"),
+        (["--window", 20, "--model", "missing"], "is not a folder from save_localizer or"),
+        (["--window", 400, "--length", 3], "size=400 is larger than the reference traverse"),
+        (["--window", 20, "--length", 0], "length must be >= 1"),
+        (["--window", 20, "--length", 3, "--tolerance", 2, "--ground-truth", "g.npy"], "at most"),
+    ],
+)
+def test_errors_are_one_line(pair_files, tmp_path, capsys, options, message):
+    args = ["localize", "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", *options, "--out", tmp_path / "out"]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1, err
+    assert message in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_localize_needs_both_traverses(pair_files, tmp_path, capsys):
+    args = ["localize", "--query", pair_files / "query.npy", "--window", 20, "--length", 3]
+    status, _, err = run([*args, "--out", tmp_path / "out"], capsys)
+    assert status == 1 and "localize needs the query and reference traverses" in err
+
+
+def test_help_explains_the_window():
+    result = subprocess.run(
+        [sys.executable, "-m", "skvprseq.cli", "localize", "--help"],
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0
+    text = " ".join(result.stdout.split())
+    assert "a window of M reference frames centred on each query's index-aligned" in text
+    assert "trailing sequence" in text
+
+
+def test_a_failure_part_way_leaves_nothing_behind(pair_files, tmp_path, capsys):
+    query = np.load(pair_files / "query.npy")
+    query[280, 3] = np.nan  # after the first blocks were written
+    np.save(tmp_path / "bad.npy", query)
+    out = tmp_path / "out"
+    args = ["localize", "--query", tmp_path / "bad.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--window", 20, "--length", 3, "--out", out]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert "the query traverse must be finite: row 280 holds NaN or inf" in err
+    assert not out.exists()

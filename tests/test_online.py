@@ -1,0 +1,697 @@
+"""OnlineLocalizer against the offline sweep with trailing sequences and against plain loops
+over the definitions (DESIGN sections 3, 9 and 10); the priors; persistence."""
+
+import math
+
+import numpy as np
+import pytest
+from sklearn.base import BaseEstimator
+from sklearn.pipeline import Pipeline
+from sklearn.tree import DecisionTreeRegressor
+
+from skvprseq import (
+    AppearanceVariation,
+    FixedSeqLength,
+    LocalizationResult,
+    OnlineLocalizer,
+    OnlineMatch,
+    QueryAdaptiveLength,
+    SeqLengthModulator,
+    aligned_windows,
+    ground_truth_from_tolerance,
+    load_localizer,
+    load_modulator,
+    make_chunks,
+    save_localizer,
+    save_modulator,
+    sequence_sweep,
+    windows_from_positions,
+)
+
+# The oracles: the definitions as plain loops, in float64.
+
+
+def trailing_match(similarity, t, window, length, exclusion=2):
+    """Query ``t``'s match in ``window`` with a trailing sequence: (reference, confidence, score).
+
+    Candidate ``j`` scores the mean of ``S[t - k, j - k]`` over ``k = 0 .. length - 1`` with
+    both indices inside the traverses; the best candidate wins, ties to the smallest ``j``; its
+    confidence is its score minus the best score farther than ``exclusion`` from it.
+    """
+    start, stop = window
+    scores = []
+    for j in range(start, stop):
+        terms = [similarity[t - k, j - k] for k in range(length) if t - k >= 0 and j - k >= 0]
+        scores.append(sum(terms) / len(terms))
+    best = 0
+    for u, score in enumerate(scores):
+        if score > scores[best]:  # strict: ties keep the smallest
+            best = u
+    rivals = [score for u, score in enumerate(scores) if abs(u - best) > exclusion]
+    confidence = scores[best] - max(rivals) if rivals else math.inf
+    return start + best, confidence, scores[best]
+
+
+def oracle_run(similarity, windows, lengths, exclusion=2):
+    """``trailing_match`` for every query, with its own window and length."""
+    matches = [
+        trailing_match(similarity, t, tuple(windows[t]), int(lengths[t]), exclusion)
+        for t in range(len(windows))
+    ]
+    reference, confidence, score = (np.array(column) for column in zip(*matches))
+    return reference, confidence, score
+
+
+def walk(n_frames, n_features, seed=0, noise=1.0):
+    """A route whose descriptors drift smoothly, and a noisy second traverse of it."""
+    rng = np.random.default_rng(seed)
+    reference = np.cumsum(0.3 * rng.standard_normal((n_frames, n_features)), axis=0) + 2.0
+    query = reference + noise * rng.standard_normal(reference.shape)
+    return query.astype(np.float32), reference.astype(np.float32)
+
+
+def chunk_windows(chunks):
+    """The reference window of each query of non-overlapping chunks, in query order."""
+    starts = np.repeat(chunks.reference_start, chunks.query_size)
+    return np.c_[starts, starts + chunks.reference_size]
+
+
+def frame_similarity(oracle, metric, query, reference):
+    return (oracle.cosine if metric == "cosine" else oracle.euclidean)(query, reference)
+
+
+# Exactness against the offline sweep.
+
+
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+def test_matches_the_trailing_sweep_on_non_overlapping_chunks(metric, paper_lengths, oracle):
+    query, reference = walk(330, 24, seed=1)
+    truth = ground_truth_from_tolerance(330, tolerance=2)
+    # The first chunk starts the traverse: its first queries have a short history.
+    chunks = make_chunks(330, size=30, step=30)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=paper_lengths,
+        metric=metric,
+        alignment="trailing",
+        per_query=True,
+        exclusion=2,
+        progress=False,
+    )
+    windows = chunk_windows(chunks)
+    similarity = frame_similarity(oracle, metric, query, reference)
+    # The sweep's float32 |q|^2 + |r|^2 - 2 q.r loses a few more digits than the localizer's
+    # (centred on the newest query frame): compare it to the loops, not to each other, tightly.
+    tolerance = 1e-5 if metric == "cosine" else 1e-4
+    for column, length in enumerate(paper_lengths):
+        result = OnlineLocalizer(reference, length=int(length), metric=metric).localize(
+            query, windows
+        )
+        correct = truth[np.arange(330), result.reference].reshape(11, 30)
+        np.testing.assert_array_equal(correct, sweep.correct[:, :, column])
+        np.testing.assert_allclose(
+            result.confidence.reshape(11, 30),
+            sweep.confidence[:, :, column],
+            rtol=tolerance,
+            atol=tolerance,
+        )
+        assert np.all(result.length == length)
+        if length in (1, 5, 21):
+            best, confidence, score = oracle_run(similarity, windows, np.full(330, length))
+            np.testing.assert_array_equal(result.reference, best)
+            np.testing.assert_allclose(result.confidence, confidence, rtol=1e-5, atol=1e-5)
+            np.testing.assert_allclose(result.score, score, rtol=1e-5, atol=1e-5)
+
+
+def test_exact_ties_go_to_the_smallest_reference_bit_for_bit(paper_lengths, oracle):
+    # +-1 descriptors of 16 features: unit rows are +-1/4, so every cosine similarity, sum
+    # and mean is exact, whatever the summation order: the sweep and the localizer must agree
+    # to the last bit, confidences included.
+    rng = np.random.default_rng(2)
+    reference = rng.choice([-1.0, 1.0], size=(120, 16)).astype(np.float32)
+    reference[60:90] = reference[20:50]  # a stretch seen twice: its sequences tie exactly
+    query = reference.copy()
+    query[::7] = rng.choice([-1.0, 1.0], size=(18, 16))  # and a few frames that differ
+    chunks = make_chunks(120, size=120, step=1)  # one window, the whole traverse
+    windows = chunk_windows(chunks)
+    similarity = oracle.cosine(query, reference)
+    for length in paper_lengths[:6]:
+        best, confidence, _ = oracle_run(similarity, windows, np.full(120, length))
+        # The ground truth is the oracle's choice: correct means the same reference frame.
+        truth = np.zeros((120, 120), dtype=bool)
+        truth[np.arange(120), best] = True
+        sweep = sequence_sweep(
+            query,
+            reference,
+            truth,
+            chunks,
+            lengths=[length],
+            alignment="trailing",
+            per_query=True,
+            progress=False,
+        )
+        result = OnlineLocalizer(reference, length=int(length)).localize(query, windows)
+        assert sweep.correct.all()
+        np.testing.assert_array_equal(result.reference, best)
+        np.testing.assert_array_equal(result.confidence, sweep.confidence[0, :, 0])
+        np.testing.assert_allclose(result.confidence, confidence, rtol=1e-6)
+        # The repeated stretch really tied: its queries matched the first copy.
+        tied = [t for t in range(60 + length - 1, 90) if t % 7]
+        np.testing.assert_array_equal(result.reference[tied], np.array(tied) - 40)
+
+
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+def test_identical_references_tie_with_integer_descriptors(metric, paper_lengths, oracle):
+    # Integer descriptors with a repeated stretch; the queries repeat it exactly, so the two
+    # copies tie and the smallest index must win, online as offline.
+    rng = np.random.default_rng(3)
+    reference = rng.integers(0, 4, size=(100, 12)).astype(np.float32)
+    reference[55:80] = reference[10:35]
+    query = reference.copy()
+    chunks = make_chunks(100, size=100, step=1)  # one window holding both copies
+    windows = chunk_windows(chunks)
+    similarity = frame_similarity(oracle, metric, query, reference)
+    for length in (1, 3, 7):
+        best, _, _ = oracle_run(similarity, windows, np.full(100, length))
+        truth = np.zeros((100, 100), dtype=bool)
+        truth[np.arange(100), best] = True
+        sweep = sequence_sweep(
+            query,
+            reference,
+            truth,
+            chunks,
+            lengths=paper_lengths,
+            metric=metric,
+            alignment="trailing",
+            per_query=True,
+            progress=False,
+        )
+        result = OnlineLocalizer(reference, length=length, metric=metric).localize(query, windows)
+        np.testing.assert_array_equal(result.reference, best)
+        assert sweep.correct[0, :, list(paper_lengths).index(length)].all()
+        tied = np.arange(55 + length - 1, 80)
+        np.testing.assert_array_equal(result.reference[tied], tied - 45)
+
+
+def test_traverse_start_and_reference_start_drop_the_missing_terms(oracle):
+    query, reference = walk(60, 8, seed=4)
+    similarity = oracle.cosine(query, reference)
+    localizer = OnlineLocalizer(reference, length=21)
+    for t in range(40):
+        # Windows at the start of the reference: sequences reach before reference frame 0.
+        window = (0, 12) if t % 2 else (max(0, t - 5), t + 6)
+        match = localizer.step(query[t], window)
+        best, confidence, score = trailing_match(similarity, t, window, 21)
+        assert match.reference == best
+        assert match.score == pytest.approx(score, rel=1e-5, abs=1e-6)
+        assert match.confidence == pytest.approx(confidence, rel=1e-5, abs=1e-6)
+        assert localizer.n_seen == t + 1
+
+
+def test_windows_shorter_than_the_sequence_match_the_sweep(paper_lengths):
+    query, reference = walk(240, 16, seed=5)
+    truth = ground_truth_from_tolerance(240, tolerance=1)
+    chunks = make_chunks(240, size=3, step=3)  # windows of 3 frames, sequences up to 21
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=paper_lengths,
+        alignment="trailing",
+        per_query=True,
+        progress=False,
+    )
+    windows = chunk_windows(chunks)
+    for column, length in enumerate(paper_lengths):
+        result = OnlineLocalizer(reference, length=int(length)).localize(query, windows)
+        correct = truth[np.arange(240), result.reference].reshape(80, 3)
+        np.testing.assert_array_equal(correct, sweep.correct[:, :, column])
+        np.testing.assert_allclose(
+            result.confidence.reshape(80, 3), sweep.confidence[:, :, column], rtol=1e-5, atol=1e-6
+        )
+
+
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+def test_jumping_windows_of_any_size_match_the_loops(metric, oracle):
+    # Windows that jump and change size reuse what the history covers and compute the rest.
+    query, reference = walk(150, 10, seed=6)
+    rng = np.random.default_rng(7)
+    start = np.clip(np.arange(150) + rng.integers(-30, 30, size=150), 0, 140)
+    stop = np.minimum(start + rng.integers(1, 40, size=150), 150)
+    windows = np.c_[start, stop]
+    windows[50:70] = np.c_[np.arange(50, 70), np.arange(50, 70) + 20]  # a sliding stretch
+    similarity = frame_similarity(oracle, metric, query, reference)
+    for length in (4, 21):
+        result = OnlineLocalizer(reference, length=length, metric=metric).localize(query, windows)
+        best, confidence, score = oracle_run(similarity, windows, np.full(150, length))
+        np.testing.assert_array_equal(result.reference, best)
+        np.testing.assert_allclose(result.confidence, confidence, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(result.score, score, rtol=1e-5, atol=1e-5)
+    # Lengths that change from frame to frame, as a selector's do, share one history.
+    selector = SizeSelector(lengths=(1, 4, 9, 21)).fit()
+    localizer = OnlineLocalizer(reference, selector=selector, lengths=[1, 4, 9, 21], metric=metric)
+    lengths = np.array([1, 4, 9, 21])[(windows[:, 1] - windows[:, 0]) % 4]
+    result = localizer.localize(query, windows)
+    np.testing.assert_array_equal(result.length, lengths)
+    best, confidence, _ = oracle_run(similarity, windows, lengths)
+    np.testing.assert_array_equal(result.reference, best)
+    np.testing.assert_allclose(result.confidence, confidence, rtol=1e-5, atol=1e-5)
+
+
+def test_float64_and_memory_mapped_inputs_give_the_same_matches(tmp_path):
+    query, reference = walk(200, 16, seed=8)
+    windows = aligned_windows(200, size=30)
+    expected = OnlineLocalizer(reference, length=9).localize(query, windows)
+    np.save(tmp_path / "query.npy", query)
+    np.save(tmp_path / "reference.npy", reference)
+    mapped = np.load(tmp_path / "reference.npy", mmap_mode="r")
+    result = OnlineLocalizer(mapped, length=9).localize(
+        np.load(tmp_path / "query.npy", mmap_mode="r"), windows
+    )
+    np.testing.assert_array_equal(result.reference, expected.reference)
+    np.testing.assert_array_equal(result.confidence, expected.confidence)
+    as_float64 = OnlineLocalizer(reference.astype(np.float64), length=9)
+    np.testing.assert_array_equal(
+        as_float64.localize(query.astype(np.float64), windows).score, expected.score
+    )
+
+
+def test_step_reset_and_localize_agree():
+    query, reference = walk(120, 8, seed=9)
+    windows = aligned_windows(120, size=20)
+    localizer = OnlineLocalizer(reference, length=7)
+    whole = localizer.localize(query, windows)
+    assert localizer.n_seen == 120
+    again = localizer.localize(query, windows)  # reset=True: a new traverse
+    np.testing.assert_array_equal(again.reference, whole.reference)
+    localizer.reset()
+    steps = [localizer.step(query[t], windows[t]) for t in range(120)]
+    assert [match.reference for match in steps] == whole.reference.tolist()
+    assert steps[5] == whole[5]
+    # Block by block with reset=False continues the history.
+    localizer.localize(query[:50], windows[:50])
+    rest = localizer.localize(query[50:], windows[50:], reset=False)
+    np.testing.assert_array_equal(rest.score, whole.score[50:])
+    # One window for every query.
+    single = localizer.localize(query, np.array([10, 40]))
+    assert np.all((single.reference >= 10) & (single.reference < 40))
+
+
+# Selectors.
+
+
+def trailing_sweep_outcomes(query, reference, chunks, lengths):
+    truth = ground_truth_from_tolerance(len(query), tolerance=2)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=lengths,
+        alignment="trailing",
+        per_query=True,
+        progress=False,
+    )
+    return sweep, truth
+
+
+def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_lengths):
+    query, reference = walk(600, 20, seed=10, noise=1.6)
+    chunks = make_chunks(600, size=30, step=30)
+    sweep, truth = trailing_sweep_outcomes(query, reference, chunks, paper_lengths)
+    # A threshold in a gap between the calibration confidences: no confidence is within
+    # float32 noise of it, so every choice must be the same.
+    values = np.unique(sweep.confidence[np.isfinite(sweep.confidence)])
+    gaps = np.flatnonzero(np.diff(values) > 1e-4)
+    middle = gaps[np.argmin(np.abs(gaps - len(values) // 2))]
+    given = float(values[middle] + values[middle + 1]) / 2
+    fitted = QueryAdaptiveLength(target_recall=0.7).fit(sweep.confidence, sweep.correct)
+    for adaptive in (QueryAdaptiveLength(given).fit(sweep.confidence, sweep.correct), fitted):
+        expected = adaptive.predict(sweep.confidence)
+        result = OnlineLocalizer(reference, selector=adaptive).localize(
+            query, chunk_windows(chunks)
+        )
+        lengths = result.length.reshape(20, 30)
+        # The fitted threshold is a quantile of the confidences: a query whose confidence at
+        # some length lies within float32 noise of it may go either way, the others may not.
+        clear = (np.abs(sweep.confidence - adaptive.threshold_) > 2e-6).all(axis=-1)
+        assert clear.mean() > 0.97
+        np.testing.assert_array_equal(lengths[clear], expected[clear])
+        columns = np.searchsorted(paper_lengths, expected)
+        offline = np.take_along_axis(sweep.correct, columns[..., None], axis=-1)[..., 0]
+        correct = truth[np.arange(600), result.reference].reshape(20, 30)
+        np.testing.assert_array_equal(correct[clear], offline[clear])
+        assert 1 < len(np.unique(result.length))  # the choice really varies
+
+
+def test_query_adaptive_stops_at_the_longest_length():
+    query, reference = walk(80, 8, seed=11)
+    adaptive = QueryAdaptiveLength(1e30, lengths=[1, 2, 5]).fit(
+        np.zeros((1, 2, 3)), np.ones((1, 2, 3), dtype=bool)
+    )
+    result = OnlineLocalizer(reference, selector=adaptive, lengths=[1, 2, 5]).localize(
+        query, aligned_windows(80, size=10)
+    )
+    assert np.all(result.length == 5)
+    fixed = OnlineLocalizer(reference, length=5, lengths=[1, 2, 5]).localize(
+        query, aligned_windows(80, size=10)
+    )
+    np.testing.assert_array_equal(result.score, fixed.score)
+
+
+def test_modulator_path_equals_predict_on_the_windows(paper_lengths):
+    query, reference = walk(500, 12, seed=12, noise=1.4)
+    reference[200:300] *= np.linspace(0.5, 3, 12, dtype=np.float32)  # harder places
+    chunks = make_chunks(500, size=40, step=10)
+    sweep, _ = trailing_sweep_outcomes(query, reference, chunks, paper_lengths)
+    model = Pipeline(
+        [("variation", AppearanceVariation()), ("regress", DecisionTreeRegressor(random_state=0))]
+    )
+    modulator = SeqLengthModulator(model, target_recall=0.8).fit(
+        chunks.reference_windows(reference), sweep.recall
+    )
+    windows = aligned_windows(500, size=40)
+    expected = modulator.predict([reference[start:stop] for start, stop in windows])
+    assert len(np.unique(expected)) > 1
+    localizer = OnlineLocalizer(reference, selector=modulator)
+    result = localizer.localize(query, windows)
+    np.testing.assert_array_equal(result.length, expected)
+    # Each frame's match is the one of a fixed-length localizer at that frame's length.
+    for length in np.unique(expected):
+        fixed = OnlineLocalizer(reference, length=int(length)).localize(query, windows)
+        chosen = expected == length
+        np.testing.assert_array_equal(result.reference[chosen], fixed.reference[chosen])
+        np.testing.assert_array_equal(result.confidence[chosen], fixed.confidence[chosen])
+    # Frame by frame, through the per-window cache, the same.
+    localizer.reset()
+    steps = [localizer.step(query[t], windows[t]) for t in range(500)]
+    assert [match.length for match in steps] == expected.tolist()
+    assert [match.reference for match in steps] == result.reference.tolist()
+
+
+class SizeSelector(BaseEstimator):
+    """Predicts the grid length number ``window size % n_lengths``; records what it was given."""
+
+    def __init__(self, lengths=(1, 3, 5)):
+        self.lengths = lengths
+
+    def fit(self, X=None, y=None):
+        self.lengths_ = np.asarray(self.lengths)
+        self.calls_ = []
+        return self
+
+    def predict(self, X):
+        self.calls_.append([np.array(window) for window in X])
+        return np.array([self.lengths_[len(w) % len(self.lengths_)] for w in X])
+
+
+def test_the_modulator_sees_each_distinct_window_once():
+    _, reference = walk(50, 4, seed=13)
+    selector = SizeSelector().fit()
+    localizer = OnlineLocalizer(reference, selector=selector, lengths=[1, 3, 5])
+    assert localizer.step(reference[0], (10, 12)).length == 5
+    assert localizer.step(reference[1], (10, 12)).length == 5
+    localizer.reset()  # the cache depends on the reference only
+    assert localizer.step(reference[2], [10, 12]).length == 5
+    assert len(selector.calls_) == 1
+    np.testing.assert_array_equal(selector.calls_[0][0], reference[10:12])
+    windows = np.array([[0, 1], [10, 12], [0, 1], [5, 20]])
+    result = localizer.localize(reference[:4], windows)
+    assert result.length.tolist() == [3, 5, 3, 1]
+    assert [len(call) for call in selector.calls_] == [1, 2]  # (0, 1) and (5, 20), once
+
+
+def test_fixed_seq_length_as_a_selector():
+    query, reference = walk(90, 8, seed=14)
+    fixed = FixedSeqLength(7).fit([0, 0], np.full((2, 11), 0.5))
+    windows = aligned_windows(90, size=15)
+    result = OnlineLocalizer(reference, selector=fixed).localize(query, windows)
+    expected = OnlineLocalizer(reference, length=7).localize(query, windows)
+    assert np.all(result.length == 7)
+    np.testing.assert_array_equal(result.reference, expected.reference)
+
+
+def test_selector_predictions_off_the_grid_are_an_error():
+    _, reference = walk(30, 4, seed=15)
+
+    class OffGrid(SizeSelector):
+        def predict(self, X):
+            return np.full(len(X), 4)
+
+    localizer = OnlineLocalizer(reference, selector=OffGrid().fit(), lengths=[1, 3, 5])
+    with pytest.raises(ValueError, match=r"the selector's predicted lengths must be lengths of"):
+        localizer.step(reference[0], (0, 5))
+
+
+# Validation.
+
+
+@pytest.fixture(scope="module")
+def small():
+    _, reference = walk(40, 6, seed=16)
+    return reference
+
+
+@pytest.mark.parametrize(
+    "descriptor, window, error, message",
+    [
+        (np.full(6, np.nan), (0, 5), ValueError, "descriptor must be finite"),
+        (np.r_[np.ones(5), np.inf], (0, 5), ValueError, "descriptor must be finite"),
+        (np.ones(5), (0, 5), ValueError, r"descriptor must be one query frame of 6 features"),
+        (np.ones((2, 6)), (0, 5), ValueError, r"descriptor must be one query frame"),
+        (np.array(["a"] * 6), (0, 5), TypeError, "descriptor must hold real numbers"),
+        (np.ones(6), (5, 5), ValueError, r"window must be a non-empty range .* got \(5, 5\)"),
+        (np.ones(6), (30, 41), ValueError, r"0 <= start < stop <= 40, got \(30, 41\)"),
+        (np.ones(6), (-1, 3), ValueError, "window must be a non-empty range"),
+        (np.ones(6), (0.0, 3), TypeError, "window must be a pair .* of integers"),
+        (np.ones(6), (True, 3), TypeError, "window must be a pair .* of integers"),
+        (np.ones(6), 7, TypeError, "window must be a pair"),
+        (np.ones(6), (1, 2, 3), TypeError, "window must be a pair"),
+    ],
+)
+def test_bad_steps_name_the_argument(small, descriptor, window, error, message):
+    localizer = OnlineLocalizer(small, length=3)
+    with pytest.raises(error, match=message):
+        localizer.step(descriptor, window)
+    assert localizer.n_seen == 0  # nothing was pushed
+
+
+@pytest.mark.parametrize(
+    "queries, windows, error, message",
+    [
+        (np.ones((3, 6)), np.ones((3, 2)), TypeError, "windows must be an integer array"),
+        (np.ones((3, 6)), np.array([[0, 5], [0, 5]]), ValueError, r"shape \(n_queries, 2\)"),
+        (np.ones((3, 6)), np.array([[0, 5], [4, 2], [0, 5]]), ValueError, r"windows\[1\] = \(4"),
+        (np.ones((3, 6)), np.array([[0, 5], [0, 5], [38, 41]]), ValueError, r"windows\[2\]"),
+        (np.ones((3, 5)), np.array([0, 5]), ValueError, "queries have 5 features"),
+        (np.ones(6), np.array([0, 5]), ValueError, "queries must be a 2-D array"),
+        (np.r_[np.ones((2, 6)), np.full((1, 6), np.nan)], np.array([0, 5]), ValueError,
+         "queries must be finite: row 2"),
+    ],
+)  # fmt: skip
+def test_bad_traverses_name_the_argument(small, queries, windows, error, message):
+    with pytest.raises(error, match=message):
+        OnlineLocalizer(small, length=3).localize(queries, windows)
+
+
+def test_bad_settings_name_the_argument(small):
+    with pytest.raises(ValueError, match=r"give exactly one of length= .* and selector="):
+        OnlineLocalizer(small)
+    fixed = FixedSeqLength(3).fit([0], np.full((1, 11), 0.5))
+    with pytest.raises(ValueError, match="give exactly one of length="):
+        OnlineLocalizer(small, length=3, selector=fixed)
+    with pytest.raises(ValueError, match="metric must be one of"):
+        OnlineLocalizer(small, length=3, metric="manhattan")
+    with pytest.raises(ValueError, match="exclusion must be >= 0"):
+        OnlineLocalizer(small, length=3, exclusion=-1)
+    with pytest.raises(ValueError, match="length must be >= 1"):
+        OnlineLocalizer(small, length=0)
+    with pytest.raises(TypeError, match="length must be an integer"):
+        OnlineLocalizer(small, length=2.5)
+    with pytest.raises(ValueError, match="reference must be a 2-D array"):
+        OnlineLocalizer(small[0], length=3)
+    with pytest.raises(ValueError, match="reference must hold at least one frame"):
+        OnlineLocalizer(small[:0], length=3)
+    with pytest.raises(ValueError, match=r"lengths must be the grid the selector was fitted on"):
+        OnlineLocalizer(small, selector=fixed, lengths=[1, 3, 5])
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        OnlineLocalizer(small, selector=QueryAdaptiveLength())
+    with pytest.raises(TypeError, match="selector must be a fitted"):
+        OnlineLocalizer(small, selector="fast")
+
+
+def test_a_reference_frame_holding_nan_is_named_when_a_window_reaches_it(small):
+    reference = small.copy()
+    reference[25, 3] = np.nan
+    localizer = OnlineLocalizer(reference, length=3)
+    localizer.step(small[0], (0, 10))  # the bad frame is outside: fine
+    with pytest.raises(ValueError, match="reference must be finite: row 25"):
+        localizer.step(small[1], (20, 30))
+
+
+def test_results_are_frozen_and_read_only():
+    query, reference = walk(30, 4, seed=17)
+    result = OnlineLocalizer(reference, length=3).localize(query, aligned_windows(30, size=8))
+    assert isinstance(result, LocalizationResult) and len(result) == 30
+    assert result.reference.dtype == np.int64 and result.confidence.dtype == np.float32
+    with pytest.raises(ValueError, match="read-only"):
+        result.reference[0] = 1
+    match = result[3]
+    assert isinstance(match, OnlineMatch) and match.length == 3
+    with pytest.raises(AttributeError):
+        match.reference = 2
+    assert repr(result) == "LocalizationResult(n_queries=30, median_length=3)"
+    localizer = OnlineLocalizer(reference, length=3)
+    assert (
+        repr(localizer) == "OnlineLocalizer(n_reference=30, length=3, metric='cosine', exclusion=2)"
+    )
+    with pytest.raises(AttributeError):
+        localizer.length = 5
+
+
+# Priors.
+
+
+def oracle_position_windows(query_xy, reference_xy, radius):
+    """The consecutive run of references within ``radius`` around the nearest one, or None."""
+    windows = []
+    for q in query_xy:
+        distance = [math.dist(q, r) for r in reference_xy]
+        inside = [j for j, d in enumerate(distance) if d <= radius]
+        if not inside:
+            windows.append(None)
+            continue
+        lo = hi = min(inside, key=lambda j: (distance[j], j))
+        while lo > 0 and distance[lo - 1] <= radius:
+            lo -= 1
+        while hi + 1 < len(distance) and distance[hi + 1] <= radius:
+            hi += 1
+        windows.append((lo, hi + 1))
+    return windows
+
+
+def test_windows_from_positions_match_the_loops():
+    rng = np.random.default_rng(18)
+    # A route out along a curve and back: every place is passed twice.
+    s = np.r_[np.linspace(0, 100, 150), np.linspace(100, 0, 150)]
+    reference_xy = np.c_[s, 10 * np.sin(s / 15)] + rng.normal(scale=0.3, size=(300, 2))
+    query_xy = reference_xy[::2] + rng.normal(scale=2.0, size=(150, 2))  # noisy GPS
+    windows = windows_from_positions(query_xy, reference_xy, radius=8.0)
+    assert windows.dtype == np.int64 and windows.shape == (150, 2)
+    expected = oracle_position_windows(query_xy, reference_xy, 8.0)
+    assert windows.tolist() == [list(w) for w in expected]
+    # Each place was passed twice: the window is one pass, never both.
+    assert np.all(windows[:, 1] - windows[:, 0] < 40)
+    assert np.all(windows[:, 1] - windows[:, 0] >= 1)
+
+
+def test_a_query_with_no_reference_in_range():
+    reference_xy = np.c_[np.arange(20.0), np.zeros(20)]
+    query_xy = np.array([[3.0, 0.5], [8.0, 50.0], [9.0, 60.0]])
+    with pytest.raises(ValueError, match=r"within radius=2 of query frame 1 \(the nearest is 50"):
+        windows_from_positions(query_xy, reference_xy, radius=2.0)
+    windows = windows_from_positions(query_xy, reference_xy, radius=2.0, outside="nearest")
+    # Frames 1 and 2 get the window of their nearest reference frames, 8 and 9.
+    assert windows.tolist() == [[2, 5], [6, 11], [7, 12]]
+
+
+def test_windows_from_positions_checks_its_arguments():
+    xy = np.zeros((4, 2))
+    with pytest.raises(ValueError, match="radius must be in"):
+        windows_from_positions(xy, xy, radius=0.0)
+    with pytest.raises(ValueError, match="the same number of coordinates"):
+        windows_from_positions(xy, np.zeros((4, 3)), radius=1.0)
+    with pytest.raises(ValueError, match="query_xy must be finite"):
+        windows_from_positions(np.full((2, 2), np.nan), xy, radius=1.0)
+    with pytest.raises(ValueError, match="outside must be 'raise' or 'nearest'"):
+        windows_from_positions(xy, xy, radius=1.0, outside="skip")
+
+
+def test_aligned_windows_match_the_loops():
+    for n_query, n_reference, size, scale in [(50, 50, 11, 1.0), (40, 100, 20, 2.5), (9, 9, 9, 1)]:
+        expected = []
+        for i in range(n_query):
+            centre = min(math.floor(i * scale), n_reference - 1)
+            start = min(max(centre - size // 2, 0), n_reference - size)
+            expected.append([start, start + size])
+        got = aligned_windows(n_query, n_reference, size=size, ref_scale=scale)
+        assert got.tolist() == expected
+    with pytest.raises(ValueError, match="size=12 is larger than the reference traverse"):
+        aligned_windows(10, size=12)
+
+
+# Persistence.
+
+
+def test_save_and_load_a_fixed_length_localizer(tmp_path, small):
+    localizer = OnlineLocalizer(small, length=5, lengths=[1, 5, 9], metric="euclidean", exclusion=3)
+    directory = save_localizer(localizer, tmp_path / "fixed")
+    loaded = load_localizer(directory, small)
+    assert (loaded.length, loaded.lengths.tolist(), loaded.metric, loaded.exclusion) == (
+        5,
+        [1, 5, 9],
+        "euclidean",
+        3,
+    )
+    assert loaded.selector is None
+    with pytest.raises(
+        ValueError, match="reference has 4 features but the localizer was saved for 6"
+    ):
+        load_localizer(directory, small[:, :4])
+    with pytest.raises(FileExistsError, match="not an empty directory"):
+        save_localizer(localizer, directory)
+    with pytest.raises(FileNotFoundError, match="not a directory from save_localizer"):
+        load_localizer(
+            save_modulator(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "m"), small
+        )
+    with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
+        load_modulator(directory)
+    with pytest.raises(TypeError, match="localizer must be an OnlineLocalizer"):
+        save_localizer(FixedSeqLength(), tmp_path / "x")
+
+
+def test_save_and_load_a_query_adaptive_localizer(tmp_path, paper_lengths):
+    query, reference = walk(300, 12, seed=19, noise=1.5)
+    chunks = make_chunks(300, size=30, step=30)
+    sweep, _ = trailing_sweep_outcomes(query, reference, chunks, paper_lengths)
+    adaptive = QueryAdaptiveLength(target_recall=0.7).fit(sweep.confidence, sweep.correct)
+    localizer = OnlineLocalizer(reference, selector=adaptive, exclusion=2)
+    windows = chunk_windows(chunks)
+    loaded = load_localizer(save_localizer(localizer, tmp_path / "adaptive"), reference)
+    assert isinstance(loaded.selector, QueryAdaptiveLength)
+    assert loaded.selector.threshold_ == adaptive.threshold_
+    for key, value in adaptive.calibration_.items():
+        np.testing.assert_array_equal(loaded.selector.calibration_[key], value)
+    first, second = localizer.localize(query, windows), loaded.localize(query, windows)
+    np.testing.assert_array_equal(first.length, second.length)
+    np.testing.assert_array_equal(first.reference, second.reference)
+
+
+def test_save_and_load_a_paper_modulator_localizer(tmp_path):
+    pytest.importorskip("safetensors")
+    from skvprseq import paper_pipeline
+
+    query, reference = walk(400, 16, seed=20, noise=1.5)
+    chunks = make_chunks(400, size=30, step=10)
+    sweep, _ = trailing_sweep_outcomes(query, reference, chunks, list(range(1, 22, 2)))
+    model = paper_pipeline(
+        select__alpha=0.0,
+        regress__hidden_layer_sizes=(8,),
+        regress__max_epochs=5,
+        regress__random_state=0,
+    )
+    modulator = SeqLengthModulator(model, target_recall=0.8).fit(
+        chunks.reference_windows(reference), sweep.recall
+    )
+    localizer = OnlineLocalizer(reference, selector=modulator)
+    loaded = load_localizer(save_localizer(localizer, tmp_path / "paper"), reference)
+    windows = aligned_windows(400, size=30)
+    np.testing.assert_array_equal(
+        loaded.localize(query, windows).length, localizer.localize(query, windows).length
+    )
