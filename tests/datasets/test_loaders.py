@@ -447,7 +447,8 @@ def test_issue11_every_camera_mode_loads_at_full_range(tmp_path, mode, extension
     image, expected = _mode_image(mode)
     image.save(tmp_path / f"0{extension}")
     with Image.open(tmp_path / f"0{extension}") as saved:
-        assert saved.mode == mode
+        # Pillow before 10 reads a 16-bit PNG back as mode "I", which loads the same.
+        assert saved.mode == mode or (mode, extension, saved.mode) == ("I;16", ".png", "I")
     loaded = load_image_folder(tmp_path)
     assert loaded.dtype == np.uint8 and loaded.shape == (1, *expected.shape)
     if extension == ".jpg":  # lossy
