@@ -4,6 +4,7 @@ online localization of a traverse (localize)."""
 import argparse
 import csv
 import os
+import shutil
 import sys
 import time
 import warnings
@@ -374,15 +375,66 @@ def build_parser():
     return parser
 
 
-def _output_folder(out, command):
-    if out is None:
-        out = Path(f"skvprseq-{command}-{time.strftime('%Y%m%d-%H%M%S')}")
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise CommandError(
-            f"output folder {out} already exists and is not empty; choose another --out "
-            "(nothing is overwritten)"
-        )
-    return out
+class _Output:
+    """The output folder of a command: claimed at the start, kept only if the command succeeds.
+
+    Claiming creates the folder (``mkdir`` fails if another run made it first) or, for an
+    existing empty folder, a marker file in it, created exclusively: of two runs given the
+    same ``--out``, one stops at once, before any work. Creating the marker also shows the
+    folder is writable. If the command fails or is interrupted, everything written in the
+    folder goes (and the folder, if the command created it), so a run leaves a complete
+    result or nothing.
+    """
+
+    MARKER = ".skvprseq-running"
+
+    def __init__(self, out, command):
+        self.requested, self.command = out, command
+
+    def _claim(self, folder):
+        created = False
+        try:
+            folder.mkdir(parents=True)
+            created = True
+        except FileExistsError:
+            if not folder.is_dir() or any(folder.iterdir()):
+                return None
+        try:
+            os.close(os.open(folder / self.MARKER, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return None  # another run claimed it in the meantime
+        except OSError as error:
+            if created:
+                folder.rmdir()
+            raise CommandError(f"cannot write in the output folder {folder}: {error}") from None
+        self.created = created
+        return folder
+
+    def __enter__(self):
+        if self.requested is not None:
+            self.folder = self._claim(Path(self.requested))
+            if self.folder is None:
+                raise CommandError(
+                    f"output folder {self.requested} already exists and is not empty, or "
+                    "another run is writing it; choose another --out (nothing is overwritten)"
+                )
+            return self.folder
+        stamp = f"skvprseq-{self.command}-{time.strftime('%Y%m%d-%H%M%S')}"
+        for suffix in ("", *(f"-{n}" for n in range(2, 100))):
+            self.folder = self._claim(Path(stamp + suffix))
+            if self.folder is not None:
+                return self.folder
+        raise CommandError(f"could not create an output folder {stamp}-N; pass --out")
+
+    def __exit__(self, kind, error, traceback):
+        (self.folder / self.MARKER).unlink(missing_ok=True)
+        if kind is not None:
+            if self.created:
+                shutil.rmtree(self.folder, ignore_errors=True)
+            else:
+                for item in self.folder.iterdir():
+                    shutil.rmtree(item) if item.is_dir() else item.unlink()
+        return False
 
 
 def _descriptors(args, which):
@@ -564,7 +616,6 @@ def _figures(out, sweep, target_recall, report=None):
 
 
 def _write_report(out, report):
-    out.mkdir(parents=True, exist_ok=True)
     report.to_json(out / "report.json")
     (out / "report.md").write_text(report.to_markdown(), encoding="utf-8")
     _save_sweep(out, report.sweep)
@@ -587,7 +638,6 @@ def _run_demo(args):
             f"--frames {args.frames} is too few for windows of --chunk-size {args.chunk_size} "
             "frames: give more --frames (the default is 6000) or a smaller --chunk-size"
         )
-    out = _output_folder(args.out, "demo")
     pair = make_traverse_pair(
         n_frames=args.frames,
         n_features=args.features,
@@ -599,40 +649,40 @@ def _run_demo(args):
         f"synthetic pair: {args.frames} frames x {args.features} features, {args.difficulty} "
         f"conditions, seed {args.pair_seed}; target Recall@1 {target_recall:g}"
     )
-    report = _protocol(
-        args,
-        pair.query,
-        pair.reference,
-        pair.ground_truth,
-        target_recall=target_recall,
-        name=f"synthetic pair ({args.difficulty})",
-    )
-    return _write_report(out, report)
+    with _Output(args.out, "demo") as out:
+        report = _protocol(
+            args,
+            pair.query,
+            pair.reference,
+            pair.ground_truth,
+            target_recall=target_recall,
+            name=f"synthetic pair ({args.difficulty})",
+        )
+        return _write_report(out, report)
 
 
 def _run_evaluate(args):
-    out = _output_folder(args.out, "evaluate")
-    query, reference, similarity, n_query, n_reference = _traverses(args, need_reference=True)
-    ground_truth = _ground_truth(args, n_query, n_reference)
-    report = _protocol(
-        args,
-        query,
-        reference,
-        ground_truth,
-        target_recall=args.target_recall,
-        similarity=similarity,
-    )
-    return _write_report(out, report)
+    with _Output(args.out, "evaluate") as out:
+        query, reference, similarity, n_query, n_reference = _traverses(args, need_reference=True)
+        ground_truth = _ground_truth(args, n_query, n_reference)
+        report = _protocol(
+            args,
+            query,
+            reference,
+            ground_truth,
+            target_recall=args.target_recall,
+            similarity=similarity,
+        )
+        return _write_report(out, report)
 
 
 def _run_sweep(args):
-    out = _output_folder(args.out, "sweep")
-    query, reference, similarity, n_query, n_reference = _traverses(args, need_reference=False)
-    ground_truth = _ground_truth(args, n_query, n_reference)
-    sweep = _sweep(args, query, reference, similarity, ground_truth, n_query, n_reference)
-    out.mkdir(parents=True, exist_ok=True)
-    _save_sweep(out, sweep)
-    written = ["sweep.npz", *_figures(out, sweep, args.target_recall)]
+    with _Output(args.out, "sweep") as out:
+        query, reference, similarity, n_query, n_reference = _traverses(args, need_reference=False)
+        ground_truth = _ground_truth(args, n_query, n_reference)
+        sweep = _sweep(args, query, reference, similarity, ground_truth, n_query, n_reference)
+        _save_sweep(out, sweep)
+        written = ["sweep.npz", *_figures(out, sweep, args.target_recall)]
     print(f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames")
     header = "length  mean Recall@1  median"
     if args.target_recall is not None:
@@ -778,28 +828,20 @@ def _stream(args, localizer, query, windows, truth, out):
 
 
 def _run_localize(args):
-    out = _output_folder(args.out, "localize")
-    query, reference = _descriptors(args, "query"), _descriptors(args, "reference")
-    if query is None or reference is None:
-        raise CommandError(
-            "localize needs the query and reference traverses: --query/--reference files or "
-            "--query-images/--reference-images folders"
-        )
-    localizer = _localizer(args, reference)
-    windows = _prior_windows(args, len(query), len(reference))
-    truth = _optional_ground_truth(args, len(query), len(reference))
-    n_query = len(query)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    try:
+    # A traverse that fails part way (a frame holding NaN, an interruption) leaves nothing
+    # behind, so that the same --out can be given again.
+    with _Output(args.out, "localize") as out:
+        query, reference = _descriptors(args, "query"), _descriptors(args, "reference")
+        if query is None or reference is None:
+            raise CommandError(
+                "localize needs the query and reference traverses: --query/--reference files "
+                "or --query-images/--reference-images folders"
+            )
+        localizer = _localizer(args, reference)
+        windows = _prior_windows(args, len(query), len(reference))
+        truth = _optional_ground_truth(args, len(query), len(reference))
+        n_query = len(query)
         lengths, hits, elapsed = _stream(args, localizer, query, windows, truth, out)
-    except BaseException:
-        # A traverse that fails part way (a frame holding NaN, an interruption) leaves nothing
-        # behind, so that the same --out can be given again.
-        (out / "matches.csv").unlink(missing_ok=True)
-        if created:
-            out.rmdir()
-        raise
     recall = (
         f"Recall@1 {np.concatenate(hits).mean():.3f}" if hits else "Recall@1 n/a (no ground truth)"
     )
@@ -837,8 +879,17 @@ def main(argv=None):
         try:
             return COMMANDS[args.command](args)
         except KeyboardInterrupt:
-            print(f"skvprseq {args.command}: interrupted", file=sys.stderr)
+            print(f"skvprseq {args.command}: interrupted; nothing written", file=sys.stderr)
             return 130
+        except MemoryError:
+            if os.environ.get("SKVPRSEQ_DEBUG"):
+                raise
+            print(
+                f"skvprseq {args.command}: error: out of memory; try smaller inputs, fewer "
+                "lengths or a smaller --chunk-size",
+                file=sys.stderr,
+            )
+            return 1
         except (CommandError, ValueError, TypeError, KeyError, OSError, ImportError) as error:
             if os.environ.get("SKVPRSEQ_DEBUG"):
                 raise

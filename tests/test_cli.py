@@ -248,3 +248,79 @@ def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path,
     status, _, err = run(args, capsys)
     assert status == 1 and err.count("\n") == 1
     assert "lengths must be at most n_query + n_reference = 1800" in err
+
+
+# Output folders and interruptions (issue 11, items 1 and 8).
+
+
+def test_a_folder_another_run_is_writing_is_refused_at_once(pair_files, tmp_path, capsys):
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / ".skvprseq-running").touch()  # what a run writing there leaves while it works
+    status, _, err = run(evaluate_args(pair_files, out, "--no-tune"), capsys)
+    assert status == 1 and "another run is writing it" in err
+    assert [p.name for p in out.iterdir()] == [".skvprseq-running"]
+
+
+def test_an_unusable_output_folder_fails_before_any_work(pair_files, capsys, monkeypatch):
+    calls = []
+    monkeypatch.setattr("skvprseq.cli.paper_protocol", lambda *a, **k: calls.append(1))
+    file = pair_files / "query.npy"
+    status, _, err = run(evaluate_args(pair_files, file / "inside", "--no-tune"), capsys)
+    assert status == 1 and err.startswith("skvprseq evaluate: error:") and not calls
+
+
+@pytest.mark.parametrize("when", ["protocol", "figures"])
+def test_an_interrupted_run_exits_130_and_leaves_nothing(
+    pair_files, tmp_path, capsys, monkeypatch, when
+):
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    target = "skvprseq.cli.paper_protocol" if when == "protocol" else "skvprseq.cli._figures"
+    monkeypatch.setattr(target, interrupt)
+    created, existing = tmp_path / "new", tmp_path / "empty"
+    existing.mkdir()
+    for out in (created, existing):
+        status, _, err = run(evaluate_args(pair_files, out, "--no-tune", "--no-ablation"), capsys)
+        assert status == 130 and "interrupted" in err
+    assert not created.exists()
+    assert existing.is_dir() and not any(existing.iterdir())
+
+
+def test_out_of_memory_is_one_line(pair_files, tmp_path, capsys, monkeypatch):
+    def exhaust(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr("skvprseq.cli.paper_protocol", exhaust)
+    status, _, err = run(evaluate_args(pair_files, tmp_path / "out", "--no-tune"), capsys)
+    assert status == 1 and err.count("\n") == 1 and "out of memory" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_default_folders_started_in_the_same_second_do_not_collide(tmp_path, monkeypatch):
+    from skvprseq.cli import _Output
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr("skvprseq.cli.time.strftime", lambda *a: "20260101-000000")
+    with _Output(None, "demo") as first, _Output(None, "demo") as second:
+        assert first.name == "skvprseq-demo-20260101-000000"
+        assert second.name == "skvprseq-demo-20260101-000000-2"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [first.name, second.name]
+
+
+def test_ctrl_c_while_starting_is_one_line(capsys, monkeypatch):
+    import importlib.abc
+
+    import skvprseq.__main__
+
+    class Interrupting(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path, target=None):
+            if name == "skvprseq.cli":
+                raise KeyboardInterrupt
+            return None
+
+    monkeypatch.delitem(sys.modules, "skvprseq.cli")
+    monkeypatch.setattr(sys, "meta_path", [Interrupting(), *sys.meta_path])
+    assert skvprseq.__main__.main(["--help"]) == 130
+    assert capsys.readouterr().err == "skvprseq: interrupted while starting; nothing written\n"
