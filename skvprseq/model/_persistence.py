@@ -1,8 +1,15 @@
 """Save and load fitted modulators without pickle: network weights as safetensors, the rest as
 JSON and ``.npz``."""
 
+import itertools
 import json
 import numbers
+import os
+import shutil
+import stat
+import tempfile
+import uuid
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +26,11 @@ _FORMAT = "skvprseq-modulator"
 _VERSION = 1
 _MANIFEST = "modulator.json"
 _ARRAYS = "state.npz"
+# What a loader reads at most: a manifest, the arrays once decompressed, a training history.
+# A save of the paper's model at Nordland size is well under a megabyte of each.
+_MAX_MANIFEST_BYTES = 16 * 2**20
+_MAX_ARRAY_BYTES = 1 << 30
+_MAX_HISTORY_BYTES = 64 * 2**20
 # Only these classes are ever instantiated by load_modulator: a manifest cannot make it run
 # anything else. The regressor's module (torch) loads only when a file names it.
 _CLASSES = {
@@ -158,54 +170,151 @@ class _Writer:
 
 
 class _Reader:
+    """Builds an estimator tree from a manifest, trusting nothing in it.
+
+    Every file a manifest names must be a regular file of the directory (no paths, links or
+    FIFOs) of bounded size, every field has the type it should, parameters are validated as
+    the estimators validate them, and the shapes of a network are checked against its
+    weights' header before anything is allocated.
+    """
+
     def __init__(self, directory, arrays):
         self.directory = directory
         self.arrays = arrays
 
     def build(self, spec):
-        cls = _class(spec.get("class")) if isinstance(spec, dict) else None
+        spec = _mapping_field(spec, "an estimator description")
+        name = spec.get("class")
+        cls = _class(name) if isinstance(name, str) else None
         if cls is None:
-            raise ValueError(f"unknown estimator description {str(spec)[:80]!r}")
-        params = {name: _unplain(value) for name, value in spec["params"].items()}
-        fitted = dict(spec["fitted"])
-        for name, child in spec["children"].items():
-            target = fitted if name.endswith("_") else params
-            target[name] = self.build(child)
+            raise ValueError(f"unknown estimator class {str(name)[:80]!r}")
+        params = {k: _unplain(v) for k, v in _mapping_field(spec.get("params"), "params").items()}
+        fitted = dict(_mapping_field(spec.get("fitted"), "fitted"))
+        for key, child in _mapping_field(spec.get("children"), "children").items():
+            (fitted if key.endswith("_") else params)[key] = self.build(child)
         if "steps" in spec:
-            params["steps"] = [
-                (name, step if step is None or step == "passthrough" else self.build(step))
-                for name, step in spec["steps"]
-            ]
+            params["steps"] = [self._step(step) for step in _list_field(spec["steps"], "steps")]
         estimator = cls(**params)
-        for name, entry in spec["arrays"].items():
-            fitted[name] = self._array(entry)
-        for name, entries in spec.get("mappings", {}).items():
-            fitted[name] = {
-                key: self._array(entry["array"]) if "array" in entry else entry["value"]
-                for key, entry in entries.items()
+        if hasattr(estimator, "_parameter_constraints"):
+            estimator._validate_params()  # as fit would: out-of-range values do not load
+        for key, entry in _mapping_field(spec.get("arrays"), "arrays").items():
+            fitted[key] = self._array(entry)
+        for key, entries in _mapping_field(spec.get("mappings", {}), "mappings").items():
+            fitted[key] = {
+                k: self._array(e["array"]) if "array" in e else e["value"]
+                for k, e in _mapping_field(entries, key).items()
             }
-        for name, value in fitted.items():
-            setattr(estimator, name, value)
+        for key, value in fitted.items():
+            if not key.endswith("_") or key.startswith("_"):
+                raise ValueError(f"{key!r} is not a fitted attribute")
+            setattr(estimator, key, value)
         files = spec["nets"] if "nets" in spec else [spec["net"]] if "net" in spec else []
         if files:
-            estimator.nets_ = [self._net(estimator, entry) for entry in files]
+            estimator.nets_ = [self._net(estimator, entry) for entry in _list_field(files, "nets")]
             estimator.net_ = estimator.nets_[0]
         return estimator
 
+    def _step(self, step):
+        pair = _list_field(step, "a pipeline step")
+        if len(pair) != 2 or not isinstance(pair[0], str):
+            raise ValueError(f"a pipeline step must be [name, estimator], got {str(step)[:80]}")
+        name, child = pair
+        return name, child if child is None or child == "passthrough" else self.build(child)
+
     def _array(self, entry):
+        entry = _mapping_field(entry, "an array entry")
+        if entry.get("kind") not in ("plain", "str") or entry.get("key") not in self.arrays:
+            raise ValueError(f"the array entry {str(entry)[:80]} names no array of {_ARRAYS}")
         array = self.arrays[entry["key"]]
         return array.astype(object) if entry["kind"] == "str" else array
 
     def _net(self, regressor, files):
+        files = _mapping_field(files, "network files")
+        weights = _regular_file(self.directory, files.get("f_params"), "network weights")
+        history = _regular_file(self.directory, files.get("f_history"), "a training history")
+        if history.stat().st_size > _MAX_HISTORY_BYTES:
+            raise ValueError(f"{history} is larger than a training history can be")
+        _check_weights(weights, regressor)
         net = regressor._make_net(
             regressor.n_features_in_, split=None, init_seed=0, shuffle_seed=0
         ).initialize()
-        net.load_params(
-            f_params=self.directory / files["f_params"],
-            f_history=self.directory / files["f_history"],
-            use_safetensors=True,
-        )
+        net.load_params(f_params=weights, f_history=history, use_safetensors=True)
         return net
+
+
+def _mapping_field(value, what):
+    if not isinstance(value, dict) or not all(isinstance(key, str) for key in value):
+        raise ValueError(f"{what} must be a JSON object, got {str(value)[:80]}")
+    return value
+
+
+def _list_field(value, what):
+    if not isinstance(value, list):
+        raise ValueError(f"{what} must be a JSON list, got {str(value)[:80]}")
+    return value
+
+
+def _regular_file(directory, name, what):
+    """``directory / name`` for a plain file name of a regular file (no link, FIFO, folder)."""
+    if not isinstance(name, str) or name in ("", ".", "..") or Path(name).name != name:
+        raise ValueError(f"{what} must be a file name inside the folder, got {str(name)[:80]!r}")
+    path = directory / name
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        raise ValueError(f"{path} ({what}) is missing") from None
+    if not stat.S_ISREG(mode):
+        raise ValueError(f"{path} ({what}) is not a regular file: a link, a FIFO or a folder")
+    return path
+
+
+def _check_weights(path, regressor):
+    """The tensors of a saved network must be those its layer sizes imply (read from the
+    safetensors header only, before the network is built)."""
+    from safetensors import safe_open
+
+    sizes = [regressor.n_features_in_, *regressor._hidden_sizes(), 1]
+    expected = {}
+    for index, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
+        expected[f"layers.{2 * index}.weight"] = [fan_out, fan_in]
+        expected[f"layers.{2 * index}.bias"] = [fan_out]
+    try:
+        with safe_open(str(path), framework="numpy") as tensors:
+            found = {key: list(tensors.get_slice(key).get_shape()) for key in tensors.keys()}
+    except Exception as error:  # safetensors raises its own error types for corrupt files
+        raise ValueError(f"{path} is not a safetensors file: {error}") from error
+    if found != expected:
+        raise ValueError(
+            f"{path} holds tensors {found} but the saved layer sizes {sizes} need {expected}"
+        )
+
+
+def _read_arrays(path):
+    """The arrays of ``state.npz``, after checking that it is a zip of bounded size."""
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{path} is not an .npz archive")
+    with zipfile.ZipFile(path) as archive:
+        if sum(info.file_size for info in archive.infolist()) > _MAX_ARRAY_BYTES:
+            raise ValueError(f"{path} holds more data than a saved model can")
+    with np.load(path, allow_pickle=False) as arrays:
+        return {key: arrays[key] for key in arrays.files}
+
+
+def _self_test(estimator):
+    """Predict one input of the saved shape, so that tampered arrays fail at load, not later."""
+    if isinstance(estimator, QueryAdaptiveLength):
+        estimator.predict(np.zeros((1, 1, len(estimator.lengths_))))
+    elif isinstance(estimator, FixedSeqLength):
+        estimator.predict(np.zeros((1, 1)))
+    elif isinstance(estimator, SeqLengthModulator):
+        first = estimator.estimator_
+        while isinstance(first, Pipeline):
+            first = next(step for _, step in first.steps if step not in (None, "passthrough"))
+        n_features = getattr(first, "n_features_in_", None)
+        if not isinstance(n_features, numbers.Integral) or n_features < 1:
+            raise ValueError("the model does not say how many features it reads")
+        windows = isinstance(first, AppearanceVariation)
+        estimator.predict(np.zeros((1, 2, n_features) if windows else (1, n_features)))
 
 
 def save_modulator(modulator, path, *, overwrite=False):
@@ -289,26 +398,76 @@ def save_tree(
     ``save_localizer``), which name their own ``manifest`` file, ``format`` and ``key``.
     """
     directory = Path(path)
-    if (
-        directory.exists()
-        and not overwrite
-        and (not directory.is_dir() or any(directory.iterdir()))
-    ):
+    _check_target(directory, overwrite, manifest)
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    # Written in full next to the target, then renamed into place: an interruption leaves
+    # the earlier save or the new one, never a mix of both.
+    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.saving-", dir=directory.parent))
+    try:
+        writer = _Writer(staging)
+        contents = {
+            "format": format,
+            "version": _VERSION,
+            **extra,
+            "estimator": None if estimator is None else writer.describe(estimator, key),
+        }
+        np.savez(staging / _ARRAYS, **writer.arrays)
+        (staging / manifest).write_text(json.dumps(contents, indent=1))
+        _move_into_place(staging, directory)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return directory
+
+
+def _check_target(directory, overwrite, manifest):
+    """Refuse links, files and folders that hold anything but an earlier save."""
+    if directory.is_symlink():
+        raise FileExistsError(
+            f"{directory} is a symbolic link; saves never follow links: choose another path"
+        )
+    if not directory.exists():
+        return
+    if not directory.is_dir():
+        raise FileExistsError(f"{directory} exists and is a file, not a folder to save into")
+    contents = list(directory.iterdir())
+    if not contents:
+        return
+    if not overwrite:
         raise FileExistsError(
             f"{directory} exists and is not an empty directory; choose another path, or pass "
             "overwrite=True to replace an earlier save"
         )
-    directory.mkdir(parents=True, exist_ok=True)
-    writer = _Writer(directory)
-    contents = {
-        "format": format,
-        "version": _VERSION,
-        **extra,
-        "estimator": None if estimator is None else writer.describe(estimator, key),
-    }
-    np.savez(directory / _ARRAYS, **writer.arrays)
-    (directory / manifest).write_text(json.dumps(contents, indent=1))
-    return directory
+    earlier = directory / manifest
+    if not earlier.is_file() or earlier.is_symlink():
+        raise FileExistsError(
+            f"{directory} holds files but no earlier save ({manifest}); overwrite=True replaces "
+            "an earlier save only: choose another path"
+        )
+    for item in contents:
+        if item.is_symlink() or not item.is_file() or not _is_save_file(item.name, manifest):
+            raise FileExistsError(
+                f"{directory} holds {item.name}, which is not part of an earlier save; "
+                "overwrite=True replaces a save only: move it or choose another path"
+            )
+
+
+def _is_save_file(name, manifest):
+    return name in (manifest, _ARRAYS) or name.endswith((".safetensors", ".history.json"))
+
+
+def _move_into_place(staging, directory):
+    if not directory.exists():
+        os.rename(staging, directory)
+        return
+    old = directory.with_name(f".{directory.name}.replaced-{uuid.uuid4().hex}")
+    os.rename(directory, old)
+    try:
+        os.rename(staging, directory)
+    except BaseException:
+        os.rename(old, directory)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def load_modulator(path):
@@ -332,12 +491,22 @@ def load_modulator(path):
 
 
 def load_tree(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_modulator"):
-    """Read a directory of :func:`save_tree`: ``(estimator or None, manifest as a dict)``."""
+    """Read a directory of :func:`save_tree`: ``(estimator or None, manifest as a dict)``.
+
+    Every error names the file it comes from.
+    """
     directory = Path(path)
-    manifest_path = directory / manifest
-    if not manifest_path.is_file():
-        raise FileNotFoundError(f"{manifest_path} not found: not a directory from {saver}")
-    contents = json.loads(manifest_path.read_text())
+    if not (directory / manifest).exists():
+        raise FileNotFoundError(f"{directory / manifest} not found: not a directory from {saver}")
+    manifest_path = _regular_file(directory, manifest, "the manifest")
+    if manifest_path.stat().st_size > _MAX_MANIFEST_BYTES:
+        raise ValueError(f"{manifest_path} is larger than a manifest can be")
+    try:
+        contents = json.loads(manifest_path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{manifest_path} is not a valid manifest: {error}") from None
+    if not isinstance(contents, dict):
+        raise ValueError(f"{manifest_path} is not a valid manifest: not a JSON object")
     if contents.get("format") != format or contents.get("version") != _VERSION:
         raise ValueError(
             f"{manifest_path} is not a {format} version {_VERSION} manifest "
@@ -345,6 +514,11 @@ def load_tree(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_modulator
         )
     if contents.get("estimator") is None:
         return None, contents
-    with np.load(directory / _ARRAYS, allow_pickle=False) as arrays:
-        reader = _Reader(directory, {key: arrays[key] for key in arrays.files})
-        return reader.build(contents["estimator"]), contents
+    try:
+        arrays = _read_arrays(_regular_file(directory, _ARRAYS, "the arrays"))
+        estimator = _Reader(directory, arrays).build(contents["estimator"])
+        _self_test(estimator)
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OSError) as error:
+        message = error.args[0] if isinstance(error, KeyError) and error.args else error
+        raise ValueError(f"{manifest_path}: cannot load the saved model: {message}") from error
+    return estimator, contents

@@ -1,5 +1,7 @@
 import json
+import os
 import pickle
+import time
 
 import joblib
 import numpy as np
@@ -131,7 +133,7 @@ def test_load_rejects_foreign_files(tmp_path):
     manifest = json.loads((directory / "modulator.json").read_text())
     manifest["estimator"]["class"] = "os.system"
     (directory / "modulator.json").write_text(json.dumps(manifest))
-    with pytest.raises(ValueError, match="unknown estimator description"):
+    with pytest.raises(ValueError, match=r"unknown estimator class .os.system."):
         load_modulator(directory)
     manifest["format"] = "something-else"
     (directory / "modulator.json").write_text(json.dumps(manifest))
@@ -196,3 +198,135 @@ def test_manifests_without_mappings_still_load(tmp_path):
     del manifest["estimator"]["mappings"]
     (directory / "modulator.json").write_text(json.dumps(manifest))
     assert load_modulator(directory).length_ == 5
+
+
+# Saves are atomic and never follow links; loads trust nothing (issue 11, items 6 and 7).
+
+
+def _manifest(directory):
+    return json.loads((directory / "modulator.json").read_text())
+
+
+def _rewrite(directory, manifest):
+    (directory / "modulator.json").write_text(json.dumps(manifest))
+
+
+def test_an_interrupted_overwrite_leaves_the_earlier_save(fitted, tmp_path, monkeypatch):
+    modulator, windows, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    fixed = FixedSeqLength(target_recall=0.5).fit([0, 0], np.full((2, 11), 0.6))
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("skvprseq.model._persistence.np.savez", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        save_modulator(fixed, directory, overwrite=True)
+    monkeypatch.undo()
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no staging folder left
+    _same_predictions(modulator, load_modulator(directory), windows)
+    assert load_modulator(save_modulator(fixed, directory, overwrite=True)).length_ == 1
+
+
+def test_saves_never_follow_links_nor_replace_foreign_files(fitted, tmp_path):
+    modulator, _, _ = fitted
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(FileExistsError, match="symbolic link"):
+        save_modulator(modulator, link, overwrite=True)
+    assert not any(elsewhere.iterdir())
+    # A link planted inside an earlier save, pointing outside it.
+    directory = save_modulator(modulator, tmp_path / "model")
+    outside = tmp_path / "precious.txt"
+    outside.write_text("keep me")
+    (directory / "state.npz").unlink()
+    (directory / "state.npz").symlink_to(outside)
+    with pytest.raises(FileExistsError, match=r"state.npz, which is not part of an earlier save"):
+        save_modulator(modulator, directory, overwrite=True)
+    assert outside.read_text() == "keep me"
+    # overwrite=True replaces a save, not a folder of the user's.
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "modulator.json").write_text("{}")
+    (folder / "thesis.tex").write_text("years of work")
+    with pytest.raises(FileExistsError, match=r"thesis.tex, which is not part of an earlier save"):
+        save_modulator(modulator, folder, overwrite=True)
+    assert (folder / "thesis.tex").read_text() == "years of work"
+
+
+@pytest.mark.parametrize("name", ["/etc/passwd", "../outside.safetensors", "sub/dir.safetensors"])
+def test_file_names_in_a_manifest_stay_inside_the_folder(fitted, tmp_path, name):
+    modulator, _, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    (tmp_path / "outside.safetensors").write_bytes(b"")
+    manifest = _manifest(directory)
+    regressor = manifest["estimator"]["children"]["estimator_"]["steps"][3][1]
+    regressor["net"]["f_params"] = name
+    _rewrite(directory, manifest)
+    with pytest.raises(
+        ValueError, match=r"modulator.json: .*must be a file name inside the folder"
+    ):
+        load_modulator(directory)
+
+
+def test_a_fifo_in_a_save_is_refused_not_read(fitted, tmp_path):
+    modulator, _, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    (directory / "state.npz").unlink()
+    os.mkfifo(directory / "state.npz")  # reading it would block forever
+    with pytest.raises(ValueError, match=r"state.npz .the arrays. is not a regular file"):
+        load_modulator(directory)
+
+
+def test_layer_sizes_are_checked_against_the_weights_before_allocation(fitted, tmp_path):
+    modulator, _, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    manifest = _manifest(directory)
+    regressor = manifest["estimator"]["children"]["estimator_"]["steps"][3][1]
+    regressor["params"]["hidden_layer_sizes"] = [100_000, 100_000]  # ~40 GB if built
+    _rewrite(directory, manifest)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"holds tensors .* but the saved layer sizes"):
+        load_modulator(directory)
+    assert time.perf_counter() - start < 5
+
+
+@pytest.mark.parametrize(
+    ("tamper", "match"),
+    [
+        (lambda m: "{not json", "is not a valid manifest"),
+        (lambda m: json.dumps(m)[:-40], "is not a valid manifest"),
+        (lambda m: "[1, 2]", "not a JSON object"),
+        (lambda m: json.dumps({**m, "estimator": {"class": "FixedSeqLength"}}), "must be a JSON"),
+        (
+            lambda m: json.dumps(m).replace('"target_recall": 0.6', '"target_recall": 7'),
+            "'target_recall' parameter",
+        ),
+        (lambda m: json.dumps(m).replace('"lengths_"', '"missing_"'), "cannot load"),
+    ],
+)
+def test_a_tampered_manifest_names_the_file(fitted, tmp_path, tamper, match):
+    modulator, _, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    (directory / "modulator.json").write_text(tamper(_manifest(directory)))
+    with pytest.raises(ValueError, match=match) as caught:
+        load_modulator(directory)
+    assert "modulator.json" in str(caught.value)
+
+
+def test_tampered_arrays_fail_at_load(fitted, tmp_path):
+    modulator, _, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    with np.load(directory / "state.npz") as arrays:
+        contents = {key: arrays[key] for key in arrays.files}
+    key = next(k for k in contents if k.endswith("scale.mean_"))
+    contents[key] = contents[key][:-1]  # one feature short
+    np.savez(directory / "state.npz", **contents)
+    with pytest.raises(ValueError, match=r"modulator.json: cannot load the saved model"):
+        load_modulator(directory)
+    (directory / "state.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match=r"is not an .npz archive"):
+        load_modulator(directory)
