@@ -1,6 +1,6 @@
 """
 Real Nordland: the paper's model, the query-adaptive length and the coverage promise
-===================================================================================
+====================================================================================
 
 The Nordland railway route, winter queries against summer references (the first half of the
 route, 1788 frames of each season, 64 x 32 pixels; N. Sünderhauf, P. Neubert, P. Protzel, "Are
