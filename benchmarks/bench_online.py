@@ -19,37 +19,17 @@ median) is printed. Run: ``python benchmarks/bench_online.py`` (``--no-scale`` s
 """
 
 import argparse
-import tempfile
 import time
 import tracemalloc
 from collections import deque
-from pathlib import Path
 
 import numpy as np
+from _pairs import memory_mapped_pair, random_walk_pair
 from threadpoolctl import threadpool_limits
 
 import skvprseq as sv
 
 MiB = 2**20
-
-
-def random_walk_pair(n_frames, n_features, seed=0, out=None):
-    """A route whose descriptors drift smoothly, seen twice; the query is much noisier."""
-    rng = np.random.default_rng(seed)
-    if out is None:
-        out = [np.empty((n_frames, n_features), dtype=np.float32) for _ in range(2)]
-    reference, query = out
-    position = np.zeros(n_features, dtype=np.float32)
-    for start in range(0, n_frames, 4096):
-        stop = min(start + 4096, n_frames)
-        walk = position + np.cumsum(
-            rng.standard_normal((stop - start, n_features), dtype=np.float32) * 0.35, axis=0
-        )
-        position = walk[-1]
-        reference[start:stop] = np.maximum(walk, 0)
-        noise = rng.standard_normal((stop - start, n_features), dtype=np.float32)
-        query[start:stop] = reference[start:stop] + 3.0 * noise
-    return query, reference
 
 
 class NaiveLocalizer:
@@ -193,17 +173,7 @@ def modulator_latency(query, reference, windows, frames, repeat, naive_median):
 
 
 def scale(n_frames=120_000, n_features=1024):
-    with tempfile.TemporaryDirectory() as folder:
-        paths = [Path(folder) / "reference.npy", Path(folder) / "query.npy"]
-        arrays = [
-            np.lib.format.open_memmap(p, mode="w+", dtype=np.float32, shape=(n_frames, n_features))
-            for p in paths
-        ]
-        random_walk_pair(n_frames, n_features, seed=1, out=arrays)
-        for array in arrays:
-            array.flush()
-        del arrays
-        reference, query = (np.load(p, mmap_mode="r") for p in paths)
+    with memory_mapped_pair(n_frames, n_features) as (query, reference):
         windows = sv.aligned_windows(n_frames, size=75)
         localizer = sv.OnlineLocalizer(reference, length=21)
         with threadpool_limits(1):
@@ -233,7 +203,6 @@ def scale(n_frames=120_000, n_features=1024):
             "MiB, is held twice while it is built)"
         )
         print(f"  Recall@1 {recall:.3f}")
-        del query, reference
 
 
 def main():

@@ -13,38 +13,16 @@ Run: ``python benchmarks/bench_sweep.py`` (add ``--no-scale`` to skip part 2).
 """
 
 import argparse
-import tempfile
 import time
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
+from _pairs import memory_mapped_pair, random_walk_pair
 
 import skvprseq as sv
 from skvprseq.engine._matching import sequence_offsets
 
 MiB = 2**20
-
-
-def random_walk_pair(n_frames, n_features, seed=0, out=None):
-    """A route whose descriptors drift smoothly, seen twice; the query is much noisier."""
-    rng = np.random.default_rng(seed)
-    if out is None:
-        reference = np.empty((n_frames, n_features), dtype=np.float32)
-        query = np.empty((n_frames, n_features), dtype=np.float32)
-    else:
-        reference, query = out
-    position = np.zeros(n_features, dtype=np.float32)
-    for start in range(0, n_frames, 4096):
-        stop = min(start + 4096, n_frames)
-        walk = position + np.cumsum(
-            rng.standard_normal((stop - start, n_features), dtype=np.float32) * 0.35, axis=0
-        )
-        position = walk[-1]
-        reference[start:stop] = np.maximum(walk, 0)
-        noise = rng.standard_normal((stop - start, n_features), dtype=np.float32)
-        query[start:stop] = reference[start:stop] + 3.0 * noise
-    return query, reference
 
 
 def full_matrix_sweep(query, reference, ground_truth, chunks, lengths, alignment="centered"):
@@ -148,17 +126,7 @@ def nordland(repeat):
 
 
 def scale(n_frames=120_000, n_features=1024):
-    with tempfile.TemporaryDirectory() as folder:
-        paths = [Path(folder) / "reference.npy", Path(folder) / "query.npy"]
-        arrays = [
-            np.lib.format.open_memmap(p, mode="w+", dtype=np.float32, shape=(n_frames, n_features))
-            for p in paths
-        ]
-        random_walk_pair(n_frames, n_features, seed=1, out=arrays)
-        for array in arrays:
-            array.flush()
-        del arrays
-        reference, query = (np.load(p, mmap_mode="r") for p in paths)
+    with memory_mapped_pair(n_frames, n_features) as (query, reference):
         ground_truth = sv.ground_truth_from_tolerance(n_frames, tolerance=2)
         chunks = sv.make_chunks(n_frames, size=75, step=5)
         start = time.perf_counter()
@@ -174,7 +142,6 @@ def scale(n_frames=120_000, n_features=1024):
         print(f"  peak allocated {peak / MiB:.1f} MiB")
         mean = sweep.recall.mean(axis=0)
         print(f"  mean recall at L=1 / L=21: {mean[0]:.3f} / {mean[-1]:.3f}")
-        del query, reference
 
 
 def main():

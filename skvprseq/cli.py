@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from ._validation import check_finite
-from .engine import DEFAULT_LENGTHS, ground_truth_from_tolerance, make_chunks, sequence_sweep
+from .engine import ground_truth_from_tolerance, make_chunks, sequence_sweep
+from .engine._grid import DEFAULT_LENGTHS
 from .evaluation import paper_protocol
 
 FIGURES = {
@@ -48,6 +49,12 @@ def _fraction(text):
     if not 0 < value <= 1:
         raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
     return value
+
+
+def _add_target(parser, help, *, required=False):
+    parser.add_argument(
+        "--target-recall", type=_fraction, required=required, metavar="T", help=help
+    )
 
 
 def _add_sweep_options(parser):
@@ -317,11 +324,8 @@ def build_parser():
     world.add_argument(
         "--pair-seed", type=int, default=0, metavar="S", help="random seed of the pair (0)"
     )
-    world.add_argument(
-        "--target-recall",
-        type=_fraction,
-        metavar="T",
-        help="target Recall@1 (default: the pair's recommended target for the difficulty)",
+    _add_target(
+        world, "target Recall@1 (default: the pair's recommended target for the difficulty)"
     )
     _add_sweep_options(demo)
     _add_model_options(demo)
@@ -335,13 +339,7 @@ def build_parser():
         "on the rest, print the table, and write the figures and report.json.",
     )
     _add_data_options(evaluate, need_reference=True)
-    evaluate.add_argument(
-        "--target-recall",
-        type=_fraction,
-        required=True,
-        metavar="T",
-        help="target Recall@1, in (0, 1]",
-    )
+    _add_target(evaluate, "target Recall@1, in (0, 1]", required=True)
     _add_sweep_options(evaluate)
     _add_model_options(evaluate)
     _add_output_options(evaluate, "evaluate")
@@ -353,12 +351,7 @@ def build_parser():
         "and, with --target-recall, the required length per chunk (Fig. 2b).",
     )
     _add_data_options(sweep, need_reference=False)
-    sweep.add_argument(
-        "--target-recall",
-        type=_fraction,
-        metavar="T",
-        help="target Recall@1 to draw and label chunks with",
-    )
+    _add_target(sweep, "target Recall@1 to draw and label chunks with")
     _add_sweep_options(sweep)
     _add_output_options(sweep, "sweep")
 

@@ -17,6 +17,7 @@ from tqdm.auto import tqdm
 from ._validation import check_finite, check_int, check_lengths, check_numeric_array, check_real
 from ._validation import read_only as _read_only
 from .engine._grid import DEFAULT_LENGTHS, grid_columns
+from .engine._ground_truth import check_positions
 from .engine._matching import METRICS, common_scale, frame_similarity, prepare_rows, read_rows
 from .model._adaptive import QueryAdaptiveLength
 from .model._persistence import load_tree, save_tree
@@ -707,15 +708,7 @@ def windows_from_positions(query_xy, reference_xy, *, radius, outside="raise"):
     >>> windows_from_positions(query_xy, reference_xy, radius=2.0).tolist()
     [[1, 5], [6, 10]]
     """
-    query_xy = check_numeric_array(query_xy, "query_xy", ndim=2, dtype=np.float64)
-    reference_xy = check_numeric_array(reference_xy, "reference_xy", ndim=2, dtype=np.float64)
-    if query_xy.shape[1] != reference_xy.shape[1]:
-        raise ValueError(
-            f"query_xy and reference_xy must have the same number of coordinates, got "
-            f"{query_xy.shape[1]} and {reference_xy.shape[1]}"
-        )
-    if len(reference_xy) == 0:
-        raise ValueError("reference_xy must hold at least one position")
+    query_xy, reference_xy = check_positions(query_xy, reference_xy)
     radius = check_real(radius, "radius", low=0.0, low_open=True)
     if outside not in ("raise", "nearest"):
         raise ValueError(f"outside must be 'raise' or 'nearest', got {outside!r}")

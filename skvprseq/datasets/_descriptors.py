@@ -13,6 +13,8 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from .._optional import import_optional
 from .._validation import check_int
 
+__all__ = ["HOGDescriptor", "PatchNormalizedThumbnail"]
+
 # ITU-R 601-2 luma, as Pillow's "L" conversion.
 LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
 

@@ -2,12 +2,11 @@
 length grid. numpy and scipy only; nothing here imports torch."""
 
 from ._chunks import Chunks, make_chunks
-from ._grid import DEFAULT_LENGTHS, required_lengths, snap_to_grid
+from ._grid import required_lengths, snap_to_grid
 from ._ground_truth import as_ground_truth, ground_truth_from_positions, ground_truth_from_tolerance
 from ._sweep import SweepResult, sequence_sweep
 
 __all__ = [
-    "DEFAULT_LENGTHS",
     "Chunks",
     "SweepResult",
     "as_ground_truth",

@@ -324,6 +324,25 @@ def ground_truth_from_tolerance(n_query, n_reference=None, *, tolerance=2):
     )
 
 
+def check_positions(query_xy, reference_xy):
+    """Query and reference positions as finite float64 ``(n, n_dims)`` arrays of one ``n_dims``,
+    each with at least one position."""
+    query_xy = check_numeric_array(query_xy, "query_xy", ndim=2, dtype=np.float64)
+    reference_xy = check_numeric_array(reference_xy, "reference_xy", ndim=2, dtype=np.float64)
+    if query_xy.shape[1] != reference_xy.shape[1]:
+        raise ValueError(
+            f"query_xy and reference_xy must have the same number of coordinates, got "
+            f"{query_xy.shape[1]} and {reference_xy.shape[1]}"
+        )
+    for name, positions in (("query_xy", query_xy), ("reference_xy", reference_xy)):
+        if positions.shape[0] == 0 or positions.shape[1] == 0:
+            raise ValueError(
+                f"{name} must hold at least one position of at least one coordinate, got "
+                f"shape {positions.shape}"
+            )
+    return query_xy, reference_xy
+
+
 def ground_truth_from_positions(query_xy, reference_xy, *, radius):
     """Ground truth from metric positions: references within ``radius`` of each query.
 
@@ -348,19 +367,7 @@ def ground_truth_from_positions(query_xy, reference_xy, *, radius):
     >>> ground_truth_from_positions(xy, xy, radius=1.0).sum(axis=1).tolist()
     [2, 3, 3, 2]
     """
-    query_xy = check_numeric_array(query_xy, "query_xy", ndim=2, dtype=np.float64)
-    reference_xy = check_numeric_array(reference_xy, "reference_xy", ndim=2, dtype=np.float64)
-    if query_xy.shape[1] != reference_xy.shape[1]:
-        raise ValueError(
-            f"query_xy and reference_xy must have the same number of coordinates, got "
-            f"{query_xy.shape[1]} and {reference_xy.shape[1]}"
-        )
-    for name, positions in (("query_xy", query_xy), ("reference_xy", reference_xy)):
-        if positions.shape[0] == 0 or positions.shape[1] == 0:
-            raise ValueError(
-                f"{name} must hold at least one position of at least one coordinate, got "
-                f"shape {positions.shape}"
-            )
+    query_xy, reference_xy = check_positions(query_xy, reference_xy)
     radius = check_real(radius, "radius", low=0.0, low_open=True)
     # Distances square the coordinates: scaled by a power of two (exactly, and the same for
     # every distance) so that the largest coordinate or the radius is about 1, positions

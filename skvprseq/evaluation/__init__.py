@@ -9,12 +9,11 @@ from ._metrics import (
     sects_score,
     sects_scorer,
 )
-from ._protocol import DEFAULT_PARAM_GRID, paper_protocol, protocol_from_sweep, transfer_protocol
+from ._protocol import paper_protocol, protocol_from_sweep, transfer_protocol
 from ._report import ProtocolReport, ReportRow
 from ._splits import BlockedKFold, chunk_gap, paper_split
 
 __all__ = [
-    "DEFAULT_PARAM_GRID",
     "BlockedKFold",
     "ProtocolReport",
     "ReportRow",
