@@ -1,10 +1,13 @@
-"""The traverse pairs the benchmarks share: a drifting random walk, in memory or memory-mapped."""
+"""The traverse pairs the benchmarks share: a drifting random walk (in memory or memory-mapped)
+and the real Nordland pair of ``../shared``."""
 
 import contextlib
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+NORDLAND = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "nordland"
 
 
 def random_walk_pair(n_frames, n_features, seed=0, out=None):
@@ -49,3 +52,16 @@ def memory_mapped_pair(n_frames, n_features, seed=1):
             yield query, reference
         finally:
             del query, reference
+
+
+def nordland_pair(folder=NORDLAND):
+    """The real Nordland pair, ``(query, reference)``: winter against summer, described by
+    ``PatchNormalizedThumbnail``; None when ``folder`` has no ``summer/`` and ``winter/``."""
+    import skvprseq as sv
+    from skvprseq.datasets import load_image_folder
+
+    folder = Path(folder)
+    if not ((folder / "summer").is_dir() and (folder / "winter").is_dir()):
+        return None
+    describe = sv.PatchNormalizedThumbnail().fit_transform
+    return tuple(describe(load_image_folder(folder / season)) for season in ("winter", "summer"))

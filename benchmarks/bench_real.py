@@ -18,11 +18,10 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _pairs import NORDLAND, nordland_pair
 
 import skvprseq as sv
-from skvprseq.datasets import load_image_folder
 
-NORDLAND = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "nordland"
 ROWS = (
     "No Seq",
     "Ours",
@@ -34,10 +33,6 @@ ROWS = (
     "Ours (calibrated)",
     "Adaptive (calibrated)",
 )
-
-
-def descriptors(folder):
-    return sv.PatchNormalizedThumbnail().fit_transform(load_image_folder(folder))
 
 
 def span(values, spec):
@@ -94,9 +89,10 @@ def main():
     parser.add_argument("--coverage", type=float, default=0.8)
     parser.add_argument("--n-jobs", type=int, default=None)
     args = parser.parse_args()
-    if not (args.data / "summer").is_dir():
+    pair = nordland_pair(args.data)
+    if pair is None:
         raise SystemExit(f"no Nordland data at {args.data}: pass --data")
-    query, reference = descriptors(args.data / "winter"), descriptors(args.data / "summer")
+    query, reference = pair
     ground_truth = sv.ground_truth_from_tolerance(len(query), tolerance=2)
     print(
         f"Nordland half: {len(query)} winter queries, {len(reference)} summer references, "

@@ -44,8 +44,14 @@ from ._splits import BlockedKFold, chunk_gap, paper_split
 # than MIN_TUNING_CHUNKS a search means nothing.
 TUNING_FOLDS = 5
 MIN_TUNING_CHUNKS = 20
-# The loss asymmetry decides where on the length/recall trade-off Ours lands.
-DEFAULT_PARAM_GRID = MappingProxyType({"estimator__regress__gamma": (0.01, 0.03, 0.1, 0.3, 1.0)})
+# The loss asymmetry decides where on the length/recall trade-off Ours lands. One value, not
+# a search: the folds' margins of gamma = 0.1, 0.3 and 1 differ by less than their noise
+# (each fold's median length jumps between grid lengths; averaging networks does not remove
+# that), so a search picked a different gamma, and Sects %, for a different random_state.
+# The user guide's "Seed dependence" section has the measurements (bench_stability.py).
+DEFAULT_PARAM_GRID = MappingProxyType({"estimator__regress__gamma": (0.3,)})
+# Networks averaged by the default model: one network's lengths move with its seeds.
+DEFAULT_N_NETWORKS = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,9 +124,10 @@ def _calibration_notes(route, target_recall):
 
 
 def _default_estimator(route, random_state, progress):
-    """The paper's pipeline, stopping early on the validation part of the calibration chunks."""
+    """The paper's pipeline: DEFAULT_N_NETWORKS networks, early stopping on the validation part."""
     return paper_pipeline(
         regress__validation_fraction=len(route.valid) / len(route.calibration),
+        regress__n_networks=DEFAULT_N_NETWORKS,
         regress__random_state=random_state,
         regress__progress=progress is not False,
     )
@@ -448,16 +455,20 @@ def protocol_from_sweep(
         Target Recall@1, in (0, 1].
     estimator : estimator, optional
         The model inside the modulator; by default :func:`paper_pipeline` with its early
-        stopping on the validation part, seeded with ``random_state``.
+        stopping on the validation part and 3 networks averaged (``regress__n_networks=3``,
+        see :class:`SeqLengthRegressor`), seeded with ``random_state``.
     param_grid : dict or None, default=DEFAULT_PARAM_GRID
         Candidates for the modulator's parameters, as for
         :class:`~sklearn.model_selection.GridSearchCV` (keys such as
         ``"estimator__regress__gamma"``); the one with the largest mean
-        :func:`operating_margin_score` on the folds wins. The default tries ``gamma`` in
-        0.01 (the paper's value), 0.03, 0.1, 0.3 and 1: the paper's value makes
+        :func:`operating_margin_score` on the folds wins. The default is the single value
+        ``gamma=0.3``, whose margin on the folds the report gives: the paper's 0.01 makes
         over-prediction nearly free and, where the features do not pin the length down,
-        drives every prediction to the longest length. ``None`` keeps ``estimator``'s own
-        parameters (the paper's, by default).
+        drives every prediction to the longest length; and a search among 0.01, 0.03, 0.1,
+        0.3 and 1 (the default before) cannot tell them apart on the folds, so it picked a
+        different ``gamma``, and a different Sects %, for a different ``random_state``
+        (:ref:`seed-dependence`). ``None`` keeps ``estimator``'s own parameters (the
+        paper's, by default).
     cv : int, cross-validation generator or None, default=None
         Folds of the calibration chunks for the search; by default 5 contiguous folds with
         :func:`chunk_gap` chunks left out around each (:class:`BlockedKFold`), so that

@@ -1,6 +1,8 @@
 """The sequence-length regressor: an MLP trained by skorch with the paper's Leaky-ReLU MSE loss."""
 
 import math
+import signal
+import threading
 from contextlib import contextmanager
 from numbers import Integral, Real
 
@@ -31,6 +33,38 @@ def _as_pair(pred, target):
         f"pred and target must have the same shape (or be (n, 1) and (n,)), got "
         f"{tuple(pred.shape)} and {tuple(target.shape)}"
     )
+
+
+@contextmanager
+def _interrupts_propagate():
+    """Let Ctrl-C stop the program, not only the training.
+
+    skorch's ``partial_fit`` catches ``KeyboardInterrupt`` to end training early and returns
+    as if it had finished, which inside a script, a search or the command line would carry
+    on with a half-trained network. While this is active (in the main thread, where signal
+    handlers live), a SIGINT is noted before it reaches skorch, and ``KeyboardInterrupt``
+    raised again once skorch has returned.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if not callable(previous):  # SIG_IGN, or a handler set outside Python: leave it alone
+        yield
+        return
+    interrupted = []
+
+    def note_and_pass_on(signum, frame):
+        interrupted.append(signum)
+        previous(signum, frame)
+
+    signal.signal(signal.SIGINT, note_and_pass_on)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        raise KeyboardInterrupt
 
 
 @contextmanager
@@ -156,7 +190,8 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
 
     ``fit`` builds a :class:`skorch.NeuralNetRegressor` around :class:`SeqLengthMLP` and
     :class:`LeakyReLUMSELoss`, trains it with Adam and stops early on the loss of a
-    validation tail, and keeps the fitted net in ``net_``. The validation rows are the
+    validation tail, and keeps the fitted net in ``net_`` (``n_networks`` of them in
+    ``nets_``, see below). The validation rows are the
     *last* ``validation_fraction`` of the rows, not a shuffled sample: consecutive chunks
     overlap, so a shuffled validation set would hold near-copies of training chunks and
     stop too late. ``validation_gap`` rows between the two parts can be dropped as well
@@ -179,11 +214,23 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
     ``lr=1e-4, max_epochs=10, patience=3, standardize_target=False`` to train as the paper
     did.
 
+    Ensembles: with ``n_networks > 1``, ``fit`` trains that many networks on the same rows,
+    one after the other, each with its own weight initialization and mini-batch order
+    (each with its own early stopping), and ``predict`` returns the mean of their
+    predictions. A single early-stopped network depends on its seeds: another
+    ``random_state`` moves its predictions, and the grid lengths and Sects % they snap to.
+    The mean of ``n`` networks moves about ``sqrt(n)`` times less, for ``n`` times the fit
+    and prediction time (the user guide measures what that does to Sects %,
+    :ref:`seed-dependence`). :func:`paper_protocol` averages 3; the default, 1, is the
+    paper's single network.
+
     Reproducibility: the weights come from a private :class:`torch.Generator` and the
     mini-batch order from another, both seeded from ``random_state``; nothing touches
     torch's global generator, so the same ``random_state`` and data give identical
     predictions whatever runs concurrently, in threads, processes or Dask workers (on the
-    CPU).
+    CPU). ``random_state`` draws an (initialization, shuffling) pair of seeds per network,
+    in order, so the first network of an ensemble is the network that ``n_networks=1``
+    fits with the same ``random_state``.
 
     Parameters
     ----------
@@ -199,6 +246,9 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         Mini-batch size, for training and prediction.
     max_epochs : int, default=300
         Upper bound on the number of passes over the training rows.
+    n_networks : int, default=1
+        Number of networks to train and average (see Ensembles above); 1 is the paper's
+        single network.
     patience : int or None, default=20
         Stop after this many epochs without a relative improvement of 1e-4 of the validation
         loss, and restore the weights of the best epoch. ``None`` trains ``max_epochs``.
@@ -220,18 +270,21 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         (``n_jobs``) instead. One thread everywhere also keeps the arithmetic the same in the
         main process and in Dask workers.
     random_state : int, RandomState instance or None, default=None
-        Seeds weight initialization and mini-batch shuffling. Pass an int for
-        reproducible fits.
+        Seeds weight initialization and mini-batch shuffling of every network. Pass an int
+        for reproducible fits.
     progress : bool, default=False
         Show a progress bar over the epochs, with the latest losses, when the output is a
-        terminal. ``net_.history`` holds the losses either way.
+        terminal (one bar per network). ``net_.history`` holds the losses either way.
 
     Attributes
     ----------
+    nets_ : list of skorch.NeuralNetRegressor
+        The ``n_networks`` fitted nets, in the order of their seeds; ``nets_[i].history``
+        holds the per-epoch losses of each.
     net_ : skorch.NeuralNetRegressor
-        The fitted net; ``net_.history`` holds the per-epoch losses.
+        The first fitted net, ``nets_[0]``: the only one when ``n_networks=1``.
     n_iter_ : int
-        Number of epochs trained.
+        Number of epochs trained: the largest over the networks.
     target_mean_, target_scale_ : float
         The standardization of the targets (0 and 1 when ``standardize_target=False``).
     n_features_in_ : int
@@ -256,6 +309,17 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
     ((200,), dtype('float64'))
     >>> bool(np.mean(predicted >= y - 1) > 0.9)  # gamma < beta: it errs on the long side
     True
+
+    Three networks, averaged:
+
+    >>> ensemble = SeqLengthRegressor((16,), max_epochs=30, n_networks=3, random_state=0)
+    >>> ensemble = ensemble.fit(X, y)
+    >>> len(ensemble.nets_), ensemble.net_ is ensemble.nets_[0]
+    (3, True)
+    >>> members = [ensemble.target_mean_ + ensemble.target_scale_ * net.predict(
+    ...     X.astype(np.float32)).ravel() for net in ensemble.nets_]
+    >>> bool(np.allclose(ensemble.predict(X), np.mean(members, axis=0)))
+    True
     """
 
     # hidden_layer_sizes is checked layer by layer in _hidden_sizes.
@@ -265,6 +329,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         "lr": [Interval(Real, 0, None, closed="neither")],
         "batch_size": [Interval(Integral, 1, None, closed="left")],
         "max_epochs": [Interval(Integral, 1, None, closed="left")],
+        "n_networks": [Interval(Integral, 1, None, closed="left")],
         "patience": [Interval(Integral, 1, None, closed="left"), None],
         "validation_fraction": [Interval(Real, 0, 1, closed="left")],
         "validation_gap": [Interval(Integral, 0, None, closed="left")],
@@ -284,6 +349,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         lr=1e-3,
         batch_size=32,
         max_epochs=300,
+        n_networks=1,
         patience=20,
         validation_fraction=0.4,
         validation_gap=0,
@@ -299,6 +365,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         self.lr = lr
         self.batch_size = batch_size
         self.max_epochs = max_epochs
+        self.n_networks = n_networks
         self.patience = patience
         self.validation_fraction = validation_fraction
         self.validation_gap = validation_gap
@@ -377,6 +444,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         """
         X, y = validate_data(self, X, y, dtype=np.float32, y_numeric=True)
         self._hidden_sizes()  # fail on bad layer sizes before any work
+        self._check_device()
         train, valid = self._split_rows(X.shape[0])
         y = y.astype(np.float64)
         if self.standardize_target:
@@ -385,18 +453,34 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         else:
             mean, scale = 0.0, 1.0
         rng = check_random_state(self.random_state)
-        init_seed, shuffle_seed = (int(s) for s in rng.randint(np.iinfo(np.int32).max, size=2))
+        # One (init, shuffle) pair per network, drawn in this order: the first network gets
+        # the seeds a single network always got.
+        seeds = rng.randint(np.iinfo(np.int32).max, size=(self.n_networks, 2))
         # Writable arrays (copied only if needed): torch warns on read-only ones.
         X = np.require(X, requirements=["C", "W"])
         target = np.require(((y - mean) / scale)[:, None], np.float32, ["C", "W"])
         split = (train, valid) if valid.size else None
-        net = self._make_net(X.shape[1], split, init_seed, shuffle_seed)
-        with _torch_threads(self.n_threads):
-            self.net_ = net.fit(X, target)
-        self.n_iter_ = len(self.net_.history)
+        with _torch_threads(self.n_threads), _interrupts_propagate():
+            self.nets_ = [
+                self._make_net(X.shape[1], split, int(init_seed), int(shuffle_seed)).fit(X, target)
+                for init_seed, shuffle_seed in seeds
+            ]
+        self.net_ = self.nets_[0]
+        self.n_iter_ = max(len(net.history) for net in self.nets_)
         self.target_mean_ = mean
         self.target_scale_ = scale
         return self
+
+    def _check_device(self):
+        try:
+            device = torch.device(self.device)
+        except RuntimeError as error:
+            raise ValueError(f"device={self.device!r} is not a torch device: {error}") from None
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise ValueError(
+                f"device={self.device!r} needs CUDA, which this torch cannot use "
+                "(torch.cuda.is_available() is False); use device='cpu'"
+            )
 
     def __sklearn_is_fitted__(self):
         # n_features_in_ is set before fit can still fail on too few rows.
@@ -417,5 +501,6 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         X = validate_data(self, X, dtype=np.float32, reset=False)
         X = np.require(X, requirements=["C", "W"])
         with _torch_threads(self.n_threads):
-            z = self.net_.predict(X).reshape(-1).astype(np.float64)
+            outputs = [net.predict(X).reshape(-1) for net in self.nets_]
+        z = np.mean(outputs, axis=0, dtype=np.float64)
         return self.target_mean_ + self.target_scale_ * z

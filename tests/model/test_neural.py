@@ -1,5 +1,7 @@
 import math
+import os
 import pickle
+import signal
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -10,6 +12,7 @@ from hypothesis import strategies as st
 from scipy.ndimage import gaussian_filter1d
 from scipy.stats import spearmanr
 from sklearn.exceptions import NotFittedError
+from skorch.callbacks import Callback
 
 from skvprseq import LeakyReLUMSELoss, SeqLengthMLP, SeqLengthRegressor
 
@@ -401,3 +404,45 @@ def test_ensemble_save_and_load(tmp_path):
     np.testing.assert_array_equal(loaded.predict(windows), modulator.predict(windows))
     for saved, restored in zip(modulator.estimator_["regress"].nets_, regress.nets_):
         assert len(saved.history) == len(restored.history)
+
+
+# Ctrl-C and devices (issue 11, items 1 and 11).
+
+
+class _InterruptAfter(Callback):
+    """Sends this process a SIGINT (Ctrl-C) at the end of an epoch."""
+
+    def __init__(self, epochs):
+        self.epochs = epochs
+
+    def on_epoch_end(self, net, **kwargs):
+        if len(net.history) == self.epochs:
+            os.kill(os.getpid(), signal.SIGINT)
+
+
+def test_ctrl_c_during_training_propagates(monkeypatch):
+    X, y = _data()
+    regressor = SeqLengthRegressor((8,), max_epochs=50, patience=None, random_state=0)
+    make_net = regressor._make_net
+
+    def with_interrupt(*args, **kwargs):
+        net = make_net(*args, **kwargs)
+        net.callbacks = [*net.callbacks, ("interrupt", _InterruptAfter(2))]
+        return net
+
+    monkeypatch.setattr(regressor, "_make_net", with_interrupt)
+    handler = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        regressor.fit(X, y)  # skorch alone returns after 2 epochs, as if trained
+    assert not hasattr(regressor, "net_")
+    assert signal.getsignal(signal.SIGINT) is handler
+
+
+@pytest.mark.parametrize(
+    ("device", "match"), [("cuda", "needs CUDA"), ("gpu0", "is not a torch device")]
+)
+def test_an_unusable_device_is_named_before_training(device, match):
+    if device == "cuda" and torch.cuda.is_available():
+        pytest.skip("CUDA is available here")
+    with pytest.raises(ValueError, match=f"device='{device}' {match}"):
+        SeqLengthRegressor(device=device).fit(*_data())
