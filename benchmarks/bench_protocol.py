@@ -6,16 +6,24 @@
    Ours is above the operating curve (and by how much), the ablation, the gamma used, and
    "Adaptive (query)" (Sects %, median and mean length, and its margins above the operating
    curve at its median and at its mean length).
-2. Time: the whole protocol (generation excluded: sweep, tuning, fits, report) on an
+2. "Adaptive (query)" on the real Nordland half (when ``../shared`` has it) and the same
+   worlds at targets 0.6, 0.7 and 0.8, as the protocol fits and scores it (threshold chosen
+   on the calibration chunks, scored on the test chunks), under both evidence rules of
+   ``QueryAdaptiveLength``: Sects %, median and mean length, and the margins above the test
+   part's operating curve at its median and at its mean length. No network is fitted here.
+3. Time: the whole protocol (generation excluded: sweep, tuning, fits, report) on an
    11923 x 4096 pair.
 
 Run: ``python benchmarks/bench_protocol.py`` (``--quick`` for 3000-frame worlds and no
-Nordland run; ``--n-jobs 2`` to parallelize the tuning).
+Nordland run; ``--n-jobs -1`` for parallel fits; ``--parts adaptive`` for part 2 alone).
 """
 
 import argparse
 import time
 import warnings
+
+import numpy as np
+from _pairs import nordland_pair
 
 import skvprseq as sv
 from skvprseq.datasets import make_traverse_pair
@@ -83,6 +91,76 @@ def worlds(n_frames, n_features, seeds, n_jobs):
     )
 
 
+def adaptive_rows(name, sweep, targets):
+    """Print "Adaptive (query)" under both evidence rules at each target; return the margins."""
+    train, valid, test = sv.paper_split(len(sweep.recall))
+    calibration = np.concatenate([train, valid])
+    correct, confidence = sweep.correct, sweep.confidence
+    margins = {"mean": [], "sum": []}
+    for target in targets:
+        score = {"lengths": sweep.lengths, "target_recall": target}
+        curve = [
+            sv.sects_score(correct[test], np.full(len(test), length), **score)
+            for length in sweep.lengths
+        ]
+        cells = []
+        for evidence in ("mean", "sum"):
+            adaptive = sv.QueryAdaptiveLength(**score, evidence=evidence)
+            adaptive.fit(confidence[calibration], correct[calibration])
+            lengths = adaptive.predict(confidence[test])
+            sects = sv.sects_score(correct[test], lengths, **score)
+            margin = sv.operating_margin_score(correct[test], lengths, **score)
+            at_mean = sects - np.interp(lengths.mean(), sweep.lengths, curve)
+            margins[evidence].append((margin, at_mean))
+            cells.append(
+                f"{sects:7.1f} {np.median(lengths):3g} {lengths.mean():5.1f} {margin:+6.1f} "
+                f"{at_mean:+6.1f}"
+            )
+        print(f"{name:<11}{target:>6}   {cells[0]}   {cells[1]}", flush=True)
+    return margins
+
+
+def adaptive_at_targets(n_frames, n_features, seeds, targets=(0.6, 0.7, 0.8)):
+    print(
+        f"\nAdaptive (query) at targets {', '.join(map(str, targets))}: threshold on the "
+        "calibration chunks, scored on the test chunks; the confidence (mean) or the "
+        "confidence times the length (sum, the protocol's rule) against the threshold"
+    )
+    cell = f"{'Sects %':>7} {'Len':>3} {'mean':>5} {'vs cur':>6} {'@mean':>6}"
+    header = f"{'data set':<11}{'target':>6}   {'mean: ' + cell}   {'sum: ' + cell}"
+    print(header)
+    print("-" * len(header))
+    data_sets = []
+    pair = nordland_pair()
+    if pair is not None:
+        ground_truth = sv.ground_truth_from_tolerance(len(pair[0]), tolerance=2)
+        data_sets.append(("nordland", *pair, ground_truth))
+    else:
+        print("(no Nordland data: synthetic worlds only)")
+    for difficulty in ("medium", "hard"):
+        for seed in seeds:
+            world = make_traverse_pair(
+                n_frames=n_frames, n_features=n_features, difficulty=difficulty, random_state=seed
+            )
+            name = f"{difficulty} s{seed}"
+            data_sets.append((name, world.query, world.reference, world.ground_truth))
+    totals = {"mean": [], "sum": []}
+    for name, query, reference, ground_truth in data_sets:
+        chunks = sv.make_chunks(len(query), size=75, step=5, n_reference=len(reference))
+        sweep = sv.sequence_sweep(
+            query, reference, ground_truth, chunks, per_query=True, progress=False
+        )
+        for evidence, margins in adaptive_rows(name, sweep, targets).items():
+            totals[evidence] += margins
+    for evidence, margins in totals.items():
+        at_median, at_mean = np.array(margins).T
+        print(
+            f"{evidence}: at least 5 points above the operating curve at the median length in "
+            f"{(at_median >= 5).sum()} of {len(margins)} cases (smallest {at_median.min():+.1f}); "
+            f"above it at the mean length in {(at_mean > 0).sum()} (smallest {at_mean.min():+.1f})"
+        )
+
+
 def nordland(n_jobs):
     pair = make_traverse_pair(n_frames=11923, n_features=4096, difficulty="medium", random_state=0)
     report, elapsed = timed_protocol(pair, n_jobs)
@@ -93,12 +171,17 @@ def nordland(n_jobs):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3000-frame worlds, no Nordland")
-    parser.add_argument("--n-jobs", type=int, default=None, help="parallel fits in tuning")
+    parser.add_argument("--n-jobs", type=int, default=None, help="parallel fits (and sweep blocks)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parts = ("worlds", "adaptive", "nordland")
+    parser.add_argument("--parts", nargs="+", choices=parts, default=parts, help="what to run")
     args = parser.parse_args()
     n_frames = 3000 if args.quick else 6000
-    worlds(n_frames, 1024, args.seeds, args.n_jobs)
-    if not args.quick:
+    if "worlds" in args.parts:
+        worlds(n_frames, 1024, args.seeds, args.n_jobs)
+    if "adaptive" in args.parts:
+        adaptive_at_targets(n_frames, 1024, args.seeds)
+    if "nordland" in args.parts and not args.quick:
         nordland(args.n_jobs)
 
 

@@ -8,8 +8,8 @@ chunk, a contiguous 30 % / 20 % / 50 % split of the chunk list (train, validatio
 stopping, test), the fit, and the report on the test chunks with the rows of the paper's
 Table II, the operating curve and the ablation without feature selection (Table III).
 
-Before fitting, it tunes the loss asymmetry ``gamma`` on blocked folds of the calibration
-chunks (see :ref:`report`); ``param_grid=None`` keeps the paper's ``gamma=0.01``.
+Ours is the paper's pipeline with the loss asymmetry ``gamma = 0.3`` and 3 networks averaged
+(see :ref:`report`); ``param_grid=None`` keeps the paper's ``gamma = 0.01``.
 """
 
 # %%

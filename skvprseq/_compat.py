@@ -6,13 +6,19 @@ signatures in every version the package supports (CI tests the oldest one, see
 """
 
 from sklearn.base import _fit_context
-from sklearn.utils._param_validation import HasMethods, Interval, InvalidParameterError
+from sklearn.utils._param_validation import (
+    HasMethods,
+    Interval,
+    InvalidParameterError,
+    StrOptions,
+)
 from sklearn.utils._plotting import _validate_style_kwargs
 
 __all__ = [
     "HasMethods",
     "Interval",
     "InvalidParameterError",
+    "StrOptions",
     "_fit_context",
     "_validate_style_kwargs",
 ]

@@ -15,7 +15,6 @@ import numpy as np
 from ._validation import check_finite
 from .engine import ground_truth_from_tolerance, make_chunks, sequence_sweep
 from .engine._grid import DEFAULT_LENGTHS
-from .evaluation import paper_protocol
 
 FIGURES = {
     "recall_sweep.png": "recall vs sequence length per chunk (paper Fig. 2a)",
@@ -278,8 +277,7 @@ def _add_model_options(parser):
     group.add_argument(
         "--no-tune",
         action="store_true",
-        help="keep the paper's loss asymmetry (gamma=0.01) instead of choosing gamma on blocked "
-        "folds of the calibration chunks",
+        help="keep the paper's loss asymmetry (gamma=0.01) instead of the protocol's gamma=0.3",
     )
     group.add_argument(
         "--no-ablation", action="store_true", help="skip Ours without feature selection"
@@ -537,6 +535,8 @@ def _sweep(args, query, reference, similarity, ground_truth, n_query, n_referenc
 
 def _protocol(args, query, reference, ground_truth, *, target_recall, similarity=None, name=""):
     """The paper's protocol with the command line's options."""
+    from .evaluation import paper_protocol  # scikit-learn loads here, not for --help
+
     options = {} if not args.no_tune else {"param_grid": None}
     return paper_protocol(
         query,

@@ -19,7 +19,7 @@ from ._validation import read_only as _read_only
 from .engine._grid import DEFAULT_LENGTHS, grid_columns
 from .engine._ground_truth import check_positions
 from .engine._matching import METRICS, common_scale, frame_similarity, prepare_rows, read_rows
-from .model._adaptive import QueryAdaptiveLength
+from .model._adaptive import QueryAdaptiveLength, evidence_of
 from .model._persistence import load_tree, save_tree
 
 __all__ = [
@@ -144,8 +144,9 @@ class OnlineLocalizer:
       lengths): the length predicted from the window's reference frames, remembered per
       distinct window;
     - ``selector``, a fitted :class:`QueryAdaptiveLength`: the shortest grid length whose
-      confidence reaches ``threshold_``, growing the sequence one grid length at a time
-      and stopping at the longest.
+      evidence (the confidence, or the confidence times the length, as its ``evidence``
+      says) reaches ``threshold_``, growing the sequence one grid length at a time and
+      stopping at the longest.
 
     Each step computes the similarities of the new frame to the window's references once,
     and keeps them, with the last query frames, in a ring buffer of ``L_max`` frames: later
@@ -591,7 +592,8 @@ class OnlineLocalizer:
             previous = current
             if threshold is not None:
                 match = self._evaluate(total, start, stop, current)
-                if match[1] >= threshold or current == self._increments[-1]:
+                evidence = evidence_of(match[1], current, self._selector.evidence)
+                if evidence >= threshold or current == self._increments[-1]:
                     return match[0], current, match[1], match[2]
             elif current == length:
                 match = self._evaluate(total, start, stop, current)

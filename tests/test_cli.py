@@ -158,10 +158,15 @@ def test_demo_runs_the_whole_protocol(tmp_path, capsys):
     )
     assert status == 0, err
     assert "synthetic pair: 1200 frames x 64 features" in text
-    assert "Tuned on the calibration chunks" in text
     report = json.loads((out / "report.json").read_text())
     assert [row["name"] for row in report["rows"]] == ROWS
-    assert report["tuning"]["best_params"]
+    # The protocol's single gamma, with its mean margin on the folds.
+    assert report["tuning"]["best_params"] == {"estimator__regress__gamma": 0.3}
+    (candidate,) = report["tuning"]["candidates"]
+    assert (
+        f"On the calibration chunks (5 blocked folds), gamma=0.3 lies {candidate['margin']:+.1f} "
+        "points above the operating curve (mean margin)."
+    ) in text
 
 
 def test_corridor_images_end_to_end(corridor, tmp_path, capsys):
@@ -264,7 +269,7 @@ def test_a_folder_another_run_is_writing_is_refused_at_once(pair_files, tmp_path
 
 def test_an_unusable_output_folder_fails_before_any_work(pair_files, capsys, monkeypatch):
     calls = []
-    monkeypatch.setattr("skvprseq.cli.paper_protocol", lambda *a, **k: calls.append(1))
+    monkeypatch.setattr("skvprseq.evaluation.paper_protocol", lambda *a, **k: calls.append(1))
     file = pair_files / "query.npy"
     status, _, err = run(evaluate_args(pair_files, file / "inside", "--no-tune"), capsys)
     assert status == 1 and err.startswith("skvprseq evaluate: error:") and not calls
@@ -277,7 +282,7 @@ def test_an_interrupted_run_exits_130_and_leaves_nothing(
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    target = "skvprseq.cli.paper_protocol" if when == "protocol" else "skvprseq.cli._figures"
+    target = "skvprseq.evaluation.paper_protocol" if when == "protocol" else "skvprseq.cli._figures"
     monkeypatch.setattr(target, interrupt)
     created, existing = tmp_path / "new", tmp_path / "empty"
     existing.mkdir()
@@ -292,7 +297,7 @@ def test_out_of_memory_is_one_line(pair_files, tmp_path, capsys, monkeypatch):
     def exhaust(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr("skvprseq.cli.paper_protocol", exhaust)
+    monkeypatch.setattr("skvprseq.evaluation.paper_protocol", exhaust)
     status, _, err = run(evaluate_args(pair_files, tmp_path / "out", "--no-tune"), capsys)
     assert status == 1 and err.count("\n") == 1 and "out of memory" in err
     assert not (tmp_path / "out").exists()

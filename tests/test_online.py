@@ -319,18 +319,27 @@ def trailing_sweep_outcomes(query, reference, chunks, lengths):
     return sweep, truth
 
 
-def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_lengths):
+@pytest.mark.parametrize("evidence", ["mean", "sum"])
+def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_lengths, evidence):
     query, reference = walk(600, 20, seed=10, noise=1.6)
     chunks = make_chunks(600, size=30, step=30)
     sweep, truth = trailing_sweep_outcomes(query, reference, chunks, paper_lengths)
-    # A threshold in a gap between the calibration confidences: no confidence is within
-    # float32 noise of it, so every choice must be the same.
-    values = np.unique(sweep.confidence[np.isfinite(sweep.confidence)])
+    # What the threshold bounds: the confidence, or the confidence times the length.
+    scale = np.asarray(paper_lengths, dtype=np.float64) if evidence == "sum" else 1.0
+    values = sweep.confidence * scale
+    # A threshold in a gap between the calibration values: none is within float32 noise of
+    # it, so every choice must be the same.
+    values = np.unique(values[np.isfinite(values)])
     gaps = np.flatnonzero(np.diff(values) > 1e-4)
     middle = gaps[np.argmin(np.abs(gaps - len(values) // 2))]
     given = float(values[middle] + values[middle + 1]) / 2
-    fitted = QueryAdaptiveLength(target_recall=0.7).fit(sweep.confidence, sweep.correct)
-    for adaptive in (QueryAdaptiveLength(given).fit(sweep.confidence, sweep.correct), fitted):
+    options = {"evidence": evidence}
+    fitted = QueryAdaptiveLength(target_recall=0.7, **options)
+    fitted.fit(sweep.confidence, sweep.correct)
+    for adaptive in (
+        QueryAdaptiveLength(given, **options).fit(sweep.confidence, sweep.correct),
+        fitted,
+    ):
         expected = adaptive.predict(sweep.confidence)
         result = OnlineLocalizer(reference, selector=adaptive).localize(
             query, chunk_windows(chunks)
@@ -338,7 +347,8 @@ def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_l
         lengths = result.length.reshape(20, 30)
         # The fitted threshold is a quantile of the confidences: a query whose confidence at
         # some length lies within float32 noise of it may go either way, the others may not.
-        clear = (np.abs(sweep.confidence - adaptive.threshold_) > 2e-6).all(axis=-1)
+        noise = 2e-6 * scale
+        clear = (np.abs(sweep.confidence * scale - adaptive.threshold_) > noise).all(axis=-1)
         assert clear.mean() > 0.97
         np.testing.assert_array_equal(lengths[clear], expected[clear])
         columns = np.searchsorted(paper_lengths, expected)
@@ -660,11 +670,13 @@ def test_save_and_load_a_query_adaptive_localizer(tmp_path, paper_lengths):
     query, reference = walk(300, 12, seed=19, noise=1.5)
     chunks = make_chunks(300, size=30, step=30)
     sweep, _ = trailing_sweep_outcomes(query, reference, chunks, paper_lengths)
-    adaptive = QueryAdaptiveLength(target_recall=0.7).fit(sweep.confidence, sweep.correct)
+    adaptive = QueryAdaptiveLength(target_recall=0.7, evidence="sum")
+    adaptive.fit(sweep.confidence, sweep.correct)
     localizer = OnlineLocalizer(reference, selector=adaptive, exclusion=2)
     windows = chunk_windows(chunks)
     loaded = load_localizer(save_localizer(localizer, tmp_path / "adaptive"), reference)
     assert isinstance(loaded.selector, QueryAdaptiveLength)
+    assert loaded.selector.evidence == "sum"
     assert loaded.selector.threshold_ == adaptive.threshold_
     for key, value in adaptive.calibration_.items():
         np.testing.assert_array_equal(loaded.selector.calibration_[key], value)

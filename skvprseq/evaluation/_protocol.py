@@ -28,7 +28,7 @@ from ..engine._grid import (
     grid_columns,
 )
 from ..engine._sweep import SweepResult, sequence_sweep
-from ..model._adaptive import QueryAdaptiveLength, threshold_trade_off
+from ..model._adaptive import QueryAdaptiveLength, evidence_of, threshold_trade_off
 from ..model._modulation import (
     FixedSeqLength,
     SeqLengthModulator,
@@ -52,6 +52,10 @@ MIN_TUNING_CHUNKS = 20
 DEFAULT_PARAM_GRID = MappingProxyType({"estimator__regress__gamma": (0.3,)})
 # Networks averaged by the default model: one network's lengths move with its seeds.
 DEFAULT_N_NETWORKS = 3
+# The adaptive rows stop on summed evidence: a longer sequence may stop with a smaller gap
+# per frame. On the real Nordland half and the synthetic worlds it lies further above the
+# fixed lengths than the per-frame gap (the user guide's adaptive page has the numbers).
+ADAPTIVE_EVIDENCE = "sum"
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,7 +220,8 @@ def _fit_models(model, route, ablation, coverage):
     sweep = route.sweep
     if sweep.per_query:
         outcomes = (sweep.confidence[part], sweep.correct[part])
-        models["Adaptive (query)"] = QueryAdaptiveLength(**grid).fit(*outcomes)
+        adaptive = QueryAdaptiveLength(**grid, evidence=ADAPTIVE_EVIDENCE)
+        models["Adaptive (query)"] = adaptive.fit(*outcomes)
     if coverage is not None:
         models["Fixed (calibrated)"] = FixedSeqLength(**grid, coverage=coverage).fit(
             windows, recall
@@ -225,7 +230,7 @@ def _fit_models(model, route, ablation, coverage):
         calibrated = clone(model).set_params(coverage=coverage, cv=folds)
         models["Ours (calibrated)"] = calibrated.fit(windows, recall)
         if sweep.per_query:
-            adaptive = QueryAdaptiveLength(**grid, coverage=coverage)
+            adaptive = QueryAdaptiveLength(**grid, coverage=coverage, evidence=ADAPTIVE_EVIDENCE)
             models["Adaptive (calibrated)"] = adaptive.fit(*outcomes)
     return models
 
@@ -302,9 +307,11 @@ def _method_curves(models, test_lengths, route, target_recall):
         )
     if "Adaptive (query)" in models:
         sweep = route.sweep
-        thresholds = models["Adaptive (query)"].calibration_["thresholds"]
+        adaptive = models["Adaptive (query)"]
+        evidence = evidence_of(sweep.confidence[test], lengths, adaptive.evidence)
+        thresholds = adaptive.calibration_["thresholds"]
         sects, median, _ = threshold_trade_off(
-            sweep.confidence[test], sweep.correct[test], thresholds, lengths, target_recall
+            evidence, sweep.correct[test], thresholds, lengths, target_recall
         )
         curves["Adaptive (threshold)"] = (median, sects)
     return curves
@@ -439,8 +446,9 @@ def protocol_from_sweep(
     cross-validation, then fits Ours (:class:`SeqLengthModulator`, early stopping on the
     validation part), the Fixed (Train Len) baseline and, with ``ablation``, Ours without
     feature selection; then reports on the test part. A sweep with per-query outcomes
-    (``per_query=True``) adds "Adaptive (query)", a :class:`QueryAdaptiveLength` whose
-    threshold is chosen on the calibration chunks. With ``coverage``, "Fixed (calibrated)",
+    (``per_query=True``) adds "Adaptive (query)", a :class:`QueryAdaptiveLength` on summed
+    evidence (``evidence="sum"``) whose threshold is chosen on the calibration chunks. With
+    ``coverage``, "Fixed (calibrated)",
     "Ours (calibrated)" (out-of-fold offset on blocked folds) and "Adaptive (calibrated)"
     are each fitted on the calibration chunks to meet the target in ``100 * coverage`` % of
     them, and the report says what the test part achieved.

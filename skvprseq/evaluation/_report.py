@@ -226,9 +226,16 @@ class ProtocolReport:
             + f": {c['margin']:+.1f}"
             for c in self.tuning["candidates"]
         )
+        folds = f"{self.tuning['n_splits']} blocked folds"
+        if len(self.tuning["candidates"]) == 1:
+            (candidate,) = self.tuning["candidates"]
+            return (
+                f"On the calibration chunks ({folds}), {best} lies {candidate['margin']:+.1f} "
+                "points above the operating curve (mean margin).",
+            )
         return (
-            f"Tuned on the calibration chunks ({self.tuning['n_splits']} blocked folds, "
-            f"margin above the operating curve): {best}. Candidates: {tried}.",
+            f"Tuned on the calibration chunks ({folds}, margin above the operating curve): "
+            f"{best}. Candidates: {tried}.",
         )
 
     def _coverage(self):

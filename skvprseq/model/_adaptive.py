@@ -8,7 +8,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from .._compat import Interval, _fit_context
+from .._compat import Interval, StrOptions, _fit_context
 from .._validation import check_lengths, check_numeric_array, check_outcomes, shown
 from ..engine._grid import (
     DEFAULT_LENGTHS,
@@ -38,6 +38,17 @@ def _check_confidence(confidence, lengths, name="confidence"):
     return confidence
 
 
+def evidence_of(confidence, lengths, evidence):
+    """The quantity compared with the threshold: the confidence (``"mean"``), or the
+    confidence times the sequence length (``"sum"``: the same gap between summed scores).
+
+    ``lengths`` broadcasts against the last axis of ``confidence`` (or is one length).
+    """
+    if evidence == "mean":
+        return confidence
+    return np.multiply(confidence, lengths, dtype=np.float64)
+
+
 def _columns(running_max, thresholds):
     """Grid column of every query for each threshold: the first length whose confidence
     reaches it (``running_max`` is the running maximum over the lengths), else the last.
@@ -49,9 +60,10 @@ def _columns(running_max, thresholds):
     return np.minimum(below.sum(axis=-1), n_lengths - 1)
 
 
-def threshold_trade_off(confidence, correct, thresholds, lengths, target_recall):
-    """Sects %, median and mean per-query length under each threshold (validated inputs)."""
-    running_max = np.maximum.accumulate(confidence, axis=-1)
+def threshold_trade_off(evidence, correct, thresholds, lengths, target_recall):
+    """Sects %, median and mean per-query length under each threshold (validated inputs;
+    ``evidence`` as :func:`evidence_of` gives it)."""
+    running_max = np.maximum.accumulate(evidence, axis=-1)
     per_block = max(1, _BLOCK_ELEMENTS // running_max.size)
     sects, median, mean = (np.empty(len(thresholds)) for _ in range(3))
     for start in range(0, len(thresholds), per_block):
@@ -75,6 +87,15 @@ class QueryAdaptiveLength(BaseEstimator):
     :class:`SeqLengthModulator`, which predicts one length per window from the reference
     appearance before matching, it decides per query from the match itself.
 
+    ``evidence`` says what the threshold bounds. ``"mean"`` (the default) compares the
+    confidence itself, a gap between *mean* similarities: a query needs the same gap per frame
+    at every length. ``"sum"`` compares the confidence times the length, the gap between
+    *summed* similarities: evidence that accumulates over the frames of the sequence, as in a
+    sequential test (Wald's), so a longer sequence may stop with a smaller gap per frame. On
+    the real Nordland half and the synthetic worlds ``"sum"`` lies further above the fixed
+    lengths, at the median and at the mean length (the user guide has the measurements), and
+    :func:`paper_protocol` uses it.
+
     ``fit(confidence, correct)`` chooses ``threshold_`` on calibration chunks: by default
     the one whose Sects % lies furthest above the calibration chunks' operating curve of
     fixed lengths, measured both at its median length (the paper's "Len",
@@ -89,8 +110,8 @@ class QueryAdaptiveLength(BaseEstimator):
     Parameters
     ----------
     threshold : float or None, default=None
-        The confidence that stops the sequence, in similarity units (e.g. cosine
-        similarity); None chooses it in :meth:`fit`.
+        The evidence that stops the sequence: a confidence in similarity units (e.g. cosine
+        similarity), times frames with ``evidence="sum"``; None chooses it in :meth:`fit`.
     target_recall : float, default=0.5
         Recall@1 each chunk should reach, in (0, 1].
     lengths : sequence of int, default=(1, 3, ..., 21)
@@ -100,6 +121,9 @@ class QueryAdaptiveLength(BaseEstimator):
         ``100 * coverage`` (the "minimum acceptable performance" promise), instead of the
         largest margin. Where no threshold reaches it, fitting warns and keeps the threshold
         of the highest Sects %.
+    evidence : {"mean", "sum"}, default="mean"
+        Compare the threshold with the confidence (``"mean"``) or with the confidence times
+        the length (``"sum"``); see above.
 
     Attributes
     ----------
@@ -139,15 +163,23 @@ class QueryAdaptiveLength(BaseEstimator):
         "threshold": [Interval(Real, 0, None, closed="left"), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
         "coverage": [Interval(Real, 0, 1, closed="right"), None],
+        "evidence": [StrOptions({"mean", "sum"})],
     }
 
     def __init__(
-        self, threshold=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS, coverage=None
+        self,
+        threshold=None,
+        *,
+        target_recall=0.5,
+        lengths=DEFAULT_LENGTHS,
+        coverage=None,
+        evidence="mean",
     ):
         self.threshold = threshold
         self.target_recall = target_recall
         self.lengths = lengths
         self.coverage = coverage
+        self.evidence = evidence
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, confidence, correct):
@@ -180,9 +212,10 @@ class QueryAdaptiveLength(BaseEstimator):
             self.threshold_ = float(self.threshold)
             self.calibration_ = {}
             return self
-        thresholds = self._candidates(confidence)
+        evidence = evidence_of(confidence, lengths, self.evidence)
+        thresholds = self._candidates(evidence)
         sects, median, mean = threshold_trade_off(
-            confidence, correct, thresholds, lengths, self.target_recall
+            evidence, correct, thresholds, lengths, self.target_recall
         )
         reached = True
         if self.coverage is None:
@@ -216,14 +249,14 @@ class QueryAdaptiveLength(BaseEstimator):
         return self
 
     @staticmethod
-    def _candidates(confidence):
-        """0 (always the shortest length), quantiles of the finite confidences, +inf."""
-        finite = confidence[np.isfinite(confidence)]
+    def _candidates(evidence):
+        """0 (always the shortest length), quantiles of the finite evidence, +inf."""
+        finite = evidence[np.isfinite(evidence)]
         quantiles = np.quantile(finite, np.linspace(0, 1, N_CANDIDATES)) if finite.size else []
         return np.unique(np.concatenate([[0.0], quantiles, [np.inf]]))
 
     def predict(self, confidence):
-        """The length each query uses: the shortest whose confidence reaches ``threshold_``.
+        """The length each query uses: the shortest whose evidence reaches ``threshold_``.
 
         Parameters
         ----------
@@ -240,7 +273,8 @@ class QueryAdaptiveLength(BaseEstimator):
     def _predict_columns(self, confidence):
         check_is_fitted(self)
         confidence = _check_confidence(confidence, self.lengths_)
-        running_max = np.maximum.accumulate(confidence, axis=-1)
+        evidence = evidence_of(confidence, self.lengths_, self.evidence)
+        running_max = np.maximum.accumulate(evidence, axis=-1)
         return _columns(running_max, np.array([self.threshold_]))[0]
 
     def score(self, confidence, correct):

@@ -235,7 +235,10 @@ def test_adaptive_and_calibrated_rows_follow_the_definitions(
     curve = oracle.operating_curve(sweep.recall[test], lengths, target)
     for name in ("Adaptive (query)", "Adaptive (calibrated)"):
         model = report.models[name]
-        chosen = oracle.adaptive_lengths(sweep.confidence[test], model.threshold_, lengths)
+        assert model.evidence == "sum"  # the protocol's rule: evidence summed over the frames
+        chosen = oracle.adaptive_lengths(
+            sweep.confidence[test], model.threshold_, lengths, evidence="sum"
+        )
         np.testing.assert_array_equal(report.test_lengths[name], chosen)
         row = report.row(name)
         expected = plain_per_query_sects(oracle, sweep.correct[test], chosen, lengths, target)

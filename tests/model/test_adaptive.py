@@ -30,9 +30,9 @@ def outcomes(draw, max_chunks=6, max_queries=5):
     return confidence, correct
 
 
-def plain_trade_off(oracle, confidence, correct, threshold, target):
+def plain_trade_off(oracle, confidence, correct, threshold, target, evidence="mean"):
     """Sects %, median and mean length of one threshold, from the definitions."""
-    chosen = oracle.adaptive_lengths(confidence, threshold, LENGTHS)
+    chosen = oracle.adaptive_lengths(confidence, threshold, LENGTHS, evidence)
     recall = oracle.per_query_recall(correct, chosen, LENGTHS)
     sects = 100.0 * sum(r >= target for r in recall) / len(recall)
     values = chosen.ravel().tolist()
@@ -51,16 +51,41 @@ def test_predict_is_the_shortest_length_reaching_the_threshold(oracle, case, thr
     assert adaptive.score(confidence, correct) == pytest.approx(sects, abs=1e-12)
 
 
-@given(case=outcomes(), target=st.floats(0.1, 1.0))
-def test_default_threshold_beats_the_curve_at_median_and_mean(oracle, case, target):
+@given(case=outcomes(), threshold=st.floats(0, 12))
+def test_summed_evidence_is_the_confidence_times_the_length(oracle, case, threshold):
     confidence, correct = case
-    adaptive = QueryAdaptiveLength(target_recall=target, lengths=LENGTHS)
+    adaptive = QueryAdaptiveLength(threshold, lengths=LENGTHS, evidence="sum")
+    adaptive.fit(confidence, correct)
+    expected = oracle.adaptive_lengths(confidence, threshold, LENGTHS, evidence="sum")
+    np.testing.assert_array_equal(adaptive.predict(confidence), expected)
+    sects, _, _ = plain_trade_off(oracle, confidence, correct, threshold, 0.5, "sum")
+    assert adaptive.score(confidence, correct) == pytest.approx(sects, abs=1e-12)
+
+
+def test_summed_evidence_lets_a_longer_sequence_stop_on_a_smaller_gap():
+    # One query whose gap per frame shrinks from 0.3 to 0.1 while the summed gap grows.
+    confidence = np.array([[[0.3, 0.2, 0.15, 0.1]]], dtype=np.float32)
+    correct = np.ones_like(confidence, dtype=bool)
+    mean = QueryAdaptiveLength(0.5, lengths=LENGTHS).fit(confidence, correct)
+    summed = QueryAdaptiveLength(0.5, lengths=LENGTHS, evidence="sum").fit(confidence, correct)
+    # Mean: no length reaches 0.5, so the longest; sum: 0.3, 0.6, ...: length 3 stops.
+    assert mean.predict(confidence).tolist() == [[9]]
+    assert summed.predict(confidence).tolist() == [[3]]
+
+
+@pytest.mark.parametrize("evidence", ["mean", "sum"])
+@given(case=outcomes(), target=st.floats(0.1, 1.0))
+def test_default_threshold_beats_the_curve_at_median_and_mean(oracle, case, target, evidence):
+    confidence, correct = case
+    adaptive = QueryAdaptiveLength(target_recall=target, lengths=LENGTHS, evidence=evidence)
     adaptive.fit(confidence, correct)
     table = correct.mean(axis=1)
     curve = oracle.operating_curve(table, LENGTHS, target)
     scores, costs = [], []
     for threshold in adaptive.calibration_["thresholds"]:
-        sects, median, mean = plain_trade_off(oracle, confidence, correct, threshold, target)
+        sects, median, mean = plain_trade_off(
+            oracle, confidence, correct, threshold, target, evidence
+        )
         scores.append(
             min(
                 sects - oracle.curve_at(curve, LENGTHS, median),
@@ -122,6 +147,7 @@ def test_candidates_span_always_shortest_to_always_longest():
         ({"threshold": 0.1, "coverage": 0.5}, None, ValueError, "not both"),
         ({"threshold": -1.0}, None, InvalidParameterError, "'threshold' parameter"),
         ({"coverage": 1.5}, None, InvalidParameterError, "'coverage' parameter"),
+        ({"evidence": "max"}, None, InvalidParameterError, "'evidence' parameter"),
         ({"lengths": [3, 1, 5, 9]}, None, ValueError, "strictly increasing"),
     ],
 )
@@ -152,13 +178,14 @@ def nordland_sweep(nordland_folder):
     return sequence_sweep(query, reference, ground_truth, chunks, per_query=True, progress=False)
 
 
+@pytest.mark.parametrize("evidence", ["mean", "sum"])
 @pytest.mark.parametrize("target", [0.6, 0.7, 0.8])
-def test_on_real_nordland_it_lies_above_the_fixed_lengths(nordland_sweep, target):
+def test_on_real_nordland_it_lies_above_the_fixed_lengths(nordland_sweep, target, evidence):
     # Calibrated on the first half of the chunks, tested on the second (a disjoint part of
     # the route but for the windows at the boundary).
     sweep = nordland_sweep
     half = len(sweep.recall) // 2
-    adaptive = QueryAdaptiveLength(target_recall=target).fit(
+    adaptive = QueryAdaptiveLength(target_recall=target, evidence=evidence).fit(
         sweep.confidence[:half], sweep.correct[:half]
     )
     lengths = adaptive.predict(sweep.confidence[half:])
