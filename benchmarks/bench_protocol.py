@@ -11,7 +11,10 @@
    on the calibration chunks, scored on the test chunks), under both evidence rules of
    ``QueryAdaptiveLength``: Sects %, median and mean length, and the margins above the test
    part's operating curve at its median and at its mean length. No network is fitted here.
-3. Time: the whole protocol (generation excluded: sweep, tuning, fits, report) on an
+3. Coverage: the same worlds through ``paper_protocol(..., coverage=0.8)``: each calibrated
+   method's Sects % on the calibration and on the test chunks, and the ceilings (the best
+   fixed length's Sects % on each part).
+4. Time: the whole protocol (generation excluded: sweep, tuning, fits, report) on an
    11923 x 4096 pair.
 
 Run: ``python benchmarks/bench_protocol.py`` (``--quick`` for 3000-frame worlds and no
@@ -29,7 +32,7 @@ import skvprseq as sv
 from skvprseq.datasets import make_traverse_pair
 
 
-def timed_protocol(pair, n_jobs):
+def timed_protocol(pair, n_jobs, **options):
     """``paper_protocol`` at the pair's recommended target: ``(report, seconds)``."""
     start = time.perf_counter()
     with warnings.catch_warnings():
@@ -41,6 +44,7 @@ def timed_protocol(pair, n_jobs):
             target_recall=pair.recommended_target_recall,
             n_jobs=n_jobs,
             progress=False,
+            **options,
         )
     return report, time.perf_counter() - start
 
@@ -88,6 +92,51 @@ def worlds(n_frames, n_features, seeds, n_jobs):
         f"\nOurs beats Fixed (Train Len) on Sects % in {beats} of {total} worlds; "
         f"above the operating curve in {above} of {total}. Adaptive (query) lies at least 5 "
         f"points above the operating curve at its median length in {adaptive_above} of {total}."
+    )
+
+
+CALIBRATED = ("Fixed (calibrated)", "Ours (calibrated)", "Adaptive (calibrated)")
+
+
+def coverage(n_frames, n_features, seeds, n_jobs, asked=0.8):
+    print(
+        f"\nCoverage {asked:g} on the same worlds (no ablation): per calibrated method, Sects % "
+        "on the calibration chunks / on the test chunks and the median length; the ceiling is "
+        "the best fixed length's Sects % on each part"
+    )
+    header = f"{'world':<14}{'ceiling':>13}" + "".join(f"{name:>24}" for name in CALIBRATED)
+    print(header)
+    print("-" * len(header))
+    kept = total = 0
+    for difficulty in ("medium", "hard"):
+        for seed in seeds:
+            pair = make_traverse_pair(
+                n_frames=n_frames, n_features=n_features, difficulty=difficulty, random_state=seed
+            )
+            report, _ = timed_protocol(pair, n_jobs, coverage=asked, ablation=False)
+            route = report.sweep.recall
+            n_calibration = sum(report.split_sizes[part] for part in ("train", "valid"))
+            target = report.target_recall
+            ceilings = [
+                100 * (part >= target).mean(axis=0).max()
+                for part in (route[:n_calibration], route[n_calibration:])
+            ]
+            cells = []
+            for name in CALIBRATED:
+                found = report.coverage["methods"][name]
+                cells.append(
+                    f"{found['calibration']:5.1f} / {found['test']:5.1f} "
+                    f"{report.row(name).median_length:>4g}"
+                )
+                total += 1
+                kept += found["test"] >= 75 or ceilings[1] < 75
+            print(
+                f"{difficulty + ' s' + str(seed):<14}{ceilings[0]:6.1f}/{ceilings[1]:5.1f}"
+                + "".join(f"{cell:>24}" for cell in cells)
+            )
+    print(
+        f"\nAt least 75 % on the test chunks (or no fixed length can): {kept} of {total} "
+        "calibrated methods."
     )
 
 
@@ -173,7 +222,7 @@ def main():
     parser.add_argument("--quick", action="store_true", help="3000-frame worlds, no Nordland")
     parser.add_argument("--n-jobs", type=int, default=None, help="parallel fits (and sweep blocks)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parts = ("worlds", "adaptive", "nordland")
+    parts = ("worlds", "adaptive", "coverage", "nordland")
     parser.add_argument("--parts", nargs="+", choices=parts, default=parts, help="what to run")
     args = parser.parse_args()
     n_frames = 3000 if args.quick else 6000
@@ -181,6 +230,8 @@ def main():
         worlds(n_frames, 1024, args.seeds, args.n_jobs)
     if "adaptive" in args.parts:
         adaptive_at_targets(n_frames, 1024, args.seeds)
+    if "coverage" in args.parts:
+        coverage(n_frames, 1024, args.seeds, args.n_jobs)
     if "nordland" in args.parts and not args.quick:
         nordland(args.n_jobs)
 

@@ -8,8 +8,8 @@ we there yet?", ICRA 2013 workshop; footage by NRK). The paper's tables use this
 family. This example runs the whole protocol on it and compares, on the same test chunks:
 
 - **Ours**, the paper's model: one length per window, predicted from the reference frames;
-- **Adaptive (query)**, per query the shortest length whose match is confident enough
-  (:class:`~skvprseq.QueryAdaptiveLength`);
+- **Adaptive (query)**, per query the shortest length whose match is confident enough, its
+  evidence summed over the frames of the sequence (:class:`~skvprseq.QueryAdaptiveLength`);
 - each of these **calibrated** to meet the target in 80 % of the calibration chunks, with the
   fixed length calibrated the same way;
 - the **operating curve** of fixed lengths, against which every method is judged.

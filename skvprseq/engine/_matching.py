@@ -299,23 +299,29 @@ def _candidate_windows(scores, row_offset, col_offset, query_size, reference_siz
         )
 
 
-def _hypothesis_strength(windows, best, exclusion):
-    """Best score minus the best score farther than ``exclusion`` candidates from the best.
+def _best_and_strength(windows, exclusion):
+    """Best candidate of each window, and its score minus the best score farther than
+    ``exclusion`` candidates from it (``+inf`` where every candidate lies that close).
 
-    ``+inf`` where every candidate lies within ``exclusion`` of the best one.
+    One length at a time: its windows are copied once, contiguous and small enough to stay
+    in cache, and the argmax, the best score and the masked maximum all read that copy.
     """
-    n_candidates = windows.shape[-1]
-    # A contiguous copy, one row per window, masked around each best candidate by flat
-    # indexing (several times faster than put_along_axis).
-    others = np.array(windows).reshape(-1, n_candidates)
-    starts = np.arange(others.shape[0]) * n_candidates
-    best = best.reshape(-1)
-    near = np.clip(best[:, None] + np.arange(-exclusion, exclusion + 1), 0, n_candidates - 1)
-    flat = others.reshape(-1)
-    best_score = flat[starts + best]
-    flat[(starts[:, None] + near).ravel()] = -np.inf
-    strength = best_score - others.max(axis=-1)
-    return strength.astype(np.float32, copy=False).reshape(windows.shape[:-1])
+    n_lengths, n_chunks, query_size, n_candidates = windows.shape
+    best = np.empty(windows.shape[:-1], dtype=np.intp)
+    strength = np.empty(windows.shape[:-1], dtype=np.float32)
+    near = np.arange(-exclusion, exclusion + 1)
+    starts = np.arange(n_chunks * query_size) * n_candidates
+    for index in range(n_lengths):
+        others = np.array(windows[index]).reshape(-1, n_candidates)
+        chosen = others.argmax(axis=-1)
+        best[index] = chosen.reshape(n_chunks, query_size)
+        flat = others.reshape(-1)
+        best_score = flat[starts + chosen]
+        # Mask around each best candidate by flat indexing (several times faster than
+        # put_along_axis).
+        flat[(starts[:, None] + np.clip(chosen[:, None] + near, 0, n_candidates - 1))] = -np.inf
+        strength[index] = (best_score - others.max(axis=-1)).reshape(n_chunks, query_size)
+    return best, strength
 
 
 def window_best(scores, row_offset, col_offset, query_size, reference_size, exclusion=None):
@@ -323,7 +329,7 @@ def window_best(scores, row_offset, col_offset, query_size, reference_size, excl
 
     Ties go to the smallest ``t``. Returns an int array of shape ``(n_lengths, n_chunks,
     query_size)`` and, when ``exclusion`` is an int, the float32 hypothesis strength of
-    each best candidate (see :func:`_hypothesis_strength`), of the same shape.
+    each best candidate (see :func:`_best_and_strength`), of the same shape.
     """
     n_chunks = len(row_offset)
     best = np.empty((scores.shape[0], n_chunks, query_size), dtype=np.intp)
@@ -331,9 +337,10 @@ def window_best(scores, row_offset, col_offset, query_size, reference_size, excl
     for chunks, windows in _candidate_windows(
         scores, row_offset, col_offset, query_size, reference_size
     ):
-        best[:, chunks] = windows.argmax(axis=-1)
-        if exclusion is not None:
-            strength[:, chunks] = _hypothesis_strength(windows, best[:, chunks], exclusion)
+        if exclusion is None:
+            best[:, chunks] = windows.argmax(axis=-1)
+        else:
+            best[:, chunks], strength[:, chunks] = _best_and_strength(windows, exclusion)
     return best, strength
 
 
