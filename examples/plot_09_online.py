@@ -61,8 +61,8 @@ print(name, "-", query.shape[0], "query frames,", reference.shape[0], "reference
 # with ``alignment="trailing"`` and ``per_query=True`` gives each query's match quality and
 # confidence at every length; :class:`~skvprseq.QueryAdaptiveLength` picks the threshold of
 # summed evidence (the confidence times the length, ``evidence="sum"``) that stops a sequence
-# from growing, here for windows that should reach a Recall@1 of 0.9. Chunks of 75 frames, the paper's window, side by side (step 75) so that
-# each query has one window.
+# from growing, here for windows that should reach a Recall@1 of 0.9. Chunks of 75 frames,
+# the paper's window, side by side (step 75) so that each query has one window.
 chunks = sv.make_chunks(n_frames, size=75, step=75)
 sweep = sv.sequence_sweep(
     query, reference, truth, chunks, alignment="trailing", per_query=True, progress=False

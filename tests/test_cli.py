@@ -164,8 +164,8 @@ def test_demo_runs_the_whole_protocol(tmp_path, capsys):
     assert report["tuning"]["best_params"] == {"estimator__regress__gamma": 0.3}
     (candidate,) = report["tuning"]["candidates"]
     assert (
-        f"On the calibration chunks (5 blocked folds), gamma=0.3 lies {candidate['margin']:+.1f} "
-        "points above the operating curve (mean margin)."
+        "On the calibration chunks (5 blocked folds), gamma=0.3 has a mean margin of "
+        f"{candidate['margin']:+.1f} points above the operating curve."
     ) in text
 
 

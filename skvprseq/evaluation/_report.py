@@ -230,8 +230,8 @@ class ProtocolReport:
         if len(self.tuning["candidates"]) == 1:
             (candidate,) = self.tuning["candidates"]
             return (
-                f"On the calibration chunks ({folds}), {best} lies {candidate['margin']:+.1f} "
-                "points above the operating curve (mean margin).",
+                f"On the calibration chunks ({folds}), {best} has a mean margin of "
+                f"{candidate['margin']:+.1f} points above the operating curve.",
             )
         return (
             f"Tuned on the calibration chunks ({folds}, margin above the operating curve): "

@@ -431,11 +431,16 @@ def test_ctrl_c_during_training_propagates(monkeypatch):
         return net
 
     monkeypatch.setattr(regressor, "_make_net", with_interrupt)
-    handler = signal.getsignal(signal.SIGINT)
-    with pytest.raises(KeyboardInterrupt):
-        regressor.fit(X, y)  # skorch alone returns after 2 epochs, as if trained
+    # Python's own handler, as in a script (a test runner or an earlier test may have left
+    # SIGINT ignored, and an ignored Ctrl-C is left ignored).
+    outside = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            regressor.fit(X, y)  # skorch alone returns after 2 epochs, as if trained
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, outside)
     assert not hasattr(regressor, "net_")
-    assert signal.getsignal(signal.SIGINT) is handler
 
 
 @pytest.mark.parametrize(
