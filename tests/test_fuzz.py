@@ -320,10 +320,12 @@ def chunks_oracle(n_query, size, step, n_reference, ref_scale):
     n_reference = n_query if n_reference is None else n_reference
     if size > n_query:
         return None
+    query_start = list(range(0, n_query - size + 1, step))
+    if not math.isfinite(max(size, query_start[-1]) * ref_scale):
+        return None  # windows beyond any traverse
     reference_size = round(size * ref_scale)
     if reference_size < 1:
         return None
-    query_start = list(range(0, n_query - size + 1, step))
     reference_start = [math.floor(s * ref_scale) for s in query_start]
     if reference_start[-1] + reference_size > n_reference:
         return None
