@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 from _pairs import NORDLAND, nordland_pair
+from bench_protocol import timed_protocol
 
 import skvprseq as sv
 from skvprseq.datasets import make_traverse_pair
@@ -168,19 +169,7 @@ def nordland_size(variants, n_jobs):
     times = {}
     for variant in variants:
         options = protocol_options(variant, n_chunks, 0)
-        start = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            report = sv.paper_protocol(
-                pair.query,
-                pair.reference,
-                pair.ground_truth,
-                target_recall=pair.recommended_target_recall,
-                n_jobs=n_jobs,
-                progress=False,
-                **options,
-            )
-        times[variant] = time.perf_counter() - start
+        report, times[variant] = timed_protocol(pair, n_jobs, **options)
         ours = report.row("Ours")
         pipeline = report.model.estimator_
         nets = pipeline["regress"].nets_

@@ -157,6 +157,15 @@ class QueryAdaptiveLength(BaseEstimator):
     >>> adaptive = QueryAdaptiveLength(0.1, lengths=[1, 3, 5]).fit(confidence, confidence > 0.1)
     >>> adaptive.predict(confidence)
     array([[3, 1]])
+
+    A gap of 0.5 per frame is never reached; summed over the frames, it is at length 3:
+
+    >>> QueryAdaptiveLength(0.5, lengths=[1, 3, 5]).fit(confidence, confidence > 0).predict(
+    ...     confidence)
+    array([[5, 5]])
+    >>> summed = QueryAdaptiveLength(0.5, lengths=[1, 3, 5], evidence="sum")
+    >>> summed.fit(confidence, confidence > 0).predict(confidence)
+    array([[3, 3]])
     """
 
     _parameter_constraints = {
