@@ -18,7 +18,15 @@ from ._validation import check_finite, check_int, check_lengths, check_numeric_a
 from ._validation import read_only as _read_only
 from .engine._grid import DEFAULT_LENGTHS, grid_columns
 from .engine._ground_truth import check_positions
-from .engine._matching import METRICS, common_scale, frame_similarity, prepare_rows, read_rows
+from .engine._matching import (
+    METRICS,
+    common_scale,
+    frame_similarity,
+    narrowed,
+    prepare_rows,
+    read_rows,
+    shift_rows,
+)
 from .model._adaptive import QueryAdaptiveLength, evidence_of
 from .model._persistence import load_tree, save_tree
 
@@ -503,15 +511,16 @@ class OnlineLocalizer:
         """Similarities of the query frame in ``slot`` to the references ``lo .. hi - 1``."""
         raw = read_rows(self._reference, lo, hi)
         check_finite(raw, "reference", row_offset=lo)
-        query, query_sq, shift, scale = self._queries[slot : slot + 1], None, None, None
+        query, query_sq, scale = self._queries[slot : slot + 1], None, None
         if self._metric == "euclidean":
             # Distances do not change under a common shift; the newest query frame, close
             # to the window, keeps |q|^2 + |r|^2 - 2 q.r from cancelling in float32 (the
             # newest frame's own distances come out as |r - q|^2 directly).
-            shift = self._queries[self._head]
-            scale = common_scale(query, raw, shift=shift)
-            query, query_sq = prepare_rows(query, "euclidean", shift, scale)
-        prepared, squared = prepare_rows(raw, self._metric, shift, scale)
+            shift = narrowed(self._queries[self._head])
+            query, raw = shift_rows(query, shift), shift_rows(raw, shift)
+            scale = common_scale(query, raw)
+            query, query_sq = prepare_rows(query, "euclidean", scale)
+        prepared, squared = prepare_rows(raw, self._metric, scale)
         return frame_similarity(
             query, prepared, self._metric, query_sq, squared, scale=scale, dot=_einsum_dot
         )[0]

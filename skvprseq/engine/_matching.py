@@ -60,15 +60,19 @@ class DescriptorSimilarity:
         ref_hi = min(self.n_reference, hi + d0 + width - 1)
         query = self._rows("query", lo, hi)
         reference = self._rows("reference", ref_lo, ref_hi)
-        shift = scale = None
+        scale = None
         if self.metric == "euclidean":
             # Centring on the references close to the band keeps |q|^2 + |r|^2 - 2 q.r from
             # cancelling catastrophically in float32; one scale for both sides keeps the
-            # squares in range (see prepare_rows).
+            # squares in range (see prepare_rows). Any shift near the rows does: float32
+            # inputs take the mean rounded to float32, and float32 arithmetic.
             shift = reference.mean(axis=0, dtype=np.float64)
-            scale = common_scale(query, reference, shift=shift)
-        query, query_sq = prepare_rows(query, self.metric, shift, scale)
-        reference, reference_sq = prepare_rows(reference, self.metric, shift, scale)
+            if query.dtype == reference.dtype == np.float32:
+                shift = shift.astype(np.float32)
+            query, reference = shift_rows(query, shift), shift_rows(reference, shift)
+            scale = common_scale(query, reference)
+        query, query_sq = prepare_rows(query, self.metric, scale)
+        reference, reference_sq = prepare_rows(reference, self.metric, scale)
 
         def tile(q0, q1, r0, r1):
             q, r = slice(q0 - lo, q1 - lo), slice(r0 - ref_lo, r1 - ref_lo)
@@ -93,22 +97,43 @@ def _power_of_two(magnitude):
     return np.exp2(exponent)
 
 
-def common_scale(*arrays, shift=None):
-    """The power of two near the largest magnitude of ``arrays`` (minus ``shift``): the scale
-    of the Euclidean arithmetic, shared by both sides of a product."""
-    top = max(float(np.max(np.abs(a - (0 if shift is None else shift)), initial=0)) for a in arrays)
+def shift_rows(rows, shift):
+    """``rows - shift``, before Euclidean products: distances do not change under a common
+    shift, and a shift close to the rows keeps ``|q|^2 + |r|^2 - 2 q.r`` from cancelling in
+    float32.
+
+    In float32 when both are float32 (one correctly rounded subtraction, as float64
+    arithmetic followed by the cast would give, at half the memory traffic), else in
+    float64, so that float64 rows keep their precision until they are cast.
+    """
+    if rows.dtype == np.float32 and shift.dtype == np.float32:
+        return np.subtract(rows, shift)
+    return np.subtract(rows, shift, dtype=np.float64)
+
+
+def narrowed(shift):
+    """``shift`` as float32 when that holds it exactly (a float32 query kept in float64),
+    so that :func:`shift_rows` of float32 rows stays in float32; else unchanged."""
+    narrow = shift.astype(np.float32)
+    return narrow if np.array_equal(narrow, shift) else shift
+
+
+def common_scale(*arrays):
+    """The power of two near the largest magnitude of ``arrays`` (shifted rows): the scale of
+    the Euclidean arithmetic, shared by both sides of a product."""
+    # The largest and the smallest value, without a temporary array of magnitudes.
+    top = max(max(float(a.max(initial=0)), -float(a.min(initial=0))) for a in arrays)
     return float(_power_of_two(top))
 
 
-def prepare_rows(rows, metric, shift=None, scale=None, *, out=None):
+def prepare_rows(rows, metric, scale=None, *, out=None):
     """Descriptor rows made ready for float32 products in :func:`frame_similarity`.
 
     Returns ``(prepared, squared)``, float32. ``"cosine"``: each row divided by its norm
-    (``squared`` is None); a zero row stays zero. ``"euclidean"``: ``(rows - shift) /
-    scale`` (distances do not change under a common shift, and a shift close to the rows
-    keeps ``|q|^2 + |r|^2 - 2 q.r`` from cancelling in float32), and ``squared`` their
-    squared norms; ``scale``, a power of two (by default :func:`common_scale` of these rows),
-    keeps the squares inside float32, and :func:`frame_similarity` multiplies it back.
+    (``squared`` is None); a zero row stays zero. ``"euclidean"``: rows already shifted
+    (:func:`shift_rows`), divided by ``scale``, and ``squared`` their squared norms;
+    ``scale``, a power of two (by default :func:`common_scale` of these rows), keeps the
+    squares inside float32, and :func:`frame_similarity` multiplies it back.
 
     Both metrics are scale-invariant down to the float32 range: a row is first divided by a
     power of two near its largest magnitude (cosine) or by the common ``scale``
@@ -119,8 +144,11 @@ def prepare_rows(rows, metric, shift=None, scale=None, *, out=None):
     """
     if metric == "cosine":
         return _unit_rows(rows, out), None
-    scale = common_scale(rows, shift=shift) if scale is None else scale
-    centred = np.asarray(np.subtract(rows, shift, dtype=np.float64) / scale, dtype=np.float32)
+    scale = common_scale(rows) if scale is None else scale
+    if rows.dtype == np.float32:
+        centred = rows * np.float32(1.0 / scale)  # a power of two: exact
+    else:
+        centred = np.asarray(rows / scale, dtype=np.float32)
     if out is not None:
         out[...] = centred
         centred = out
