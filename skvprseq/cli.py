@@ -469,8 +469,25 @@ def _traverses(args, *, need_reference):
     return query, reference, similarity, n_query, n_reference
 
 
+def _file_or_tolerance_truth(args, n_query, n_reference):
+    """The ground truth of --ground-truth FILE or --tolerance T, or None without either."""
+    from .datasets import load_ground_truth
+
+    if args.ground_truth is not None:
+        return load_ground_truth(
+            args.ground_truth,
+            n_query,
+            n_reference,
+            key=args.ground_truth_key,
+            allow_pickle=args.allow_pickle,
+        )
+    if args.tolerance is not None:
+        return ground_truth_from_tolerance(n_query, n_reference, tolerance=args.tolerance)
+    return None
+
+
 def _ground_truth(args, n_query, n_reference):
-    from .datasets import ground_truth_from_position_files, load_ground_truth
+    from .datasets import ground_truth_from_position_files
 
     given = [
         args.ground_truth is not None,
@@ -482,16 +499,9 @@ def _ground_truth(args, n_query, n_reference):
             "give exactly one ground truth: --ground-truth FILE, --tolerance T, or "
             "--query-positions/--reference-positions with --radius"
         )
-    if args.ground_truth is not None:
-        return load_ground_truth(
-            args.ground_truth,
-            n_query,
-            n_reference,
-            key=args.ground_truth_key,
-            allow_pickle=args.allow_pickle,
-        )
-    if args.tolerance is not None:
-        return ground_truth_from_tolerance(n_query, n_reference, tolerance=args.tolerance)
+    truth = _file_or_tolerance_truth(args, n_query, n_reference)
+    if truth is not None:
+        return truth
     if args.query_positions is None or args.reference_positions is None or args.radius is None:
         raise CommandError(
             "position ground truth needs --query-positions, --reference-positions and --radius"
@@ -760,21 +770,9 @@ def _prior_windows(args, n_query, n_reference):
 
 
 def _optional_ground_truth(args, n_query, n_reference):
-    from .datasets import load_ground_truth
-
     if args.ground_truth is not None and args.tolerance is not None:
         raise CommandError("give at most one ground truth: --ground-truth FILE or --tolerance T")
-    if args.ground_truth is not None:
-        return load_ground_truth(
-            args.ground_truth,
-            n_query,
-            n_reference,
-            key=args.ground_truth_key,
-            allow_pickle=args.allow_pickle,
-        )
-    if args.tolerance is not None:
-        return ground_truth_from_tolerance(n_query, n_reference, tolerance=args.tolerance)
-    return None
+    return _file_or_tolerance_truth(args, n_query, n_reference)
 
 
 def _stream(args, localizer, query, windows, truth, out):
