@@ -746,7 +746,7 @@ def _localizer(args, reference):
 
 def _prior_windows(args, n_query, n_reference):
     from .datasets import load_positions
-    from .online import aligned_windows, windows_from_positions
+    from .engine import aligned_windows, windows_from_positions
 
     positions = [args.query_positions, args.reference_positions, args.radius]
     if (args.window is None) == all(value is None for value in positions):

@@ -1,24 +1,16 @@
-"""Online localization for a robot: each new query frame matched now, by a trailing sequence
-inside the window of its position prior, with a fixed, modulated or query-adaptive length.
-
-Also the priors themselves (windows from frame indices or from noisy positions) and the
-persistence of a localizer's selector and settings, without pickle.
-"""
+"""The online localizer: each new query frame matched now, by a trailing sequence inside the
+window of its position prior, with a fixed, modulated or query-adaptive length."""
 
 import numbers
 from collections import OrderedDict
-from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import KDTree
 from sklearn.utils.validation import check_is_fitted
 from tqdm.auto import tqdm
 
-from ._validation import check_finite, check_int, check_lengths, check_numeric_array, check_real
-from ._validation import read_only as _read_only
-from .engine._grid import DEFAULT_LENGTHS, grid_columns
-from .engine._ground_truth import check_positions
-from .engine._matching import (
+from .._validation import check_finite, check_int, check_lengths, check_numeric_array
+from ..engine._grid import DEFAULT_LENGTHS, grid_columns
+from ..engine._matching import (
     METRICS,
     common_scale,
     frame_similarity,
@@ -27,18 +19,10 @@ from .engine._matching import (
     read_rows,
     shift_rows,
 )
-from .model._adaptive import QueryAdaptiveLength, evidence_of
-from .model._persistence import load_tree, save_tree
+from ..model._adaptive import QueryAdaptiveLength, evidence_of
+from ._results import LocalizationResult, OnlineMatch
 
-__all__ = [
-    "LocalizationResult",
-    "OnlineLocalizer",
-    "OnlineMatch",
-    "aligned_windows",
-    "load_localizer",
-    "save_localizer",
-    "windows_from_positions",
-]
+__all__ = ["OnlineLocalizer"]
 
 # Query rows read (and checked) at a time by ``localize``; also the windows whose lengths a
 # modulator predicts in one call.
@@ -53,82 +37,6 @@ def _einsum_dot(query, reference):
     # the references, unlike BLAS (a matrix-vector product rounds identical reference rows
     # differently by their position): identical references tie exactly, as offline.
     return np.einsum("ij,kj->ik", query, reference)
-
-
-@dataclass(frozen=True, slots=True)
-class OnlineMatch:
-    """The match of one query frame, from :meth:`OnlineLocalizer.step`.
-
-    Attributes
-    ----------
-    reference : int
-        Index of the matched reference frame (inside the window).
-    length : int
-        The sequence length used.
-    confidence : float
-        Hypothesis strength of the match: its sequence score minus the best score among the
-        window's candidates farther than ``exclusion`` frames from it (``inf`` where there is
-        none), as ``SweepResult.confidence``.
-    score : float
-        The sequence score of the match: the mean frame similarity along its trailing
-        sequence.
-    """
-
-    reference: int
-    length: int
-    confidence: float
-    score: float
-
-
-@dataclass(frozen=True, eq=False)
-class LocalizationResult:
-    """The matches of a traverse, from :meth:`OnlineLocalizer.localize`.
-
-    Frozen: its arrays are read-only.
-
-    Attributes
-    ----------
-    reference : ndarray of int64, shape (n_queries,)
-        The matched reference frame of each query.
-    length : ndarray of int64, shape (n_queries,)
-        The sequence length each query used.
-    confidence : ndarray of float32, shape (n_queries,)
-        Hypothesis strength of each match (see :class:`OnlineMatch`).
-    score : ndarray of float32, shape (n_queries,)
-        Sequence score of each match.
-    """
-
-    reference: np.ndarray
-    length: np.ndarray
-    confidence: np.ndarray
-    score: np.ndarray
-
-    def __post_init__(self):
-        for name, dtype in (
-            ("reference", np.int64),
-            ("length", np.int64),
-            ("confidence", np.float32),
-            ("score", np.float32),
-        ):
-            object.__setattr__(self, name, _read_only(getattr(self, name), dtype))
-        if len({len(self.reference), len(self.length), len(self.confidence), len(self.score)}) > 1:
-            raise ValueError("reference, length, confidence and score must have the same length")
-
-    def __len__(self):
-        return len(self.reference)
-
-    def __getitem__(self, index):
-        """The :class:`OnlineMatch` of query ``index``."""
-        return OnlineMatch(
-            int(self.reference[index]),
-            int(self.length[index]),
-            float(self.confidence[index]),
-            float(self.score[index]),
-        )
-
-    def __repr__(self):
-        median = f"{np.median(self.length):g}" if len(self) else "n/a"
-        return f"LocalizationResult(n_queries={len(self)}, median_length={median})"
 
 
 class OnlineLocalizer:
@@ -608,241 +516,3 @@ class OnlineLocalizer:
                 match = self._evaluate(total, start, stop, current)
                 return match[0], current, match[1], match[2]
         raise AssertionError("unreachable: the length is one of the increments")
-
-
-# -- priors ------------------------------------------------------------------------------------
-
-
-def aligned_windows(n_query, n_reference=None, *, size=75, ref_scale=1.0):
-    """Windows of ``size`` reference frames centred on each query's index-aligned frame.
-
-    For traverses recorded along the same route at known rates: query ``i`` was taken near
-    reference ``c = floor(i * ref_scale)``, and its window is ``[c - size // 2, c - size // 2 +
-    size)``, shifted to stay inside the reference traverse near its ends (so every window
-    holds ``size`` frames).
-
-    Parameters
-    ----------
-    n_query : int
-        Frames of the query traverse.
-    n_reference : int, optional
-        Frames of the reference traverse; by default ``n_query``.
-    size : int, default=75
-        Reference frames per window, at most ``n_reference``.
-    ref_scale : float, default=1.0
-        Reference frames per query frame.
-
-    Returns
-    -------
-    windows : ndarray of int64, shape (n_query, 2)
-        ``(start, stop)`` of each query's window, half-open.
-
-    Examples
-    --------
-    >>> from skvprseq import aligned_windows
-    >>> aligned_windows(6, size=3).tolist()
-    [[0, 3], [0, 3], [1, 4], [2, 5], [3, 6], [3, 6]]
-    """
-    n_query = check_int(n_query, "n_query", minimum=1)
-    n_reference = (
-        n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
-    )
-    size = check_int(size, "size", minimum=1)
-    ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
-    if size > n_reference:
-        raise ValueError(
-            f"size={size} is larger than the reference traverse ({n_reference} frames)"
-        )
-    centre = np.minimum(np.floor(np.arange(n_query) * ref_scale).astype(np.int64), n_reference - 1)
-    start = np.clip(centre - size // 2, 0, n_reference - size)
-    return np.stack([start, start + size], axis=1)
-
-
-def _runs_around_nearest(points, reference_xy, tree, radius):
-    """For each point, the run of consecutive reference frames within ``radius`` that holds
-    its nearest one: ``(start, stop)``, or ``(-1, -1)`` where none is within the radius."""
-    pairs = KDTree(points).sparse_distance_matrix(tree, radius, output_type="ndarray")
-    windows = np.full((len(points), 2), -1, dtype=np.int64)
-    if len(pairs) == 0:
-        return windows
-    order = np.lexsort((pairs["j"], pairs["i"]))
-    point, frame, distance = pairs["i"][order], pairs["j"][order], pairs["v"][order]
-    # A run breaks where the point changes or the frames are not consecutive.
-    breaks = np.ones(len(point), dtype=bool)
-    breaks[1:] = (point[1:] != point[:-1]) | (frame[1:] != frame[:-1] + 1)
-    run = np.cumsum(breaks) - 1
-    run_first = np.flatnonzero(breaks)
-    run_last = np.append(run_first[1:], len(point)) - 1
-    # The nearest frame of each point: the smallest distance, ties to the smallest index.
-    nearest = np.lexsort((frame, distance, point))
-    first_of_point = np.ones(len(nearest), dtype=bool)
-    first_of_point[1:] = point[nearest][1:] != point[nearest][:-1]
-    nearest = nearest[first_of_point]
-    runs = run[nearest]
-    windows[point[nearest]] = np.stack([frame[run_first[runs]], frame[run_last[runs]] + 1], axis=1)
-    return windows
-
-
-def windows_from_positions(query_xy, reference_xy, *, radius, outside="raise"):
-    """Prior windows from noisy positions: the reference frames within ``radius`` of each query.
-
-    A query's window is the run of *consecutive* reference frames within ``radius`` of its
-    position that holds its nearest reference frame (a route that passes the same place twice
-    gives two runs; the window is the nearer one). Neighbours come from k-d trees
-    (``scipy.spatial.KDTree``), never from all ``n_query x n_reference`` distances.
-
-    Parameters
-    ----------
-    query_xy : array-like of shape (n_query, n_dims)
-        Query positions, e.g. GPS in UTM metres (noisy: the radius should cover the noise).
-    reference_xy : array-like of shape (n_reference, n_dims)
-        Reference positions, in the same frame and unit.
-    radius : float
-        Largest distance at which a reference frame is still a candidate.
-    outside : {"raise", "nearest"}, default="raise"
-        What to do for a query with no reference frame within ``radius``: raise a
-        ValueError naming the first such query, or give it the window of its nearest
-        reference frame (the run within ``radius`` of that frame's own position), as if the
-        query stood there.
-
-    Returns
-    -------
-    windows : ndarray of int64, shape (n_query, 2)
-        ``(start, stop)`` of each query's window, half-open, never empty.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from skvprseq import windows_from_positions
-    >>> reference_xy = np.c_[np.arange(10.0), np.zeros(10)]  # a frame per metre
-    >>> query_xy = np.array([[2.2, 0.5], [7.9, -0.3]])
-    >>> windows_from_positions(query_xy, reference_xy, radius=2.0).tolist()
-    [[1, 5], [6, 10]]
-    """
-    query_xy, reference_xy = check_positions(query_xy, reference_xy)
-    radius = check_real(radius, "radius", low=0.0, low_open=True)
-    if outside not in ("raise", "nearest"):
-        raise ValueError(f"outside must be 'raise' or 'nearest', got {outside!r}")
-    tree = KDTree(reference_xy)
-    windows = _runs_around_nearest(query_xy, reference_xy, tree, radius)
-    lost = np.flatnonzero(windows[:, 0] < 0)
-    if lost.size and outside == "raise":
-        frame = int(lost[0])
-        distance, _ = tree.query(query_xy[frame])
-        raise ValueError(
-            f"no reference frame lies within radius={radius:g} of query frame {frame} (the "
-            f"nearest is {distance:.3g} away; {lost.size} query frames have none); pass a "
-            "larger radius, or outside='nearest' to give such frames the window of their "
-            "nearest reference frame"
-        )
-    if lost.size:
-        _, nearest = tree.query(query_xy[lost])
-        windows[lost] = _runs_around_nearest(reference_xy[nearest], reference_xy, tree, radius)
-    return windows
-
-
-# -- persistence -------------------------------------------------------------------------------
-
-_FORMAT = "skvprseq-localizer"
-_MANIFEST = "localizer.json"
-
-
-def save_localizer(localizer, path, *, overwrite=False):
-    """Save a localizer's selector and settings to a directory, without pickle.
-
-    The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
-    ``exclusion``, the number of features, and the selector's description), ``state.npz``
-    and, for a neural modulator, its weights as safetensors: the format of
-    :func:`save_modulator`. The reference descriptors are not stored; give them to
-    :func:`load_localizer`.
-
-    Parameters
-    ----------
-    localizer : OnlineLocalizer
-        With a fixed ``length``, or a selector :func:`save_modulator` can store (a
-        :class:`SeqLengthModulator` of the paper's pipeline, a :class:`FixedSeqLength`) or a
-        :class:`QueryAdaptiveLength`.
-    path : str or path-like
-        Directory, created if needed. It must be empty, unless ``overwrite``.
-    overwrite : bool, default=False
-        Replace the files of an earlier save in ``path``.
-
-    Returns
-    -------
-    path : pathlib.Path
-        The directory.
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> import numpy as np
-    >>> from skvprseq import OnlineLocalizer, QueryAdaptiveLength, load_localizer, save_localizer
-    >>> reference = np.random.default_rng(0).random((50, 8))
-    >>> adaptive = QueryAdaptiveLength(0.05).fit(np.ones((1, 2, 11)), np.ones((1, 2, 11), bool))
-    >>> localizer = OnlineLocalizer(reference, selector=adaptive, metric="euclidean")
-    >>> with tempfile.TemporaryDirectory() as directory:
-    ...     _ = save_localizer(localizer, directory)
-    ...     load_localizer(directory, reference)
-    OnlineLocalizer(n_reference=50, selector=QueryAdaptiveLength, metric='euclidean', exclusion=2)
-    """
-    if not isinstance(localizer, OnlineLocalizer):
-        raise TypeError(f"localizer must be an OnlineLocalizer, got {type(localizer).__name__}")
-    settings = {
-        "length": localizer.length,
-        "lengths": localizer.lengths.tolist(),
-        "metric": localizer.metric,
-        "exclusion": localizer.exclusion,
-        "n_features": int(localizer.reference.shape[1]),
-    }
-    return save_tree(
-        localizer.selector,
-        path,
-        overwrite=overwrite,
-        manifest=_MANIFEST,
-        format=_FORMAT,
-        key="selector",
-        localizer=settings,
-    )
-
-
-def load_localizer(path, reference):
-    """Load a localizer saved by :func:`save_localizer`, for these reference descriptors.
-
-    Reads JSON, an ``.npz`` with ``allow_pickle=False`` and safetensors weights, and
-    instantiates only the classes :func:`save_modulator` supports and
-    :class:`QueryAdaptiveLength`: loading runs no code from the files.
-
-    Parameters
-    ----------
-    path : str or path-like
-        The directory given to :func:`save_localizer`.
-    reference : array-like of shape (n_reference, n_features)
-        The reference descriptors to localize against (not stored by the save), with the
-        number of features of the saved localizer.
-
-    Returns
-    -------
-    localizer : OnlineLocalizer
-        With the saved selector (fitted) and settings, and an empty history.
-    """
-    selector, contents = load_tree(path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer")
-    settings = contents.get("localizer")
-    expected = {"length", "lengths", "metric", "exclusion", "n_features"}
-    if not isinstance(settings, dict) or set(settings) != expected:
-        raise ValueError(
-            f"{path}: the manifest's localizer settings must have the keys {sorted(expected)}"
-        )
-    reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
-    if reference.shape[1] != settings["n_features"]:
-        raise ValueError(
-            f"reference has {reference.shape[1]} features but the localizer was saved for "
-            f"{settings['n_features']}"
-        )
-    return OnlineLocalizer(
-        reference,
-        length=settings["length"],
-        selector=selector,
-        lengths=settings["lengths"],
-        metric=settings["metric"],
-        exclusion=settings["exclusion"],
-    )

@@ -1,0 +1,112 @@
+"""Persistence of an online localizer's selector and settings, without pickle."""
+
+from .._validation import check_numeric_array
+from ..model._persistence import load_tree, save_tree
+from ._localizer import OnlineLocalizer
+
+__all__ = ["load_localizer", "save_localizer"]
+
+
+_FORMAT = "skvprseq-localizer"
+_MANIFEST = "localizer.json"
+
+
+def save_localizer(localizer, path, *, overwrite=False):
+    """Save a localizer's selector and settings to a directory, without pickle.
+
+    The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
+    ``exclusion``, the number of features, and the selector's description), ``state.npz``
+    and, for a neural modulator, its weights as safetensors: the format of
+    :func:`save_modulator`. The reference descriptors are not stored; give them to
+    :func:`load_localizer`.
+
+    Parameters
+    ----------
+    localizer : OnlineLocalizer
+        With a fixed ``length``, or a selector :func:`save_modulator` can store (a
+        :class:`SeqLengthModulator` of the paper's pipeline, a :class:`FixedSeqLength`) or a
+        :class:`QueryAdaptiveLength`.
+    path : str or path-like
+        Directory, created if needed. It must be empty, unless ``overwrite``.
+    overwrite : bool, default=False
+        Replace the files of an earlier save in ``path``.
+
+    Returns
+    -------
+    path : pathlib.Path
+        The directory.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> from skvprseq import OnlineLocalizer, QueryAdaptiveLength, load_localizer, save_localizer
+    >>> reference = np.random.default_rng(0).random((50, 8))
+    >>> adaptive = QueryAdaptiveLength(0.05).fit(np.ones((1, 2, 11)), np.ones((1, 2, 11), bool))
+    >>> localizer = OnlineLocalizer(reference, selector=adaptive, metric="euclidean")
+    >>> with tempfile.TemporaryDirectory() as directory:
+    ...     _ = save_localizer(localizer, directory)
+    ...     load_localizer(directory, reference)
+    OnlineLocalizer(n_reference=50, selector=QueryAdaptiveLength, metric='euclidean', exclusion=2)
+    """
+    if not isinstance(localizer, OnlineLocalizer):
+        raise TypeError(f"localizer must be an OnlineLocalizer, got {type(localizer).__name__}")
+    settings = {
+        "length": localizer.length,
+        "lengths": localizer.lengths.tolist(),
+        "metric": localizer.metric,
+        "exclusion": localizer.exclusion,
+        "n_features": int(localizer.reference.shape[1]),
+    }
+    return save_tree(
+        localizer.selector,
+        path,
+        overwrite=overwrite,
+        manifest=_MANIFEST,
+        format=_FORMAT,
+        key="selector",
+        localizer=settings,
+    )
+
+
+def load_localizer(path, reference):
+    """Load a localizer saved by :func:`save_localizer`, for these reference descriptors.
+
+    Reads JSON, an ``.npz`` with ``allow_pickle=False`` and safetensors weights, and
+    instantiates only the classes :func:`save_modulator` supports and
+    :class:`QueryAdaptiveLength`: loading runs no code from the files.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The directory given to :func:`save_localizer`.
+    reference : array-like of shape (n_reference, n_features)
+        The reference descriptors to localize against (not stored by the save), with the
+        number of features of the saved localizer.
+
+    Returns
+    -------
+    localizer : OnlineLocalizer
+        With the saved selector (fitted) and settings, and an empty history.
+    """
+    selector, contents = load_tree(path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer")
+    settings = contents.get("localizer")
+    expected = {"length", "lengths", "metric", "exclusion", "n_features"}
+    if not isinstance(settings, dict) or set(settings) != expected:
+        raise ValueError(
+            f"{path}: the manifest's localizer settings must have the keys {sorted(expected)}"
+        )
+    reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
+    if reference.shape[1] != settings["n_features"]:
+        raise ValueError(
+            f"reference has {reference.shape[1]} features but the localizer was saved for "
+            f"{settings['n_features']}"
+        )
+    return OnlineLocalizer(
+        reference,
+        length=settings["length"],
+        selector=selector,
+        lengths=settings["lengths"],
+        metric=settings["metric"],
+        exclusion=settings["exclusion"],
+    )
