@@ -97,6 +97,63 @@ def per_query(similarity, ground_truth, chunks, lengths, alignment="centered", e
     return correct, confidence
 
 
+def trajectory_score(similarity, i, j, length, alignment, slope=1.0):
+    """Mean of ``S[i + k, j + floor(slope * k + 0.5)]`` over the offsets ``k`` of the sequence
+    whose two frames lie inside their traverses (the slope is ``ref_scale`` times a velocity)."""
+    n_query, n_reference = similarity.shape
+    terms = []
+    for k in offsets_of(length, alignment):
+        r = j + math.floor(slope * k + 0.5)
+        if 0 <= i + k < n_query and 0 <= r < n_reference:
+            terms.append(similarity[i + k, r])
+    return sum(terms) / len(terms)
+
+
+def route_per_query(
+    similarity, ground_truth, chunks, lengths, alignment="centered", velocities=(1.0,), exclusion=2
+):
+    """Per-query outcomes with a velocity search: each candidate scores the best of its
+    trajectories at the slopes ``chunks.ref_scale * v``; the best candidate wins (ties to the
+    smallest), and its strength is its score minus the best score farther than ``exclusion``."""
+    correct_matrix = ground_truth.toarray()
+    shape = (len(chunks), chunks.query_size, len(lengths))
+    correct, confidence = np.zeros(shape, dtype=bool), np.zeros(shape)
+    slopes = [chunks.ref_scale * v for v in velocities]
+    for column, length in enumerate(lengths):
+        for c in range(len(chunks)):
+            s, r = chunks.query_start[c], chunks.reference_start[c]
+            for a, i in enumerate(range(s, s + chunks.query_size)):
+                scores = [
+                    max(trajectory_score(similarity, i, j, length, alignment, v) for v in slopes)
+                    for j in range(r, r + chunks.reference_size)
+                ]
+                best = 0
+                for t, score in enumerate(scores):
+                    if score > scores[best]:
+                        best = t
+                far = [score for t, score in enumerate(scores) if abs(t - best) > exclusion]
+                correct[c, a, column] = correct_matrix[i, r + best]
+                confidence[c, a, column] = scores[best] - max(far) if far else np.inf
+    return correct, confidence
+
+
+def contrast_enhanced(similarity, radius):
+    """Each ``S[i, j]`` minus the mean of ``S[i, j']`` over ``|j' - j| <= radius`` inside the
+    reference traverse, over their population standard deviation (0 where that is 0)."""
+    n_query, n_reference = similarity.shape
+    enhanced = np.zeros((n_query, n_reference))
+    for i in range(n_query):
+        for j in range(n_reference):
+            window = [
+                float(similarity[i, k])
+                for k in range(max(0, j - radius), min(n_reference, j + radius + 1))
+            ]
+            mean = sum(window) / len(window)
+            spread = math.sqrt(sum((x - mean) ** 2 for x in window) / len(window))
+            enhanced[i, j] = (similarity[i, j] - mean) / spread if spread > 0 else 0.0
+    return enhanced
+
+
 def sweep(similarity, ground_truth, chunks, lengths, alignment="centered"):
     """Recall@1 straight from the definition: the share of each chunk's queries matched
     correctly."""
@@ -233,6 +290,7 @@ def oracle():
     """The definitions as plain loops, independent of the package: ``oracle.sweep(...)``."""
     return SimpleNamespace(
         adaptive_lengths=adaptive_lengths,
+        contrast_enhanced=contrast_enhanced,
         cosine=cosine,
         curve_at=curve_at,
         dense_ground_truth=dense_ground_truth,
@@ -245,10 +303,12 @@ def oracle():
         per_query_recall=per_query_recall,
         recall_at=recall_at,
         required_lengths=required_lengths,
+        route_per_query=route_per_query,
         sects=sects,
         snap=snap,
         sweep=sweep,
         tolerance_band=tolerance_band,
+        trajectory_score=trajectory_score,
         within_radius=within_radius,
     )
 

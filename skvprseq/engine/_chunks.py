@@ -15,7 +15,8 @@ class Chunks:
 
     Chunk ``c`` holds the queries ``query_start[c] : query_start[c] + query_size``; their
     candidate matches are the references ``reference_start[c] : reference_start[c] +
-    reference_size``. Build it with :func:`make_chunks`.
+    reference_size``. Build it with :func:`make_chunks`, :func:`chunks_from_ground_truth` or
+    :func:`chunks_from_positions`.
 
     Attributes
     ----------
@@ -25,6 +26,10 @@ class Chunks:
         Window lengths, in query and in reference frames.
     n_query, n_reference : int
         Lengths of the traverses the chunks were cut from.
+    ref_scale : float
+        Reference frames per query frame: the slope of the sequences matched in the windows
+        (a sequence pairs query frame ``i + k`` with reference frame ``j + floor(ref_scale *
+        v * k + 0.5)`` at velocity ``v``; see :func:`sequence_sweep`).
 
     Examples
     --------
@@ -42,10 +47,13 @@ class Chunks:
     reference_size: int
     n_query: int
     n_reference: int
+    ref_scale: float = 1.0
 
     def __post_init__(self):
         for name in ("query_size", "reference_size", "n_query", "n_reference"):
             object.__setattr__(self, name, check_int(getattr(self, name), name, minimum=1))
+        ref_scale = check_real(self.ref_scale, "ref_scale", low=0.0, low_open=True)
+        object.__setattr__(self, "ref_scale", ref_scale)
         for name, size, n_frames in (
             ("query_start", self.query_size, self.n_query),
             ("reference_start", self.reference_size, self.n_reference),
@@ -98,13 +106,15 @@ class Chunks:
             self.reference_size,
             self.n_query,
             self.n_reference,
+            self.ref_scale,
         )
 
     def __repr__(self):
+        scale = "" if self.ref_scale == 1 else f", ref_scale={self.ref_scale:g}"
         return (
             f"Chunks(n_chunks={len(self)}, query_size={self.query_size}, "
             f"reference_size={self.reference_size}, n_query={self.n_query}, "
-            f"n_reference={self.n_reference})"
+            f"n_reference={self.n_reference}{scale})"
         )
 
     @property
@@ -161,7 +171,7 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     The reference window of a chunk starting at query frame ``s`` is
     ``[floor(s * ref_scale), floor(s * ref_scale) + round(size * ref_scale))``, so
     ``ref_scale`` maps query frames to reference frames when the traverses were sampled
-    at different rates.
+    at different rates; the sweep's sequences follow the same slope.
 
     Parameters
     ----------
@@ -174,7 +184,7 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     n_reference : int, optional
         Number of reference frames; defaults to ``n_query``.
     ref_scale : float, default=1.0
-        Reference frames per query frame.
+        Reference frames per query frame (recorded in the result's ``ref_scale``).
 
     Returns
     -------
@@ -219,4 +229,6 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
             f"reference frame {last_end}, outside the reference traverse "
             f"(n_reference={n_reference}); pass a smaller ref_scale or a shorter query traverse"
         )
-    return Chunks(query_start, reference_start, size, reference_size, n_query, n_reference)
+    return Chunks(
+        query_start, reference_start, size, reference_size, n_query, n_reference, ref_scale
+    )

@@ -10,20 +10,12 @@ from tqdm.auto import tqdm
 
 from .._validation import check_int, check_lengths, check_numeric_array, read_only
 from ._chunks import Chunks
+from ._contrast import check_enhance, enhance_rows
 from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
-from ._matching import (
-    ALIGNMENTS,
-    METRICS,
-    DescriptorSimilarity,
-    PrecomputedSimilarity,
-    ground_truth_band,
-    plan_blocks,
-    sequence_offsets,
-    sequence_scores,
-    valid_cells,
-    window_best,
-)
+from ._matching import ground_truth_band, plan_blocks, window_best
+from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities
+from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity, valid_cells
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
 # (n_lengths, query_size, reference_size) block, so this bounds the working memory.
@@ -47,6 +39,11 @@ class SweepResult:
         The windows of the rows of ``recall``.
     metric, alignment : str
         How frames were compared and how sequences were placed.
+    velocities : ndarray of float64
+        The velocities searched (reference frames per query frame, relative to the
+        chunks' ``ref_scale``).
+    enhance : int or None
+        The radius of the contrast enhancement, or None.
     correct : ndarray of bool, shape (n_chunks, query_size, n_lengths), or None
         With ``per_query=True``: whether query ``q`` of chunk ``c`` is matched correctly at
         each length; ``recall`` is ``correct.mean(axis=1)``.
@@ -63,6 +60,8 @@ class SweepResult:
     chunks: object
     metric: str = "cosine"
     alignment: str = "centered"
+    velocities: np.ndarray = field(default=(1.0,), repr=False)
+    enhance: int | None = None
     correct: np.ndarray | None = field(default=None, repr=False)
     confidence: np.ndarray | None = field(default=None, repr=False)
     exclusion: int | None = None
@@ -70,6 +69,7 @@ class SweepResult:
     def __post_init__(self):
         object.__setattr__(self, "recall", read_only(self.recall, np.float64))
         object.__setattr__(self, "lengths", read_only(self.lengths, np.int64))
+        object.__setattr__(self, "velocities", read_only(self.velocities, np.float64))
         for name, dtype in (("correct", bool), ("confidence", np.float32)):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, read_only(getattr(self, name), dtype))
@@ -88,9 +88,14 @@ class SweepResult:
         return self.recall.mean(axis=0)
 
     def __repr__(self):
+        extra = ""
+        if not np.array_equal(self.velocities, [1.0]):
+            extra += f", velocities={self.velocities.tolist()}"
+        if self.enhance is not None:
+            extra += f", enhance={self.enhance}"
         return (
             f"SweepResult(n_chunks={len(self.recall)}, lengths={self.lengths.tolist()}, "
-            f"metric={self.metric!r}, alignment={self.alignment!r})"
+            f"metric={self.metric!r}, alignment={self.alignment!r}{extra})"
         )
 
 
@@ -168,6 +173,8 @@ def sequence_sweep(
     metric="cosine",
     alignment="centered",
     similarity=None,
+    velocities=(1.0,),
+    enhance=None,
     block_size=None,
     per_query=False,
     exclusion=2,
@@ -177,12 +184,14 @@ def sequence_sweep(
     """Recall@1 of every chunk at every sequence length.
 
     For each chunk and length ``L``, each query ``i`` of the chunk is matched to the reference
-    ``j`` of the chunk's reference window with the highest sequence score ``S_L[i, j]``, the
-    mean of the frame similarities ``S[i + k, j + k]`` over the sequence's offsets ``k`` that
-    stay inside both traverses (sequences may reach outside the chunk; only the candidates are
-    restricted to it). Ties go to the smallest ``j``. The chunk's recall is the fraction of its
-    queries matched to a correct reference; a query with no correct reference in the window
-    counts as a miss.
+    ``j`` of the chunk's reference window with the highest sequence score: the mean of the
+    frame similarities ``S[i + k, j + floor(ref_scale * v * k + 0.5)]`` over the sequence's
+    offsets ``k`` whose query and reference frames stay inside both traverses, at the best of
+    the ``velocities`` ``v`` (SeqSLAM's trajectory search; ``ref_scale`` is the chunks'). With
+    one velocity 1 and ``ref_scale=1`` that is the mean of ``S[i + k, j + k]``. Sequences may
+    reach outside the chunk; only the candidates are restricted to it. Ties go to the
+    smallest ``j``. The chunk's recall is the fraction of its queries matched to a correct
+    reference; a query with no correct reference in the window counts as a miss.
 
     Only the band of frame similarities the windows need is computed, block by block, so
     memory does not grow with the traverse, and memory-mapped descriptors are read a block at
@@ -197,7 +206,8 @@ def sequence_sweep(
     ground_truth : sparse matrix, ndarray or sequence
         Correct matches, in any form :func:`as_ground_truth` accepts.
     chunks : Chunks
-        The windows, from :func:`make_chunks`.
+        The windows, from :func:`make_chunks`, :func:`chunks_from_ground_truth` or
+        :func:`chunks_from_positions`; their ``ref_scale`` sets the slope of the sequences.
     lengths : sequence of int, default=(1, 3, ..., 21)
         Sequence lengths to sweep, strictly increasing (odd and even lengths both work), at
         most ``n_query + n_reference`` (no longer sequence scores differently).
@@ -209,6 +219,17 @@ def sequence_sweep(
         frames, as a robot localizing online would.
     similarity : array-like of shape (n_query, n_reference), optional
         Precomputed frame similarities (higher is better), used instead of ``metric``.
+    velocities : sequence of float, default=(1.0,)
+        Relative speeds of the reference traverse to search, in reference frames per query
+        frame (times the chunks' ``ref_scale``): distinct, positive, finite. Each candidate
+        scores its best velocity. ``(1.0,)`` keeps straight sequences; when the two
+        traverses were driven at changing speeds, search a range such as
+        ``(0.6, 0.8, 1.0, 1.25, 1.6)`` (the :ref:`real-routes` page measures the choices).
+    enhance : int, optional
+        Local contrast enhancement of radius ``R``: each frame similarity ``S[i, j]`` is
+        replaced by ``(S[i, j] - mu) / sigma``, the mean and population standard deviation of
+        ``S[i, j']`` over ``|j' - j| <= R`` inside the reference traverse (0 where ``sigma``
+        is 0), before sequences are scored (SeqSLAM's normalization). None: no enhancement.
     per_query : bool, default=False
         Also keep, for every query of every chunk at every length, whether its match is
         correct and how strong the match is (``correct`` and ``confidence`` of the result).
@@ -229,6 +250,13 @@ def sequence_sweep(
     -------
     result : SweepResult
 
+    Warns
+    -----
+    UserWarning
+        When descriptors are degenerate (a zero or constant row, such as a black frame),
+        naming how many and the first ones: every frame is equally far from them by the
+        cosine, and close to them by the Euclidean distance, so they attract matches.
+
     Examples
     --------
     >>> import numpy as np
@@ -248,6 +276,8 @@ def sequence_sweep(
     lengths = _check_sweep_lengths(lengths, chunks)
     if alignment not in ALIGNMENTS:
         raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
+    velocities = check_velocities(velocities)
+    enhance = check_enhance(enhance, chunks.n_reference)
     if block_size is not None:
         block_size = check_int(block_size, "block_size", minimum=1)
     if not isinstance(per_query, (bool, np.bool_)):
@@ -260,9 +290,10 @@ def sequence_sweep(
     source = _similarity_source(query, reference, similarity, chunks, metric)
     ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
 
-    offsets = [sequence_offsets(int(length), alignment) for length in lengths]
-    behind = max(-first for first, _ in offsets)
-    ahead = max(last for _, last in offsets)
+    plan = SequencePlan.build(lengths, alignment, velocities, chunks.ref_scale)
+    behind, ahead = plan.query_reach
+    margin = plan.diagonal_reach
+    radius = enhance or 0
     query_size, reference_size = chunks.query_size, chunks.reference_size
     if block_size is None:
         window_bytes = len(lengths) * query_size * reference_size * source.dtype.itemsize
@@ -287,11 +318,18 @@ def sequence_sweep(
         width = int(lags.max()) - int(lags.min()) + query_size + reference_size - 1
         lo = max(0, candidate_lo - behind)
         hi = min(chunks.n_query, candidate_hi + ahead)
-
-        band = source.band(lo, hi, d0, width)
-        valid = valid_cells(lo, hi, d0, width, chunks.n_reference)
-        scores = sequence_scores(
-            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, offsets
+        # The band reaches past the candidates' diagonals by the trajectories' drift, and by
+        # the contrast window beyond that.
+        left, right = margin
+        band_d0, band_width = d0 - left, width + left + right
+        band = source.band(lo, hi, band_d0 - radius, band_width + 2 * radius)
+        if enhance is not None:
+            band = enhance_rows(
+                band, np.arange(lo, hi) + band_d0 - radius, chunks.n_reference, radius
+            )
+        valid = valid_cells(lo, hi, band_d0, band_width, chunks.n_reference)
+        scores = band_scores(
+            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, margin
         )
         row_offset, col_offset = starts - candidate_lo, lags - d0
         best, strength = window_best(
@@ -330,12 +368,16 @@ def sequence_sweep(
             if per_query:
                 confidence[order[first:stop]] = strength
             bar.update(stop - first)
+    if isinstance(source, DescriptorSimilarity):
+        source.warn_degenerate()
     return SweepResult(
         correct.mean(axis=1),
         lengths,
         chunks,
         metric if similarity is None else "precomputed",
         alignment,
+        velocities=velocities,
+        enhance=enhance,
         correct=correct if per_query else None,
         confidence=confidence,
         exclusion=exclusion if per_query else None,

@@ -8,16 +8,17 @@ import numpy as np
 from sklearn.utils.validation import check_is_fitted
 from tqdm.auto import tqdm
 
-from .._validation import check_finite, check_int, check_lengths, check_numeric_array
+from .._validation import check_finite, check_int, check_lengths, check_numeric_array, check_real
+from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
-from ..engine._matching import (
+from ..engine._matching import best_and_strength
+from ..engine._sequences import SequencePlan, check_velocities, stacked_scores
+from ..engine._similarity import (
     METRICS,
-    common_scale,
-    frame_similarity,
-    narrowed,
-    prepare_rows,
+    degenerate_rows,
+    prepare_pair,
     read_rows,
-    shift_rows,
+    warn_degenerate,
 )
 from ..model._adaptive import QueryAdaptiveLength, evidence_of
 from ._results import LocalizationResult, OnlineMatch
@@ -32,13 +33,6 @@ _PREDICT_BLOCK = 256
 _LENGTH_CACHE = 4096
 
 
-def _einsum_dot(query, reference):
-    # numpy's einsum sums each dot product the same way whatever the number and position of
-    # the references, unlike BLAS (a matrix-vector product rounds identical reference rows
-    # differently by their position): identical references tie exactly, as offline.
-    return np.einsum("ij,kj->ik", query, reference)
-
-
 class OnlineLocalizer:
     """Causal sequence matching for a robot: localize each new query frame as it arrives.
 
@@ -46,11 +40,12 @@ class OnlineLocalizer:
     stop)`` of reference frames that the position prior allows, and matches the *trailing*
     sequence of the last ``L`` query frames (this one and the ``L - 1`` before it) against
     every candidate of the window: candidate ``j`` scores the mean frame similarity
-    ``S[t - k, j - k]`` over ``k = 0 .. L - 1``, dropping the terms before the start of
-    either traverse, and the best candidate wins (ties to the smallest index). Sequences may
-    reach outside the window; only the candidates are restricted to it. This is exactly the
-    rule of :func:`sequence_sweep` with ``alignment="trailing"``: fed frame by frame with
-    the windows of a sweep's chunks, the localizer makes the sweep's decisions.
+    ``S[t - k, j - floor(ref_scale * v * k + 0.5)]`` over ``k = 0 .. L - 1`` at the best of
+    the ``velocities`` ``v`` (``S[t - k, j - k]`` with the defaults), dropping the terms
+    outside either traverse, and the best candidate wins (ties to the smallest index).
+    Sequences may reach outside the window; only the candidates are restricted to it. This
+    is exactly the rule of :func:`sequence_sweep` with ``alignment="trailing"``: fed frame by
+    frame with the windows of a sweep's chunks, the localizer makes the sweep's decisions.
 
     The length comes from one of:
 
@@ -61,15 +56,15 @@ class OnlineLocalizer:
       distinct window;
     - ``selector``, a fitted :class:`QueryAdaptiveLength`: the shortest grid length whose
       evidence (the confidence, or the confidence times the length, as its ``evidence``
-      says) reaches ``threshold_``, growing the sequence one grid length at a time and
-      stopping at the longest.
+      says) reaches ``threshold_``, else the longest.
 
-    Each step computes the similarities of the new frame to the window's references once,
-    and keeps them, with the last query frames, in a ring buffer of ``L_max`` frames: later
-    steps read the terms of their sequences from it, and only compute the ones an earlier
-    window did not cover. A step costs ``O(m n_features + L m)`` for a window of ``m``
-    frames (``O(L m n_features)`` at worst, when the window jumps); the history holds
-    ``O(L_max n_features + L_max m)`` numbers.
+    Each step computes the similarities of the new frame to the references its sequences
+    will need while the window follows the route, once, and keeps them, with the last query
+    frames, in a ring buffer of ``L_max`` frames: later steps read the terms of their
+    sequences from it, and only compute the ones an earlier window did not cover. A step
+    costs ``O(m n_features + L m)`` for a window of ``m`` frames (``O(L m n_features)`` at
+    worst, when the window jumps); the history holds ``O(L_max n_features + L_max m)``
+    numbers.
 
     Parameters
     ----------
@@ -90,6 +85,12 @@ class OnlineLocalizer:
     exclusion : int, default=2
         Candidates within ``exclusion`` frames of the best one are not its rivals in the
         confidence (SeqSLAM's uniqueness; ``QueryAdaptiveLength`` uses it).
+    velocities : sequence of float, default=(1.0,)
+        Relative speeds of the reference traverse to search, as in :func:`sequence_sweep`.
+    ref_scale : float, default=1.0
+        Reference frames per query frame: the slope of the sequences, as a sweep's chunks'.
+    enhance : int, optional
+        The radius of the local contrast enhancement, as in :func:`sequence_sweep`.
 
     Attributes
     ----------
@@ -104,13 +105,12 @@ class OnlineLocalizer:
 
     Notes
     -----
-    The frame similarities are computed by the offline sweep's arithmetic (shared
-    normalization and distance formula); the dot products use numpy's ``einsum``, whose
-    rounding does not depend on how many references a call holds, so that identical
-    references tie exactly. Sums run in float64 in the sweep's order. A BLAS matrix product
-    rounds the last bit differently by the shape of the call, offline as online, so scores
-    may differ from a sweep's by an ulp of float32; a decision changes only where two
-    candidates' scores are within that.
+    The frame similarities, their enhancement, the sequence sums (in float64, in the
+    sweep's order) and the choice of the best candidate are the engine's, shared with the
+    sweep. A matrix product rounds the last bit differently by the shape of the call, so a
+    similarity may differ from the sweep's by an ulp of float32, and a decision changes only
+    where two candidates' scores are within that. Identical reference frames computed in
+    one product score identically, so their exact ties go to the smallest index.
 
     Examples
     --------
@@ -135,6 +135,9 @@ class OnlineLocalizer:
         lengths=DEFAULT_LENGTHS,
         metric="cosine",
         exclusion=2,
+        velocities=(1.0,),
+        ref_scale=1.0,
+        enhance=None,
     ):
         reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
         if reference.shape[0] == 0 or reference.shape[1] == 0:
@@ -152,19 +155,33 @@ class OnlineLocalizer:
             )
         self._reference, self._metric, self._lengths = reference, metric, lengths
         self._exclusion = check_int(exclusion, "exclusion", minimum=0)
+        self._velocities = check_velocities(velocities)
+        self._ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
+        self._enhance = check_enhance(enhance, len(reference))
         self._selector = selector
         if length is not None:
             self._length = check_int(length, "length", minimum=1)
             self._mode = "fixed"
-            self._max_length = self._length
             # Terms are added in the order a sweep over the grid adds them.
-            self._increments = [*lengths[lengths < self._length].tolist(), self._length]
+            plan_lengths = [*lengths[lengths < self._length].tolist(), self._length]
         else:
             self._length = None
             self._mode = self._check_selector(selector, lengths)
-            self._max_length = int(lengths[-1])
-            self._increments = lengths.tolist()
+            plan_lengths = lengths.tolist()
+        self._plan = SequencePlan.build(plan_lengths, "trailing", self._velocities, self._ref_scale)
+        self._max_length = int(plan_lengths[-1])
+        # Each term of the plan, in summation order: the age of its query frame (0: the
+        # newest) and the step from a candidate to its reference frame, per slope.
+        terms = list(self._plan.terms())
+        self._term_age = np.array([-offset for _, offset, _ in terms], dtype=np.int64)
+        self._term_steps = np.stack([steps for _, _, steps in terms])
+        # The references a frame's terms reach while the window follows the route (ref_scale
+        # reference frames per query frame), relative to the window it arrived with: computed
+        # when it arrives, they spare later extensions.
+        drift = np.round(self._ref_scale * self._term_age)[:, None] + self._term_steps
+        self._reach = (int(min(0, drift.min())), int(max(0, drift.max())))
         self._window_lengths_cache = OrderedDict()
+        self._warned = set()  # the traverses a degenerate frame was named for
         self.reset()
 
     # Settings are read-only: the history is sized by them.
@@ -174,6 +191,9 @@ class OnlineLocalizer:
     lengths = property(lambda self: self._lengths, doc="The length grid (int64 array).")
     metric = property(lambda self: self._metric, doc="The frame similarity.")
     exclusion = property(lambda self: self._exclusion, doc="The confidence's exclusion.")
+    velocities = property(lambda self: self._velocities, doc="The velocities searched.")
+    ref_scale = property(lambda self: self._ref_scale, doc="Reference frames per query frame.")
+    enhance = property(lambda self: self._enhance, doc="The contrast radius, or None.")
     n_seen = property(lambda self: self._seen, doc="Query frames seen since the last reset.")
 
     def _check_selector(self, selector, lengths):
@@ -203,16 +223,14 @@ class OnlineLocalizer:
         -------
         self : OnlineLocalizer
         """
-        size, n_features = self._max_length, self._reference.shape[1]
-        # The last query frames: unit rows for the cosine, the descriptors (in float64, so
-        # that a shift keeps their precision) for the euclidean.
-        dtype = np.float32 if self._metric == "cosine" else np.float64
-        self._queries = np.zeros((size, n_features), dtype=dtype)
+        size = self._max_length
+        # The last query frames as read (float32 rows stay float32, as the sweep reads them).
+        self._queries = [None] * size
         # Slot s holds the similarities of its query frame to the references
-        # self._row_start[s] .. self._row_stop[s] - 1, in self._rows[s, :stop - start].
-        self._rows = np.zeros((size, 0), dtype=np.float32)
-        self._row_start = [0] * size
-        self._row_stop = [0] * size
+        # self._start[s] .. self._stop[s] - 1, in self._values[s, :stop - start].
+        self._values = np.zeros((size, 0), dtype=np.float32)
+        self._start = np.zeros(size, dtype=np.int64)
+        self._stop = np.zeros(size, dtype=np.int64)
         self._head, self._seen = -1, 0
         return self
 
@@ -221,9 +239,16 @@ class OnlineLocalizer:
             how = f"length={self._length}"
         else:
             how = f"selector={type(self._selector).__name__}"
+        extra = ""
+        if not np.array_equal(self._velocities, [1.0]):
+            extra += f", velocities={self._velocities.tolist()}"
+        if self._ref_scale != 1:
+            extra += f", ref_scale={self._ref_scale:g}"
+        if self._enhance is not None:
+            extra += f", enhance={self._enhance}"
         return (
             f"OnlineLocalizer(n_reference={len(self._reference)}, {how}, "
-            f"metric={self._metric!r}, exclusion={self._exclusion})"
+            f"metric={self._metric!r}, exclusion={self._exclusion}{extra})"
         )
 
     # -- public steps -------------------------------------------------------------------------
@@ -409,110 +434,109 @@ class OnlineLocalizer:
     def _push(self, row):
         """Make the newest query row frame 0 of the history."""
         self._head = (self._head + 1) % self._max_length
-        if self._metric == "cosine":
-            row, _ = prepare_rows(row, "cosine")
-        self._queries[self._head] = row[0]
-        self._row_start[self._head] = self._row_stop[self._head] = 0
+        self._queries[self._head] = row
+        self._start[self._head] = self._stop[self._head] = 0
         self._seen += 1
+        if degenerate_rows(row)[0]:
+            self._warn_degenerate("query", self._seen - 1)
+
+    def _warn_degenerate(self, name, frame):
+        # Once per traverse and localizer: a robot's stream would repeat it at every frame.
+        if name not in self._warned:
+            self._warned.add(name)
+            warn_degenerate({name: [frame]}, self._metric, streaming=True)
 
     def _compute(self, slot, lo, hi):
-        """Similarities of the query frame in ``slot`` to the references ``lo .. hi - 1``."""
-        raw = read_rows(self._reference, lo, hi)
-        check_finite(raw, "reference", row_offset=lo)
-        query, query_sq, scale = self._queries[slot : slot + 1], None, None
-        if self._metric == "euclidean":
-            # Distances do not change under a common shift; the newest query frame, close
-            # to the window, keeps |q|^2 + |r|^2 - 2 q.r from cancelling in float32 (the
-            # newest frame's own distances come out as |r - q|^2 directly).
-            shift = narrowed(self._queries[self._head])
-            query, raw = shift_rows(query, shift), shift_rows(raw, shift)
-            scale = common_scale(query, raw)
-            query, query_sq = prepare_rows(query, "euclidean", scale)
-        prepared, squared = prepare_rows(raw, self._metric, scale)
-        return frame_similarity(
-            query, prepared, self._metric, query_sq, squared, scale=scale, dot=_einsum_dot
-        )[0]
+        """Similarities (enhanced, with ``enhance``) of the query frame in ``slot`` to the
+        references ``lo .. hi - 1``, by the sweep's arithmetic."""
+        radius = self._enhance or 0
+        first, last = max(0, lo - radius), min(len(self._reference), hi + radius)
+        rows = read_rows(self._reference, first, last)
+        check_finite(rows, "reference", row_offset=first)
+        blank = np.flatnonzero(degenerate_rows(rows))
+        if blank.size:
+            self._warn_degenerate("reference", first + int(blank[0]))
+        values = prepare_pair(self._queries[slot], rows, self._metric).similarity()[0]
+        if not radius:
+            return values
+        padded = np.zeros(hi - lo + 2 * radius, dtype=np.float32)
+        padded[first - (lo - radius) : last - (lo - radius)] = values
+        return enhance_rows(padded[None], lo - radius, len(self._reference), radius)[0]
 
-    def _similarities(self, k, lo, hi):
-        """Similarities of query frame ``t - k`` to the references ``lo .. hi - 1``.
-
-        Read from the history where an earlier window covered them; the rest is computed
-        and kept, extending the slot's range when the two overlap.
-        """
-        slot = (self._head - k) % self._max_length
-        start, stop = self._row_start[slot], self._row_stop[slot]
+    def _cover(self, slot, lo, hi):
+        """Make the slot's similarities cover the references ``lo .. hi - 1``: what an earlier
+        window covered is kept, the rest is computed (extending the slot's range when the two
+        overlap, replacing it when they do not)."""
+        start, stop = int(self._start[slot]), int(self._stop[slot])
         if start <= lo and hi <= stop and start < stop:
-            return self._rows[slot, lo - start : hi - start]
-        capacity = self._rows.shape[1]
-        if (
-            start < stop
-            and lo <= stop
-            and start <= hi
-            and max(stop, hi) - min(start, lo) <= capacity
-        ):
+            return
+        if start < stop and lo <= stop and start <= hi:
             new_start, new_stop = min(start, lo), max(stop, hi)
         else:
             new_start, new_stop, start, stop = lo, hi, lo, lo  # nothing kept
+        capacity = self._values.shape[1]
         if new_stop - new_start > capacity:
             # Room for twice the widest range so far: drifting windows extend, not replace.
             grown = np.zeros((self._max_length, 2 * (new_stop - new_start)), dtype=np.float32)
-            grown[:, :capacity] = self._rows
-            self._rows = grown
+            grown[:, :capacity] = self._values
+            self._values = grown
         values = np.empty(new_stop - new_start, dtype=np.float32)
-        values[start - new_start : stop - new_start] = self._rows[slot, : stop - start]
+        values[start - new_start : stop - new_start] = self._values[slot, : stop - start]
         if new_start < start:
             values[: start - new_start] = self._compute(slot, new_start, start)
         if stop < new_stop:
             values[stop - new_start :] = self._compute(slot, stop, new_stop)
-        self._rows[slot, : new_stop - new_start] = values
-        self._row_start[slot], self._row_stop[slot] = new_start, new_stop
-        return self._rows[slot, lo - new_start : hi - new_start]
+        self._values[slot, : new_stop - new_start] = values
+        self._start[slot], self._stop[slot] = new_start, new_stop
 
-    def _evaluate(self, total, start, stop, length):
-        """Best candidate, its confidence and score, at ``length`` from the sums ``total``."""
-        available = min(length, self._seen)
-        if start + 1 >= available:
-            counts = available
-        else:
-            # Candidate j has only j + 1 terms when the sequence reaches before reference 0.
-            counts = np.minimum(available, np.arange(start + 1, stop + 1))
-        scores = (total / counts).astype(np.float32)
-        best = int(scores.argmax())
-        left, right = max(0, best - self._exclusion), best + self._exclusion + 1
-        score = scores[best]
-        if left > 0 and right < len(scores):
-            rival = max(scores[:left].max(), scores[right:].max())
-        elif left > 0:
-            rival = scores[:left].max()
-        elif right < len(scores):
-            rival = scores[right:].max()
-        else:
-            return start + best, float("inf"), float(score)
-        # float32 arithmetic, as the sweep's confidence.
-        return start + best, float(score - rival), float(score)
+    def _scores(self, start, stop):
+        """Sequence scores of the candidates ``start .. stop - 1`` at every length of the plan,
+        from the history (shape ``(n_lengths, stop - start)``)."""
+        n_reference = len(self._reference)
+        available = self._term_age < self._seen
+        slots = (self._head - self._term_age) % self._max_length
+        # The references each term reads, for every candidate; the terms outside the
+        # reference traverse, or before the traverse's first frame, are not valid.
+        low, high = self._term_steps.min(axis=1), self._term_steps.max(axis=1)
+        for term in np.flatnonzero(available):
+            lo, hi = max(0, start + low[term]), min(n_reference, stop + high[term])
+            if lo < hi:
+                if self._term_age[term] == 0 and self._stop[slots[term]] == 0:
+                    # A new frame: the references its terms will need while the window
+                    # follows the route, in one product.
+                    lo = max(0, lo + self._reach[0])
+                    hi = min(n_reference, hi + self._reach[1])
+                self._cover(slots[term], lo, hi)
+        references = start + self._term_steps[:, :, None] + np.arange(stop - start)
+        valid = available[:, None, None] & (references >= 0) & (references < n_reference)
+        capacity = self._values.shape[1]
+        cells = slots[:, None, None] * capacity + references - self._start[slots][:, None, None]
+        values = self._values.reshape(-1)[np.where(valid, cells, 0)]
+        values[~valid] = 0
+        return stacked_scores(values, valid, self._plan)
 
     def _step(self, row, start, stop, length):
         """Push ``row`` and match it in ``start .. stop - 1``: (reference, length, confidence,
         score). ``length`` is the modulator's length, or None."""
         self._push(row)
-        if self._mode == "fixed":
-            length = self._length
-        total = np.zeros(stop - start, dtype=np.float64)
-        threshold = self._selector.threshold_ if self._mode == "adaptive" else None
-        previous = 0
-        for current in self._increments:
-            # The terms current - 1 .. previous, in the order the sweep adds them.
-            for k in range(min(current, self._seen) - 1, previous - 1, -1):
-                lo, hi = max(start - k, 0), stop - k
-                if lo < hi:
-                    total[lo - (start - k) :] += self._similarities(k, lo, hi)
-            previous = current
-            if threshold is not None:
-                match = self._evaluate(total, start, stop, current)
-                evidence = evidence_of(match[1], current, self._selector.evidence)
-                if evidence >= threshold or current == self._increments[-1]:
-                    return match[0], current, match[1], match[2]
-            elif current == length:
-                match = self._evaluate(total, start, stop, current)
-                return match[0], current, match[1], match[2]
-        raise AssertionError("unreachable: the length is one of the increments")
+        scores = self._scores(start, stop)
+        lengths = self._plan.lengths
+        if self._mode == "adaptive":
+            rows = np.arange(len(lengths))
+        elif self._mode == "fixed":
+            rows = np.array([len(lengths) - 1])
+        else:
+            rows = np.flatnonzero(lengths == length)
+        best, score, confidence = best_and_strength(scores[rows], self._exclusion)
+        choice = 0
+        if self._mode == "adaptive":
+            # The shortest length whose evidence reaches the threshold, else the longest.
+            evidence = evidence_of(confidence, lengths, self._selector.evidence)
+            reaching = np.flatnonzero(evidence >= self._selector.threshold_)
+            choice = int(reaching[0]) if reaching.size else len(lengths) - 1
+        return (
+            start + int(best[choice]),
+            int(lengths[rows[choice]]),
+            float(confidence[choice]),
+            float(score[choice]),
+        )

@@ -16,7 +16,8 @@ def noisy_route(n_query, n_reference, n_features, seed, noise=0.8):
     """A smooth route seen at n_reference frames; queries resample it with noise."""
     rng = np.random.default_rng(seed)
     route = np.cumsum(rng.normal(size=(n_reference, n_features)), axis=0)
-    reference = np.maximum(route, 0).astype(np.float32) + 0.1
+    # Softplus: positive, like image descriptors, and never a constant (blank) frame.
+    reference = np.logaddexp(route, 0).astype(np.float32) + 0.1
     positions = np.minimum(np.arange(n_query) * n_reference // n_query, n_reference - 1)
     query = reference[positions] + noise * rng.normal(size=(n_query, n_features))
     return query.astype(np.float32), reference
@@ -58,26 +59,170 @@ def test_descriptors_match_the_definition(oracle, alignment, metric):
     assert 0 < sweep.recall.mean() < 1  # the case must not be trivial
 
 
-@pytest.mark.parametrize("ref_scale", [2.0, 1.5, 0.6])
-@pytest.mark.parametrize("alignment", ["centered", "trailing"])
-def test_ref_scale_matches_the_definition(oracle, ref_scale, alignment):
-    n_query = 80
-    chunks_geometry = make_chunks(n_query, size=10, step=3, n_reference=1000, ref_scale=ref_scale)
-    n_reference = int(chunks_geometry.reference_start[-1]) + chunks_geometry.reference_size + 2
-    query, reference = noisy_route(n_query, n_reference, 5, seed=4, noise=0.5)
-    chunks = make_chunks(n_query, size=10, step=3, n_reference=n_reference, ref_scale=ref_scale)
+def scaled_route(n_query, ref_scale, *, size=10, step=3, seed=4, noise=0.5):
+    """A reference recorded ``ref_scale`` times as often as the query, its chunks, and ground
+    truth within one reference frame of the query's place."""
+    geometry = make_chunks(n_query, size=size, step=step, n_reference=10**4, ref_scale=ref_scale)
+    n_reference = int(geometry.reference_start[-1]) + geometry.reference_size + 2
+    query, reference = noisy_route(n_query, n_reference, 5, seed=seed, noise=noise)
+    chunks = make_chunks(
+        n_query, size=size, step=step, n_reference=n_reference, ref_scale=ref_scale
+    )
     rows = np.arange(n_query)
     near = np.round(rows * n_reference / n_query).astype(int)
     pairs = np.c_[np.repeat(rows, 3), (near[:, None] + [-1, 0, 1]).ravel()]
     pairs = pairs[(pairs[:, 1] >= 0) & (pairs[:, 1] < n_reference)]
-    ground_truth = as_ground_truth(pairs, n_query, n_reference)
+    return query, reference, chunks, as_ground_truth(pairs, n_query, n_reference)
+
+
+def check_routes(
+    oracle, sweep, similarity, truth, chunks, lengths, alignment, velocities, tolerance=1e-5
+):
+    """Per-query outcomes of a sweep against the plain loop with a velocity search; the
+    confidences within ``tolerance`` (absolute) of the loop's float64 ones."""
+    correct, confidence = oracle.route_per_query(
+        similarity, truth, chunks, lengths, alignment, velocities
+    )
+    np.testing.assert_array_equal(sweep.correct, correct)
+    finite = np.isfinite(confidence)
+    np.testing.assert_array_equal(np.isfinite(sweep.confidence), finite)
+    np.testing.assert_allclose(
+        sweep.confidence[finite], confidence[finite], rtol=1e-4, atol=tolerance
+    )
+    np.testing.assert_array_equal(sweep.recall, correct.mean(axis=1))
+
+
+@pytest.mark.parametrize("ref_scale", [2.0, 1.5, 0.6])
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+def test_ref_scale_sets_the_slope_of_the_sequences(oracle, ref_scale, alignment):
+    query, reference, chunks, truth = scaled_route(80, ref_scale)
     sweep = sequence_sweep(
-        query, reference, ground_truth, chunks, lengths=LENGTHS, alignment=alignment, block_size=4
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=LENGTHS,
+        alignment=alignment,
+        block_size=4,
+        per_query=True,
     )
-    expected = oracle.sweep(
-        oracle.cosine(query, reference), ground_truth, chunks, LENGTHS, alignment
+    similarity = oracle.cosine(query, reference)
+    check_routes(oracle, sweep, similarity, truth, chunks, LENGTHS, alignment, (1.0,))
+
+
+def test_longer_sequences_help_on_a_reference_recorded_twice_as_often():
+    # The motivating failure: sequences that took consecutive reference frames matched the
+    # wrong frames more the longer they were (Recall@1 1.00 at L=1 down to 0.19 at L=21).
+    rng = np.random.default_rng(0)
+    reference = np.cumsum(rng.normal(size=(1200, 32)), axis=0).astype(np.float32)
+    reference = np.maximum(reference, 0) + 0.1
+    query = reference[::2] + rng.normal(scale=4.0, size=(600, 32)).astype(np.float32)
+    pairs = [(i, 2 * i + d) for i in range(600) for d in (-1, 0, 1) if 0 <= 2 * i + d < 1200]
+    truth = as_ground_truth(np.array(pairs), 600, 1200)
+    chunks = make_chunks(600, size=50, step=10, n_reference=1200, ref_scale=2.0)
+    recall = sequence_sweep(query, reference, truth, chunks, lengths=[1, 5, 11, 21]).mean_recall()
+    assert recall[0] < 0.5 and recall[0] < recall[1] < recall[2] < recall[3]
+    assert recall[3] > 0.99
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+@pytest.mark.parametrize("ref_scale", [1.0, 1.15, 0.8])
+def test_velocities_match_the_definition(oracle, alignment, metric, ref_scale):
+    # Slopes chosen so that no slope * k lands on a rounding edge of floor(x + 0.5).
+    query, reference, chunks, truth = scaled_route(60, ref_scale, size=12, step=7, seed=5)
+    velocities = (0.7, 1.0, 1.3)
+    lengths = [1, 4, 7, 10]
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=lengths,
+        metric=metric,
+        alignment=alignment,
+        velocities=velocities,
+        per_query=True,
+        block_size=2,
     )
-    np.testing.assert_array_equal(sweep.recall, expected)
+    similarity = getattr(oracle, metric)(query, reference)
+    check_routes(oracle, sweep, similarity, truth, chunks, lengths, alignment, velocities)
+    assert 0 < sweep.recall.mean() < 1
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+@pytest.mark.parametrize("radius", [1, 3, 40])
+def test_contrast_enhancement_matches_the_definition(oracle, alignment, radius):
+    # Windows at both ends of the reference traverse, where the contrast window is cut short;
+    # a radius of 40 reaches past both ends for every frame.
+    query, reference = noisy_route(70, 70, 6, seed=6)
+    truth = ground_truth_from_tolerance(70, tolerance=1)
+    chunks = make_chunks(70, size=14, step=8)
+    lengths = [1, 3, 6]
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=lengths,
+        alignment=alignment,
+        enhance=radius,
+        velocities=(0.8, 1.0, 1.25),
+        per_query=True,
+    )
+    similarity = oracle.contrast_enhanced(oracle.cosine(query, reference), radius)
+    # Enhanced values are z-scores: the float32 similarities' rounding, divided by a local
+    # spread of about 1e-3, leaves them within about 1e-4 of the float64 loop's.
+    check_routes(
+        oracle, sweep, similarity, truth, chunks, lengths, alignment, (0.8, 1.0, 1.25), 3e-4
+    )
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    n_query=st.integers(8, 30),
+    extra_reference=st.integers(0, 30),
+    size=st.integers(1, 8),
+    step=st.integers(1, 6),
+    lengths=st.lists(st.integers(1, 9), min_size=1, max_size=3, unique=True).map(sorted),
+    alignment=st.sampled_from(["centered", "trailing"]),
+    velocities=st.lists(
+        st.sampled_from([0.5, 0.75, 1.0, 1.5, 2.0]), min_size=1, max_size=3, unique=True
+    ),
+    ref_scale=st.sampled_from([0.5, 1.0, 2.0]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_precomputed_velocities_ties_and_ends_match_the_definition(
+    oracle, n_query, extra_reference, size, step, lengths, alignment, velocities, ref_scale, seed
+):
+    # Integer similarities: every mean is computed exactly enough that ties are exact, and
+    # must go to the smallest candidate; slopes of 0.5, 0.75, 1, 1.5, 2 and 4 exercise the
+    # rounding of floor(slope * k + 0.5) at its edges (k / 2 + 0.5 is an integer for odd k).
+    rng = np.random.default_rng(seed)
+    size = min(size, n_query)
+    n_reference = max(n_query + extra_reference, int(np.ceil(n_query * ref_scale)) + 1)
+    try:
+        chunks = make_chunks(
+            n_query, size=size, step=step, n_reference=n_reference, ref_scale=ref_scale
+        )
+    except ValueError:
+        return  # the windows do not fit: make_chunks says so, tested elsewhere
+    similarity = rng.integers(0, 4, size=(n_query, n_reference)).astype(np.float64)
+    truth = as_ground_truth(rng.random((n_query, n_reference)) < 0.3, n_query, n_reference)
+    sweep = sequence_sweep(
+        None,
+        None,
+        truth,
+        chunks,
+        similarity=similarity,
+        lengths=lengths,
+        alignment=alignment,
+        velocities=velocities,
+        per_query=True,
+        block_size=int(rng.integers(1, 4)),
+    )
+    correct, _ = oracle.route_per_query(similarity, truth, chunks, lengths, alignment, velocities)
+    np.testing.assert_array_equal(sweep.correct, correct)
 
 
 @settings(max_examples=40, deadline=None)
@@ -489,11 +634,13 @@ def test_a_large_common_offset_in_float64_keeps_euclidean_precision():
         metric="euclidean",
     )
     np.testing.assert_allclose(shifted.recall, plain.recall, atol=1 / 30)
-    lost = sequence_sweep(
-        (query.astype(np.float64) + offset).astype(np.float32),
-        (reference.astype(np.float64) + offset).astype(np.float32),
-        ground_truth,
-        chunks,
-        metric="euclidean",
-    )
+    # Cast to float32 first, frames whose detail is below the ulp become constant: named.
+    with pytest.warns(UserWarning, match=r"4 query frames are constant \(blank\): 0, 1, 2, 3;"):
+        lost = sequence_sweep(
+            (query.astype(np.float64) + offset).astype(np.float32),
+            (reference.astype(np.float64) + offset).astype(np.float32),
+            ground_truth,
+            chunks,
+            metric="euclidean",
+        )
     assert lost.recall.mean() < shifted.recall.mean() - 0.05  # what a float32 cast costs

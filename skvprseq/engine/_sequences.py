@@ -1,0 +1,200 @@
+"""Sequence scores: the mean frame similarity along each candidate's trajectory, best over the
+velocities searched, for every length of the grid at once.
+
+A sequence of length ``L`` pairs query frame ``i + k`` with reference frame ``j +
+floor(ref_scale * v * k + 0.5)`` for its offsets ``k`` (:func:`sequence_offsets`); with one
+velocity ``v = 1`` and ``ref_scale = 1`` that is the diagonal ``j + k``. A :class:`SequencePlan`
+lists the terms each length adds to the one before, in the order they are summed, and both
+the sweep's batched form (:func:`band_scores`, over a band of many query frames) and the
+online localizer's single-row form (:func:`stacked_scores`) sum them in that order, in
+float64, and take the mean in float32, so that they agree to the last bit.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import check_real
+
+ALIGNMENTS = ("centered", "trailing")
+
+
+def sequence_offsets(length, alignment):
+    """First and last offset ``k`` of a sequence of ``length`` frames, inclusive.
+
+    ``"centered"``: ``-floor(L/2) .. L - 1 - floor(L/2)`` (an even length reaches one frame
+    further back than ahead); ``"trailing"``: ``-(L - 1) .. 0``, the causal choice for online use.
+    """
+    if alignment == "centered":
+        return -(length // 2), length - 1 - length // 2
+    return -(length - 1), 0
+
+
+def check_velocities(velocities):
+    """Velocities as a float64 array of distinct, finite, positive numbers."""
+    if isinstance(velocities, (int, float, np.number)) and not isinstance(velocities, bool):
+        velocities = [velocities]
+    try:
+        values = list(velocities)
+    except TypeError:
+        raise TypeError(
+            f"velocities must be a sequence of positive numbers, got {velocities!r}"
+        ) from None
+    if not values:
+        raise ValueError("velocities must hold at least one velocity, got none")
+    values = np.array(
+        [check_real(v, "velocities", low=0.0, low_open=True) for v in values], dtype=np.float64
+    )
+    if len(np.unique(values)) < len(values):
+        raise ValueError(f"velocities must not repeat a value, got {values.tolist()}")
+    return values
+
+
+@dataclass(frozen=True, eq=False)
+class SequencePlan:
+    """The terms of every sequence of a length grid, in the order they are summed.
+
+    Lengths are increasing and each length's offsets contain the previous length's, so a
+    length only adds the offsets its predecessor lacks: ``increments[l]`` holds them.
+    ``steps[l]`` holds, for each slope ``s = ref_scale * v`` and each of those offsets ``k``,
+    the reference step ``floor(s * k + 0.5)``.
+
+    Build it with :meth:`build`.
+    """
+
+    lengths: np.ndarray
+    alignment: str
+    slopes: np.ndarray
+    increments: tuple
+    steps: tuple
+
+    @classmethod
+    def build(cls, lengths, alignment, velocities=(1.0,), ref_scale=1.0):
+        """The plan of ``lengths`` (checked, increasing) at the slopes ``ref_scale * v``."""
+        slopes = np.asarray(velocities, dtype=np.float64) * float(ref_scale)
+        increments, steps = [], []
+        added_first, added_last = 0, -1
+        for length in lengths:
+            first, last = sequence_offsets(int(length), alignment)
+            new = np.array(
+                [
+                    *range(first, min(added_first, last + 1)),
+                    *range(max(added_last + 1, first), last + 1),
+                ],
+                dtype=np.int64,
+            )
+            added_first, added_last = min(added_first, first), max(added_last, last)
+            increments.append(new)
+            steps.append(np.floor(slopes[:, None] * new[None, :] + 0.5).astype(np.int64))
+        return cls(np.asarray(lengths), alignment, slopes, tuple(increments), tuple(steps))
+
+    @property
+    def n_slopes(self):
+        return len(self.slopes)
+
+    @property
+    def query_reach(self):
+        """``(behind, ahead)``: the query frames the longest sequence reaches back and ahead."""
+        offsets = np.concatenate(self.increments)
+        return int(max(0, -offsets.min())), int(max(0, offsets.max()))
+
+    @property
+    def diagonal_reach(self):
+        """``(left, right)``: how far the trajectories leave the diagonal of their first term,
+        in reference frames (``max(0, -min(step - k))``, ``max(0, max(step - k))``)."""
+        drift = np.concatenate([step - k for step, k in zip(self.steps, self.increments)], axis=1)
+        return int(max(0, -drift.min())), int(max(0, drift.max()))
+
+    def terms(self):
+        """``(length index, offset k, reference steps per slope)`` in summation order."""
+        for index, (offsets, steps) in enumerate(zip(self.increments, self.steps)):
+            for position, offset in enumerate(offsets):
+                yield index, int(offset), steps[:, position]
+
+
+def band_scores(band, valid, first_row, n_rows, plan, margin):
+    """Sequence scores of the band rows ``first_row : first_row + n_rows``, for each length.
+
+    Parameters
+    ----------
+    band : ndarray of shape (n_band_rows, left + width + right)
+        Frame similarities in diagonal coordinates: ``band[a, u]`` is ``S[q, q + d]`` for the
+        query frame ``q`` of row ``a`` and the diagonal ``d = d0 - left + u``, 0 outside the
+        reference traverse.
+    valid : ndarray of bool, same shape
+        The cells whose reference frame lies inside the reference traverse.
+    first_row, n_rows : int
+        The candidate rows.
+    plan : SequencePlan
+    margin : (int, int)
+        ``(left, right)``, at least the plan's :attr:`~SequencePlan.diagonal_reach`: the
+        band's extra columns on each side of the ``width`` candidate columns.
+
+    Returns
+    -------
+    scores : ndarray of float32, shape (n_lengths, n_rows, width)
+        ``scores[l, a, t]``: the best over the slopes of the mean of the valid terms of the
+        trajectory starting at candidate ``(first_row + a, left + t)``. A term whose query or
+        reference frame falls outside the traverses is dropped, not zero-padded (the band
+        holds only rows inside the query traverse, and ``valid`` masks the rest); a
+        length-1 score is the frame similarity itself, bit for bit.
+    """
+    left, right = margin
+    width = band.shape[1] - left - right
+    total = np.zeros((plan.n_slopes, n_rows, width), dtype=np.float64)
+    n_terms = np.zeros((plan.n_slopes, n_rows, width), dtype=np.int32)
+    scores = np.empty((len(plan.lengths), n_rows, width), dtype=band.dtype)
+    per_slope = np.empty((n_rows, width), dtype=band.dtype)
+    terms = iter(plan.terms())
+    pending = next(terms, None)
+    for index in range(len(plan.lengths)):
+        while pending is not None and pending[0] == index:
+            _, offset, steps = pending
+            # Candidate row a reads band row first_row + a + offset, when that row exists.
+            a_lo = max(0, -(first_row + offset))
+            a_hi = min(n_rows, band.shape[0] - (first_row + offset))
+            if a_lo < a_hi:
+                rows = slice(first_row + offset + a_lo, first_row + offset + a_hi)
+                for slope, step in enumerate(steps.tolist()):
+                    columns = slice(left + step - offset, left + step - offset + width)
+                    total[slope, a_lo:a_hi] += band[rows, columns]
+                    n_terms[slope, a_lo:a_hi] += valid[rows, columns]
+            pending = next(terms, None)
+        # Cells off the reference traverse have no valid term; they are never candidates.
+        np.divide(total[0], np.maximum(n_terms[0], 1), out=scores[index], casting="same_kind")
+        for slope in range(1, plan.n_slopes):
+            np.divide(
+                total[slope], np.maximum(n_terms[slope], 1), out=per_slope, casting="same_kind"
+            )
+            np.maximum(scores[index], per_slope, out=scores[index])
+    return scores
+
+
+def stacked_scores(values, valid, plan, n_lengths=None):
+    """Sequence scores of one query frame's candidates, from its terms stacked in plan order.
+
+    The single-row form of :func:`band_scores`, for the online localizer.
+
+    Parameters
+    ----------
+    values : ndarray of float32, shape (n_terms, n_slopes, n_candidates)
+        The frame similarity of each term of :meth:`SequencePlan.terms` (in that order, the
+        terms of the first ``n_lengths`` lengths), for each slope and candidate; 0 where the
+        term is not valid.
+    valid : ndarray of bool, same shape
+        The terms whose query and reference frames lie inside the traverses.
+    plan : SequencePlan
+    n_lengths : int, optional
+        Score the first ``n_lengths`` lengths of the plan (all by default).
+
+    Returns
+    -------
+    scores : ndarray of float32, shape (n_lengths, n_candidates)
+    """
+    n_lengths = len(plan.lengths) if n_lengths is None else n_lengths
+    ends = np.cumsum([len(offsets) for offsets in plan.increments[:n_lengths]]) - 1
+    # A running sum in float64, in plan order: the same additions as band_scores makes.
+    total = np.cumsum(values, axis=0, dtype=np.float64)[ends]
+    n_terms = np.cumsum(valid, axis=0, dtype=np.int32)[ends]
+    means = np.divide(total, np.maximum(n_terms, 1)).astype(values.dtype)
+    return means.max(axis=1)
