@@ -18,6 +18,7 @@ from skvprseq import (
     QueryAdaptiveLength,
     SeqLengthModulator,
     aligned_windows,
+    as_ground_truth,
     ground_truth_from_tolerance,
     load_localizer,
     load_modulator,
@@ -25,7 +26,6 @@ from skvprseq import (
     save_localizer,
     save_modulator,
     sequence_sweep,
-    windows_from_positions,
 )
 
 # The oracles: the definitions as plain loops, in float64.
@@ -260,6 +260,93 @@ def test_jumping_windows_of_any_size_match_the_loops(metric, oracle):
     best, confidence, _ = oracle_run(similarity, windows, lengths)
     np.testing.assert_array_equal(result.reference, best)
     np.testing.assert_allclose(result.confidence, confidence, rtol=1e-5, atol=1e-5)
+
+
+def sped_up(n_query, ref_scale, n_features=16, seed=10, noise=0.6):
+    """A reference route and a query that drives it ``ref_scale`` times as fast, with speed
+    changes (0.7 to 1.3 of that) along the way."""
+    rng = np.random.default_rng(seed)
+    speed = ref_scale * (1 + 0.3 * np.sin(np.arange(n_query) / 15))
+    place = np.concatenate([[0.0], np.cumsum(speed[:-1])])
+    n_reference = int(place[-1]) + 40
+    reference = np.cumsum(0.3 * rng.standard_normal((n_reference, n_features)), axis=0) + 2.0
+    query = reference[np.round(place).astype(int)] + noise * rng.standard_normal(
+        (n_query, n_features)
+    )
+    return query.astype(np.float32), reference.astype(np.float32), place
+
+
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+@pytest.mark.parametrize(
+    ("ref_scale", "velocities", "enhance"),
+    [
+        (1.0, (0.7, 1.0, 1.4), None),
+        (2.0, (0.8, 1.0, 1.25), None),
+        (1.5, (1.0,), 3),
+        (1.0, (0.75, 1.3), 5),
+    ],
+)
+def test_velocities_slopes_and_contrast_match_the_trailing_sweep(
+    metric, ref_scale, velocities, enhance
+):
+    # Fed frame by frame with the windows of non-overlapping chunks, the localizer makes the
+    # sweep's decisions with the same velocities, slope and contrast enhancement.
+    lengths = [1, 4, 9, 21]
+    query, reference, place = sped_up(240, ref_scale)
+    pairs = [
+        (i, j)
+        for i, p in enumerate(place)
+        for j in range(int(p) - 2, int(p) + 3)
+        if 0 <= j < len(reference)
+    ]
+    truth = as_ground_truth(np.array(pairs), 240, len(reference))
+    chunks = make_chunks(240, size=24, step=24, n_reference=len(reference), ref_scale=ref_scale)
+    options = dict(metric=metric, velocities=velocities, enhance=enhance)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=lengths,
+        alignment="trailing",
+        per_query=True,
+        progress=False,
+        **options,
+    )
+    windows = chunk_windows(chunks)
+    for column, length in enumerate(lengths):
+        localizer = OnlineLocalizer(
+            reference, length=length, lengths=lengths, ref_scale=ref_scale, **options
+        )
+        result = localizer.localize(query, windows)
+        correct = truth[np.arange(240), result.reference].reshape(10, 24)
+        np.testing.assert_array_equal(correct, sweep.correct[:, :, column])
+        np.testing.assert_allclose(
+            result.confidence.reshape(10, 24),
+            sweep.confidence[:, :, column],
+            rtol=1e-4,
+            atol=1e-4,
+        )
+    assert sweep.recall[:, -1].mean() > sweep.recall[:, 0].mean()  # sequences help
+
+
+def test_sliding_windows_with_velocities_reuse_the_history(paper_lengths):
+    # Windows that follow the route: each frame's similarities are computed for the
+    # references its later terms will need, and the matches equal a fresh computation's.
+    query, reference, place = sped_up(120, 1.0, seed=11)
+    centre = np.round(place).astype(int)
+    windows = np.c_[np.clip(centre - 20, 0, None), np.minimum(centre + 20, len(reference))]
+    options = dict(length=21, velocities=(0.6, 0.8, 1.0, 1.25, 1.6))
+    streamed = OnlineLocalizer(reference, **options).localize(query, windows)
+    checked = np.arange(0, 120, 4)
+    fresh = []
+    for t in checked:
+        # A new localizer per frame, fed the frames before: nothing reused between windows.
+        localizer = OnlineLocalizer(reference, **options)
+        for s in range(max(0, t - 20), t):
+            localizer.step(query[s], windows[t])
+        fresh.append(localizer.step(query[t], windows[t]).reference)
+    np.testing.assert_array_equal(streamed.reference[checked], fresh)
 
 
 def test_float64_and_memory_mapped_inputs_give_the_same_matches(tmp_path):
@@ -563,77 +650,6 @@ def test_results_are_frozen_and_read_only():
     )
     with pytest.raises(AttributeError):
         localizer.length = 5
-
-
-# Priors.
-
-
-def oracle_position_windows(query_xy, reference_xy, radius):
-    """The consecutive run of references within ``radius`` around the nearest one, or None."""
-    windows = []
-    for q in query_xy:
-        distance = [math.dist(q, r) for r in reference_xy]
-        inside = [j for j, d in enumerate(distance) if d <= radius]
-        if not inside:
-            windows.append(None)
-            continue
-        lo = hi = min(inside, key=lambda j: (distance[j], j))
-        while lo > 0 and distance[lo - 1] <= radius:
-            lo -= 1
-        while hi + 1 < len(distance) and distance[hi + 1] <= radius:
-            hi += 1
-        windows.append((lo, hi + 1))
-    return windows
-
-
-def test_windows_from_positions_match_the_loops():
-    rng = np.random.default_rng(18)
-    # A route out along a curve and back: every place is passed twice.
-    s = np.r_[np.linspace(0, 100, 150), np.linspace(100, 0, 150)]
-    reference_xy = np.c_[s, 10 * np.sin(s / 15)] + rng.normal(scale=0.3, size=(300, 2))
-    query_xy = reference_xy[::2] + rng.normal(scale=2.0, size=(150, 2))  # noisy GPS
-    windows = windows_from_positions(query_xy, reference_xy, radius=8.0)
-    assert windows.dtype == np.int64 and windows.shape == (150, 2)
-    expected = oracle_position_windows(query_xy, reference_xy, 8.0)
-    assert windows.tolist() == [list(w) for w in expected]
-    # Each place was passed twice: the window is one pass, never both.
-    assert np.all(windows[:, 1] - windows[:, 0] < 40)
-    assert np.all(windows[:, 1] - windows[:, 0] >= 1)
-
-
-def test_a_query_with_no_reference_in_range():
-    reference_xy = np.c_[np.arange(20.0), np.zeros(20)]
-    query_xy = np.array([[3.0, 0.5], [8.0, 50.0], [9.0, 60.0]])
-    with pytest.raises(ValueError, match=r"within radius=2 of query frame 1 \(the nearest is 50"):
-        windows_from_positions(query_xy, reference_xy, radius=2.0)
-    windows = windows_from_positions(query_xy, reference_xy, radius=2.0, outside="nearest")
-    # Frames 1 and 2 get the window of their nearest reference frames, 8 and 9.
-    assert windows.tolist() == [[2, 5], [6, 11], [7, 12]]
-
-
-def test_windows_from_positions_checks_its_arguments():
-    xy = np.zeros((4, 2))
-    with pytest.raises(ValueError, match="radius must be in"):
-        windows_from_positions(xy, xy, radius=0.0)
-    with pytest.raises(ValueError, match="the same number of coordinates"):
-        windows_from_positions(xy, np.zeros((4, 3)), radius=1.0)
-    with pytest.raises(ValueError, match="query_xy must be finite"):
-        windows_from_positions(np.full((2, 2), np.nan), xy, radius=1.0)
-    with pytest.raises(ValueError, match="outside must be 'raise' or 'nearest'"):
-        windows_from_positions(xy, xy, radius=1.0, outside="skip")
-
-
-def test_aligned_windows_match_the_loops():
-    for n_query, n_reference, size, scale in [(50, 50, 11, 1.0), (40, 100, 20, 2.5), (9, 9, 9, 1)]:
-        expected = []
-        for i in range(n_query):
-            centre = min(math.floor(i * scale), n_reference - 1)
-            start = min(max(centre - size // 2, 0), n_reference - size)
-            expected.append([start, start + size])
-        got = aligned_windows(n_query, n_reference, size=size, ref_scale=scale)
-        assert got.tolist() == expected
-    with pytest.raises(ValueError, match="size=12 is larger than the reference traverse"):
-        aligned_windows(10, size=12)
 
 
 # Persistence.

@@ -1,12 +1,15 @@
-"""Chunks: the overlapping coarse-position-prior windows a traverse pair is cut into."""
+"""Chunks: the overlapping coarse-position-prior windows a traverse pair is cut into, placed by
+the frame rates (:func:`make_chunks`), the ground truth or the positions of the two traverses."""
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 from .._validation import check_int, check_numeric_array, check_real, read_only
+from ._ground_truth import as_ground_truth, check_positions
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,4 +234,162 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
         )
     return Chunks(
         query_start, reference_start, size, reference_size, n_query, n_reference, ref_scale
+    )
+
+
+def _query_starts(n_query, size, step):
+    n_query = check_int(n_query, "n_query", minimum=1)
+    size = check_int(size, "size", minimum=1)
+    step = check_int(step, "step", minimum=1)
+    if size > n_query:
+        raise ValueError(f"size={size} is larger than the query traverse (n_query={n_query})")
+    return np.arange(0, n_query - size + 1, step, dtype=np.int64), size
+
+
+def _centred_windows(query_start, size, centres, n_query, n_reference, reference_size, ref_scale):
+    """Chunks whose reference windows of ``reference_size`` frames are centred on ``centres``
+    (one per chunk), clipped inside the reference traverse."""
+    reference_size = size if reference_size is None else reference_size
+    reference_size = check_int(reference_size, "reference_size", minimum=1)
+    if reference_size > n_reference:
+        raise ValueError(
+            f"reference_size={reference_size} is larger than the reference traverse "
+            f"(n_reference={n_reference})"
+        )
+    ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
+    reference_start = np.clip(centres - reference_size // 2, 0, n_reference - reference_size)
+    return Chunks(
+        query_start,
+        reference_start.astype(np.int64),
+        size,
+        reference_size,
+        n_query,
+        n_reference,
+        ref_scale,
+    )
+
+
+def chunks_from_ground_truth(ground_truth, *, size=75, step=5, reference_size=None, ref_scale=1.0):
+    """Windows where the route is, by the ground truth: for traverses that are not aligned.
+
+    Query windows start at ``0, step, 2 * step, ...`` (as :func:`make_chunks`); a chunk's
+    reference window of ``reference_size`` frames is centred on ``floor(median)`` of the
+    correct references of all correct pairs whose query lies in the chunk, clipped inside the
+    reference traverse. A chunk whose queries have no correct reference takes its centre
+    interpolated linearly from its neighbours' (held constant beyond the first and last).
+
+    This evaluates what sequences can do where the prior is right; a robot's prior comes
+    from its positions (:func:`chunks_from_positions`).
+
+    Parameters
+    ----------
+    ground_truth : sparse matrix or ndarray of shape (n_query, n_reference)
+        Correct matches: a boolean matrix (sparse or dense; for the other forms, convert with
+        :func:`as_ground_truth` first). It must hold at least one correct pair.
+    size : int, default=75
+        Query frames per window.
+    step : int, default=5
+        Distance between consecutive window starts.
+    reference_size : int, optional
+        Reference frames per window; by default ``size``.
+    ref_scale : float, default=1.0
+        Reference frames per query frame, the slope of the sequences (recorded in the
+        result; the windows themselves follow the ground truth).
+
+    Returns
+    -------
+    chunks : Chunks
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import chunks_from_ground_truth, ground_truth_from_tolerance
+    >>> truth = ground_truth_from_tolerance(100, 130, tolerance=1)[:, ::-1]  # run backwards
+    >>> chunks = chunks_from_ground_truth(truth, size=20, step=40)
+    >>> chunks.query_start.tolist(), chunks.reference_start.tolist()
+    ([0, 40, 80], [109, 69, 29])
+    """
+    if not (hasattr(ground_truth, "tocsr") or isinstance(ground_truth, np.ndarray)):
+        raise TypeError(
+            "ground_truth must be a boolean matrix (sparse or dense) of shape (n_query, "
+            f"n_reference), got {type(ground_truth).__name__}; convert other forms with "
+            "as_ground_truth(ground_truth, n_query, n_reference)"
+        )
+    if not hasattr(ground_truth, "tocsr") and ground_truth.ndim != 2:
+        raise ValueError(
+            f"ground_truth must be a 2-D matrix (n_query, n_reference), got shape "
+            f"{ground_truth.shape}"
+        )
+    n_query, n_reference = ground_truth.shape
+    with warnings.catch_warnings():
+        # A sparse ground truth is the sweep's to warn about, once.
+        warnings.simplefilter("ignore", UserWarning)
+        truth = as_ground_truth(ground_truth, n_query, n_reference)
+    if truth.nnz == 0:
+        raise ValueError(
+            "ground_truth holds no correct pair: there is no route to centre the windows on"
+        )
+    query_start, size = _query_starts(n_query, size, step)
+    # Each chunk's correct references, as slices of the CSR arrays (rows are contiguous).
+    first = truth.indptr[query_start]
+    last = truth.indptr[query_start + size]
+    centres = np.full(len(query_start), np.nan)
+    for c, (a, b) in enumerate(zip(first.tolist(), last.tolist())):
+        if b > a:
+            centres[c] = np.floor(np.median(truth.indices[a:b]))
+    known = np.flatnonzero(~np.isnan(centres))
+    if known.size == 0:
+        raise ValueError(
+            f"no window of {size} query frames (every {step}) holds a query with a correct "
+            "reference in ground_truth: there is no route to centre the windows on"
+        )
+    centres = np.floor(np.interp(np.arange(len(centres)), known, centres[known])).astype(np.int64)
+    return _centred_windows(
+        query_start, size, centres, n_query, n_reference, reference_size, ref_scale
+    )
+
+
+def chunks_from_positions(
+    query_xy, reference_xy, *, size=75, step=5, reference_size=None, ref_scale=1.0
+):
+    """Windows where the route is, by noisy positions (a GPS or odometry prior).
+
+    As :func:`chunks_from_ground_truth`, with each query's nearest reference frame by
+    position (ties to the first) in place of its correct references: a chunk's reference
+    window is centred on ``floor(median)`` of its queries' nearest reference frames, clipped
+    inside the reference traverse. The nearest frames come from a k-d tree, as in
+    :func:`windows_from_positions`.
+
+    Parameters
+    ----------
+    query_xy : array-like of shape (n_query, n_dims)
+        Query positions (e.g. GPS in UTM metres).
+    reference_xy : array-like of shape (n_reference, n_dims)
+        Reference positions, in the same frame and unit.
+    size, step, reference_size, ref_scale
+        As for :func:`chunks_from_ground_truth`.
+
+    Returns
+    -------
+    chunks : Chunks
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import chunks_from_positions
+    >>> reference_xy = np.c_[np.arange(200.0), np.zeros(200)]  # a frame per metre
+    >>> query_xy = np.c_[np.arange(0.0, 200.0, 2.0), np.ones(100)]  # twice as fast
+    >>> chunks = chunks_from_positions(query_xy, reference_xy, size=10, step=30, ref_scale=2.0)
+    >>> chunks.reference_start.tolist(), chunks.reference_size
+    ([4, 64, 124, 184], 10)
+    """
+    from ._priors import nearest_references
+
+    query_xy, reference_xy = check_positions(query_xy, reference_xy)
+    query_start, size = _query_starts(len(query_xy), size, step)
+    nearest, _ = nearest_references(query_xy, reference_xy)
+    windows = np.lib.stride_tricks.sliding_window_view(nearest, size)[query_start]
+    centres = np.floor(np.median(windows, axis=1)).astype(np.int64)
+    return _centred_windows(
+        query_start, size, centres, len(query_xy), len(reference_xy), reference_size, ref_scale
     )

@@ -1,13 +1,14 @@
 """Position priors: the window of candidate reference frames of each query frame, from
-frame indices (traverses recorded at known rates) or from noisy positions (GPS, odometry)."""
+frame indices (traverses recorded at known rates) or from noisy positions (GPS, odometry), and
+the thinning of a traverse to one frame per distance travelled."""
 
 import numpy as np
 from scipy.spatial import KDTree
 
-from .._validation import check_int, check_real
+from .._validation import check_int, check_numeric_array, check_real
 from ._ground_truth import check_positions
 
-__all__ = ["aligned_windows", "windows_from_positions"]
+__all__ = ["aligned_windows", "resample_by_distance", "windows_from_positions"]
 
 
 def aligned_windows(n_query, n_reference=None, *, size=75, ref_scale=1.0):
@@ -55,28 +56,120 @@ def aligned_windows(n_query, n_reference=None, *, size=75, ref_scale=1.0):
     return np.stack([start, start + size], axis=1)
 
 
-def _runs_around_nearest(points, reference_xy, tree, radius):
+# Distances within this relative difference are ties (the k-d tree and numpy may round the
+# same distance differently in its last bits).
+_TIE = 1e-12
+# Frames per block of the reference path whose bounding boxes let a long run (a stationary
+# stretch) or a tie among many equally near frames be followed without visiting every frame.
+_BLOCK = 64
+# Frames on each side of a point's nearest one that the first, vectorized pass of the runs
+# looks at; queries per pass.
+_RUN_SPAN = 32
+_POINT_BLOCK = 4096
+
+
+class _PathBlocks:
+    """Bounding boxes of consecutive blocks of ``_BLOCK`` frames of a path."""
+
+    def __init__(self, xy):
+        self.xy = xy
+        n_blocks = -(-len(xy) // _BLOCK)
+        padded = np.concatenate([xy, np.repeat(xy[-1:], n_blocks * _BLOCK - len(xy), axis=0)])
+        blocks = padded.reshape(n_blocks, _BLOCK, -1)
+        self.low, self.high = blocks.min(axis=1), blocks.max(axis=1)
+
+    def nearest_distance(self, point):
+        """Distance from ``point`` to each block's box (0 inside it)."""
+        gap = np.maximum(self.low - point, 0) + np.maximum(point - self.high, 0)
+        return np.linalg.norm(gap, axis=1)
+
+    def farthest_distance(self, point):
+        """Distance from ``point`` to the farthest corner of each block's box."""
+        return np.linalg.norm(
+            np.maximum(np.abs(self.low - point), np.abs(self.high - point)), axis=1
+        )
+
+    def first_frame(self, point, blocks, test):
+        """The first frame of the given blocks (in order) whose distance to ``point`` passes
+        ``test``, or None."""
+        for block in blocks:
+            frames = np.arange(block * _BLOCK, min(len(self.xy), (block + 1) * _BLOCK))
+            hit = test(np.linalg.norm(self.xy[frames] - point, axis=1))
+            if hit.any():
+                return int(frames[np.argmax(hit)])
+        return None
+
+
+def nearest_references(points, reference_xy, tree=None):
+    """The nearest reference frame of each point, and its distance; of frames as near (a
+    route passing a place twice, a parked robot), the first.
+
+    A k-d tree (``scipy.spatial.KDTree``) finds the nearest two; where they tie, the blocks
+    of the reference path are searched in order for the first frame as near.
+    """
+    tree = KDTree(reference_xy) if tree is None else tree
+    if len(reference_xy) == 1:
+        distance, nearest = tree.query(points)
+        return np.zeros(len(points), dtype=np.int64), np.asarray(distance)
+    distance, nearest = tree.query(points, k=2)
+    nearest = np.asarray(nearest[:, 0], dtype=np.int64)
+    tied = np.flatnonzero(distance[:, 1] <= distance[:, 0] * (1 + _TIE))
+    if tied.size:
+        path = _PathBlocks(reference_xy)
+        for i in tied:
+            bound = distance[i, 0] * (1 + _TIE)
+            candidates = np.flatnonzero(path.nearest_distance(points[i]) <= bound)
+            nearest[i] = path.first_frame(points[i], candidates, lambda d, b=bound: d <= b)
+    return nearest, np.linalg.norm(reference_xy[nearest] - points, axis=1)
+
+
+def _run_end(path, point, frame, radius, direction):
+    """The first frame past ``frame`` going ``direction`` (+1 or -1) farther than ``radius``
+    from ``point`` (-1 or ``n`` past the traverse's ends), skipping the blocks that lie
+    wholly within the radius."""
+    n_frames = len(path.xy)
+    block = frame // _BLOCK
+    # The rest of the frame's own block, then the blocks beyond it.
+    own = np.arange(
+        frame + direction, (block + (direction > 0)) * _BLOCK - (direction < 0), direction
+    )
+    own = own[(own >= 0) & (own < n_frames)]
+    far = np.linalg.norm(path.xy[own] - point, axis=1) > radius
+    if far.any():
+        return int(own[np.argmax(far)])
+    blocks = np.arange(block + direction, -1 if direction < 0 else len(path.low), direction)
+    maybe = blocks[path.farthest_distance(point)[blocks] > radius]
+    for candidate in maybe:
+        frames = np.arange(candidate * _BLOCK, min(n_frames, (candidate + 1) * _BLOCK))[::direction]
+        far = np.linalg.norm(path.xy[frames] - point, axis=1) > radius
+        if far.any():
+            return int(frames[np.argmax(far)])
+    return -1 if direction < 0 else n_frames
+
+
+def _runs_around_nearest(points, reference_xy, nearest, radius):
     """For each point, the run of consecutive reference frames within ``radius`` that holds
-    its nearest one: ``(start, stop)``, or ``(-1, -1)`` where none is within the radius."""
-    pairs = KDTree(points).sparse_distance_matrix(tree, radius, output_type="ndarray")
-    windows = np.full((len(points), 2), -1, dtype=np.int64)
-    if len(pairs) == 0:
-        return windows
-    order = np.lexsort((pairs["j"], pairs["i"]))
-    point, frame, distance = pairs["i"][order], pairs["j"][order], pairs["v"][order]
-    # A run breaks where the point changes or the frames are not consecutive.
-    breaks = np.ones(len(point), dtype=bool)
-    breaks[1:] = (point[1:] != point[:-1]) | (frame[1:] != frame[:-1] + 1)
-    run = np.cumsum(breaks) - 1
-    run_first = np.flatnonzero(breaks)
-    run_last = np.append(run_first[1:], len(point)) - 1
-    # The nearest frame of each point: the smallest distance, ties to the smallest index.
-    nearest = np.lexsort((frame, distance, point))
-    first_of_point = np.ones(len(nearest), dtype=bool)
-    first_of_point[1:] = point[nearest][1:] != point[nearest][:-1]
-    nearest = nearest[first_of_point]
-    runs = run[nearest]
-    windows[point[nearest]] = np.stack([frame[run_first[runs]], frame[run_last[runs]] + 1], axis=1)
+    its nearest one (within ``radius`` itself): ``(start, stop)``."""
+    n_reference = len(reference_xy)
+    windows = np.empty((len(points), 2), dtype=np.int64)
+    offsets = np.arange(1, _RUN_SPAN + 1)
+    path = None
+    for first in range(0, len(points), _POINT_BLOCK):
+        block = slice(first, first + _POINT_BLOCK)
+        for side, direction in ((0, -1), (1, 1)):
+            frames = nearest[block, None] + direction * offsets
+            inside = (frames >= 0) & (frames < n_reference)
+            gap = np.linalg.norm(
+                reference_xy[np.clip(frames, 0, n_reference - 1)] - points[block, None], axis=-1
+            )
+            ends = ~inside | (gap > radius)
+            found = ends.any(axis=1)
+            end = nearest[block] + direction * (np.argmax(ends, axis=1) + 1)
+            # Runs longer than the span: a stationary stretch, followed block by block.
+            for i in np.flatnonzero(~found):
+                path = _PathBlocks(reference_xy) if path is None else path
+                end[i] = _run_end(path, points[first + i], int(frames[i, -1]), radius, direction)
+            windows[block, side] = end + 1 if direction < 0 else end
     return windows
 
 
@@ -85,8 +178,10 @@ def windows_from_positions(query_xy, reference_xy, *, radius, outside="raise"):
 
     A query's window is the run of *consecutive* reference frames within ``radius`` of its
     position that holds its nearest reference frame (a route that passes the same place twice
-    gives two runs; the window is the nearer one). Neighbours come from k-d trees
-    (``scipy.spatial.KDTree``), never from all ``n_query x n_reference`` distances.
+    gives two runs; the window is the nearer one; of frames exactly as near, the first). The
+    nearest frames come from a k-d tree (``scipy.spatial.KDTree``), the runs from the frames
+    around them, never from all ``n_query x n_reference`` distances, so a stationary stretch
+    (a parked robot) costs its length, not its square.
 
     Parameters
     ----------
@@ -120,19 +215,62 @@ def windows_from_positions(query_xy, reference_xy, *, radius, outside="raise"):
     radius = check_real(radius, "radius", low=0.0, low_open=True)
     if outside not in ("raise", "nearest"):
         raise ValueError(f"outside must be 'raise' or 'nearest', got {outside!r}")
-    tree = KDTree(reference_xy)
-    windows = _runs_around_nearest(query_xy, reference_xy, tree, radius)
-    lost = np.flatnonzero(windows[:, 0] < 0)
+    nearest, distance = nearest_references(query_xy, reference_xy)
+    lost = np.flatnonzero(distance > radius)
     if lost.size and outside == "raise":
         frame = int(lost[0])
-        distance, _ = tree.query(query_xy[frame])
         raise ValueError(
             f"no reference frame lies within radius={radius:g} of query frame {frame} (the "
-            f"nearest is {distance:.3g} away; {lost.size} query frames have none); pass a "
-            "larger radius, or outside='nearest' to give such frames the window of their "
+            f"nearest is {distance[frame]:.3g} away; {lost.size} query frames have none); pass "
+            "a larger radius, or outside='nearest' to give such frames the window of their "
             "nearest reference frame"
         )
-    if lost.size:
-        _, nearest = tree.query(query_xy[lost])
-        windows[lost] = _runs_around_nearest(reference_xy[nearest], reference_xy, tree, radius)
-    return windows
+    # A query with none within the radius stands, for its window, at its nearest frame.
+    points = query_xy.copy()
+    points[lost] = reference_xy[nearest[lost]]
+    return _runs_around_nearest(points, reference_xy, nearest, radius)
+
+
+def resample_by_distance(positions, spacing):
+    """The frames kept when a traverse is thinned to one frame per ``spacing`` of path length.
+
+    The first frame is kept, then each frame at least ``spacing`` along the path (the summed
+    distances between consecutive positions) from the last frame kept: the paper's sampling
+    of its traverses at 1 m, which makes two traverses driven at different speeds
+    frame-aligned up to the spacing.
+
+    Parameters
+    ----------
+    positions : array-like of shape (n_frames, n_dims)
+        The traverse's positions, in frame order (e.g. UTM metres).
+    spacing : float
+        Path length between kept frames, in the positions' unit.
+
+    Returns
+    -------
+    kept : ndarray of int64, shape (n_kept,)
+        Increasing frame indices, starting with 0.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq import resample_by_distance
+    >>> x = np.array([0.0, 0.4, 0.9, 1.0, 1.2, 2.5, 2.6, 4.0])  # a robot slowing and speeding
+    >>> resample_by_distance(np.c_[x, np.zeros(8)], spacing=1.0).tolist()
+    [0, 3, 5, 7]
+    """
+    positions = check_numeric_array(positions, "positions", ndim=2, dtype=np.float64)
+    if positions.shape[0] == 0 or positions.shape[1] == 0:
+        raise ValueError(
+            f"positions must hold at least one position of at least one coordinate, got shape "
+            f"{positions.shape}"
+        )
+    spacing = check_real(spacing, "spacing", low=0.0, low_open=True)
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(positions, axis=0), axis=1))])
+    kept = [0]
+    # Each next frame kept is the first at least `spacing` further along: a binary search.
+    while True:
+        following = int(np.searchsorted(along, along[kept[-1]] + spacing, side="left"))
+        if following >= len(along):
+            return np.array(kept, dtype=np.int64)
+        kept.append(following)

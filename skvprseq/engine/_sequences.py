@@ -35,6 +35,8 @@ def check_velocities(velocities):
     if isinstance(velocities, (int, float, np.number)) and not isinstance(velocities, bool):
         velocities = [velocities]
     try:
+        if isinstance(velocities, (str, bytes)):
+            raise TypeError
         values = list(velocities)
     except TypeError:
         raise TypeError(
@@ -181,8 +183,8 @@ def stacked_scores(values, valid, plan, n_lengths=None):
         The frame similarity of each term of :meth:`SequencePlan.terms` (in that order, the
         terms of the first ``n_lengths`` lengths), for each slope and candidate; 0 where the
         term is not valid.
-    valid : ndarray of bool, same shape
-        The terms whose query and reference frames lie inside the traverses.
+    valid : ndarray of bool, same shape, or None
+        The terms whose query and reference frames lie inside the traverses (None: all).
     plan : SequencePlan
     n_lengths : int, optional
         Score the first ``n_lengths`` lengths of the plan (all by default).
@@ -192,9 +194,12 @@ def stacked_scores(values, valid, plan, n_lengths=None):
     scores : ndarray of float32, shape (n_lengths, n_candidates)
     """
     n_lengths = len(plan.lengths) if n_lengths is None else n_lengths
-    ends = np.cumsum([len(offsets) for offsets in plan.increments[:n_lengths]]) - 1
+    counts = np.cumsum([len(offsets) for offsets in plan.increments[:n_lengths]])
     # A running sum in float64, in plan order: the same additions as band_scores makes.
-    total = np.cumsum(values, axis=0, dtype=np.float64)[ends]
-    n_terms = np.cumsum(valid, axis=0, dtype=np.int32)[ends]
-    means = np.divide(total, np.maximum(n_terms, 1)).astype(values.dtype)
+    total = np.cumsum(values, axis=0, dtype=np.float64)[counts - 1]
+    if valid is None:
+        n_terms = counts[:, None, None]
+    else:
+        n_terms = np.maximum(np.cumsum(valid, axis=0, dtype=np.int32)[counts - 1], 1)
+    means = np.divide(total, n_terms).astype(values.dtype)
     return means.max(axis=1)

@@ -119,30 +119,37 @@ _SAMPLED_COLUMNS = 16
 
 
 def _row_keys(rows):
-    """Each row of a C-contiguous 2-D array as one opaque value, for np.unique."""
+    """Each row of a 2-D array as one opaque value, for np.unique."""
+    rows = np.ascontiguousarray(rows)
     return rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
 
 
-def first_copies(rows):
+def sampled_keys(rows):
+    """Keys of a few sampled columns of each row: rows with different keys differ."""
+    n_features = rows.shape[1]
+    columns = np.unique(np.linspace(0, n_features - 1, _SAMPLED_COLUMNS).astype(np.intp))
+    return _row_keys(rows[:, columns])
+
+
+def first_copies(rows, keys=None):
     """For each row, the index of the first row identical to it (bit for bit), or None when
     all rows differ.
 
-    Rows are first told apart by a few sampled columns; only rows that agree on all of them
-    (rare, unless the traverse holds repeated frames) are compared whole.
+    Rows are first told apart by a few sampled columns (``keys``, :func:`sampled_keys` of the
+    rows when not given); only rows that agree on all of them (rare, unless the traverse
+    holds repeated frames) are compared whole.
     """
-    n_rows, n_features = rows.shape
+    n_rows = len(rows)
     if n_rows < 2:
         return None
-    columns = np.unique(np.linspace(0, n_features - 1, _SAMPLED_COLUMNS).astype(np.intp))
-    _, first, inverse = np.unique(
-        _row_keys(np.ascontiguousarray(rows[:, columns])), return_index=True, return_inverse=True
-    )
+    keys = sampled_keys(rows) if keys is None else keys
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     if len(first) == n_rows:
         return None
     inverse = inverse.ravel()
     shared = np.flatnonzero(np.bincount(inverse)[inverse] > 1)
     _, first_shared, inverse_shared = np.unique(
-        _row_keys(np.ascontiguousarray(rows[shared])), return_index=True, return_inverse=True
+        _row_keys(rows[shared]), return_index=True, return_inverse=True
     )
     canonical = np.arange(n_rows)
     canonical[shared] = shared[first_shared[inverse_shared.ravel()]]
@@ -199,13 +206,20 @@ class PreparedPair:
         return values
 
 
-def prepare_pair(query, reference, metric):
+def prepare_pair(query, reference, metric, *, canonical=False, unit_reference=None):
     """Query and reference rows (as :func:`read_rows` gives them) ready for products.
 
     ``"euclidean"``: both sides are shifted by the mean of the reference rows (in float32 for
     float32 rows), which keeps ``|q|^2 + |r|^2 - 2 q.r`` from cancelling, and scaled by one
-    power of two (:func:`common_scale`), which keeps the squares in range.
+    power of two (:func:`common_scale`), which keeps the squares in range. ``"cosine"``: unit
+    rows; ``unit_reference`` gives the reference's when they were prepared before (a unit
+    row depends on its own row only). ``canonical``: the first copy of each reference row
+    (:func:`first_copies`), when already known (False: find it here).
     """
+    if canonical is False:
+        canonical = first_copies(reference)
+    if unit_reference is not None:
+        return PreparedPair(metric, _unit_rows(query), unit_reference, None, None, None, canonical)
     scale = None
     if metric == "euclidean":
         shift = reference.mean(axis=0, dtype=np.float64)
@@ -213,7 +227,6 @@ def prepare_pair(query, reference, metric):
             shift = shift.astype(np.float32)
         query, reference = shift_rows(query, shift), shift_rows(reference, shift)
         scale = common_scale(query, reference)
-    canonical = first_copies(reference)
     prepared_query, query_sq = prepare_rows(query, metric, scale)
     prepared_reference, reference_sq = prepare_rows(reference, metric, scale)
     if canonical is not None:
@@ -349,3 +362,82 @@ def warn_degenerate(frames, metric, *, streaming=False):
         UserWarning,
         stacklevel=4,
     )
+
+
+class ReferenceRows:
+    """The reference descriptors for a localizer, which compares one query frame at a time
+    with moving ranges of reference frames: rows read once into a sliding buffer, checked
+    there (NaN and inf refused, constant frames reported to ``on_degenerate``) and, for the
+    cosine, normalized there, so that a step prepares nothing it prepared before.
+    """
+
+    def __init__(self, reference, metric, on_degenerate):
+        self.reference, self.metric, self.on_degenerate = reference, metric, on_degenerate
+        self.n_reference, n_features = reference.shape
+        self._lo = self._hi = 0  # the buffer holds the rows _lo .. _hi - 1
+        self._non_finite = False  # a row holding NaN or inf was read
+        self._repeats = False
+        self._rows = np.zeros((0, n_features), dtype=np.float32)
+        self._unit = np.zeros((0, n_features), dtype=np.float32)
+        self._keys = sampled_keys(self._rows)
+
+    def similarity(self, query, lo, hi):
+        """``S`` of one query row (as :func:`read_rows` gives it) and the references
+        ``lo .. hi - 1``, float32, by :func:`prepare_pair`'s arithmetic."""
+        self._cover(lo, hi)
+        part = slice(lo - self._lo, hi - self._lo)
+        if self._non_finite:
+            # Rows read ahead are refused only when a window reaches them.
+            check_finite(self._rows[part], "reference", row_offset=lo)
+        rows = self._rows[part]
+        canonical = first_copies(rows, self._keys[part]) if self._repeats else None
+        unit = self._unit[part] if self.metric == "cosine" else None
+        pair = prepare_pair(query, rows, self.metric, canonical=canonical, unit_reference=unit)
+        return pair.similarity()[0]
+
+    def _cover(self, lo, hi):
+        if self._lo <= lo and hi <= self._hi:
+            return
+        if lo < self._lo or lo > self._hi:
+            keep_lo = keep_hi = lo  # a jump: start afresh at lo
+        else:
+            keep_lo, keep_hi = lo, self._hi  # forward: keep what is still ahead
+        # Read ahead as far again as asked, so that a window moving forward reads rarely.
+        new_hi = min(self.n_reference, max(hi, keep_hi) + max(64, hi - lo))
+        size = new_hi - keep_lo
+        if size > len(self._rows):
+            self._grow(2 * size)
+        kept = slice(keep_lo - self._lo, keep_hi - self._lo)
+        n_kept = keep_hi - keep_lo
+        for buffer in (self._rows, self._unit, self._keys):
+            if len(buffer) and n_kept:
+                buffer[:n_kept] = buffer[kept].copy()
+        rows = read_rows(self.reference, keep_hi, new_hi)
+        try:
+            check_finite(rows, "reference", row_offset=keep_hi)
+        except ValueError:
+            self._non_finite = True
+        blank = np.flatnonzero(degenerate_rows(rows))
+        if blank.size:
+            self.on_degenerate(keep_hi + int(blank[0]))
+        if rows.dtype != self._rows.dtype:
+            self._rows = self._rows.astype(rows.dtype)
+        fresh = slice(n_kept, size)
+        self._rows[fresh] = rows
+        if self.metric == "cosine":
+            self._unit[fresh] = _unit_rows(rows)
+        self._keys[fresh] = sampled_keys(rows)
+        self._lo, self._hi = keep_lo, new_hi
+        # Whether two buffered rows may be copies (their sampled columns agree).
+        keys = self._keys[:size]
+        self._repeats = len(np.unique(keys)) < size
+
+    def _grow(self, capacity):
+        def grown(buffer):
+            larger = np.zeros((capacity, *buffer.shape[1:]), dtype=buffer.dtype)
+            larger[: len(buffer)] = buffer
+            return larger
+
+        self._rows, self._keys = grown(self._rows), grown(self._keys)
+        if self.metric == "cosine":
+            self._unit = grown(self._unit)

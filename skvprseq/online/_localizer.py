@@ -15,8 +15,8 @@ from ..engine._matching import best_and_strength
 from ..engine._sequences import SequencePlan, check_velocities, stacked_scores
 from ..engine._similarity import (
     METRICS,
+    ReferenceRows,
     degenerate_rows,
-    prepare_pair,
     read_rows,
     warn_degenerate,
 )
@@ -181,7 +181,11 @@ class OnlineLocalizer:
         drift = np.round(self._ref_scale * self._term_age)[:, None] + self._term_steps
         self._reach = (int(min(0, drift.min())), int(max(0, drift.max())))
         self._window_lengths_cache = OrderedDict()
+        self._steps_of_size = {}
         self._warned = set()  # the traverses a degenerate frame was named for
+        self._references = ReferenceRows(
+            reference, metric, lambda frame: self._warn_degenerate("reference", frame)
+        )
         self.reset()
 
     # Settings are read-only: the history is sized by them.
@@ -451,12 +455,7 @@ class OnlineLocalizer:
         references ``lo .. hi - 1``, by the sweep's arithmetic."""
         radius = self._enhance or 0
         first, last = max(0, lo - radius), min(len(self._reference), hi + radius)
-        rows = read_rows(self._reference, first, last)
-        check_finite(rows, "reference", row_offset=first)
-        blank = np.flatnonzero(degenerate_rows(rows))
-        if blank.size:
-            self._warn_degenerate("reference", first + int(blank[0]))
-        values = prepare_pair(self._queries[slot], rows, self._metric).similarity()[0]
+        values = self._references.similarity(self._queries[slot], first, last)
         if not radius:
             return values
         padded = np.zeros(hi - lo + 2 * radius, dtype=np.float32)
@@ -489,6 +488,17 @@ class OnlineLocalizer:
         self._values[slot, : new_stop - new_start] = values
         self._start[slot], self._stop[slot] = new_start, new_stop
 
+    def _candidate_steps(self, size):
+        """``steps[term, slope, u]``: the offset from a window's start to the reference frame
+        each term of candidate ``u`` reads (cached per window size)."""
+        steps = self._steps_of_size.get(size)
+        if steps is None:
+            steps = self._term_steps[:, :, None] + np.arange(size)
+            self._steps_of_size[size] = steps
+            if len(self._steps_of_size) > 64:
+                self._steps_of_size.pop(next(iter(self._steps_of_size)))
+        return steps
+
     def _scores(self, start, stop):
         """Sequence scores of the candidates ``start .. stop - 1`` at every length of the plan,
         from the history (shape ``(n_lengths, stop - start)``)."""
@@ -497,22 +507,33 @@ class OnlineLocalizer:
         slots = (self._head - self._term_age) % self._max_length
         # The references each term reads, for every candidate; the terms outside the
         # reference traverse, or before the traverse's first frame, are not valid.
-        low, high = self._term_steps.min(axis=1), self._term_steps.max(axis=1)
-        for term in np.flatnonzero(available):
-            lo, hi = max(0, start + low[term]), min(n_reference, stop + high[term])
-            if lo < hi:
-                if self._term_age[term] == 0 and self._stop[slots[term]] == 0:
-                    # A new frame: the references its terms will need while the window
-                    # follows the route, in one product.
-                    lo = max(0, lo + self._reach[0])
-                    hi = min(n_reference, hi + self._reach[1])
-                self._cover(slots[term], lo, hi)
-        references = start + self._term_steps[:, :, None] + np.arange(stop - start)
-        valid = available[:, None, None] & (references >= 0) & (references < n_reference)
+        lo = np.maximum(0, start + self._term_steps.min(axis=1))
+        hi = np.minimum(n_reference, stop + self._term_steps.max(axis=1))
+        covered = (self._start[slots] <= lo) & (hi <= self._stop[slots])
+        for term in np.flatnonzero(available & (lo < hi) & ~covered):
+            low, high = int(lo[term]), int(hi[term])
+            if self._term_age[term] == 0:
+                # A new frame: the references its terms will need while the window follows
+                # the route, in one product.
+                low = max(0, low + self._reach[0])
+                high = min(n_reference, high + self._reach[1])
+            self._cover(slots[term], low, high)
+        steps = self._candidate_steps(stop - start)
         capacity = self._values.shape[1]
-        cells = slots[:, None, None] * capacity + references - self._start[slots][:, None, None]
-        values = self._values.reshape(-1)[np.where(valid, cells, 0)]
-        values[~valid] = 0
+        base = slots * capacity - self._start[slots]
+        inside = (
+            start + self._term_steps.min() >= 0 and stop + self._term_steps.max() <= n_reference
+        )
+        if inside and available.all():
+            # Every term of every candidate inside both traverses: nothing to mask.
+            valid = None
+            values = self._values.reshape(-1)[(base + start)[:, None, None] + steps]
+        else:
+            references = start + steps
+            valid = available[:, None, None] & (references >= 0) & (references < n_reference)
+            cells = base[:, None, None] + references
+            values = self._values.reshape(-1)[np.where(valid, cells, 0)]
+            values[~valid] = 0
         return stacked_scores(values, valid, self._plan)
 
     def _step(self, row, start, stop, length):

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from skvprseq import Chunks, make_chunks
+from skvprseq import Chunks, chunks_from_ground_truth, chunks_from_positions, make_chunks
 
 
 @given(
@@ -160,3 +160,169 @@ def test_issue11_chunks_are_checked_at_construction(arguments, error, message):
     query_start, reference_start, *sizes = arguments
     with pytest.raises(error, match=message):
         Chunks(np.array(query_start), np.array(reference_start), *sizes)
+
+
+def oracle_centred_chunks(centre_of, n_query, n_reference, size, step, reference_size):
+    """Query windows every ``step``; each reference window centred on ``centre_of(s)`` (None
+    where a window has no centre: then interpolated from its neighbours), clipped inside."""
+    starts = list(range(0, n_query - size + 1, step))
+    centres = [centre_of(s) for s in starts]
+    known = [c for c, centre in enumerate(centres) if centre is not None]
+    filled = []
+    for c, centre in enumerate(centres):
+        if centre is not None:
+            filled.append(centre)
+        elif c < known[0]:
+            filled.append(centres[known[0]])
+        elif c > known[-1]:
+            filled.append(centres[known[-1]])
+        else:
+            left = max(k for k in known if k < c)
+            right = min(k for k in known if k > c)
+            value = centres[left] + (centres[right] - centres[left]) * (c - left) / (right - left)
+            filled.append(math.floor(value))
+    starts_ref = [
+        min(max(c - reference_size // 2, 0), n_reference - reference_size) for c in filled
+    ]
+    return starts, starts_ref
+
+
+def floor_median(values):
+    ordered = sorted(values)
+    middle = len(ordered) // 2
+    if len(ordered) % 2:
+        return ordered[middle]
+    return math.floor((ordered[middle - 1] + ordered[middle]) / 2)
+
+
+@given(
+    n_query=st.integers(1, 60),
+    n_reference=st.integers(1, 60),
+    size=st.integers(1, 20),
+    step=st.integers(1, 9),
+    reference_size=st.one_of(st.none(), st.integers(1, 20)),
+    density=st.sampled_from([0.01, 0.05, 0.3]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_chunks_from_ground_truth_follow_the_definition(
+    n_query, n_reference, size, step, reference_size, density, seed
+):
+    matrix = np.random.default_rng(seed).random((n_query, n_reference)) < density
+    expected_size = size if reference_size is None else reference_size
+    if size > n_query or expected_size > n_reference or not matrix.any():
+        with pytest.raises(ValueError):
+            chunks_from_ground_truth(matrix, size=size, step=step, reference_size=reference_size)
+        return
+
+    def centre_of(s):
+        references = [j for i in range(s, s + size) for j in np.flatnonzero(matrix[i])]
+        return floor_median(references) if references else None
+
+    starts = range(0, n_query - size + 1, step)
+    if all(centre_of(s) is None for s in starts):
+        with pytest.raises(ValueError, match="no window of"):
+            chunks_from_ground_truth(matrix, size=size, step=step, reference_size=reference_size)
+        return
+    chunks = chunks_from_ground_truth(
+        matrix, size=size, step=step, reference_size=reference_size, ref_scale=1.5
+    )
+    query_start, reference_start = oracle_centred_chunks(
+        centre_of, n_query, n_reference, size, step, expected_size
+    )
+    assert chunks.query_start.tolist() == query_start
+    assert chunks.reference_start.tolist() == reference_start
+    assert (chunks.query_size, chunks.reference_size) == (size, expected_size)
+    assert chunks.ref_scale == 1.5 and chunks[[0]].ref_scale == 1.5
+
+
+def test_chunks_from_ground_truth_follow_a_drifting_real_route():
+    # Two traverses whose offset drifts from 10 to 80 frames: linear windows lose the route,
+    # windows from the ground truth hold it.
+    n_query = 600
+    offset = np.round(10 + 70 * np.arange(n_query) / n_query).astype(int)
+    matrix = np.zeros((n_query, 700), dtype=bool)
+    place = np.arange(n_query) + offset
+    for d in (-1, 0, 1):
+        matrix[np.arange(n_query), place + d] = True
+    chunks = chunks_from_ground_truth(matrix, size=50, step=10)
+    centres = chunks.reference_start + 25
+    truth_centres = place[chunks.query_start + 25]
+    assert np.all(np.abs(centres - truth_centres) <= 2)
+
+
+@given(
+    n_query=st.integers(1, 50),
+    n_reference=st.integers(1, 50),
+    size=st.integers(1, 15),
+    step=st.integers(1, 9),
+    reference_size=st.one_of(st.none(), st.integers(1, 15)),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_chunks_from_positions_follow_the_definition(
+    n_query, n_reference, size, step, reference_size, seed
+):
+    rng = np.random.default_rng(seed)
+    reference_xy = np.round(np.cumsum(rng.normal(size=(n_reference, 2)), axis=0))  # ties
+    query_xy = reference_xy[rng.integers(0, n_reference, size=n_query)] + rng.normal(
+        size=(n_query, 2)
+    )
+    expected_size = size if reference_size is None else reference_size
+    if size > n_query or expected_size > n_reference:
+        with pytest.raises(ValueError):
+            chunks_from_positions(
+                query_xy, reference_xy, size=size, step=step, reference_size=reference_size
+            )
+        return
+    nearest = [
+        min(range(n_reference), key=lambda j: (math.dist(q, reference_xy[j]), j)) for q in query_xy
+    ]
+    chunks = chunks_from_positions(
+        query_xy, reference_xy, size=size, step=step, reference_size=reference_size
+    )
+    query_start, reference_start = oracle_centred_chunks(
+        lambda s: floor_median(nearest[s : s + size]),
+        n_query,
+        n_reference,
+        size,
+        step,
+        expected_size,
+    )
+    assert chunks.query_start.tolist() == query_start
+    assert chunks.reference_start.tolist() == reference_start
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "match"),
+    [
+        (
+            lambda: chunks_from_ground_truth(np.zeros((5, 5), bool), size=2),
+            ValueError,
+            "no correct",
+        ),
+        (lambda: chunks_from_ground_truth([[1, 2]], size=1), TypeError, "boolean matrix"),
+        (lambda: chunks_from_ground_truth(np.eye(5, dtype=bool), size=6), ValueError, "larger"),
+        (
+            lambda: chunks_from_ground_truth(np.eye(5, dtype=bool), size=2, reference_size=6),
+            ValueError,
+            "reference_size=6 is larger",
+        ),
+        (
+            lambda: chunks_from_ground_truth(np.eye(5, dtype=bool), size=2, ref_scale=0),
+            ValueError,
+            "ref_scale must be in",
+        ),
+        (
+            lambda: chunks_from_positions(np.zeros((4, 2)), np.zeros((4, 3)), size=2),
+            ValueError,
+            "same number of coordinates",
+        ),
+        (
+            lambda: chunks_from_positions(np.zeros((4, 2)), np.zeros((4, 2)), size=2, step=0),
+            ValueError,
+            "step must be >= 1",
+        ),
+    ],
+)
+def test_windows_where_the_route_is_check_their_arguments(call, error, match):
+    with pytest.raises(error, match=match):
+        call()

@@ -372,6 +372,18 @@ def small_case():
         (dict(chunks=[(0, 10)]), TypeError, "chunks must be a Chunks"),
         (dict(similarity=np.zeros((60, 59))), ValueError, r"similarity must have shape"),
         (dict(similarity=np.zeros((60, 60, 1))), ValueError, "similarity must be a 2-D array"),
+        (dict(velocities=[1.0, 0.0]), ValueError, r"velocities must be in \(0, inf\]"),
+        (dict(velocities=[1.0, -2.0]), ValueError, r"velocities must be in \(0, inf\]"),
+        (dict(velocities=[1.0, np.inf]), ValueError, r"velocities must be in \(0, inf\]"),
+        (dict(velocities=[1.0, np.nan]), ValueError, r"velocities must be in \(0, inf\]"),
+        (dict(velocities=[0.8, 1.0, 0.8]), ValueError, "velocities must not repeat a value"),
+        (dict(velocities=[]), ValueError, "velocities must hold at least one velocity"),
+        (dict(velocities="fast"), TypeError, "velocities must be a sequence of positive"),
+        (dict(velocities=[1.0, "2"]), TypeError, "velocities must be a real number"),
+        (dict(velocities=None), TypeError, "velocities must be a sequence of positive numbers"),
+        (dict(enhance=0), ValueError, "enhance must be >= 1"),
+        (dict(enhance=2.5), TypeError, "enhance must be an integer"),
+        (dict(enhance=60), ValueError, "enhance must be shorter than the reference traverse"),
     ],
 )
 def test_bad_input(small_case, change, error, message):
