@@ -1,5 +1,5 @@
 """scikit-learn's common estimator checks: all of them for the 2-D estimators, the data-free
-ones for the estimators that take 3-D windows or per-query outcomes."""
+ones for the estimators that take 3-D input (chunk windows, per-query outcomes, images)."""
 
 import pytest
 from sklearn.utils import estimator_checks
@@ -14,6 +14,7 @@ from skvprseq import (
     SeqLengthRegressor,
     paper_pipeline,
 )
+from skvprseq.datasets import HOGDescriptor, PatchNormalizedThumbnail
 
 
 def _expected_failures(estimator):
@@ -48,7 +49,7 @@ DATA_FREE_CHECKS = [
     estimator_checks.check_set_params,
     estimator_checks.check_valid_tag_types,
 ]
-WINDOW_ESTIMATORS = [
+THREE_D_ESTIMATORS = [
     AppearanceVariation(),
     SeqLengthModulator(),
     SeqLengthModulator(paper_pipeline(regress__random_state=0), target_recall=0.7),
@@ -59,10 +60,14 @@ WINDOW_ESTIMATORS = [
     QueryAdaptiveLength(),
     QueryAdaptiveLength(0.05, target_recall=0.8),
     QueryAdaptiveLength(coverage=0.9),
+    PatchNormalizedThumbnail(),
+    PatchNormalizedThumbnail((16, 32), patch_size=8),
+    HOGDescriptor(),
+    HOGDescriptor((32, 64), orientations=6),
 ]
 
 
-@pytest.mark.parametrize("estimator", WINDOW_ESTIMATORS, ids=repr)
+@pytest.mark.parametrize("estimator", THREE_D_ESTIMATORS, ids=repr)
 @pytest.mark.parametrize("check", DATA_FREE_CHECKS, ids=lambda check: check.__name__)
-def test_window_estimators_pass_the_data_free_checks(estimator, check):
+def test_three_d_estimators_pass_the_data_free_checks(estimator, check):
     check(type(estimator).__name__, estimator)

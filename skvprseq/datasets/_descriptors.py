@@ -161,7 +161,7 @@ class PatchNormalizedThumbnail(_ImageDescriptor):
     Examples
     --------
     >>> import numpy as np
-    >>> from skvprseq import PatchNormalizedThumbnail
+    >>> from skvprseq.datasets import PatchNormalizedThumbnail
     >>> images = np.random.default_rng(0).integers(0, 256, (3, 120, 160), dtype=np.uint8)
     >>> X = PatchNormalizedThumbnail(thumbnail_shape=(16, 32), patch_size=8).fit_transform(images)
     >>> X.shape, X.dtype
@@ -226,7 +226,7 @@ class HOGDescriptor(_ImageDescriptor):
     Examples
     --------
     >>> import numpy as np
-    >>> from skvprseq import HOGDescriptor
+    >>> from skvprseq.datasets import HOGDescriptor
     >>> images = np.random.default_rng(0).integers(0, 256, (2, 120, 160, 3), dtype=np.uint8)
     >>> HOGDescriptor().fit_transform(images).shape
     (2, 756)

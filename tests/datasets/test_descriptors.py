@@ -5,8 +5,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.base import clone
 
-from skvprseq import HOGDescriptor, PatchNormalizedThumbnail
-from skvprseq.datasets import load_ground_truth, load_image_folder
+from skvprseq.datasets import (
+    HOGDescriptor,
+    PatchNormalizedThumbnail,
+    load_ground_truth,
+    load_image_folder,
+)
 
 
 def plain_patch_normalize(thumbnail, patch):
