@@ -74,6 +74,18 @@ def check_lengths(lengths, name="lengths"):
     return array
 
 
+def check_saved_grid(saved, lengths, name="lengths_"):
+    """The validated ``lengths`` if the ``saved`` fitted grid (as loaded) is exactly them.
+
+    A loaded estimator's fitted grid must be the one its ``lengths`` parameter gives, as
+    after ``fit``.
+    """
+    lengths = check_lengths(lengths)
+    if not (isinstance(saved, np.ndarray) and np.array_equal(saved, lengths)):
+        raise ValueError(f"{name}={shown(saved)} is not the grid of lengths {lengths.tolist()}")
+    return lengths
+
+
 def check_numeric_array(array, name, *, ndim=None, finite=True, dtype=None):
     """Return ``array`` as an ndarray of real numbers, without copying when it already is one.
 

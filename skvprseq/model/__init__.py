@@ -11,7 +11,7 @@ import importlib
 from ._adaptive import QueryAdaptiveLength
 from ._ami import AMIFeatureSelector, feature_ami_scores
 from ._modulation import FixedSeqLength, SeqLengthModulator, paper_pipeline
-from ._persistence import load_modulator, save_modulator
+from ._persistence import load_length_rule, load_modulator, save_length_rule, save_modulator
 from ._variation import AppearanceVariation
 
 _NEURAL = ("LeakyReLUMSELoss", "SeqLengthMLP", "SeqLengthRegressor")
@@ -26,8 +26,10 @@ __all__ = [
     "SeqLengthModulator",
     "SeqLengthRegressor",
     "feature_ami_scores",
+    "load_length_rule",
     "load_modulator",
     "paper_pipeline",
+    "save_length_rule",
     "save_modulator",
 ]
 

@@ -9,7 +9,13 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from .._compat import Interval, StrOptions, _fit_context
-from .._validation import check_lengths, check_numeric_array, check_outcomes, shown
+from .._validation import (
+    check_lengths,
+    check_numeric_array,
+    check_outcomes,
+    check_saved_grid,
+    shown,
+)
 from ..engine._grid import (
     DEFAULT_LENGTHS,
     _cheapest_reaching,
@@ -307,6 +313,31 @@ class QueryAdaptiveLength(BaseEstimator):
                 f"queries against {columns.shape}"
             )
         return _sects(correct, columns, self.target_recall)
+
+    def _save_state(self, storage):
+        """The fitted state, for :func:`save_length_rule`."""
+        return {
+            "threshold_": self.threshold_,
+            "lengths_": self.lengths_,
+            "calibration_": self.calibration_,
+        }
+
+    def _load_state(self, state, storage):
+        """Restore what :meth:`_save_state` exported: a threshold that is a number >= 0
+        (``threshold`` if given), on the grid of ``lengths``."""
+        lengths = check_saved_grid(state["lengths_"], self.lengths)
+        threshold, calibration = state["threshold_"], state["calibration_"]
+        # NaN fails the comparison: it would mean the shortest length offline and the
+        # longest online.
+        if isinstance(threshold, bool) or not isinstance(threshold, Real) or not threshold >= 0:
+            raise ValueError(
+                f"threshold_={threshold!r} must be a number >= 0 (inf: always the longest length)"
+            )
+        if self.threshold is not None and threshold != self.threshold:
+            raise ValueError(f"threshold_={threshold!r} differs from threshold={self.threshold!r}")
+        if not isinstance(calibration, dict):
+            raise ValueError(f"calibration_ must be a dict, got {type(calibration).__name__}")
+        self.threshold_, self.lengths_, self.calibration_ = float(threshold), lengths, calibration
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

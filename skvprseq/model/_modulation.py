@@ -3,7 +3,7 @@ fixed-length baseline it is compared with."""
 
 import copy
 import warnings
-from numbers import Real
+from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, MetaEstimatorMixin, clone
@@ -14,7 +14,13 @@ from sklearn.utils import get_tags
 from sklearn.utils.validation import check_is_fitted
 
 from .._compat import HasMethods, Interval, _fit_context
-from .._validation import check_int, check_lengths, check_recall_table, n_samples
+from .._validation import (
+    check_int,
+    check_lengths,
+    check_recall_table,
+    check_saved_grid,
+    n_samples,
+)
 from ..engine._grid import (
     DEFAULT_LENGTHS,
     _cheapest_reaching,
@@ -341,6 +347,40 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         columns = grid_columns(predicted, self.lengths_) + self.offset_
         return self.lengths_[np.clip(columns, 0, len(self.lengths_) - 1)]
 
+    def _save_state(self, storage):
+        """The fitted state, for :func:`save_length_rule`."""
+        return {
+            "estimator_": self.estimator_,
+            "lengths_": self.lengths_,
+            "offset_": self.offset_,
+            "coverage_": self.coverage_,
+        }
+
+    def _load_state(self, state, storage):
+        """Restore what :meth:`_save_state` exported, checking every field, then predict one
+        chunk of zeros: a restored estimator that does not fit together fails now."""
+        lengths = check_saved_grid(state["lengths_"], self.lengths)
+        offset, coverage = state["offset_"], state["coverage_"]
+        if isinstance(offset, bool) or not isinstance(offset, Integral):
+            raise ValueError(f"offset_={offset!r} must be a whole number of grid steps")
+        if abs(offset) >= len(lengths):
+            raise ValueError(f"offset_={offset} is more grid steps than lengths_ has")
+        if coverage is not None and not isinstance(coverage, dict):
+            raise ValueError(f"coverage_ must be a dict or None, got {type(coverage).__name__}")
+        self.estimator_, self.lengths_ = state["estimator_"], lengths
+        self.offset_, self.coverage_ = int(offset), coverage
+        self.predict(self._zero_chunk())
+
+    def _zero_chunk(self):
+        """One chunk of zeros of the shape ``estimator_`` reads: a window of two frames, or
+        a row of features."""
+        first = find_estimator(self.estimator_, lambda e: not isinstance(e, Pipeline))
+        n_features = getattr(first, "n_features_in_", None)
+        if isinstance(n_features, bool) or not isinstance(n_features, Integral) or n_features < 1:
+            raise ValueError("the model does not say how many features it reads")
+        windows = not get_tags(first).input_tags.two_d_array
+        return np.zeros((1, 2, n_features) if windows else (1, n_features))
+
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         first_step = find_estimator(self._estimator(), lambda e: not isinstance(e, Pipeline))
@@ -457,6 +497,22 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         """
         check_is_fitted(self)
         return np.full(n_samples(X), self.length_, dtype=np.int64)
+
+    def _save_state(self, storage):
+        """The fitted state, for :func:`save_length_rule`."""
+        return {"length_": self.length_, "lengths_": self.lengths_}
+
+    def _load_state(self, state, storage):
+        """Restore what :meth:`_save_state` exported: a length of the grid (``length`` if
+        given), on the grid of ``lengths``."""
+        lengths = check_saved_grid(state["lengths_"], self.lengths)
+        length = state["length_"]
+        integral = isinstance(length, Integral) and not isinstance(length, bool)
+        if not integral or int(length) not in lengths.tolist():
+            raise ValueError(f"length_={length!r} is not one of lengths_ {lengths.tolist()}")
+        if self.length is not None and length != self.length:
+            raise ValueError(f"length_={length} differs from length={self.length}")
+        self.length_, self.lengths_ = int(length), lengths
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

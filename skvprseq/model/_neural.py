@@ -1,5 +1,6 @@
 """The sequence-length regressor: an MLP trained by skorch with the paper's Leaky-ReLU MSE loss."""
 
+import itertools
 import math
 import signal
 import threading
@@ -19,6 +20,9 @@ from tqdm.auto import tqdm
 
 from .._compat import Interval, _fit_context
 from .._validation import check_int, check_real
+
+# The largest training history a load reads (JSON; a few kilobytes per hundred epochs).
+_MAX_HISTORY_BYTES = 64 * 2**20
 
 
 def _as_pair(pred, target):
@@ -480,6 +484,78 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
             raise ValueError(
                 f"device={self.device!r} needs CUDA, which this torch cannot use "
                 "(torch.cuda.is_available() is False); use device='cpu'"
+            )
+
+    def _save_state(self, storage):
+        """The fitted state, for :func:`save_length_rule`: the weights (safetensors) and
+        training history (JSON) of each network go to files of the save, named in ``nets_``."""
+        files = []
+        for index, net in enumerate(self.nets_):
+            weights = storage.new_file(f"nets_.{index}.safetensors")
+            history = storage.new_file(f"nets_.{index}.history.json")
+            net.save_params(f_params=weights, f_history=history, use_safetensors=True)
+            files.append([weights.name, history.name])
+        state = {
+            "nets_": files,
+            "n_iter_": self.n_iter_,
+            "target_mean_": self.target_mean_,
+            "target_scale_": self.target_scale_,
+            "n_features_in_": self.n_features_in_,
+        }
+        if hasattr(self, "feature_names_in_"):
+            state["feature_names_in_"] = self.feature_names_in_
+        return state
+
+    def _load_state(self, state, storage):
+        """Restore what :meth:`_save_state` exported, checking every field, and each
+        network's tensors against the layer sizes before the network is built."""
+        n_features = check_int(state["n_features_in_"], "n_features_in_", minimum=1)
+        n_iter = check_int(state["n_iter_"], "n_iter_", minimum=0)
+        mean = check_real(state["target_mean_"], "target_mean_")
+        scale = check_real(state["target_scale_"], "target_scale_", low=0.0, low_open=True)
+        files = state["nets_"]
+        if not isinstance(files, list) or len(files) != self.n_networks:
+            raise ValueError(
+                f"nets_ must name the files of n_networks={self.n_networks} networks, got "
+                f"{str(files)[:80]}"
+            )
+        if "feature_names_in_" in state:
+            names = state["feature_names_in_"]
+            if not isinstance(names, np.ndarray) or names.shape != (n_features,):
+                raise ValueError(f"feature_names_in_ must hold {n_features} names")
+            self.feature_names_in_ = names
+        nets = []
+        for entry in files:
+            if not isinstance(entry, list) or len(entry) != 2:
+                raise ValueError(f"a network's files must be [weights, history], got {entry!r}")
+            weights = storage.file(entry[0], "network weights")
+            history = storage.file(entry[1], "a training history", max_bytes=_MAX_HISTORY_BYTES)
+            self._check_saved_weights(weights, n_features)
+            net = self._make_net(n_features, split=None, init_seed=0, shuffle_seed=0)
+            net.initialize().load_params(f_params=weights, f_history=history, use_safetensors=True)
+            nets.append(net)
+        self.nets_, self.net_ = nets, nets[0]
+        self.n_iter_, self.n_features_in_ = n_iter, n_features
+        self.target_mean_, self.target_scale_ = mean, scale
+
+    def _check_saved_weights(self, path, n_features):
+        """The tensors of a saved network must be those the layer sizes imply (read from the
+        safetensors header only, before the network is built)."""
+        from safetensors import safe_open
+
+        sizes = [n_features, *self._hidden_sizes(), 1]
+        expected = {}
+        for index, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
+            expected[f"layers.{2 * index}.weight"] = [fan_out, fan_in]
+            expected[f"layers.{2 * index}.bias"] = [fan_out]
+        try:
+            with safe_open(str(path), framework="numpy") as tensors:
+                found = {key: list(tensors.get_slice(key).get_shape()) for key in tensors.keys()}
+        except Exception as error:  # safetensors raises its own error types for corrupt files
+            raise ValueError(f"{path} is not a safetensors file: {error}") from error
+        if found != expected:
+            raise ValueError(
+                f"{path} holds tensors {found} but the saved layer sizes {sizes} need {expected}"
             )
 
     def __sklearn_is_fitted__(self):

@@ -1,7 +1,14 @@
-"""Save and load fitted modulators without pickle: network weights as safetensors, the rest as
-JSON and ``.npz``."""
+"""Save and load the length rules (:class:`SeqLengthModulator`, :class:`FixedSeqLength`,
+:class:`QueryAdaptiveLength`) without pickle: JSON, ``.npz`` arrays and safetensors weights.
 
-import itertools
+This module writes and reads the folder and instantiates only the classes it lists. What a
+fitted estimator holds is its class's business: the estimators of this package export their
+fitted state with ``_save_state(storage)`` and restore it, checking every field, with
+``_load_state(state, storage)``; the scikit-learn parts of the paper's pipeline
+(:class:`~sklearn.pipeline.Pipeline`, :class:`~sklearn.preprocessing.StandardScaler`) and
+the stateless or plain ones are stored by their public fitted attributes.
+"""
+
 import json
 import numbers
 import os
@@ -22,28 +29,24 @@ from ._ami import AMIFeatureSelector
 from ._modulation import FixedSeqLength, SeqLengthModulator
 from ._variation import AppearanceVariation
 
+__all__ = ["load_length_rule", "load_modulator", "save_length_rule", "save_modulator"]
+
 _FORMAT = "skvprseq-modulator"
-_VERSION = 1
+# Version 2: every estimator's fitted state as its class exports it (a regressor's networks
+# under "nets_"), and the list of the save's files. Version 1 saves still load.
+_VERSION = 2
 _MANIFEST = "modulator.json"
 _ARRAYS = "state.npz"
-# What a loader reads at most: a manifest, the arrays once decompressed, a training history.
+# What a loader reads at most: a manifest, the arrays once decompressed.
 # A save of the paper's model at Nordland size is well under a megabyte of each.
 _MAX_MANIFEST_BYTES = 16 * 2**20
 _MAX_ARRAY_BYTES = 1 << 30
-_MAX_HISTORY_BYTES = 64 * 2**20
-# Only these classes are ever instantiated by load_modulator: a manifest cannot make it run
-# anything else. The regressor's module (torch) loads only when a file names it.
+LENGTH_RULES = (SeqLengthModulator, FixedSeqLength, QueryAdaptiveLength)
+# Only these classes are ever instantiated by a load: a manifest cannot make it run anything
+# else. The regressor's module (torch) loads only when a file names it.
 _CLASSES = {
     cls.__name__: cls
-    for cls in (
-        AMIFeatureSelector,
-        AppearanceVariation,
-        FixedSeqLength,
-        Pipeline,
-        QueryAdaptiveLength,
-        SeqLengthModulator,
-        StandardScaler,
-    )
+    for cls in (AMIFeatureSelector, AppearanceVariation, Pipeline, StandardScaler, *LENGTH_RULES)
 }
 _NEURAL = "SeqLengthRegressor"
 
@@ -68,7 +71,7 @@ def _plain(value, what):
     if isinstance(value, (list, tuple)):
         return [_plain(item, what) for item in value]
     raise TypeError(
-        f"{what} holds a {type(value).__name__}, which save_modulator cannot store without "
+        f"{what} holds a {type(value).__name__}, which save_length_rule cannot store without "
         "pickle; use joblib.dump for such models (loading a pickle runs code)"
     )
 
@@ -77,18 +80,68 @@ def _unplain(value):
     return tuple(_unplain(item) for item in value) if isinstance(value, list) else value
 
 
+def _public_fitted_attributes(estimator):
+    return {
+        name: value
+        for name, value in vars(estimator).items()
+        if name.endswith("_") and not name.startswith("_")
+    }
+
+
+class _SaveStorage:
+    """The files of a save that an estimator writes itself (network weights), named after
+    the estimator's place in the model (``key``)."""
+
+    def __init__(self, directory, key, files):
+        self._directory, self._key, self._files = directory, key, files
+
+    def new_file(self, suffix):
+        """The path of a new file of the save, ``<key>.<suffix>``."""
+        name = f"{self._key}.{suffix}"
+        self._files.append(name)
+        return self._directory / name
+
+
+class _LoadStorage:
+    """The files of a save that an estimator reads itself."""
+
+    def __init__(self, directory):
+        self._directory = directory
+
+    def file(self, name, what, *, max_bytes=None):
+        """The regular file ``name`` of the save, or a ValueError naming it."""
+        path = _regular_file(self._directory, name, what)
+        if max_bytes is not None and path.stat().st_size > max_bytes:
+            raise ValueError(f"{path} is larger than {what} can be")
+        return path
+
+
+class _SavedState(dict):
+    """The fitted state of one estimator as read: a missing entry is a ValueError naming it."""
+
+    def __init__(self, owner):
+        super().__init__()
+        self.owner = owner
+
+    def __missing__(self, key):
+        raise ValueError(f"the saved {self.owner} has no {key!r}")
+
+
 class _Writer:
-    """Turns a fitted estimator tree into a JSON description, arrays and weight files."""
+    """Turns a fitted estimator tree into a JSON description, arrays and files of its own."""
 
     def __init__(self, directory):
         self.directory = directory
         self.arrays = {}
+        self.files = []
 
-    def describe(self, estimator, key):
+    def describe(self, estimator, key, *, fitted=True):
+        """The JSON description of ``estimator``; its fitted state too, if ``fitted`` (a
+        parameter such as a modulator's ``estimator`` is a template: ``fit`` clones it)."""
         name = type(estimator).__name__
         if _class(name) is not type(estimator):
             raise TypeError(
-                f"save_modulator stores only {sorted([*_CLASSES, _NEURAL])}, got a {name} at "
+                f"save_length_rule stores only {sorted([*_CLASSES, _NEURAL])}, got a {name} at "
                 f"{key!r}; use joblib.dump for other models (loading a pickle runs code)"
             )
         params = estimator.get_params(deep=False)
@@ -102,23 +155,23 @@ class _Writer:
         }
         if isinstance(estimator, Pipeline):
             spec["steps"] = [
-                [step_name, self._step(step, f"{key}.{step_name}")]
+                [step_name, self._step(step, f"{key}.{step_name}", fitted)]
                 for step_name, step in params.pop("steps")
             ]
         for param, value in params.items():
             if hasattr(value, "get_params"):
-                spec["children"][param] = self.describe(value, f"{key}.{param}")
+                spec["children"][param] = self.describe(value, f"{key}.{param}", fitted=False)
             else:
                 spec["params"][param] = _plain(value, f"parameter {param!r} of {key!r}")
-        for attribute, value in vars(estimator).items():
-            if not attribute.endswith("_") or attribute.startswith("_"):
-                continue
+        if not fitted:
+            return spec
+        if hasattr(estimator, "_save_state"):
+            state = estimator._save_state(_SaveStorage(self.directory, key, self.files))
+        else:
+            state = _public_fitted_attributes(estimator)
+        for attribute, value in state.items():
             where = f"{key}.{attribute}"
-            if name == _NEURAL and attribute == "net_":
-                continue  # nets_[0], saved with nets_
-            if name == _NEURAL and attribute == "nets_":
-                spec.update(self._nets(value, key))
-            elif hasattr(value, "get_params"):
+            if hasattr(value, "get_params"):
                 spec["children"][attribute] = self.describe(value, where)
             elif isinstance(value, np.ndarray):
                 spec["arrays"][attribute] = self._array(value, where)
@@ -129,8 +182,10 @@ class _Writer:
                 spec["fitted"][attribute] = _plain(value, where)
         return spec
 
-    def _step(self, step, key):
-        return step if step is None or step == "passthrough" else self.describe(step, key)
+    def _step(self, step, key, fitted):
+        if step is None or step == "passthrough":
+            return step
+        return self.describe(step, key, fitted=fitted)
 
     def _mapping(self, mapping, key):
         entries = {}
@@ -153,73 +208,73 @@ class _Writer:
         self.arrays[key] = array
         return {"key": key, "kind": kind}
 
-    def _nets(self, nets, key):
-        # One network keeps the files and manifest entry of a save from before ensembles.
-        if len(nets) == 1:
-            return {"net": self._net(nets[0], f"{key}.net_")}
-        return {"nets": [self._net(net, f"{key}.nets_.{i}") for i, net in enumerate(nets)]}
-
-    def _net(self, net, key):
-        files = {"f_params": f"{key}.safetensors", "f_history": f"{key}.history.json"}
-        net.save_params(
-            f_params=self.directory / files["f_params"],
-            f_history=self.directory / files["f_history"],
-            use_safetensors=True,
-        )
-        return files
-
 
 class _Reader:
     """Builds an estimator tree from a manifest, trusting nothing in it.
 
     Every file a manifest names must be a regular file of the directory (no paths, links or
     FIFOs) of bounded size, every field has the type it should, parameters are validated as
-    the estimators validate them, and the shapes of a network are checked against its
-    weights' header before anything is allocated.
+    the estimators validate them, and each class checks the fitted state it restores.
     """
 
-    def __init__(self, directory, arrays):
-        self.directory = directory
+    def __init__(self, directory, arrays, version):
         self.arrays = arrays
+        self.version = version
+        self.storage = _LoadStorage(directory)
 
-    def build(self, spec):
+    def build(self, spec, *, fitted=True):
+        """The estimator ``spec`` describes; with its fitted state, if ``fitted``."""
         spec = _mapping_field(spec, "an estimator description")
         name = spec.get("class")
         cls = _class(name) if isinstance(name, str) else None
         if cls is None:
             raise ValueError(f"unknown estimator class {str(name)[:80]!r}")
         params = {k: _unplain(v) for k, v in _mapping_field(spec.get("params"), "params").items()}
-        fitted = dict(_mapping_field(spec.get("fitted"), "fitted"))
+        state = _SavedState(name)
         for key, child in _mapping_field(spec.get("children"), "children").items():
-            (fitted if key.endswith("_") else params)[key] = self.build(child)
+            if not key.endswith("_"):
+                params[key] = self.build(child, fitted=False)
+            elif fitted:
+                state[key] = self.build(child)
         if "steps" in spec:
-            params["steps"] = [self._step(step) for step in _list_field(spec["steps"], "steps")]
+            steps = _list_field(spec["steps"], "steps")
+            params["steps"] = [self._step(step, fitted) for step in steps]
         estimator = cls(**params)
         if hasattr(estimator, "_parameter_constraints"):
             estimator._validate_params()  # as fit would: out-of-range values do not load
+        if fitted:
+            self._restore(estimator, spec, state)
+        return estimator
+
+    def _restore(self, estimator, spec, state):
+        """Give ``estimator`` the fitted state of ``spec`` (``state`` holds its children)."""
+        name = spec["class"]
+        state.update(_mapping_field(spec.get("fitted"), "fitted"))
         for key, entry in _mapping_field(spec.get("arrays"), "arrays").items():
-            fitted[key] = self._array(entry)
+            state[key] = self._array(entry)
         for key, entries in _mapping_field(spec.get("mappings", {}), "mappings").items():
-            fitted[key] = {
+            state[key] = {
                 k: self._array(e["array"]) if "array" in e else e["value"]
                 for k, e in _mapping_field(entries, key).items()
             }
-        for key, value in fitted.items():
-            if not key.endswith("_") or key.startswith("_"):
-                raise ValueError(f"{key!r} is not a fitted attribute")
-            setattr(estimator, key, value)
-        files = spec["nets"] if "nets" in spec else [spec["net"]] if "net" in spec else []
-        if files:
-            estimator.nets_ = [self._net(estimator, entry) for entry in _list_field(files, "nets")]
-            estimator.net_ = estimator.nets_[0]
-        return estimator
+        if self.version == 1 and name == _NEURAL:
+            state["nets_"] = _version_1_networks(spec)
+        if hasattr(estimator, "_load_state"):
+            estimator._load_state(state, self.storage)
+        else:
+            for key, value in state.items():
+                if not key.endswith("_") or key.startswith("_"):
+                    raise ValueError(f"{key!r} is not a fitted attribute")
+                setattr(estimator, key, value)
 
-    def _step(self, step):
+    def _step(self, step, fitted):
         pair = _list_field(step, "a pipeline step")
         if len(pair) != 2 or not isinstance(pair[0], str):
             raise ValueError(f"a pipeline step must be [name, estimator], got {str(step)[:80]}")
         name, child = pair
-        return name, child if child is None or child == "passthrough" else self.build(child)
+        if child is None or child == "passthrough":
+            return name, child
+        return name, self.build(child, fitted=fitted)
 
     def _array(self, entry):
         entry = _mapping_field(entry, "an array entry")
@@ -228,18 +283,18 @@ class _Reader:
         array = self.arrays[entry["key"]]
         return array.astype(object) if entry["kind"] == "str" else array
 
-    def _net(self, regressor, files):
-        files = _mapping_field(files, "network files")
-        weights = _regular_file(self.directory, files.get("f_params"), "network weights")
-        history = _regular_file(self.directory, files.get("f_history"), "a training history")
-        if history.stat().st_size > _MAX_HISTORY_BYTES:
-            raise ValueError(f"{history} is larger than a training history can be")
-        _check_weights(weights, regressor)
-        net = regressor._make_net(
-            regressor.n_features_in_, split=None, init_seed=0, shuffle_seed=0
-        ).initialize()
-        net.load_params(f_params=weights, f_history=history, use_safetensors=True)
-        return net
+
+def _version_1_networks(spec):
+    """A version 1 regressor's network files (``"net"`` or ``"nets"`` beside its fitted
+    state) as ``nets_`` of version 2: ``[[weights, history], ...]``."""
+    if "nets" in spec:
+        entries = _list_field(spec["nets"], "nets")
+    elif "net" in spec:
+        entries = [spec["net"]]
+    else:
+        raise ValueError("the saved SeqLengthRegressor names no network files")
+    files = [_mapping_field(entry, "network files") for entry in entries]
+    return [[entry.get("f_params"), entry.get("f_history")] for entry in files]
 
 
 def _mapping_field(value, what):
@@ -268,27 +323,6 @@ def _regular_file(directory, name, what):
     return path
 
 
-def _check_weights(path, regressor):
-    """The tensors of a saved network must be those its layer sizes imply (read from the
-    safetensors header only, before the network is built)."""
-    from safetensors import safe_open
-
-    sizes = [regressor.n_features_in_, *regressor._hidden_sizes(), 1]
-    expected = {}
-    for index, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
-        expected[f"layers.{2 * index}.weight"] = [fan_out, fan_in]
-        expected[f"layers.{2 * index}.bias"] = [fan_out]
-    try:
-        with safe_open(str(path), framework="numpy") as tensors:
-            found = {key: list(tensors.get_slice(key).get_shape()) for key in tensors.keys()}
-    except Exception as error:  # safetensors raises its own error types for corrupt files
-        raise ValueError(f"{path} is not a safetensors file: {error}") from error
-    if found != expected:
-        raise ValueError(
-            f"{path} holds tensors {found} but the saved layer sizes {sizes} need {expected}"
-        )
-
-
 def _read_arrays(path):
     """The arrays of ``state.npz``, after checking that it is a zip of bounded size."""
     if not zipfile.is_zipfile(path):
@@ -300,47 +334,42 @@ def _read_arrays(path):
         return {key: arrays[key] for key in arrays.files}
 
 
-def _self_test(estimator):
-    """Predict one input of the saved shape, so that tampered arrays fail at load, not later."""
-    if isinstance(estimator, QueryAdaptiveLength):
-        estimator.predict(np.zeros((1, 1, len(estimator.lengths_))))
-    elif isinstance(estimator, FixedSeqLength):
-        estimator.predict(np.zeros((1, 1)))
-    elif isinstance(estimator, SeqLengthModulator):
-        first = estimator.estimator_
-        while isinstance(first, Pipeline):
-            first = next(step for _, step in first.steps if step not in (None, "passthrough"))
-        n_features = getattr(first, "n_features_in_", None)
-        if not isinstance(n_features, numbers.Integral) or n_features < 1:
-            raise ValueError("the model does not say how many features it reads")
-        windows = isinstance(first, AppearanceVariation)
-        estimator.predict(np.zeros((1, 2, n_features) if windows else (1, n_features)))
+def _check_rule(rule, what):
+    if not isinstance(rule, LENGTH_RULES):
+        raise TypeError(
+            f"{what} must be a SeqLengthModulator, a FixedSeqLength or a QueryAdaptiveLength, "
+            f"got {type(rule).__name__}"
+        )
 
 
-def save_modulator(modulator, path, *, overwrite=False):
-    """Save a fitted modulator to a directory, without pickle.
+def save_length_rule(rule, path, *, overwrite=False):
+    """Save a fitted length rule to a directory, without pickle.
 
-    The directory receives ``modulator.json`` (classes, parameters and fitted scalars such
-    as the target standardization), ``state.npz`` (fitted arrays: the AMI scores that
-    define the selected features, the scaler's mean and scale, the grid) and, for every
-    :class:`SeqLengthRegressor`, its network weights as safetensors (through skorch's
-    ``save_params(use_safetensors=True)``) and its training history as JSON. None of
-    these files can run code when loaded, unlike a pickle.
+    A length rule chooses the sequence length: :class:`SeqLengthModulator` (the paper's
+    method, per window), :class:`FixedSeqLength` (one length) or
+    :class:`QueryAdaptiveLength` (per query). The directory receives ``modulator.json``
+    (the classes, their parameters and fitted scalars, such as the target standardization
+    of the regressor, and the list of the save's files), ``state.npz`` (fitted arrays: the
+    AMI scores that define the selected features, the scaler's mean and scale, the grid, a
+    threshold's calibration) and, for every :class:`SeqLengthRegressor`, the weights of each
+    of its networks as safetensors (through skorch's ``save_params(use_safetensors=True)``)
+    and their training histories as JSON. None of these files can run code when loaded,
+    unlike a pickle.
 
-    Supported: :class:`SeqLengthModulator` and :class:`FixedSeqLength` whose estimators are
-    made of :class:`AppearanceVariation`, :class:`AMIFeatureSelector`,
+    Supported: the three rules, with a :class:`SeqLengthModulator` whose estimator is made
+    of :class:`AppearanceVariation`, :class:`AMIFeatureSelector`,
     :class:`~sklearn.preprocessing.StandardScaler`, :class:`SeqLengthRegressor` and
     :class:`~sklearn.pipeline.Pipeline`, i.e. :func:`paper_pipeline` and its parts.
     Anything else raises ``TypeError``: use :func:`joblib.dump` for it.
 
     Parameters
     ----------
-    modulator : SeqLengthModulator or FixedSeqLength
+    rule : SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength
         Fitted.
     path : str or path-like
         Directory, created if needed. It must be empty, unless ``overwrite``.
     overwrite : bool, default=False
-        Replace the files of an earlier save (and any files of the same names) in ``path``.
+        Replace an earlier save in ``path``: the folder must hold nothing else.
 
     Returns
     -------
@@ -349,40 +378,41 @@ def save_modulator(modulator, path, *, overwrite=False):
 
     See Also
     --------
-    load_modulator : The inverse.
+    load_length_rule : The inverse.
+    save_localizer : Save an online localizer with its length rule.
 
     Notes
     -----
-    A loaded :class:`SeqLengthRegressor` predicts exactly as the saved one, but its net
-    holds no optimizer state: fitting it again trains from scratch, as ``fit`` always does.
-    Needs the ``safetensors`` package (the ``io`` extra).
+    A loaded :class:`SeqLengthRegressor` predicts exactly as the saved one, but its nets
+    hold no optimizer state: fitting it again trains from scratch, as ``fit`` always does.
+    Saving a model with networks needs the ``safetensors`` package (the ``io`` extra).
 
     Examples
     --------
     >>> import tempfile
     >>> import numpy as np
-    >>> from skvprseq import FixedSeqLength, load_modulator, save_modulator
+    >>> from skvprseq import FixedSeqLength, QueryAdaptiveLength, load_length_rule, save_length_rule
     >>> fixed = FixedSeqLength(target_recall=0.5).fit([0, 0], np.full((2, 11), 0.6))
+    >>> confidence = np.array([[[0.01, 0.2, 0.3], [0.3, 0.4, 0.5]]])
+    >>> adaptive = QueryAdaptiveLength(0.1, lengths=[1, 3, 5]).fit(confidence, confidence > 0.1)
     >>> with tempfile.TemporaryDirectory() as directory:
-    ...     _ = save_modulator(fixed, directory)
-    ...     load_modulator(directory).length_
-    1
+    ...     _ = save_length_rule(fixed, f"{directory}/fixed")
+    ...     _ = save_length_rule(adaptive, f"{directory}/adaptive")
+    ...     load_length_rule(f"{directory}/fixed").length_, load_length_rule(
+    ...         f"{directory}/adaptive").predict(confidence)
+    (1, array([[3, 1]]))
     """
-    if not isinstance(modulator, (SeqLengthModulator, FixedSeqLength)):
-        raise TypeError(
-            "modulator must be a SeqLengthModulator or a FixedSeqLength, got "
-            f"{type(modulator).__name__}"
-        )
-    check_is_fitted(modulator)
+    _check_rule(rule, "rule")
+    check_is_fitted(rule)
     if Path(path).exists() and not Path(path).is_dir():
         raise FileExistsError(
-            f"{path} is a file: save_modulator writes a directory, and overwrite=True replaces "
-            "an earlier save, never a file; choose another path"
+            f"{path} is a file: save_length_rule writes a directory, and overwrite=True "
+            "replaces an earlier save, never a file; choose another path"
         )
-    return save_tree(modulator, path, overwrite=overwrite)
+    return write_save(rule, path, overwrite=overwrite)
 
 
-def save_tree(
+def write_save(
     estimator,
     path,
     *,
@@ -394,8 +424,8 @@ def save_tree(
 ):
     """Write ``estimator`` (fitted, or None) and the JSON fields ``extra`` to ``path``.
 
-    The directory format of :func:`save_modulator`, shared with other savers (such as
-    ``save_localizer``), which name their own ``manifest`` file, ``format`` and ``key``.
+    The directory format of :func:`save_length_rule`, shared with :func:`save_localizer`,
+    which names its own ``manifest`` file, ``format`` and ``key``.
     """
     directory = Path(path)
     _check_target(directory, overwrite, manifest)
@@ -405,11 +435,13 @@ def save_tree(
     staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.saving-", dir=directory.parent))
     try:
         writer = _Writer(staging)
+        description = None if estimator is None else writer.describe(estimator, key)
         contents = {
             "format": format,
             "version": _VERSION,
             **extra,
-            "estimator": None if estimator is None else writer.describe(estimator, key),
+            "files": [_ARRAYS, *writer.files],
+            "estimator": description,
         }
         np.savez(staging / _ARRAYS, **writer.arrays)
         (staging / manifest).write_text(json.dumps(contents, indent=1))
@@ -470,30 +502,90 @@ def _move_into_place(staging, directory):
     shutil.rmtree(old, ignore_errors=True)
 
 
-def load_modulator(path):
-    """Load a modulator saved by :func:`save_modulator`.
+def load_length_rule(path):
+    """Load a length rule saved by :func:`save_length_rule`.
 
     Reads JSON, an ``.npz`` with ``allow_pickle=False`` and safetensors weights, and
-    instantiates only the classes :func:`save_modulator` supports, so loading runs no code
-    from the files.
+    instantiates only the classes :func:`save_length_rule` supports, so loading runs no code
+    from the files. Each class checks the fitted state it restores (a fixed length is one of
+    the grid's, a threshold a number), and a modulator predicts once on zeros of the saved
+    input shape, so that a tampered or inconsistent save fails here, naming the manifest.
 
     Parameters
     ----------
     path : str or path-like
-        The directory given to :func:`save_modulator`.
+        The directory given to :func:`save_length_rule`.
 
     Returns
     -------
-    modulator : SeqLengthModulator or FixedSeqLength
+    rule : SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength
+        Fitted; predicts as the saved one did.
+
+    See Also
+    --------
+    save_length_rule : The inverse.
+    load_localizer : Load an online localizer with its length rule.
+    """
+    return _load_rule(path, saver="save_length_rule")
+
+
+def _load_rule(path, *, saver):
+    rule, _ = read_save(path, saver=saver)
+    check_loaded_rule(rule, Path(path) / _MANIFEST)
+    return rule
+
+
+def check_loaded_rule(rule, manifest_path):
+    """A ValueError naming the manifest unless ``rule`` (as loaded) is a length rule."""
+    if rule is None:
+        raise ValueError(f"{manifest_path} holds no model (its estimator is null)")
+    if not isinstance(rule, LENGTH_RULES):
+        raise ValueError(
+            f"{manifest_path} holds a model of class {type(rule).__name__}, not a length rule (a "
+            "SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength)"
+        )
+
+
+def save_modulator(modulator, path, *, overwrite=False):
+    """Save a fitted length rule: :func:`save_length_rule` under its former name.
+
+    Parameters
+    ----------
+    modulator : SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength
+        Fitted.
+    path : str or path-like
+        Directory, created if needed. It must be empty, unless ``overwrite``.
+    overwrite : bool, default=False
+        Replace an earlier save in ``path``: the folder must hold nothing else.
+
+    Returns
+    -------
+    path : pathlib.Path
+        The directory.
+    """
+    return save_length_rule(modulator, path, overwrite=overwrite)
+
+
+def load_modulator(path):
+    """Load a length rule: :func:`load_length_rule` under its former name.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The directory given to :func:`save_length_rule` or :func:`save_modulator`.
+
+    Returns
+    -------
+    modulator : SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength
         Fitted; predicts as the saved one did.
     """
-    return load_tree(path)[0]
+    return _load_rule(path, saver="save_modulator")
 
 
-def load_tree(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_modulator"):
-    """Read a directory of :func:`save_tree`: ``(estimator or None, manifest as a dict)``.
+def read_save(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_length_rule"):
+    """Read a directory of :func:`write_save`: ``(estimator or None, manifest as a dict)``.
 
-    Every error names the file it comes from.
+    Every error names the manifest.
     """
     directory = Path(path)
     if not (directory / manifest).exists():
@@ -507,17 +599,17 @@ def load_tree(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_modulator
         raise ValueError(f"{manifest_path} is not a valid manifest: {error}") from None
     if not isinstance(contents, dict):
         raise ValueError(f"{manifest_path} is not a valid manifest: not a JSON object")
-    if contents.get("format") != format or contents.get("version") != _VERSION:
+    version = contents.get("version")
+    if contents.get("format") != format or version not in (1, _VERSION):
         raise ValueError(
-            f"{manifest_path} is not a {format} version {_VERSION} manifest "
-            f"(format={contents.get('format')!r}, version={contents.get('version')!r})"
+            f"{manifest_path} is not a {format} version 1 or {_VERSION} manifest "
+            f"(format={contents.get('format')!r}, version={version!r})"
         )
     if contents.get("estimator") is None:
         return None, contents
     try:
         arrays = _read_arrays(_regular_file(directory, _ARRAYS, "the arrays"))
-        estimator = _Reader(directory, arrays).build(contents["estimator"])
-        _self_test(estimator)
+        estimator = _Reader(directory, arrays, version).build(contents["estimator"])
     except (KeyError, TypeError, ValueError, AttributeError, IndexError, OSError) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else error
         raise ValueError(f"{manifest_path}: cannot load the saved model: {message}") from error

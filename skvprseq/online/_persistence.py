@@ -1,7 +1,10 @@
-"""Persistence of an online localizer's selector and settings, without pickle."""
+"""Persistence of an online localizer's settings and length rule, without pickle: the folder of
+:func:`save_length_rule`, with the settings in its manifest."""
+
+from pathlib import Path
 
 from .._validation import check_numeric_array
-from ..model._persistence import load_tree, save_tree
+from ..model._persistence import check_loaded_rule, read_save, write_save
 from ._localizer import OnlineLocalizer
 
 __all__ = ["load_localizer", "save_localizer"]
@@ -17,15 +20,15 @@ def save_localizer(localizer, path, *, overwrite=False):
     The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
     ``exclusion``, the number of features, and the selector's description), ``state.npz``
     and, for a neural modulator, its weights as safetensors: the format of
-    :func:`save_modulator`. The reference descriptors are not stored; give them to
-    :func:`load_localizer`.
+    :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
+    stored; give them to :func:`load_localizer`.
 
     Parameters
     ----------
     localizer : OnlineLocalizer
-        With a fixed ``length``, or a selector :func:`save_modulator` can store (a
-        :class:`SeqLengthModulator` of the paper's pipeline, a :class:`FixedSeqLength`) or a
-        :class:`QueryAdaptiveLength`.
+        With a fixed ``length``, or a selector that :func:`save_length_rule` can store (a
+        :class:`SeqLengthModulator` of the paper's pipeline, a :class:`FixedSeqLength` or a
+        :class:`QueryAdaptiveLength`).
     path : str or path-like
         Directory, created if needed. It must be empty, unless ``overwrite``.
     overwrite : bool, default=False
@@ -58,7 +61,7 @@ def save_localizer(localizer, path, *, overwrite=False):
         "exclusion": localizer.exclusion,
         "n_features": int(localizer.reference.shape[1]),
     }
-    return save_tree(
+    return write_save(
         localizer.selector,
         path,
         overwrite=overwrite,
@@ -72,9 +75,9 @@ def save_localizer(localizer, path, *, overwrite=False):
 def load_localizer(path, reference):
     """Load a localizer saved by :func:`save_localizer`, for these reference descriptors.
 
-    Reads JSON, an ``.npz`` with ``allow_pickle=False`` and safetensors weights, and
-    instantiates only the classes :func:`save_modulator` supports and
-    :class:`QueryAdaptiveLength`: loading runs no code from the files.
+    Reads the selector as :func:`load_length_rule` does (JSON, an ``.npz`` with
+    ``allow_pickle=False`` and safetensors weights, only the classes it supports, every
+    field checked): loading runs no code from the files.
 
     Parameters
     ----------
@@ -89,7 +92,9 @@ def load_localizer(path, reference):
     localizer : OnlineLocalizer
         With the saved selector (fitted) and settings, and an empty history.
     """
-    selector, contents = load_tree(path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer")
+    selector, contents = read_save(path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer")
+    if selector is not None:
+        check_loaded_rule(selector, Path(path) / _MANIFEST)
     settings = contents.get("localizer")
     expected = {"length", "lengths", "metric", "exclusion", "n_features"}
     if not isinstance(settings, dict) or set(settings) != expected:

@@ -2,6 +2,7 @@ import json
 import os
 import pickle
 import time
+from pathlib import Path
 
 import joblib
 import numpy as np
@@ -12,9 +13,14 @@ from sklearn.neighbors import KNeighborsRegressor
 
 from skvprseq import (
     FixedSeqLength,
+    OnlineLocalizer,
+    QueryAdaptiveLength,
     SeqLengthModulator,
+    load_length_rule,
+    load_localizer,
     load_modulator,
     paper_pipeline,
+    save_length_rule,
     save_modulator,
 )
 
@@ -61,13 +67,14 @@ def test_save_and_load_without_pickle(fitted, tmp_path):
     directory = save_modulator(modulator, tmp_path / "model")
     names = sorted(path.name for path in directory.iterdir())
     assert names == [
-        "modulator.estimator_.regress.net_.history.json",
-        "modulator.estimator_.regress.net_.safetensors",
+        "modulator.estimator_.regress.nets_.0.history.json",
+        "modulator.estimator_.regress.nets_.0.safetensors",
         "modulator.json",
         "state.npz",
     ]
     manifest = json.loads((directory / "modulator.json").read_text())
-    assert manifest["format"] == "skvprseq-modulator"
+    assert (manifest["format"], manifest["version"]) == ("skvprseq-modulator", 2)
+    assert sorted(manifest["files"]) == [names[0], names[1], names[3]]
     with np.load(directory / "state.npz", allow_pickle=False) as arrays:
         scores = arrays["modulator.estimator_.select.scores_"]
         np.testing.assert_array_equal(scores, modulator.estimator_["select"].scores_)
@@ -123,7 +130,9 @@ def test_unsupported_and_unfitted_models(tmp_path):
         save_modulator(knn, tmp_path / "knn")
     with pytest.raises(NotFittedError):
         save_modulator(SeqLengthModulator(), tmp_path / "unfitted")
-    with pytest.raises(TypeError, match="must be a SeqLengthModulator or a FixedSeqLength"):
+    with pytest.raises(
+        TypeError, match="must be a SeqLengthModulator, a FixedSeqLength or a Query"
+    ):
         save_modulator(paper_pipeline(), tmp_path / "pipeline")
 
 
@@ -137,7 +146,7 @@ def test_load_rejects_foreign_files(tmp_path):
         load_modulator(directory)
     manifest["format"] = "something-else"
     (directory / "modulator.json").write_text(json.dumps(manifest))
-    with pytest.raises(ValueError, match="is not a skvprseq-modulator version 1 manifest"):
+    with pytest.raises(ValueError, match="is not a skvprseq-modulator version 1 or 2 manifest"):
         load_modulator(directory)
     with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
         load_modulator(tmp_path / "missing")
@@ -166,13 +175,13 @@ def test_issue11_saving_onto_a_file_names_it(tmp_path):
     path = tmp_path / "model.json"
     path.write_text("{}")
     for overwrite in (False, True):
-        with pytest.raises(FileExistsError, match=f"{path} is a file: save_modulator writes a"):
+        with pytest.raises(FileExistsError, match=f"{path} is a file: save_length_rule writes a"):
             save_modulator(fixed, path, overwrite=overwrite)
     assert path.read_text() == "{}"
 
 
 def test_query_adaptive_length_and_its_calibration_dict_round_trip(tmp_path):
-    from skvprseq import OnlineLocalizer, QueryAdaptiveLength, load_localizer, save_localizer
+    from skvprseq import save_localizer
 
     rng = np.random.default_rng(2)
     confidence = rng.random((6, 5, 11)).astype(np.float32)
@@ -264,7 +273,7 @@ def test_file_names_in_a_manifest_stay_inside_the_folder(fitted, tmp_path, name)
     (tmp_path / "outside.safetensors").write_bytes(b"")
     manifest = _manifest(directory)
     regressor = manifest["estimator"]["children"]["estimator_"]["steps"][3][1]
-    regressor["net"]["f_params"] = name
+    regressor["fitted"]["nets_"][0][0] = name
     _rewrite(directory, manifest)
     with pytest.raises(
         ValueError, match=r"modulator.json: .*must be a file name inside the folder"
@@ -330,3 +339,132 @@ def test_tampered_arrays_fail_at_load(fitted, tmp_path):
     (directory / "state.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match=r"is not an .npz archive"):
         load_modulator(directory)
+
+
+# Issue 14, item 5: one pair saves and loads each of the three length rules; each class
+# exports and restores its own state; version 1 saves still load.
+
+VERSION_1 = Path(__file__).parent / "data" / "version1"
+
+
+def _rules():
+    rng = np.random.default_rng(4)
+    Y = np.sort(rng.random((30, 11)), axis=1)
+    confidence = rng.random((6, 5, 11))
+    return {
+        "fixed": (FixedSeqLength(target_recall=0.4).fit(np.zeros((30, 1)), Y), np.zeros((7, 1))),
+        "fixed, coverage": (
+            FixedSeqLength(target_recall=0.4, coverage=0.5).fit(np.zeros((30, 1)), Y),
+            np.zeros((3, 1)),
+        ),
+        "adaptive": (
+            QueryAdaptiveLength(target_recall=0.5).fit(confidence, confidence > 0.5),
+            confidence,
+        ),
+        "adaptive, given": (
+            QueryAdaptiveLength(0.3, evidence="sum").fit(confidence, confidence > 0.5),
+            confidence,
+        ),
+    }
+
+
+@pytest.mark.parametrize("name", list(_rules()))
+def test_every_length_rule_round_trips_through_one_pair(tmp_path, name):
+    rule, X = _rules()[name]
+    loaded = load_length_rule(save_length_rule(rule, tmp_path / "rule"))
+    assert type(loaded) is type(rule) and repr(loaded) == repr(rule)
+    np.testing.assert_array_equal(loaded.predict(X), rule.predict(X))
+    np.testing.assert_array_equal(loaded.lengths_, rule.lengths_)
+    # The old names are the same pair.
+    again = load_modulator(save_modulator(rule, tmp_path / "old names"))
+    np.testing.assert_array_equal(again.predict(X), rule.predict(X))
+
+
+def test_a_modulator_with_coverage_keeps_its_offset(tmp_path):
+    rng = np.random.default_rng(5)
+    X = rng.standard_normal((40, 3))
+    Y = np.sort(rng.random((40, 11)), axis=1)
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from skvprseq import SeqLengthRegressor
+
+    model = make_pipeline(StandardScaler(), SeqLengthRegressor((4,), max_epochs=3, random_state=0))
+    modulator = SeqLengthModulator(model, target_recall=0.5, coverage=0.9, cv=2).fit(X, Y)
+    loaded = load_length_rule(save_length_rule(modulator, tmp_path / "covered"))
+    assert loaded.offset_ == modulator.offset_
+    np.testing.assert_array_equal(loaded.coverage_["sects"], modulator.coverage_["sects"])
+    np.testing.assert_array_equal(loaded.predict(X), modulator.predict(X))
+
+
+def test_an_ensemble_saves_each_network(fitted, tmp_path):
+    _, windows, Y = fitted
+    model = paper_pipeline(
+        select__alpha=0.0,
+        regress__hidden_layer_sizes=(8,),
+        regress__max_epochs=3,
+        regress__n_networks=3,
+        regress__random_state=0,
+    )
+    modulator = SeqLengthModulator(model, target_recall=0.6).fit(windows, Y)
+    directory = save_length_rule(modulator, tmp_path / "ensemble")
+    weights = sorted(path.name for path in directory.glob("*.safetensors"))
+    assert weights == [f"modulator.estimator_.regress.nets_.{i}.safetensors" for i in range(3)]
+    loaded = load_length_rule(directory)
+    regress = loaded.estimator_["regress"]
+    assert len(regress.nets_) == 3 and regress.net_ is regress.nets_[0]
+    _same_predictions(modulator, loaded, windows)
+    # The mean of the three networks, each loaded on its own.
+    X = modulator.estimator_[:-1].transform(windows).astype(np.float32)
+    members = [net.predict(X).ravel() for net in regress.nets_]
+    expected = regress.target_mean_ + regress.target_scale_ * np.mean(members, axis=0)
+    np.testing.assert_allclose(regress.predict(X), expected, rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["paper_1_network", "paper_2_networks"])
+def test_version_1_saves_still_load(name):
+    # Written by the version before each class exported its own state; the raw predictions
+    # beside them are those of the models that wrote them.
+    loaded = load_length_rule(VERSION_1 / name)
+    windows = np.load(VERSION_1 / "windows.npy")
+    raw = np.load(VERSION_1 / f"paper_{name.split('_')[1]}_raw.npy")
+    np.testing.assert_array_equal(loaded.estimator_.predict(windows), raw)
+    lengths = np.arange(1, 22, 2)
+    nearest = lengths[np.argmin(np.abs(raw[:, None] - lengths), axis=1)]
+    assert np.all(np.abs(loaded.predict(windows) - nearest) <= 2)  # ties go to the longer
+
+
+def test_a_version_1_localizer_still_loads():
+    loaded = load_localizer(VERSION_1 / "adaptive_localizer", np.ones((30, 5)))
+    assert isinstance(loaded.selector, QueryAdaptiveLength)
+    assert loaded.selector.threshold_ == pytest.approx(0.7352376986892308)
+    confidence = np.load(VERSION_1 / "confidence.npy")
+    # The shortest length whose confidence reaches the threshold, else the longest.
+    expected = [
+        [next((L for L, c in zip(range(1, 22, 2), row) if c >= 0.7352376986892308), 21)]
+        for chunk in confidence
+        for row in chunk
+    ]
+    assert loaded.selector.predict(confidence).reshape(-1, 1).tolist() == expected
+
+
+def test_each_rule_says_what_its_state_is():
+    rule, _ = _rules()["fixed"]
+    assert set(rule._save_state(storage=None)) == {"length_", "lengths_"}
+    rule, _ = _rules()["adaptive"]
+    assert set(rule._save_state(storage=None)) == {"threshold_", "lengths_", "calibration_"}
+
+
+def test_a_loaded_manifest_must_hold_a_length_rule(tmp_path):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_length_rule(fixed, tmp_path / "fixed")
+    manifest = _manifest(directory)
+    manifest["estimator"] = {
+        "class": "AppearanceVariation",
+        **{section: {} for section in ("params", "children", "fitted", "arrays")},
+    }
+    _rewrite(directory, manifest)
+    with pytest.raises(
+        ValueError, match=r"holds a model of class AppearanceVariation, not a length rule"
+    ):
+        load_length_rule(directory)
