@@ -90,12 +90,23 @@ def check_numeric_array(array, name, *, ndim=None, finite=True, dtype=None):
     """Return ``array`` as an ndarray of real numbers, without copying when it already is one.
 
     Memory-mapped arrays stay memory-mapped unless ``finite`` is set, which reads the array
-    once (in full) to look for NaN or inf, or unless ``dtype`` asks for a conversion.
+    once (in full) to look for NaN or inf, or unless ``dtype`` asks for a conversion. A masked
+    array is refused if anything is masked, and is its data otherwise.
     """
     if array is None:
         raise TypeError(f"{name} must be an array, got None")
     if hasattr(array, "toarray") or hasattr(array, "tocsr"):
         raise TypeError(f"{name} must be a dense array, got a sparse {type(array).__name__}")
+    if isinstance(array, np.ma.MaskedArray):
+        # np.asarray drops the mask: the masked values would be used as if they were data.
+        n_masked = int(np.ma.count_masked(array))
+        if n_masked:
+            raise TypeError(
+                f"{name} is a masked array with {n_masked} masked value"
+                f"{'' if n_masked == 1 else 's'}, whose mask would be ignored: fill them "
+                "(array.filled(value)) or leave out the frames that hold them"
+            )
+        array = array.data
     array = np.asarray(array)
     if array.dtype.kind not in "fiu":
         raise TypeError(f"{name} must hold real numbers, got an array of dtype {array.dtype}")

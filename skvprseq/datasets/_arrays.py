@@ -4,7 +4,12 @@ HDF5 files.
 Every error names the file and says what was expected, in one line.
 """
 
+import math
+import zipfile
+import zlib
+
 import numpy as np
+from scipy.sparse import issparse
 
 from .._optional import import_optional
 from ._files import existing_file, extension
@@ -54,6 +59,79 @@ def _read_npy(path, allow_pickle, mmap):
         raise ValueError(f"cannot read {path} as a .npy file: {error}") from error
 
 
+# What reading a member of an .npz archive can raise for a corrupt or foreign file: a failed
+# checksum or a truncated stream (BadZipFile, zlib.error, EOFError), a compression method
+# Python lacks (NotImplementedError), a bad .npy header (ValueError).
+_ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, ValueError, OSError)
+
+
+class NpzArchive:
+    """The arrays of an ``.npz`` archive, each read only when asked for, in bounded memory.
+
+    Unlike :func:`numpy.load`, every member must be an array (an ``.npy`` member), an
+    array's header is checked against the member's size before anything is allocated, and
+    every failure is a ``ValueError`` naming the file. Use as a context manager.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The archive.
+    """
+
+    def __init__(self, path):
+        self.path = path
+        try:
+            self._zip = zipfile.ZipFile(path)
+        except _ZIP_ERRORS as error:
+            raise ValueError(f"cannot read {path} as a .npz file: {error}") from error
+        self.names = []
+        for info in self._zip.infolist():
+            if info.is_dir() or not info.filename.endswith(".npy"):
+                self._zip.close()
+                raise ValueError(
+                    f"{path} holds {info.filename!r}, which is not an array (an .npy member): "
+                    "not an .npz archive of arrays"
+                )
+            self.names.append(info.filename.removesuffix(".npy"))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self._zip.close()
+
+    def read(self, name, *, allow_pickle=False, max_bytes=None):
+        """The array ``name``, refused unread if it holds more than ``max_bytes`` bytes."""
+        info = self._zip.getinfo(f"{name}.npy")
+        if max_bytes is not None and info.file_size > max_bytes:
+            raise ValueError(
+                f"{self.path}: {name!r} holds {info.file_size} bytes, larger than the "
+                f"{max_bytes} an array here can be"
+            )
+        try:
+            with self._zip.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+                else:
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+            if dtype.hasobject and not allow_pickle:
+                raise _pickle_error(self.path)
+            # The header may claim any shape: the data must be in the member.
+            claimed = math.prod(shape) * dtype.itemsize
+            if not dtype.hasobject and claimed > info.file_size:
+                raise ValueError(
+                    f"its header claims {claimed} bytes of data, but the member holds "
+                    f"{info.file_size} bytes"
+                )
+            with self._zip.open(info) as member:
+                return np.lib.format.read_array(member, allow_pickle=allow_pickle)
+        except _ZIP_ERRORS as error:
+            if "pickled object array" in str(error):
+                raise
+            raise ValueError(f"{self.path}: {name!r} cannot be read: {error}") from error
+
+
 def _read_npz(path, key, allow_pickle):
     with open(path, "rb") as handle:
         magic = handle.read(4)
@@ -64,18 +142,8 @@ def _read_npz(path, key, allow_pickle):
             f"cannot read {path} as a .npz file: it does not start with the zip magic of an "
             ".npz archive"
         )
-    try:
-        archive = np.load(path, allow_pickle=allow_pickle)
-    except (OSError, ValueError, EOFError) as error:
-        raise ValueError(f"cannot read {path} as a .npz file: {error}") from error
-    with archive:
-        name = _choose(path, list(archive.files), key)
-        try:
-            return archive[name]
-        except ValueError as error:
-            if "allow_pickle" in str(error):
-                raise _pickle_error(path) from error
-            raise ValueError(f"cannot read {name!r} from {path}: {error}") from error
+    with NpzArchive(path) as archive:
+        return archive.read(_choose(path, archive.names, key), allow_pickle=allow_pickle)
 
 
 def _hdf5_datasets(h5py, group, path, prefix="", seen=None):
@@ -144,7 +212,7 @@ def _read_hdf5(path, key, mmap, matlab):
     return array
 
 
-def _read_mat(path, key):
+def _read_mat(path, key, sparse):
     h5py_signature = b"\x89HDF\r\n\x1a\n"
     with open(path, "rb") as handle:
         header = handle.read(520)
@@ -157,11 +225,18 @@ def _read_mat(path, key):
     except Exception as error:  # scipy's parser fails on corrupt files in many ways
         raise ValueError(f"cannot read {path} as a .mat file: {error}") from error
     names = [name for name in contents if not name.startswith("__")]
-    return contents[_choose(path, names, key)]
+    name = _choose(path, names, key)
+    if issparse(contents[name]) and not sparse:
+        raise TypeError(
+            f"{path}: {name!r} is a sparse matrix, which is not read here: save it as a full "
+            "matrix (full() in MATLAB)"
+        )
+    return contents[name]
 
 
-def read_array(path, suffix, *, key, allow_pickle, mmap):
-    """The array ``key`` (or the only one) of the file at ``path``, read by its ``suffix``."""
+def read_array(path, suffix, *, key, allow_pickle, mmap, sparse=False):
+    """The array ``key`` (or the only one) of the file at ``path``, read by its ``suffix``;
+    a sparse matrix of a ``.mat`` file only with ``sparse``."""
     if key is not None and suffix == ".npy":
         raise ValueError(f"{path}: key= selects an array in .npz, .mat or HDF5 files, not .npy")
     if suffix == ".npy":
@@ -169,7 +244,7 @@ def read_array(path, suffix, *, key, allow_pickle, mmap):
     if suffix == ".npz":
         return _read_npz(path, key, allow_pickle)
     if suffix == ".mat":
-        return _read_mat(path, key)
+        return _read_mat(path, key, sparse)
     return _read_hdf5(path, key, mmap, matlab=False)
 
 

@@ -25,6 +25,24 @@ def _traverse_order(item):
     return _natural_key(item.name), item.name
 
 
+def _is_frame(item):
+    """Whether a folder entry with an image extension is a frame: a regular file (or a link
+    to one) is, a sub-folder is skipped, anything else is refused, naming it. Skipping a
+    broken entry would silently shift the index of every later frame."""
+    if item.is_file():
+        return True
+    if item.is_dir():
+        return False
+    if item.is_symlink():
+        raise ValueError(
+            f"{item} is a link to {os.readlink(item)}, which does not exist (or is a loop of "
+            "links): fix or remove it, or every later frame shifts by one"
+        )
+    raise ValueError(
+        f"{item} is not a regular file (a FIFO, socket or device): remove it from the image folder"
+    )
+
+
 def _check_extensions(extensions):
     if isinstance(extensions, str):
         extensions = (extensions,)
@@ -121,7 +139,9 @@ def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
 
     Files are sorted by name in natural order (``2.jpg`` before ``10.jpg``), names with the
     same natural key by the name itself (``01.jpg`` before ``1.jpg``), so the order never
-    depends on the file system; sub-folders and files with other extensions are skipped.
+    depends on the file system; sub-folders and files with other extensions are skipped. An
+    entry with an image extension that is not a readable file (a dangling link, a FIFO) is an
+    error naming it: skipping it would shift every later frame.
 
     Images are decoded with Pillow. If all are grayscale the result is ``(n, H, W)``,
     otherwise every image is converted to RGB ``(n, H, W, 3)``. Per Pillow mode:
@@ -168,7 +188,7 @@ def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
         raise NotADirectoryError(f"{folder} is not a folder")
     wanted = _check_extensions(extensions)
     files = sorted(
-        (item for item in folder.iterdir() if item.is_file() and item.suffix.lower() in wanted),
+        (item for item in folder.iterdir() if item.suffix.lower() in wanted and _is_frame(item)),
         key=_traverse_order,
     )
     if not files:

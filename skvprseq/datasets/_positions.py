@@ -8,7 +8,7 @@ import numpy as np
 from .._validation import check_finite, check_int
 from ..engine._ground_truth import ground_truth_from_positions
 from ._files import existing_file, extension
-from ._tables import read_table
+from ._tables import find_column, read_table
 
 # WGS84 ellipsoid, for turning latitude and longitude into metric coordinates.
 WGS84_A = 6378137.0
@@ -26,13 +26,6 @@ def _geodetic_to_ecef(latitude, longitude):
             radius * (1.0 - WGS84_E2) * np.sin(lat),
         ]
     )
-
-
-def _find_column(header, candidates):
-    for index, name in enumerate(header):
-        if name in candidates:
-            return index
-    return None
 
 
 def load_positions(path, *, columns=None):
@@ -109,12 +102,12 @@ def _positions(path, header, table, columns):
         if table.shape[1] < 2:
             raise ValueError(f"{path} must hold at least two columns (x, y)")
         return table[:, :2]
-    x = _find_column(header, ("x", "easting", "utm_easting", "utm_e", "east"))
-    y = _find_column(header, ("y", "northing", "utm_northing", "utm_n", "north"))
+    x = find_column(header, ("x", "easting", "utm_easting", "utm_e", "east"))
+    y = find_column(header, ("y", "northing", "utm_northing", "utm_n", "north"))
     if x is not None and y is not None:
         return table[:, [x, y]]
-    lat = _find_column(header, ("lat", "latitude"))
-    lon = _find_column(header, ("lon", "lng", "long", "longitude"))
+    lat = find_column(header, ("lat", "latitude"))
+    lon = find_column(header, ("lon", "lng", "long", "longitude"))
     if lat is not None and lon is not None:
         latitude, longitude = table[:, lat], table[:, lon]
         for name, values, low, high in (

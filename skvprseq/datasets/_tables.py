@@ -6,6 +6,7 @@ Every error names the file and says what was expected, in one line.
 import csv
 
 import numpy as np
+from scipy.sparse import issparse
 
 from ..engine._ground_truth import as_ground_truth
 from ._arrays import read_array
@@ -54,6 +55,42 @@ def read_table(path):
     return header, table
 
 
+def find_column(header, candidates):
+    """The index of the first column of ``header`` named one of ``candidates``, or None."""
+    for index, name in enumerate(header):
+        if name in candidates:
+            return index
+    return None
+
+
+# Header names of the columns of (query, reference) pairs, lower case.
+QUERY_COLUMNS = ("query", "q", "query_index", "query_id", "query_idx")
+REFERENCE_COLUMNS = (
+    "reference",
+    "ref",
+    "r",
+    "reference_index",
+    "reference_id",
+    "reference_idx",
+    "database",
+    "db",
+)
+
+
+def _table_by_header(path, header, table, n_query, n_reference):
+    """The ``(query, reference)`` columns a header names, in that order; or the table itself,
+    when it is a matrix whose header labels its ``n_reference`` columns."""
+    query, reference = find_column(header, QUERY_COLUMNS), find_column(header, REFERENCE_COLUMNS)
+    if query is not None and reference is not None:
+        return table[:, [query, reference]]
+    if table.shape == (n_query, n_reference):
+        return table
+    raise ValueError(
+        f"{path}: the header {header} names no query and reference columns; name them "
+        "query and reference (in either order), or remove the header line"
+    )
+
+
 def _ground_truth_array(array, n_query, n_reference):
     """Tell a dense 0/1 matrix from ``(query, reference)`` pairs among numeric arrays."""
     if array.dtype == bool or array.dtype == object or array.ndim != 2:
@@ -79,8 +116,12 @@ def load_ground_truth(path, n_query, n_reference, *, allow_pickle=False, key=Non
       need ``allow_pickle=True``.
 
     Text files may have a header line and ``#`` comments; columns are separated by commas,
-    semicolons or whitespace. A 0/1 table whose shape is ``(n_query, n_reference)`` is read
-    as a matrix, any other two-column table as pairs.
+    semicolons or whitespace. A header names the columns of pairs, case-insensitive:
+    ``query`` (or ``q``, ``query_index``, ``query_id``) and ``reference`` (or ``ref``, ``r``,
+    ``reference_index``, ``database``, ``db``), in any order; other columns are ignored. A
+    header that names neither is refused, unless the table is a matrix. A 0/1 table whose
+    shape is ``(n_query, n_reference)`` is read as a matrix, any other two-column table as
+    pairs. A sparse matrix of a ``.mat`` file is a matrix.
 
     Parameters
     ----------
@@ -114,12 +155,16 @@ def load_ground_truth(path, n_query, n_reference, *, allow_pickle=False, key=Non
     if suffix in (".csv", ".txt"):
         if key is not None:
             raise ValueError(f"{path}: key= selects an array in .npz or .mat files, not text")
-        array = read_table(path)[1]
+        header, array = read_table(path)
+        if header is not None:
+            array = _table_by_header(path, header, array, n_query, n_reference)
     else:
-        array = read_array(path, suffix, key=key, allow_pickle=allow_pickle, mmap=False)
+        array = read_array(
+            path, suffix, key=key, allow_pickle=allow_pickle, mmap=False, sparse=True
+        )
     # A 1-D object array is per-query reference lists, whatever their lengths: as_ground_truth
     # takes it as such, never as pairs or matrix rows.
-    if not (array.dtype == object and array.ndim == 1):
+    if not issparse(array) and not (array.dtype == object and array.ndim == 1):
         array = _ground_truth_array(np.asarray(array), n_query, n_reference)
     try:
         return as_ground_truth(array, n_query, n_reference)

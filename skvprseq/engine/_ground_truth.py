@@ -3,6 +3,7 @@
 import math
 import numbers
 import warnings
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -159,6 +160,30 @@ def _from_object_rows(gt, n_query, n_reference):
     return _from_lists(lists, n_query, n_reference, explicit=True)
 
 
+def _check_sequence(gt):
+    """``gt`` if it is a sequence of per-query entries (a list, a tuple): other objects with a
+    length iterate over something else (a dict over its keys, a DataFrame over its column
+    labels), which would be read as per-query lists without a word."""
+    if isinstance(gt, Mapping):
+        raise TypeError(
+            f"ground_truth is a {type(gt).__name__}, whose iteration gives its keys, not "
+            "per-query reference lists: for a {query: references} mapping pass "
+            "[mapping.get(query, []) for query in range(n_query)]"
+        )
+    if hasattr(gt, "columns"):
+        raise TypeError(
+            f"ground_truth is a {type(gt).__name__}, whose iteration gives its column labels: "
+            "for a table of (query, reference) pairs pass "
+            'frame[["query", "reference"]].to_numpy()'
+        )
+    if isinstance(gt, (str, bytes)) or not isinstance(gt, Sequence):
+        raise TypeError(
+            f"ground_truth must be a matrix, a sequence of per-query reference lists or an "
+            f"array of (query, reference) pairs, got {type(gt).__name__}"
+        )
+    return gt
+
+
 def _warn_uncovered(matrix):
     n_query = matrix.shape[0]
     covered = int(np.count_nonzero(np.diff(matrix.indptr)))
@@ -186,6 +211,9 @@ def as_ground_truth(gt, n_query, n_reference):
     - a 1-D object array, or a Python list or tuple, of ``n_query`` per-query entries: each
       an integer, or a flat iterable (list, tuple, set, range, 1-D array) of reference indices,
       possibly empty; the entries may differ in length (ragged).
+
+    Other objects are refused, whatever they hold: a dict iterates over its keys and a pandas
+    DataFrame over its column labels, which would read as per-query lists.
 
     A Python list of lists is ambiguous when it would read as another form too, and is then
     refused with a ValueError that names the explicit forms: when every entry is a list,
@@ -239,13 +267,8 @@ def as_ground_truth(gt, n_query, n_reference):
 def _convert(gt, n_query, n_reference):
     if sp.issparse(gt):
         return _from_matrix(gt, n_query, n_reference)
-    if isinstance(gt, (str, bytes)) or not hasattr(gt, "__len__"):
-        raise TypeError(
-            f"ground_truth must be a matrix, a sequence of per-query reference lists or an "
-            f"array of (query, reference) pairs, got {type(gt).__name__}"
-        )
     if not isinstance(gt, np.ndarray):
-        return _from_lists(gt, n_query, n_reference)
+        return _from_lists(_check_sequence(gt), n_query, n_reference)
     if gt.dtype == object:
         if gt.ndim == 1:
             return _from_lists(gt, n_query, n_reference, explicit=True)

@@ -1,5 +1,6 @@
 """Descriptor and array files: .npy, .npz, .mat (v5 and v7.3) and HDF5."""
 
+import io
 import pickle
 import sys
 
@@ -198,3 +199,72 @@ def test_issue11_hdf5_external_links_are_followed(tmp_path, matrix):
         r"'/group/descriptors' in data.h5, which cannot be opened",
     ):
         load_descriptors(tmp_path / "links.h5")
+
+
+# Issue 18: corrupt or foreign files fail in one named line.
+
+
+def _zip_of(path, members):
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+
+
+def _npy_bytes(array):
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()
+
+
+def test_issue18_a_flipped_byte_in_a_descriptor_npz_is_named(tmp_path, matrix):
+    path = tmp_path / "query.npz"
+    np.savez(path, descriptors=matrix)
+    data = bytearray(path.read_bytes())
+    offset = data.find(matrix.tobytes())
+    data[offset + 5] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"query.npz.*CRC"):
+        load_descriptors(path)
+
+
+def test_issue18_a_non_array_member_in_a_descriptor_npz_is_named(tmp_path, matrix):
+    path = tmp_path / "query.npz"
+    _zip_of(path, {"descriptors": _npy_bytes(matrix)})
+    with pytest.raises(ValueError, match=r"query.npz holds 'descriptors', which is not an array"):
+        load_descriptors(path)
+
+
+def test_issue18_an_unknown_zip_method_in_a_descriptor_npz_is_named(tmp_path, matrix):
+    path = tmp_path / "query.npz"
+    np.savez(path, descriptors=matrix)
+    data = bytearray(path.read_bytes())
+    for signature, offset in ((b"PK\x03\x04", 8), (b"PK\x01\x02", 10)):
+        start = data.find(signature)
+        data[start + offset : start + offset + 2] = (99).to_bytes(2, "little")
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"query.npz.*compression method"):
+        load_descriptors(path)
+
+
+def test_issue18_an_npy_header_larger_than_its_data_is_refused_unallocated(tmp_path):
+    header = io.BytesIO()
+    # A header that claims 80 TB of data, followed by none.
+    np.lib.format.write_array_header_1_0(
+        header, {"descr": "<f8", "fortran_order": False, "shape": (10**7, 10**6)}
+    )
+    header = np.lib.format.magic(1, 0) + header.getvalue()
+    path = tmp_path / "query.npz"
+    _zip_of(path, {"descriptors.npy": header})
+    with pytest.raises(ValueError, match=r"query.npz: 'descriptors' .*bytes"):
+        load_descriptors(path)
+
+
+def test_issue18_a_sparse_mat_is_named(tmp_path):
+    import scipy.sparse as sp
+
+    path = tmp_path / "features.mat"
+    scipy.io.savemat(path, {"Q": sp.csc_array(np.eye(4))})
+    with pytest.raises(TypeError, match=r"features.mat: 'Q' is a sparse matrix"):
+        load_descriptors(path)

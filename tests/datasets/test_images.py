@@ -222,3 +222,23 @@ def test_issue11_equal_natural_keys_sort_by_name_whatever_the_listing(tmp_path, 
         monkeypatch.setattr(type(tmp_path), "iterdir", lambda self, order=order: iter(order))
         orders.append(load_image_folder(tmp_path)[:, 0, 0].tolist())
     assert orders[0] == orders[1] == [names.index(name) for name in expected]
+
+
+# Issue 18, item 9: a dangling link is named, not skipped.
+
+
+def test_issue18_a_dangling_image_link_is_refused(tmp_path):
+    for index in (1, 3):
+        _save(tmp_path, f"{index}.png", np.full((4, 6), index, dtype=np.uint8))
+    (tmp_path / "2.png").symlink_to(tmp_path / "missing.png")
+    with pytest.raises(ValueError, match=r"2.png is a link to .*missing.png, which does not"):
+        load_image_folder(tmp_path)
+
+
+def test_issue18_a_fifo_named_like_an_image_is_refused_not_read(tmp_path):
+    import os
+
+    _save(tmp_path, "1.png", np.zeros((4, 6), dtype=np.uint8))
+    os.mkfifo(tmp_path / "2.png")  # reading it would block forever
+    with pytest.raises(ValueError, match=r"2.png is not a regular file \(a FIFO"):
+        load_image_folder(tmp_path)

@@ -109,3 +109,34 @@ def test_issue11_pickled_per_query_lists_of_equal_length_are_not_ambiguous(oracl
     )
     gt = load_ground_truth(tmp_path / "lists.npy", 4, 5, allow_pickle=True)
     np.testing.assert_array_equal(gt.toarray(), expected)
+
+
+# Issue 18, item 5: ground truth read by its header, sparse matrices as matrices.
+
+
+@pytest.mark.parametrize(
+    "header", ["reference,query", "Reference, Query", "ref,query", "query,reference"]
+)
+def test_issue18_ground_truth_tables_honour_their_header(oracle, tmp_path, header):
+    expected = oracle.dense_ground_truth(PAIRS, 4, 5)
+    pairs = np.array(PAIRS)
+    if header.lower().replace(" ", "").startswith("ref"):
+        pairs = pairs[:, ::-1]
+    path = tmp_path / "gt.csv"
+    np.savetxt(path, pairs, fmt="%d", delimiter=",", header=header, comments="")
+    np.testing.assert_array_equal(load_ground_truth(path, 4, 5).toarray(), expected)
+
+
+def test_issue18_ground_truth_tables_with_other_headers_are_refused(tmp_path):
+    path = tmp_path / "gt.csv"
+    np.savetxt(path, np.array(PAIRS), fmt="%d", delimiter=",", header="a,b", comments="")
+    with pytest.raises(ValueError, match=r"gt.csv: the header \['a', 'b'\] names no query"):
+        load_ground_truth(path, 4, 5)
+
+
+def test_issue18_a_sparse_mat_of_ground_truth_is_read_as_a_matrix(oracle, tmp_path):
+    import scipy.sparse as sp
+
+    expected = oracle.dense_ground_truth(PAIRS, 4, 5)
+    scipy.io.savemat(tmp_path / "gt.mat", {"gt": sp.csc_array(expected.astype(float))})
+    np.testing.assert_array_equal(load_ground_truth(tmp_path / "gt.mat", 4, 5).toarray(), expected)

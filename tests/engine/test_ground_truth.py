@@ -294,3 +294,20 @@ def test_issue11_positions_without_rows_raise_a_named_error(query_xy, reference_
     name = "query_xy" if len(query_xy) == 0 else "reference_xy"
     with pytest.raises(ValueError, match=f"{name} must hold at least one position"):
         ground_truth_from_positions(query_xy, reference_xy, radius=1.0)
+
+
+# Issue 18, item 5: forms read by type, never by iterating whatever has a length.
+
+
+def test_issue18_a_dict_is_refused_not_read_as_its_keys():
+    with pytest.raises(TypeError, match=r"ground_truth is a dict"):
+        as_ground_truth({0: [0], 1: [1], 2: [2]}, 3, 3)
+
+
+def test_issue18_a_dataframe_is_refused_not_read_as_its_column_labels():
+    pandas = pytest.importorskip("pandas")
+    frame = pandas.DataFrame({"query": np.arange(120), "reference": np.arange(120)})
+    with pytest.raises(TypeError, match=r"ground_truth is a DataFrame"):
+        as_ground_truth(frame, 120, 120)
+    # What the message suggests reads the pairs.
+    assert as_ground_truth(frame[["query", "reference"]].to_numpy(), 120, 120).nnz == 120
