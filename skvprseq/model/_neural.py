@@ -25,6 +25,26 @@ from .._validation import check_int, check_real
 _MAX_HISTORY_BYTES = 64 * 2**20
 
 
+def _loading_device(device):
+    """``device`` if saved networks can be loaded onto it here, else a ValueError naming it."""
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, TypeError) as error:
+        raise ValueError(f"device={device!r} is not a torch device: {error}") from None
+    if parsed.type == "meta":
+        raise ValueError(
+            f"device={device!r} holds no data, only shapes: load onto a device with memory, "
+            "such as 'cpu'"
+        )
+    try:
+        torch.empty(0, device=parsed)
+    except (RuntimeError, AssertionError) as error:  # torch asserts where CUDA is missing
+        raise ValueError(
+            f"device={device!r} cannot be used here ({error}): load with device='cpu'"
+        ) from None
+    return device
+
+
 def _as_pair(pred, target):
     """``(pred, target)`` of one shape: equal shapes pass, ``(n, 1)`` with ``(n,)`` is flattened."""
     if pred.shape == target.shape:
@@ -507,8 +527,10 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         return state
 
     def _load_state(self, state, storage):
-        """Restore what :meth:`_save_state` exported, checking every field, and each
-        network's tensors against the layer sizes before the network is built."""
+        """Restore what :meth:`_save_state` exported onto ``storage.device`` (which becomes
+        the ``device`` parameter), checking every field, and each network's tensors against
+        the layer sizes before the network is built."""
+        self.set_params(device=_loading_device(storage.device))
         n_features = check_int(state["n_features_in_"], "n_features_in_", minimum=1)
         n_iter = check_int(state["n_iter_"], "n_iter_", minimum=0)
         mean = check_real(state["target_mean_"], "target_mean_")

@@ -16,7 +16,6 @@ import shutil
 import stat
 import tempfile
 import uuid
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +23,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from ..datasets._arrays import NpzArchive
 from ._adaptive import QueryAdaptiveLength
 from ._ami import AMIFeatureSelector
 from ._modulation import FixedSeqLength, SeqLengthModulator
@@ -37,10 +37,13 @@ _FORMAT = "skvprseq-modulator"
 _VERSION = 2
 _MANIFEST = "modulator.json"
 _ARRAYS = "state.npz"
-# What a loader reads at most: a manifest, the arrays once decompressed.
-# A save of the paper's model at Nordland size is well under a megabyte of each.
+# What a loader reads at most: a manifest, the arrays once decompressed (all of them, each
+# read only if the manifest names it). A save of the paper's model at Nordland size is well
+# under a megabyte of each.
 _MAX_MANIFEST_BYTES = 16 * 2**20
 _MAX_ARRAY_BYTES = 1 << 30
+# Estimators inside estimators: the paper's model is three deep (modulator, pipeline, step).
+_MAX_DEPTH = 16
 LENGTH_RULES = (SeqLengthModulator, FixedSeqLength, QueryAdaptiveLength)
 # Only these classes are ever instantiated by a load: a manifest cannot make it run anything
 # else. The regressor's module (torch) loads only when a file names it.
@@ -103,14 +106,17 @@ class _SaveStorage:
 
 
 class _LoadStorage:
-    """The files of a save that an estimator reads itself."""
+    """The files of a save that an estimator reads itself, and the ``device`` to load
+    networks onto."""
 
-    def __init__(self, directory):
-        self._directory = directory
+    def __init__(self, directory, files, device):
+        self._directory, self._files, self.device = directory, files, device
 
     def file(self, name, what, *, max_bytes=None):
         """The regular file ``name`` of the save, or a ValueError naming it."""
         path = _regular_file(self._directory, name, what)
+        if self._files is not None and name not in self._files:
+            raise ValueError(f"{what} {name!r} is not one of the files the manifest lists")
         if max_bytes is not None and path.stat().st_size > max_bytes:
             raise ValueError(f"{path} is larger than {what} can be")
         return path
@@ -217,13 +223,16 @@ class _Reader:
     the estimators validate them, and each class checks the fitted state it restores.
     """
 
-    def __init__(self, directory, arrays, version):
-        self.arrays = arrays
+    def __init__(self, archive, storage, version):
+        self.archive = archive
+        self.storage = storage
         self.version = version
-        self.storage = _LoadStorage(directory)
+        self.budget = _MAX_ARRAY_BYTES
 
-    def build(self, spec, *, fitted=True):
+    def build(self, spec, *, fitted=True, depth=1):
         """The estimator ``spec`` describes; with its fitted state, if ``fitted``."""
+        if depth > _MAX_DEPTH:
+            raise ValueError(f"the model is nested more than {_MAX_DEPTH} estimators deep")
         spec = _mapping_field(spec, "an estimator description")
         name = spec.get("class")
         cls = _class(name) if isinstance(name, str) else None
@@ -233,12 +242,12 @@ class _Reader:
         state = _SavedState(name)
         for key, child in _mapping_field(spec.get("children"), "children").items():
             if not key.endswith("_"):
-                params[key] = self.build(child, fitted=False)
+                params[key] = self.build(child, fitted=False, depth=depth + 1)
             elif fitted:
-                state[key] = self.build(child)
+                state[key] = self.build(child, depth=depth + 1)
         if "steps" in spec:
             steps = _list_field(spec["steps"], "steps")
-            params["steps"] = [self._step(step, fitted) for step in steps]
+            params["steps"] = [self._step(step, fitted, depth + 1) for step in steps]
         estimator = cls(**params)
         if hasattr(estimator, "_parameter_constraints"):
             estimator._validate_params()  # as fit would: out-of-range values do not load
@@ -267,20 +276,22 @@ class _Reader:
                     raise ValueError(f"{key!r} is not a fitted attribute")
                 setattr(estimator, key, value)
 
-    def _step(self, step, fitted):
+    def _step(self, step, fitted, depth):
         pair = _list_field(step, "a pipeline step")
         if len(pair) != 2 or not isinstance(pair[0], str):
             raise ValueError(f"a pipeline step must be [name, estimator], got {str(step)[:80]}")
         name, child = pair
         if child is None or child == "passthrough":
             return name, child
-        return name, self.build(child, fitted=fitted)
+        return name, self.build(child, fitted=fitted, depth=depth)
 
     def _array(self, entry):
+        """The array an entry names, read now: members no entry names are never read."""
         entry = _mapping_field(entry, "an array entry")
-        if entry.get("kind") not in ("plain", "str") or entry.get("key") not in self.arrays:
+        if entry.get("kind") not in ("plain", "str") or entry.get("key") not in self.archive.names:
             raise ValueError(f"the array entry {str(entry)[:80]} names no array of {_ARRAYS}")
-        array = self.arrays[entry["key"]]
+        array = self.archive.read(entry["key"], max_bytes=self.budget)
+        self.budget -= array.nbytes
         return array.astype(object) if entry["kind"] == "str" else array
 
 
@@ -321,17 +332,6 @@ def _regular_file(directory, name, what):
     if not stat.S_ISREG(mode):
         raise ValueError(f"{path} ({what}) is not a regular file: a link, a FIFO or a folder")
     return path
-
-
-def _read_arrays(path):
-    """The arrays of ``state.npz``, after checking that it is a zip of bounded size."""
-    if not zipfile.is_zipfile(path):
-        raise ValueError(f"{path} is not an .npz archive")
-    with zipfile.ZipFile(path) as archive:
-        if sum(info.file_size for info in archive.infolist()) > _MAX_ARRAY_BYTES:
-            raise ValueError(f"{path} holds more data than a saved model can")
-    with np.load(path, allow_pickle=False) as arrays:
-        return {key: arrays[key] for key in arrays.files}
 
 
 def _check_rule(rule, what):
@@ -476,16 +476,48 @@ def _check_target(directory, overwrite, manifest):
             f"{directory} holds files but no earlier save ({manifest}); overwrite=True replaces "
             "an earlier save only: choose another path"
         )
+    files = {manifest, *_files_of_save(earlier)}
     for item in contents:
-        if item.is_symlink() or not item.is_file() or not _is_save_file(item.name, manifest):
+        if item.is_symlink() or not item.is_file() or item.name not in files:
             raise FileExistsError(
                 f"{directory} holds {item.name}, which is not part of an earlier save; "
                 "overwrite=True replaces a save only: move it or choose another path"
             )
 
 
-def _is_save_file(name, manifest):
-    return name in (manifest, _ARRAYS) or name.endswith((".safetensors", ".history.json"))
+def _files_of_save(manifest_path):
+    """The files an earlier save wrote beside its manifest, as the manifest lists them."""
+    try:
+        contents = _read_manifest(manifest_path)
+    except ValueError as error:
+        raise FileExistsError(
+            f"{error}; overwrite=True replaces a readable earlier save only: move the folder "
+            "or choose another path"
+        ) from None
+    if contents.get("version") == 1:
+        # Version 1 listed no files: those it wrote are the arrays and the network files
+        # its regressors name.
+        try:
+            return {_ARRAYS, *_version_1_file_names(contents)}
+        except RecursionError:
+            raise FileExistsError(f"{manifest_path} is nested too deeply to be a save") from None
+    files = contents.get("files")
+    if not isinstance(files, list) or not all(isinstance(name, str) for name in files):
+        raise FileExistsError(
+            f"{manifest_path} lists no files of its save; overwrite=True replaces a readable "
+            "earlier save only: move the folder or choose another path"
+        )
+    return set(files)
+
+
+def _version_1_file_names(value):
+    """The strings under the keys ``f_params`` and ``f_history`` anywhere in ``value``."""
+    if isinstance(value, list):
+        return {name for item in value for name in _version_1_file_names(item)}
+    if not isinstance(value, dict):
+        return set()
+    names = {value[key] for key in ("f_params", "f_history") if isinstance(value.get(key), str)}
+    return names.union(*(_version_1_file_names(item) for item in value.values()))
 
 
 def _move_into_place(staging, directory):
@@ -502,7 +534,7 @@ def _move_into_place(staging, directory):
     shutil.rmtree(old, ignore_errors=True)
 
 
-def load_length_rule(path):
+def load_length_rule(path, *, device="cpu"):
     """Load a length rule saved by :func:`save_length_rule`.
 
     Reads JSON, an ``.npz`` with ``allow_pickle=False`` and safetensors weights, and
@@ -511,10 +543,18 @@ def load_length_rule(path):
     the grid's, a threshold a number), and a modulator predicts once on zeros of the saved
     input shape, so that a tampered or inconsistent save fails here, naming the manifest.
 
+    Only the arrays the manifest names are read from ``state.npz``, each checked against
+    its size before it is decompressed. Networks load onto ``device``, the CPU by default,
+    whatever device they were fitted on (a model fitted on a GPU loads on a machine without
+    one); the ``device`` parameter of each loaded :class:`SeqLengthRegressor` becomes it.
+
     Parameters
     ----------
     path : str or path-like
         The directory given to :func:`save_length_rule`.
+    device : str, default="cpu"
+        The torch device to load networks onto, such as ``"cpu"`` or ``"cuda"``; one that
+        cannot hold them here (``"meta"``, or ``"cuda"`` without a usable GPU) is refused.
 
     Returns
     -------
@@ -526,11 +566,11 @@ def load_length_rule(path):
     save_length_rule : The inverse.
     load_localizer : Load an online localizer with its length rule.
     """
-    return _load_rule(path, saver="save_length_rule")
+    return _load_rule(path, saver="save_length_rule", device=device)
 
 
-def _load_rule(path, *, saver):
-    rule, _ = read_save(path, saver=saver)
+def _load_rule(path, *, saver, device):
+    rule, _ = read_save(path, saver=saver, device=device)
     check_loaded_rule(rule, Path(path) / _MANIFEST)
     return rule
 
@@ -566,39 +606,36 @@ def save_modulator(modulator, path, *, overwrite=False):
     return save_length_rule(modulator, path, overwrite=overwrite)
 
 
-def load_modulator(path):
+def load_modulator(path, *, device="cpu"):
     """Load a length rule: :func:`load_length_rule` under its former name.
 
     Parameters
     ----------
     path : str or path-like
         The directory given to :func:`save_length_rule` or :func:`save_modulator`.
+    device : str, default="cpu"
+        The torch device to load networks onto.
 
     Returns
     -------
     modulator : SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength
         Fitted; predicts as the saved one did.
     """
-    return _load_rule(path, saver="save_modulator")
+    return _load_rule(path, saver="save_modulator", device=device)
 
 
-def read_save(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_length_rule"):
+def read_save(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_length_rule", device="cpu"):
     """Read a directory of :func:`write_save`: ``(estimator or None, manifest as a dict)``.
 
-    Every error names the manifest.
+    Networks load onto ``device``. Every error names the manifest.
     """
+    if not isinstance(device, str):
+        raise TypeError(f"device must be a string such as 'cpu', got {type(device).__name__}")
     directory = Path(path)
     if not (directory / manifest).exists():
         raise FileNotFoundError(f"{directory / manifest} not found: not a directory from {saver}")
     manifest_path = _regular_file(directory, manifest, "the manifest")
-    if manifest_path.stat().st_size > _MAX_MANIFEST_BYTES:
-        raise ValueError(f"{manifest_path} is larger than a manifest can be")
-    try:
-        contents = json.loads(manifest_path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise ValueError(f"{manifest_path} is not a valid manifest: {error}") from None
-    if not isinstance(contents, dict):
-        raise ValueError(f"{manifest_path} is not a valid manifest: not a JSON object")
+    contents = _read_manifest(manifest_path)
     version = contents.get("version")
     if contents.get("format") != format or version not in (1, _VERSION):
         raise ValueError(
@@ -608,9 +645,37 @@ def read_save(path, *, manifest=_MANIFEST, format=_FORMAT, saver="save_length_ru
     if contents.get("estimator") is None:
         return None, contents
     try:
-        arrays = _read_arrays(_regular_file(directory, _ARRAYS, "the arrays"))
-        estimator = _Reader(directory, arrays, version).build(contents["estimator"])
-    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OSError) as error:
+        files = None if version == 1 else set(_list_field(contents.get("files"), "files"))
+        storage = _LoadStorage(directory, files, device)
+        with NpzArchive(storage.file(_ARRAYS, "the arrays")) as archive:
+            estimator = _Reader(archive, storage, version).build(contents["estimator"])
+    except (
+        KeyError,
+        TypeError,
+        ValueError,
+        AttributeError,
+        IndexError,
+        OSError,
+        OverflowError,
+        RecursionError,
+    ) as error:
         message = error.args[0] if isinstance(error, KeyError) and error.args else error
+        if isinstance(error, RecursionError):
+            message = "the model is nested too deeply"
         raise ValueError(f"{manifest_path}: cannot load the saved model: {message}") from error
     return estimator, contents
+
+
+def _read_manifest(manifest_path):
+    """The JSON object of a manifest of bounded size, or a ValueError naming it."""
+    if manifest_path.stat().st_size > _MAX_MANIFEST_BYTES:
+        raise ValueError(f"{manifest_path} is larger than a manifest can be")
+    try:
+        contents = json.loads(manifest_path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{manifest_path} is not a valid manifest: {error}") from None
+    except RecursionError:
+        raise ValueError(f"{manifest_path} is not a valid manifest: nested too deeply") from None
+    if not isinstance(contents, dict):
+        raise ValueError(f"{manifest_path} is not a valid manifest: not a JSON object")
+    return contents

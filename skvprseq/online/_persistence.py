@@ -3,7 +3,7 @@
 
 from pathlib import Path
 
-from .._validation import check_numeric_array
+from .._validation import check_int, check_lengths, check_numeric_array
 from ..model._persistence import check_loaded_rule, read_save, write_save
 from ._localizer import OnlineLocalizer
 
@@ -12,6 +12,10 @@ __all__ = ["load_localizer", "save_localizer"]
 
 _FORMAT = "skvprseq-localizer"
 _MANIFEST = "localizer.json"
+# The longest sequence a loaded localizer may use: its history holds that many frames.
+# SeqSLAM's sequences are tens to a few hundred frames long; a manifest that asks for more
+# was not written by a localizer anyone fitted.
+MAX_SEQUENCE_LENGTH = 10_000
 
 
 def save_localizer(localizer, path, *, overwrite=False):
@@ -72,7 +76,7 @@ def save_localizer(localizer, path, *, overwrite=False):
     )
 
 
-def load_localizer(path, reference):
+def load_localizer(path, reference, *, device="cpu"):
     """Load a localizer saved by :func:`save_localizer`, for these reference descriptors.
 
     Reads the selector as :func:`load_length_rule` does (JSON, an ``.npz`` with
@@ -86,20 +90,25 @@ def load_localizer(path, reference):
     reference : array-like of shape (n_reference, n_features)
         The reference descriptors to localize against (not stored by the save), with the
         number of features of the saved localizer.
+    device : str, default="cpu"
+        The torch device to load a modulator's networks onto (see :func:`load_length_rule`).
 
     Returns
     -------
     localizer : OnlineLocalizer
         With the saved selector (fitted) and settings, and an empty history.
     """
-    selector, contents = read_save(path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer")
+    manifest_path = Path(path) / _MANIFEST
+    selector, contents = read_save(
+        path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer", device=device
+    )
     if selector is not None:
-        check_loaded_rule(selector, Path(path) / _MANIFEST)
+        check_loaded_rule(selector, manifest_path)
     settings = contents.get("localizer")
     expected = {"length", "lengths", "metric", "exclusion", "n_features"}
     if not isinstance(settings, dict) or set(settings) != expected:
         raise ValueError(
-            f"{path}: the manifest's localizer settings must have the keys {sorted(expected)}"
+            f"{manifest_path}: the localizer settings must have the keys {sorted(expected)}"
         )
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     if reference.shape[1] != settings["n_features"]:
@@ -107,11 +116,23 @@ def load_localizer(path, reference):
             f"reference has {reference.shape[1]} features but the localizer was saved for "
             f"{settings['n_features']}"
         )
-    return OnlineLocalizer(
-        reference,
-        length=settings["length"],
-        selector=selector,
-        lengths=settings["lengths"],
-        metric=settings["metric"],
-        exclusion=settings["exclusion"],
-    )
+    try:
+        # The history holds the longest sequence: bound it before anything is allocated.
+        longest = check_lengths(settings["lengths"])[-1]
+        if settings["length"] is not None:
+            longest = max(longest, check_int(settings["length"], "length", minimum=1))
+        if longest > MAX_SEQUENCE_LENGTH:
+            raise ValueError(
+                f"a sequence of {longest} frames is longer than a localizer's can be "
+                f"({MAX_SEQUENCE_LENGTH} frames)"
+            )
+        return OnlineLocalizer(
+            reference,
+            length=settings["length"],
+            selector=selector,
+            lengths=settings["lengths"],
+            metric=settings["metric"],
+            exclusion=settings["exclusion"],
+        )
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{manifest_path}: {error}") from None

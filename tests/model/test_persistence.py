@@ -261,7 +261,7 @@ def test_saves_never_follow_links_nor_replace_foreign_files(fitted, tmp_path):
     folder.mkdir()
     (folder / "modulator.json").write_text("{}")
     (folder / "thesis.tex").write_text("years of work")
-    with pytest.raises(FileExistsError, match=r"thesis.tex, which is not part of an earlier save"):
+    with pytest.raises(FileExistsError, match=r"modulator.json lists no files of its save"):
         save_modulator(modulator, folder, overwrite=True)
     assert (folder / "thesis.tex").read_text() == "years of work"
 
@@ -337,7 +337,7 @@ def test_tampered_arrays_fail_at_load(fitted, tmp_path):
     with pytest.raises(ValueError, match=r"modulator.json: cannot load the saved model"):
         load_modulator(directory)
     (directory / "state.npz").write_bytes(b"not a zip")
-    with pytest.raises(ValueError, match=r"is not an .npz archive"):
+    with pytest.raises(ValueError, match=r"modulator.json: .*state.npz as a .npz file"):
         load_modulator(directory)
 
 
@@ -467,4 +467,226 @@ def test_a_loaded_manifest_must_hold_a_length_rule(tmp_path):
     with pytest.raises(
         ValueError, match=r"holds a model of class AppearanceVariation, not a length rule"
     ):
+        load_length_rule(directory)
+
+
+# Issue 18: hostile or foreign saves fail in one named line, and loads run on the CPU.
+
+
+def _regressor_spec(manifest):
+    """The SeqLengthRegressor's entry in the manifest of the ``fitted`` modulator."""
+    return manifest["estimator"]["children"]["estimator_"]["steps"][3][1]
+
+
+@pytest.mark.parametrize("device", ["cuda", "cuda:1", "meta"])
+def test_issue18_cuda_model_loads_on_cpu(fitted, tmp_path, device):
+    # A model fitted with device="cuda" is saved with that parameter; its weights are plain
+    # safetensors (the tensors are moved to the CPU when written), as the CPU model's are.
+    modulator, windows, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    manifest = _manifest(directory)
+    _regressor_spec(manifest)["params"]["device"] = device
+    _rewrite(directory, manifest)
+    loaded = load_modulator(directory)
+    assert loaded.estimator_["regress"].device == "cpu"
+    _same_predictions(modulator, loaded, windows)
+
+
+def test_issue18_unusable_devices_are_named(fitted, tmp_path):
+    modulator, _, _ = fitted
+    directory = save_modulator(modulator, tmp_path / "model")
+    with pytest.raises(ValueError, match=r"device='meta' holds no data"):
+        load_modulator(directory, device="meta")
+    with pytest.raises(ValueError, match=r"device='warp-drive' is not a torch device"):
+        load_modulator(directory, device="warp-drive")
+    import torch
+
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match=r"device='cuda' cannot be used here"):
+            load_modulator(directory, device="cuda")
+
+
+def _find_and_flip(path, needle):
+    data = bytearray(path.read_bytes())
+    offset = data.find(needle)
+    assert offset > 0
+    data[offset] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def test_issue18_a_flipped_byte_in_state_npz_names_the_manifest(tmp_path):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    _find_and_flip(directory / "state.npz", np.arange(1, 22, 2).astype("<i8").tobytes())
+    with pytest.raises(ValueError, match=r"modulator.json: .*state.npz.*(CRC|corrupt)"):
+        load_modulator(directory)
+
+
+def _rewrite_npz(path, members):
+    """Replace ``path`` by a zip of ``members`` (name -> bytes), stored uncompressed."""
+    import zipfile
+
+    path.unlink()
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+
+
+def _members(path):
+    import zipfile
+
+    with zipfile.ZipFile(path) as archive:
+        return {name: archive.read(name) for name in archive.namelist()}
+
+
+def test_issue18_a_non_array_member_in_state_npz_is_named(tmp_path):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    members = _members(directory / "state.npz")
+    name = next(name for name in members if "lengths_" in name)
+    members[name.removesuffix(".npy")] = members.pop(name)  # the same bytes, not an .npy member
+    _rewrite_npz(directory / "state.npz", members)
+    with pytest.raises(ValueError, match=r"modulator.json: .*state.npz.* not an array"):
+        load_modulator(directory)
+
+
+def _set_compression_method(path, method):
+    """Write ``method`` into every local and central header of the zip at ``path``."""
+    data = bytearray(path.read_bytes())
+    for signature, offset in ((b"PK\x03\x04", 8), (b"PK\x01\x02", 10)):
+        start = data.find(signature)
+        while start >= 0:
+            data[start + offset : start + offset + 2] = method.to_bytes(2, "little")
+            start = data.find(signature, start + 4)
+    path.write_bytes(bytes(data))
+
+
+def test_issue18_an_unknown_zip_method_names_the_manifest(tmp_path):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    _set_compression_method(directory / "state.npz", 99)
+    with pytest.raises(ValueError, match=r"modulator.json: .*compression method"):
+        load_modulator(directory)
+
+
+def test_issue18_a_manifest_without_a_model_is_refused(tmp_path):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    _rewrite(directory, {**_manifest(directory), "estimator": None})
+    with pytest.raises(ValueError, match=r"modulator.json holds no model"):
+        load_modulator(directory)
+
+
+@pytest.mark.parametrize("where", ["top", "estimator"])
+def test_issue18_deeply_nested_json_is_refused(tmp_path, where):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    nested = "[" * 100_000 + "]" * 100_000
+    if where == "top":
+        text = json.dumps(_manifest(directory))[:-1] + f', "deep": {nested}}}'
+    else:
+        # Estimators nested inside estimators, each level valid on its own.
+        inner = json.dumps(_manifest(directory)["estimator"])
+        level = '{"class": "Pipeline", "params": {}, "fitted": {}, "children": {}, "arrays": {}, '
+        level += '"steps": [["inner", '
+        spec = level * 200 + inner + "]]}" * 200
+        text = json.dumps({**_manifest(directory), "estimator": "@"}).replace('"@"', spec)
+    (directory / "modulator.json").write_text(text)
+    with pytest.raises(ValueError, match=r"modulator.json.* nested"):
+        load_modulator(directory)
+
+
+@pytest.mark.parametrize("value", ["1e30", "1" + "0" * 30, "-5", "4", "3.7", "true"])
+def test_issue18_fitted_lengths_off_the_grid_are_refused(tmp_path, value):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    text = (directory / "modulator.json").read_text().replace('"length_": 5', f'"length_": {value}')
+    (directory / "modulator.json").write_text(text)
+    with pytest.raises(ValueError, match=r"modulator.json: .*length_=.* is not one of lengths_"):
+        load_modulator(directory)
+
+
+@pytest.mark.parametrize("value", ["NaN", "-1.0", '"high"'])
+def test_issue18_a_tampered_threshold_is_refused(tmp_path, value):
+    from skvprseq import OnlineLocalizer, QueryAdaptiveLength, load_localizer, save_localizer
+
+    confidence = np.random.default_rng(3).random((4, 5, 11))
+    adaptive = QueryAdaptiveLength(target_recall=0.5).fit(confidence, confidence > 0.5)
+    reference = np.ones((30, 3))
+    directory = save_localizer(OnlineLocalizer(reference, selector=adaptive), tmp_path / "qal")
+    manifest = json.loads((directory / "localizer.json").read_text())
+    manifest["estimator"]["fitted"]["threshold_"] = "@"
+    text = json.dumps(manifest).replace('"@"', value)
+    (directory / "localizer.json").write_text(text)
+    with pytest.raises(ValueError, match=r"localizer.json: .*threshold_"):
+        load_localizer(directory, reference)
+
+
+def test_issue18_overwrite_keeps_files_the_save_did_not_write(tmp_path):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    for name in ("weights.safetensors", "run.history.json"):
+        (directory / name).write_text("the user's")
+        with pytest.raises(FileExistsError, match=f"holds {name}, which is not part of"):
+            save_modulator(fixed, directory, overwrite=True)
+        assert (directory / name).read_text() == "the user's"
+        (directory / name).unlink()
+    assert load_modulator(save_modulator(fixed, directory, overwrite=True)).length_ == 5
+
+
+def test_issue18_unreferenced_members_of_state_npz_are_never_read(tmp_path):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    members = _members(directory / "state.npz")
+    # A member that cannot be read (its checksum fails), which the manifest never names.
+    _rewrite_npz(directory / "state.npz", {**members, "junk.npy": b"JUNK" * 1000})
+    _find_and_flip(directory / "state.npz", b"JUNK" * 1000)
+    assert load_modulator(directory).length_ == 5
+
+
+def test_issue18_a_member_larger_than_a_model_is_refused_unread(tmp_path, monkeypatch):
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    directory = save_modulator(fixed, tmp_path / "fixed")
+    monkeypatch.setattr("skvprseq.model._persistence._MAX_ARRAY_BYTES", 64)
+    with pytest.raises(ValueError, match=r"modulator.json: .*lengths_.* larger than"):
+        load_modulator(directory)
+
+
+@pytest.mark.parametrize(("field", "value"), [("length", 10**12), ("lengths", [1, 3, 10**12])])
+def test_issue18_a_saved_localizer_with_an_absurd_length_is_refused(tmp_path, field, value):
+    from skvprseq import OnlineLocalizer, load_localizer, save_localizer
+
+    reference = np.ones((30, 3))
+    localizer = OnlineLocalizer(reference, length=3, lengths=[1, 3, 5])
+    directory = save_localizer(localizer, tmp_path / "fixed")
+    manifest = json.loads((directory / "localizer.json").read_text())
+    manifest["localizer"][field] = value
+    (directory / "localizer.json").write_text(json.dumps(manifest))
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"localizer.json: .*longer than"):
+        load_localizer(directory, reference)
+    assert time.perf_counter() - start < 5
+
+
+def test_issue18_overwriting_a_version_1_save_keeps_the_users_files(tmp_path):
+    import shutil
+
+    directory = tmp_path / "old"
+    shutil.copytree(VERSION_1 / "paper_1_network", directory)
+    fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
+    (directory / "weights.safetensors").write_text("the user's")
+    with pytest.raises(FileExistsError, match=r"holds weights\.safetensors, which is not part of"):
+        save_length_rule(fixed, directory, overwrite=True)
+    (directory / "weights.safetensors").unlink()
+    assert load_length_rule(save_length_rule(fixed, directory, overwrite=True)).length_ == 5
+    assert sorted(path.name for path in directory.iterdir()) == ["modulator.json", "state.npz"]
+
+
+def test_issue18_a_file_the_manifest_does_not_list_is_not_read(fitted, tmp_path):
+    modulator, _, _ = fitted
+    directory = save_length_rule(modulator, tmp_path / "model")
+    manifest = _manifest(directory)
+    manifest["files"] = [name for name in manifest["files"] if not name.endswith(".safetensors")]
+    _rewrite(directory, manifest)
+    with pytest.raises(ValueError, match=r"modulator.json: .*is not one of the files the manifest"):
         load_length_rule(directory)
