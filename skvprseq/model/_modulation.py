@@ -148,6 +148,11 @@ class _GridLengthMixin:
         return tags
 
 
+# The most features per frame a loaded modulator may read (its check at load allocates a
+# window of them): far beyond global descriptors (4096 for NetVLAD with PCA) and thumbnails.
+_MAX_LOADED_FEATURES = 1 << 24
+
+
 class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     """Predict, per chunk, the sequence length that reaches ``target_recall`` (the paper's method).
 
@@ -378,6 +383,11 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         n_features = getattr(first, "n_features_in_", None)
         if isinstance(n_features, bool) or not isinstance(n_features, Integral) or n_features < 1:
             raise ValueError("the model does not say how many features it reads")
+        if n_features > _MAX_LOADED_FEATURES:
+            raise ValueError(
+                f"the model says it reads {n_features} features, more than a loaded model "
+                f"can ({_MAX_LOADED_FEATURES})"
+            )
         windows = not get_tags(first).input_tags.two_d_array
         return np.zeros((1, 2, n_features) if windows else (1, n_features))
 

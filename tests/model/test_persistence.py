@@ -690,3 +690,17 @@ def test_issue18_a_file_the_manifest_does_not_list_is_not_read(fitted, tmp_path)
     _rewrite(directory, manifest)
     with pytest.raises(ValueError, match=r"modulator.json: .*is not one of the files the manifest"):
         load_length_rule(directory)
+
+
+@pytest.mark.parametrize("n_features", [10**9, 10**30])
+def test_issue18_a_huge_feature_count_is_refused_before_allocation(fitted, tmp_path, n_features):
+    modulator, _, _ = fitted
+    directory = save_length_rule(modulator, tmp_path / "model")
+    manifest = _manifest(directory)
+    variation = manifest["estimator"]["children"]["estimator_"]["steps"][0][1]
+    variation["fitted"]["n_features_in_"] = n_features
+    _rewrite(directory, manifest)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=rf"modulator.json: .*reads {n_features} features, more"):
+        load_length_rule(directory)
+    assert time.perf_counter() - start < 5
