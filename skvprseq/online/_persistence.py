@@ -1,7 +1,10 @@
-"""Persistence of an online localizer's selector and settings, without pickle."""
+"""Persistence of an online localizer's settings and length rule, without pickle: the folder of
+:func:`save_length_rule`, with the settings in its manifest."""
 
-from .._validation import check_numeric_array
-from ..model._persistence import load_tree, save_tree
+from pathlib import Path
+
+from .._validation import check_int, check_lengths, check_numeric_array
+from ..model._persistence import check_loaded_rule, read_save, write_save
 from ._localizer import OnlineLocalizer
 
 __all__ = ["load_localizer", "save_localizer"]
@@ -9,6 +12,10 @@ __all__ = ["load_localizer", "save_localizer"]
 
 _FORMAT = "skvprseq-localizer"
 _MANIFEST = "localizer.json"
+# The longest sequence a loaded localizer may use: its history holds that many frames.
+# SeqSLAM's sequences are tens to a few hundred frames long; a manifest that asks for more
+# was not written by a localizer anyone fitted.
+MAX_SEQUENCE_LENGTH = 10_000
 
 
 def save_localizer(localizer, path, *, overwrite=False):
@@ -17,15 +24,15 @@ def save_localizer(localizer, path, *, overwrite=False):
     The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
     ``exclusion``, the number of features, and the selector's description), ``state.npz``
     and, for a neural modulator, its weights as safetensors: the format of
-    :func:`save_modulator`. The reference descriptors are not stored; give them to
-    :func:`load_localizer`.
+    :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
+    stored; give them to :func:`load_localizer`.
 
     Parameters
     ----------
     localizer : OnlineLocalizer
-        With a fixed ``length``, or a selector :func:`save_modulator` can store (a
-        :class:`SeqLengthModulator` of the paper's pipeline, a :class:`FixedSeqLength`) or a
-        :class:`QueryAdaptiveLength`.
+        With a fixed ``length``, or a selector that :func:`save_length_rule` can store (a
+        :class:`SeqLengthModulator` of the paper's pipeline, a :class:`FixedSeqLength` or a
+        :class:`QueryAdaptiveLength`).
     path : str or path-like
         Directory, created if needed. It must be empty, unless ``overwrite``.
     overwrite : bool, default=False
@@ -58,7 +65,7 @@ def save_localizer(localizer, path, *, overwrite=False):
         "exclusion": localizer.exclusion,
         "n_features": int(localizer.reference.shape[1]),
     }
-    return save_tree(
+    return write_save(
         localizer.selector,
         path,
         overwrite=overwrite,
@@ -69,12 +76,12 @@ def save_localizer(localizer, path, *, overwrite=False):
     )
 
 
-def load_localizer(path, reference):
+def load_localizer(path, reference, *, device="cpu"):
     """Load a localizer saved by :func:`save_localizer`, for these reference descriptors.
 
-    Reads JSON, an ``.npz`` with ``allow_pickle=False`` and safetensors weights, and
-    instantiates only the classes :func:`save_modulator` supports and
-    :class:`QueryAdaptiveLength`: loading runs no code from the files.
+    Reads the selector as :func:`load_length_rule` does (JSON, an ``.npz`` with
+    ``allow_pickle=False`` and safetensors weights, only the classes it supports, every
+    field checked): loading runs no code from the files.
 
     Parameters
     ----------
@@ -83,18 +90,25 @@ def load_localizer(path, reference):
     reference : array-like of shape (n_reference, n_features)
         The reference descriptors to localize against (not stored by the save), with the
         number of features of the saved localizer.
+    device : str, default="cpu"
+        The torch device to load a modulator's networks onto (see :func:`load_length_rule`).
 
     Returns
     -------
     localizer : OnlineLocalizer
         With the saved selector (fitted) and settings, and an empty history.
     """
-    selector, contents = load_tree(path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer")
+    manifest_path = Path(path) / _MANIFEST
+    selector, contents = read_save(
+        path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer", device=device
+    )
+    if selector is not None:
+        check_loaded_rule(selector, manifest_path)
     settings = contents.get("localizer")
     expected = {"length", "lengths", "metric", "exclusion", "n_features"}
     if not isinstance(settings, dict) or set(settings) != expected:
         raise ValueError(
-            f"{path}: the manifest's localizer settings must have the keys {sorted(expected)}"
+            f"{manifest_path}: the localizer settings must have the keys {sorted(expected)}"
         )
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     if reference.shape[1] != settings["n_features"]:
@@ -102,11 +116,23 @@ def load_localizer(path, reference):
             f"reference has {reference.shape[1]} features but the localizer was saved for "
             f"{settings['n_features']}"
         )
-    return OnlineLocalizer(
-        reference,
-        length=settings["length"],
-        selector=selector,
-        lengths=settings["lengths"],
-        metric=settings["metric"],
-        exclusion=settings["exclusion"],
-    )
+    try:
+        # The history holds the longest sequence: bound it before anything is allocated.
+        longest = check_lengths(settings["lengths"])[-1]
+        if settings["length"] is not None:
+            longest = max(longest, check_int(settings["length"], "length", minimum=1))
+        if longest > MAX_SEQUENCE_LENGTH:
+            raise ValueError(
+                f"a sequence of {longest} frames is longer than a localizer's can be "
+                f"({MAX_SEQUENCE_LENGTH} frames)"
+            )
+        return OnlineLocalizer(
+            reference,
+            length=settings["length"],
+            selector=selector,
+            lengths=settings["lengths"],
+            metric=settings["metric"],
+            exclusion=settings["exclusion"],
+        )
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{manifest_path}: {error}") from None
