@@ -666,6 +666,10 @@ def test_save_and_load_a_fixed_length_localizer(tmp_path, small):
         3,
     )
     assert loaded.selector is None
+    # The real-routes settings are kept.
+    routes = OnlineLocalizer(small, length=5, velocities=(0.8, 1.25), ref_scale=2.0, enhance=3)
+    routes = load_localizer(save_localizer(routes, tmp_path / "routes"), small)
+    assert (routes.velocities.tolist(), routes.ref_scale, routes.enhance) == ([0.8, 1.25], 2.0, 3)
     with pytest.raises(
         ValueError, match="reference has 4 features but the localizer was saved for 6"
     ):

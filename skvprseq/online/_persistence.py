@@ -22,7 +22,8 @@ def save_localizer(localizer, path, *, overwrite=False):
     """Save a localizer's selector and settings to a directory, without pickle.
 
     The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
-    ``exclusion``, the number of features, and the selector's description), ``state.npz``
+    ``exclusion``, ``velocities``, ``ref_scale``, ``enhance``, the number of features, and the
+    selector's description), ``state.npz``
     and, for a neural modulator, its weights as safetensors: the format of
     :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
     stored; give them to :func:`load_localizer`.
@@ -63,6 +64,9 @@ def save_localizer(localizer, path, *, overwrite=False):
         "lengths": localizer.lengths.tolist(),
         "metric": localizer.metric,
         "exclusion": localizer.exclusion,
+        "velocities": localizer.velocities.tolist(),
+        "ref_scale": localizer.ref_scale,
+        "enhance": localizer.enhance,
         "n_features": int(localizer.reference.shape[1]),
     }
     return write_save(
@@ -105,11 +109,15 @@ def load_localizer(path, reference, *, device="cpu"):
     if selector is not None:
         check_loaded_rule(selector, manifest_path)
     settings = contents.get("localizer")
-    expected = {"length", "lengths", "metric", "exclusion", "n_features"}
-    if not isinstance(settings, dict) or set(settings) != expected:
+    required = {"length", "lengths", "metric", "exclusion", "n_features"}
+    # Saves from before the real-routes settings straight sequences, without enhancement.
+    optional = {"velocities": [1.0], "ref_scale": 1.0, "enhance": None}
+    if not isinstance(settings, dict) or not required <= set(settings) <= required | set(optional):
         raise ValueError(
-            f"{manifest_path}: the localizer settings must have the keys {sorted(expected)}"
+            f"{manifest_path}: the localizer settings must have the keys {sorted(required)}, "
+            f"and may have {sorted(optional)}"
         )
+    settings = {**optional, **settings}
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     if reference.shape[1] != settings["n_features"]:
         raise ValueError(
@@ -133,6 +141,9 @@ def load_localizer(path, reference, *, device="cpu"):
             lengths=settings["lengths"],
             metric=settings["metric"],
             exclusion=settings["exclusion"],
+            velocities=settings["velocities"],
+            ref_scale=settings["ref_scale"],
+            enhance=settings["enhance"],
         )
     except (TypeError, ValueError) as error:
         raise ValueError(f"{manifest_path}: {error}") from None
