@@ -5,7 +5,8 @@ A recall table ``Y`` has one row per chunk and one column per grid length; per-q
 lengths or percentages lives here: the length a chunk requires, snapping a raw length to the
 grid, the column of a grid length, a chunk's recall under per-chunk or per-query lengths, the
 share of chunks meeting the target (Sects %), the operating curve of fixed lengths with its
-interpolation at a median length, and the cheapest setting that reaches a coverage.
+interpolation at a median length and a method's margin above it, the trade-off of a grid offset
+added to per-chunk lengths, and the cheapest setting that reaches a coverage.
 
 The public functions validate their arguments; the ones starting with an underscore are the
 kernels, for callers that have validated theirs.
@@ -13,7 +14,7 @@ kernels, for callers that have validated theirs.
 
 import numpy as np
 
-from .._validation import check_lengths, check_recall_table, check_target_recall
+from .._validation import check_lengths, check_outcomes, check_recall_table, check_target_recall
 
 DEFAULT_LENGTHS = tuple(range(1, 22, 2))
 
@@ -143,6 +144,65 @@ def _sects(outcomes, columns, target_recall):
     return 100.0 * float((_recall_at(outcomes, columns) >= target_recall).mean())
 
 
+def check_predictions(Y, predicted_lengths, lengths, target_recall):
+    """The validated ``(Y, columns of the predicted lengths, lengths, target_recall)``.
+
+    ``Y`` is a recall table or per-query outcomes; ``predicted_lengths`` holds one grid
+    length per chunk of ``Y``, or (with per-query outcomes) one per query.
+    """
+    lengths = check_lengths(lengths)
+    Y = check_outcomes(Y, lengths, name="Y")
+    target_recall = check_target_recall(target_recall)
+    if Y.shape[0] == 0:
+        raise ValueError("Y must hold at least one chunk, got 0 rows")
+    predicted = np.asarray(predicted_lengths)
+    shapes = [(Y.shape[0],)] + ([Y.shape[:2]] if Y.ndim == 3 else [])
+    if predicted.shape not in shapes:
+        expected = " or ".join(str(shape) for shape in shapes)
+        raise ValueError(
+            f"predicted_lengths must have shape {expected} (one length per chunk of Y"
+            f"{', or per query' if Y.ndim == 3 else ''}), got shape {predicted.shape}"
+        )
+    return Y, grid_columns(predicted, lengths), lengths, target_recall
+
+
+def sects_score(Y, predicted_lengths, *, lengths, target_recall):
+    """Percentage of chunks whose Recall@1 at the predicted length meets the target (Sects%).
+
+    ``100 * mean_c [Y[c, column of predicted_lengths[c]] >= target_recall]``, the paper's
+    headline metric (Sect. IV-C). With per-query outcomes and per-query lengths, a chunk's
+    recall is the mean over its queries of ``Y[c, q, column of predicted_lengths[c, q]]``.
+
+    Parameters
+    ----------
+    Y : array-like of shape (n_chunks, n_lengths) or (n_chunks, query_size, n_lengths)
+        Recall table: Recall@1 of each chunk at each length of ``lengths``; or per-query
+        outcomes (boolean): whether each query is matched correctly at each length
+        (``SweepResult.correct``).
+    predicted_lengths : array-like of shape (n_chunks,) or (n_chunks, query_size)
+        One sequence length per chunk, each one of ``lengths``; with per-query outcomes,
+        also one per query.
+    lengths : array-like of int, shape (n_lengths,)
+        The lengths of the columns of ``Y``, strictly increasing.
+    target_recall : float
+        Target Recall@1, in (0, 1].
+
+    Returns
+    -------
+    score : float
+        Sects%, between 0 and 100.
+
+    Examples
+    --------
+    >>> from skvprseq import sects_score
+    >>> Y = [[0.2, 0.6, 0.9], [0.1, 0.3, 0.4]]
+    >>> sects_score(Y, [3, 5], lengths=[1, 3, 5], target_recall=0.5)
+    50.0
+    """
+    Y, columns, _, target_recall = check_predictions(Y, predicted_lengths, lengths, target_recall)
+    return _sects(Y, columns, target_recall)
+
+
 def _recall_table(outcomes):
     """The ``(n_chunks, n_lengths)`` recall table of a recall table or per-query outcomes."""
     return outcomes if outcomes.ndim == 2 else outcomes.mean(axis=1)
@@ -156,6 +216,37 @@ def _operating_curve(outcomes, target_recall):
 def _curve_at(curve, lengths, length):
     """The operating curve linearly interpolated at ``length`` (flat beyond the grid)."""
     return float(np.interp(length, lengths, curve))
+
+
+def _margin(sects, curve, lengths, length):
+    """Points by which ``sects`` lies above the operating curve at ``length``.
+
+    Above 0, a better trade-off between meeting the target and sequence length than any
+    fixed length offers. ``sects`` and ``length`` broadcast (one per candidate setting);
+    scalars give a float.
+    """
+    margin = np.subtract(sects, np.interp(length, lengths, curve))
+    return float(margin) if margin.ndim == 0 else margin
+
+
+def _shifted(columns, offset, n_lengths):
+    """Grid columns moved by ``offset`` columns, clipped to the grid."""
+    return np.clip(columns + offset, 0, n_lengths - 1)
+
+
+def _offset_trade_off(outcomes, columns, lengths, target_recall):
+    """Every grid offset added to per-chunk columns, and what each one gives.
+
+    The offsets run from ``-(n_lengths - 1)`` (every chunk at the shortest length) to
+    ``n_lengths - 1`` (every chunk at the longest). Returns ``(offsets, sects, median,
+    mean)``: per offset, the Sects % and the median and mean length of the shifted lengths.
+    """
+    n_lengths = len(lengths)
+    offsets = np.arange(-(n_lengths - 1), n_lengths)
+    shifted = _shifted(columns[None], offsets[:, None], n_lengths)
+    chosen = lengths[shifted]
+    sects = np.array([_sects(outcomes, part, target_recall) for part in shifted])
+    return offsets, sects, np.median(chosen, axis=1), chosen.mean(axis=1)
 
 
 def _per_query_recall(correct, columns):

@@ -1,65 +1,21 @@
-"""Sects%, the median length, their scorers and the refit rule that trades one against the other."""
+"""Sects%, the median length, their scorers and the refit rule that trades one against the other.
+
+``sects_score`` is a rule of the length grid, written in :mod:`skvprseq.engine._grid`; it is
+re-exported here, beside its scorers.
+"""
 
 import numpy as np
 
-from .._validation import check_lengths, check_outcomes, check_target_recall
-from ..engine._grid import _curve_at, _operating_curve, _sects, grid_columns
+from .._validation import check_lengths
+from ..engine._grid import (
+    _margin,
+    _operating_curve,
+    _sects,
+    check_predictions,
+    grid_columns,
+    sects_score,
+)
 from ..model._tree import grid_settings
-
-
-def _check_predictions(Y, predicted_lengths, lengths, target_recall):
-    """The validated ``(Y, columns of the predicted lengths, lengths, target_recall)``."""
-    lengths = check_lengths(lengths)
-    Y = check_outcomes(Y, lengths, name="Y")
-    target_recall = check_target_recall(target_recall)
-    if Y.shape[0] == 0:
-        raise ValueError("Y must hold at least one chunk, got 0 rows")
-    predicted = np.asarray(predicted_lengths)
-    shapes = [(Y.shape[0],)] + ([Y.shape[:2]] if Y.ndim == 3 else [])
-    if predicted.shape not in shapes:
-        expected = " or ".join(str(shape) for shape in shapes)
-        raise ValueError(
-            f"predicted_lengths must have shape {expected} (one length per chunk of Y"
-            f"{', or per query' if Y.ndim == 3 else ''}), got shape {predicted.shape}"
-        )
-    return Y, grid_columns(predicted, lengths), lengths, target_recall
-
-
-def sects_score(Y, predicted_lengths, *, lengths, target_recall):
-    """Percentage of chunks whose Recall@1 at the predicted length meets the target (Sects%).
-
-    ``100 * mean_c [Y[c, column of predicted_lengths[c]] >= target_recall]``, the paper's
-    headline metric (Sect. IV-C). With per-query outcomes and per-query lengths, a chunk's
-    recall is the mean over its queries of ``Y[c, q, column of predicted_lengths[c, q]]``.
-
-    Parameters
-    ----------
-    Y : array-like of shape (n_chunks, n_lengths) or (n_chunks, query_size, n_lengths)
-        Recall table: Recall@1 of each chunk at each length of ``lengths``; or per-query
-        outcomes (boolean): whether each query is matched correctly at each length
-        (``SweepResult.correct``).
-    predicted_lengths : array-like of shape (n_chunks,) or (n_chunks, query_size)
-        One sequence length per chunk, each one of ``lengths``; with per-query outcomes,
-        also one per query.
-    lengths : array-like of int, shape (n_lengths,)
-        The lengths of the columns of ``Y``, strictly increasing.
-    target_recall : float
-        Target Recall@1, in (0, 1].
-
-    Returns
-    -------
-    score : float
-        Sects%, between 0 and 100.
-
-    Examples
-    --------
-    >>> from skvprseq import sects_score
-    >>> Y = [[0.2, 0.6, 0.9], [0.1, 0.3, 0.4]]
-    >>> sects_score(Y, [3, 5], lengths=[1, 3, 5], target_recall=0.5)
-    50.0
-    """
-    Y, columns, _, target_recall = _check_predictions(Y, predicted_lengths, lengths, target_recall)
-    return _sects(Y, columns, target_recall)
 
 
 def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
@@ -98,12 +54,12 @@ def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
     >>> operating_margin_score(Y, [1, 5, 3, 1], lengths=[1, 3, 5], target_recall=0.5)
     37.5
     """
-    Y, columns, lengths, target_recall = _check_predictions(
+    Y, columns, lengths, target_recall = check_predictions(
         Y, predicted_lengths, lengths, target_recall
     )
     curve = _operating_curve(Y, target_recall)
     median = float(np.median(lengths[columns]))
-    return _sects(Y, columns, target_recall) - _curve_at(curve, lengths, median)
+    return _margin(_sects(Y, columns, target_recall), curve, lengths, median)
 
 
 def sects_scorer(estimator, X, Y):

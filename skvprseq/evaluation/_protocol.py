@@ -21,6 +21,8 @@ from .._validation import check_numeric_array, check_real, check_target_recall
 from ..engine._chunks import make_chunks
 from ..engine._grid import (
     _curve_at,
+    _margin,
+    _offset_trade_off,
     _operating_curve,
     _required_columns,
     _sects,
@@ -257,8 +259,8 @@ def _row(name, lengths, route, target_recall, curve):
         sects,
         median,
         mean_length=mean,
-        margin=sects - _curve_at(curve, route.lengths, median),
-        mean_margin=sects - _curve_at(curve, route.lengths, mean),
+        margin=_margin(sects, curve, route.lengths, median),
+        mean_margin=_margin(sects, curve, route.lengths, mean),
     )
 
 
@@ -298,13 +300,10 @@ def _method_curves(models, test_lengths, route, target_recall):
     lengths, test = route.lengths, route.test
     if "Ours" in test_lengths:
         columns = grid_columns(test_lengths["Ours"], lengths)
-        shifted = np.clip(columns + np.arange(-len(lengths) + 1, len(lengths))[:, None], 0, None)
-        shifted = np.minimum(shifted, len(lengths) - 1)
-        recall = route.recall_of(test)
-        curves["Ours (offset)"] = (
-            np.median(lengths[shifted], axis=1),
-            np.array([_sects(recall, cols, target_recall) for cols in shifted]),
+        _, sects, median, _ = _offset_trade_off(
+            route.recall_of(test), columns, lengths, target_recall
         )
+        curves["Ours (offset)"] = (median, sects)
     if "Adaptive (query)" in models:
         sweep = route.sweep
         adaptive = models["Adaptive (query)"]

@@ -13,7 +13,7 @@ from .._validation import check_lengths, check_numeric_array, check_outcomes, sh
 from ..engine._grid import (
     DEFAULT_LENGTHS,
     _cheapest_reaching,
-    _curve_at,
+    _margin,
     _operating_curve,
     _sects,
 )
@@ -230,8 +230,7 @@ class QueryAdaptiveLength(BaseEstimator):
         if self.coverage is None:
             curve = _operating_curve(correct, self.target_recall)
             margin = np.minimum(
-                sects - np.array([_curve_at(curve, lengths, m) for m in median]),
-                sects - np.array([_curve_at(curve, lengths, m) for m in mean]),
+                _margin(sects, curve, lengths, median), _margin(sects, curve, lengths, mean)
             )
             # Margins within MARGIN_TOLERANCE of the best are not told apart by a few
             # calibration chunks: take the cheapest of them.

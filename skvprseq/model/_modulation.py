@@ -18,10 +18,12 @@ from .._validation import check_int, check_lengths, check_recall_table, n_sample
 from ..engine._grid import (
     DEFAULT_LENGTHS,
     _cheapest_reaching,
+    _offset_trade_off,
     _operating_curve,
     _required_columns,
-    _sects,
+    _shifted,
     grid_columns,
+    sects_score,
     snap_to_grid,
 )
 from ._ami import AMIFeatureSelector
@@ -131,7 +133,7 @@ class _GridLengthMixin:
         predicted = self.predict(X)
         if len(predicted) != Y.shape[0]:
             raise ValueError(f"X holds {len(predicted)} chunks but Y has {Y.shape[0]} rows")
-        return _sects(Y, grid_columns(predicted, self.lengths_), self.target_recall)
+        return sects_score(Y, predicted, lengths=self.lengths_, target_recall=self.target_recall)
 
     def _grid_tags(self, tags, input_tags):
         tags.input_tags = input_tags
@@ -306,11 +308,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         estimator, X = precomputed_head(self._estimator(), X)
         raw = cross_val_predict(clone(estimator), X, required, cv=check_cv(self.cv))
         columns = grid_columns(snap_to_grid(raw, self.lengths_), self.lengths_)
-        n_lengths = len(self.lengths_)
-        offsets = np.arange(-(n_lengths - 1), n_lengths)
-        shifted = np.clip(columns[None] + offsets[:, None], 0, n_lengths - 1)
-        sects = np.array([_sects(Y, cols, self.target_recall) for cols in shifted])
-        mean = self.lengths_[shifted].mean(axis=1)
+        offsets, sects, _, mean = _offset_trade_off(Y, columns, self.lengths_, self.target_recall)
         best, reached = _cheapest_reaching(sects, mean, self.coverage)
         if not reached:
             # Above: _calibrate_offset, fit, its validation wrapper, then the caller.
@@ -338,8 +336,8 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         predicted = snap_to_grid(self.estimator_.predict(X), self.lengths_)
         if self.offset_ == 0:
             return predicted
-        columns = grid_columns(predicted, self.lengths_) + self.offset_
-        return self.lengths_[np.clip(columns, 0, len(self.lengths_) - 1)]
+        columns = grid_columns(predicted, self.lengths_)
+        return self.lengths_[_shifted(columns, self.offset_, len(self.lengths_))]
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -5,7 +5,14 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from skvprseq import required_lengths, snap_to_grid
-from skvprseq.engine._grid import _curve_at, _operating_curve, _sects, grid_columns
+from skvprseq.engine._grid import (
+    _curve_at,
+    _margin,
+    _offset_trade_off,
+    _operating_curve,
+    _sects,
+    grid_columns,
+)
 
 
 @st.composite
@@ -144,6 +151,34 @@ def test_curve_at_interpolates_linearly_and_is_flat_beyond_the_grid(oracle, data
     assert _curve_at(np.array(curve), np.array(lengths), length) == pytest.approx(
         oracle.curve_at(curve, lengths, length), abs=1e-9
     )
+
+
+@given(case=tables_and_predictions(), at=st.lists(st.floats(0, 70), min_size=1, max_size=5))
+def test_margin_is_sects_minus_the_curve_at_a_length(oracle, case, at):
+    Y, _, lengths, target = case
+    curve = oracle.operating_curve(Y, lengths, target)
+    sects = np.linspace(0, 100, len(at))
+    expected = [s - oracle.curve_at(curve, lengths, length) for s, length in zip(sects, at)]
+    np.testing.assert_allclose(_margin(sects, curve, lengths, at), expected, rtol=0, atol=1e-9)
+    scalar = _margin(50.0, curve, lengths, at[0])
+    assert isinstance(scalar, float)
+    assert scalar == pytest.approx(50.0 - oracle.curve_at(curve, lengths, at[0]), abs=1e-9)
+
+
+@given(case=tables_and_predictions())
+def test_offset_trade_off_shifts_every_chunk_by_each_offset(oracle, case):
+    Y, predicted, lengths, target = case
+    columns = np.searchsorted(lengths, predicted)
+    offsets, sects, median, mean = _offset_trade_off(
+        np.asarray(Y), columns, np.asarray(lengths), target
+    )
+    n = len(lengths)
+    assert offsets.tolist() == list(range(-(n - 1), n))
+    for k, offset in enumerate(range(-(n - 1), n)):
+        shifted = [lengths[min(max(column + offset, 0), n - 1)] for column in columns]
+        assert sects[k] == pytest.approx(oracle.sects(Y, shifted, lengths, target), abs=1e-12)
+        assert median[k] == np.median(shifted)
+        assert mean[k] == pytest.approx(sum(shifted) / len(shifted))
 
 
 def test_curve_at_numbers():
