@@ -20,11 +20,9 @@ from sklearn.model_selection import GridSearchCV
 from .._validation import check_numeric_array, check_real, check_target_recall
 from ..engine._chunks import make_chunks
 from ..engine._grid import (
-    _curve_at,
     _margin,
     _offset_trade_off,
     _operating_curve,
-    _required_columns,
     _sects,
     _snap,
     grid_columns,
@@ -37,8 +35,22 @@ from ..model._modulation import (
     paper_pipeline,
     precomputed_head,
 )
+from ._methods import (
+    ABLATION,
+    ADAPTIVE,
+    ADAPTIVE_CALIBRATED,
+    ADAPTIVE_THRESHOLD_CURVE,
+    FIXED_CALIBRATED,
+    FIXED_MATCH_LEN,
+    FIXED_MATCH_SECTS,
+    FIXED_TRAIN_LEN,
+    NO_SEQ,
+    OURS,
+    OURS_CALIBRATED,
+    OURS_OFFSET_CURVE,
+)
 from ._metrics import neg_median_length_scorer, operating_margin_scorer, sects_scorer
-from ._report import ABLATION_NAME, ProtocolReport, ReportRow
+from ._report import ProtocolReport, ReportRow, ReportRows
 from ._splits import BlockedKFold, chunk_gap, paper_split
 
 # Blocked folds of the calibration chunks for tuning (5 chose gamma better than 3 on the
@@ -213,27 +225,25 @@ def _fit_models(model, route, ablation, coverage):
     windows, recall = route.windows_of(part), route.recall_of(part)
     grid = {"target_recall": model.target_recall, "lengths": route.lengths}
     models = {
-        "Ours": model.fit(windows, recall),
-        "Fixed (Train Len)": FixedSeqLength(**grid).fit(windows, recall),
+        OURS: model.fit(windows, recall),
+        FIXED_TRAIN_LEN: FixedSeqLength(**grid).fit(windows, recall),
     }
     ablation_model = _without_selection(model) if ablation else None
     if ablation_model is not None:
-        models[ABLATION_NAME] = ablation_model.fit(windows, recall)
+        models[ABLATION] = ablation_model.fit(windows, recall)
     sweep = route.sweep
     if sweep.per_query:
         outcomes = (sweep.confidence[part], sweep.correct[part])
         adaptive = QueryAdaptiveLength(**grid, evidence=ADAPTIVE_EVIDENCE)
-        models["Adaptive (query)"] = adaptive.fit(*outcomes)
+        models[ADAPTIVE] = adaptive.fit(*outcomes)
     if coverage is not None:
-        models["Fixed (calibrated)"] = FixedSeqLength(**grid, coverage=coverage).fit(
-            windows, recall
-        )
+        models[FIXED_CALIBRATED] = FixedSeqLength(**grid, coverage=coverage).fit(windows, recall)
         folds = BlockedKFold(TUNING_FOLDS, gap=chunk_gap(sweep.chunks[part]))
         calibrated = clone(model).set_params(coverage=coverage, cv=folds)
-        models["Ours (calibrated)"] = calibrated.fit(windows, recall)
+        models[OURS_CALIBRATED] = calibrated.fit(windows, recall)
         if sweep.per_query:
             adaptive = QueryAdaptiveLength(**grid, coverage=coverage, evidence=ADAPTIVE_EVIDENCE)
-            models["Adaptive (calibrated)"] = adaptive.fit(*outcomes)
+            models[ADAPTIVE_CALIBRATED] = adaptive.fit(*outcomes)
     return models
 
 
@@ -273,13 +283,13 @@ def _paper_rows(ours, fixed_length, curve, lengths):
     """No Seq, Fixed (Train Len), Fixed (Match Len) and Fixed (Match Sects) around ``ours``."""
     reaching = np.flatnonzero(curve >= ours.sects)
     if reaching.size:
-        match_sects = _fixed_row("Fixed (Match Sects)", int(lengths[reaching[0]]), curve, lengths)
+        match_sects = _fixed_row(FIXED_MATCH_SECTS, int(lengths[reaching[0]]), curve, lengths)
     else:
-        match_sects = ReportRow("Fixed (Match Sects)", math.nan, math.nan)
+        match_sects = ReportRow(FIXED_MATCH_SECTS, math.nan, math.nan)
     return (
-        _fixed_row("No Seq", int(lengths[0]), curve, lengths),
+        _fixed_row(NO_SEQ, int(lengths[0]), curve, lengths),
         ours,
-        _fixed_row("Fixed (Train Len)", fixed_length, curve, lengths),
+        _fixed_row(FIXED_TRAIN_LEN, fixed_length, curve, lengths),
         _match_len(ours, curve, lengths),
         match_sects,
     )
@@ -287,7 +297,7 @@ def _paper_rows(ours, fixed_length, curve, lengths):
 
 def _match_len(row, curve, lengths):
     """The fixed length nearest a learned length's median (ties to the longer)."""
-    return _fixed_row("Fixed (Match Len)", int(_snap(row.median_length, lengths)), curve, lengths)
+    return _fixed_row(FIXED_MATCH_LEN, int(_snap(row.median_length, lengths)), curve, lengths)
 
 
 def _method_curves(models, test_lengths, route, target_recall):
@@ -298,21 +308,21 @@ def _method_curves(models, test_lengths, route, target_recall):
     """
     curves = {}
     lengths, test = route.lengths, route.test
-    if "Ours" in test_lengths:
-        columns = grid_columns(test_lengths["Ours"], lengths)
+    if OURS in test_lengths:
+        columns = grid_columns(test_lengths[OURS], lengths)
         _, sects, median, _ = _offset_trade_off(
             route.recall_of(test), columns, lengths, target_recall
         )
-        curves["Ours (offset)"] = (median, sects)
-    if "Adaptive (query)" in models:
+        curves[OURS_OFFSET_CURVE] = (median, sects)
+    if ADAPTIVE in models:
         sweep = route.sweep
-        adaptive = models["Adaptive (query)"]
+        adaptive = models[ADAPTIVE]
         evidence = evidence_of(sweep.confidence[test], lengths, adaptive.evidence)
         thresholds = adaptive.calibration_["thresholds"]
         sects, median, _ = threshold_trade_off(
             evidence, sweep.correct[test], thresholds, lengths, target_recall
         )
-        curves["Adaptive (threshold)"] = (median, sects)
+        curves[ADAPTIVE_THRESHOLD_CURVE] = (median, sects)
     return curves
 
 
@@ -320,11 +330,11 @@ def _coverage_summary(models, route, coverage):
     """Per calibrated method: the Sects % it reached on the calibration and on the test part."""
     part = route.calibration
     summary = {}
-    for name in ("Fixed (calibrated)", "Ours (calibrated)", "Adaptive (calibrated)"):
+    for name in (FIXED_CALIBRATED, OURS_CALIBRATED, ADAPTIVE_CALIBRATED):
         if name not in models:
             continue
         model = models[name]
-        if name == "Ours (calibrated)":
+        if isinstance(model, SeqLengthModulator):
             # Out of fold: the model's own fit saw these chunks.
             found = model.coverage_
             calibration = float(found["sects"][list(found["offsets"]).index(model.offset_)])
@@ -356,7 +366,7 @@ def _coverage_notes(summary, rows, route, target_recall):
             "part is harder than the calibration part."
         )
     for name, achieved in summary["methods"].items():
-        achieved["test"] = next(row.sects for row in rows if row.name == name)
+        achieved["test"] = rows[name].sects
     return notes
 
 
@@ -368,22 +378,24 @@ def _report(models, route, target_recall, *, coverage=None, name="", notes=(), t
     test_lengths = {
         method: _lengths_on(model, route, test)
         for method, model in models.items()
-        if method != "Fixed (Train Len)"
+        if method != FIXED_TRAIN_LEN
     }
-    ours = _row("Ours", test_lengths["Ours"], route, target_recall, curve)
-    rows = _paper_rows(ours, int(models["Fixed (Train Len)"].length_), curve, lengths)
-    extra = [m for m in test_lengths if m not in ("Ours", ABLATION_NAME)]
-    rows += tuple(_row(m, test_lengths[m], route, target_recall, curve) for m in extra)
+    ours = _row(OURS, test_lengths[OURS], route, target_recall, curve)
+    rows = _paper_rows(ours, int(models[FIXED_TRAIN_LEN].length_), curve, lengths)
+    extra = [m for m in test_lengths if m not in (OURS, ABLATION)]
+    rows = ReportRows(
+        (*rows, *(_row(m, test_lengths[m], route, target_recall, curve) for m in extra))
+    )
     ablation = None
-    if ABLATION_NAME in test_lengths:
-        row = _row(ABLATION_NAME, test_lengths[ABLATION_NAME], route, target_recall, curve)
-        ablation = (row, _match_len(row, curve, lengths))
+    if ABLATION in test_lengths:
+        row = _row(ABLATION, test_lengths[ABLATION], route, target_recall, curve)
+        ablation = ReportRows((row, _match_len(row, curve, lengths)))
     notes = list(notes)
     summary = None
     if coverage is not None:
         summary = _coverage_summary(models, route, coverage)
         notes += _coverage_notes(summary, rows, route, target_recall)
-    if math.isnan(rows[4].sects):
+    if math.isnan(rows[FIXED_MATCH_SECTS].sects):
         notes.append(
             f"No fixed length reaches Ours' {ours.sects:.1f} % of chunks on the test part: "
             "Fixed (Match Sects) does not exist."
@@ -399,23 +411,16 @@ def _report(models, route, target_recall, *, coverage=None, name="", notes=(), t
         ablation=ablation,
         lengths=lengths,
         operating_curve=curve,
-        curve_at_ours=_curve_at(curve, lengths, ours.median_length),
-        above_curve=bool(ours.margin > 0),
         target_recall=target_recall,
         split_sizes=route.split_sizes,
         query_start=sweep.chunks.query_start[test],
-        predicted_lengths=test_lengths["Ours"],
-        required_lengths=lengths[_required_columns(recall, target_recall)],
         test_recall=recall,
-        model=models["Ours"],
-        fixed_model=models["Fixed (Train Len)"],
-        ablation_model=models.get(ABLATION_NAME),
+        models=models,
+        test_lengths=test_lengths,
         notes=tuple(notes),
         name=name,
         tuning=tuning,
         sweep=sweep,
-        models=models,
-        test_lengths=test_lengths,
         test_correct=None if not sweep.per_query else sweep.correct[test],
         method_curves=_method_curves(models, test_lengths, route, target_recall),
         coverage=summary,

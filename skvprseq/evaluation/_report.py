@@ -7,18 +7,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import read_only
+from ..engine._grid import _curve_at, _required_columns
+from ._methods import ABLATION, FIXED_TRAIN_LEN, OURS
 
-# The ablation of Table III: the model without its feature-selection step.
-ABLATION_NAME = "Ours (no feat. sel.)"
 # Per-chunk arrays of a report, frozen read-only.
-_ARRAYS = (
-    "lengths",
-    "operating_curve",
-    "query_start",
-    "predicted_lengths",
-    "required_lengths",
-    "test_recall",
-)
+_ARRAYS = ("lengths", "operating_curve", "query_start", "test_recall")
 
 
 @dataclass(frozen=True)
@@ -59,6 +52,45 @@ class ReportRow:
             name: None if isinstance(value, float) and math.isnan(value) else value
             for name, value in vars(self).items()
         }
+
+
+class ReportRows(tuple):
+    """The rows of a report table: a tuple in the table's order, also looked up by name.
+
+    ``rows["Ours"]`` is the row of that method (a ``KeyError`` names the rows there are),
+    ``"Ours" in rows`` says whether there is one, ``rows.names`` lists them in order;
+    integer indices and iteration are the tuple's.
+
+    Examples
+    --------
+    >>> from skvprseq import ReportRow
+    >>> from skvprseq.evaluation._report import ReportRows
+    >>> rows = ReportRows([ReportRow("No Seq", 10.0, 1), ReportRow("Ours", 60.0, 5)])
+    >>> rows["Ours"].sects, "Adaptive (query)" in rows, rows.names
+    (60.0, False, ('No Seq', 'Ours'))
+    >>> [row.name for row in rows]
+    ['No Seq', 'Ours']
+    """
+
+    __slots__ = ()
+
+    def __getitem__(self, key):
+        if not isinstance(key, str):
+            return super().__getitem__(key)
+        for row in self:
+            if row.name == key:
+                return row
+        raise KeyError(f"no row named {key!r}; rows are {list(self.names)}")
+
+    def __contains__(self, item):
+        if isinstance(item, str):
+            return item in self.names
+        return super().__contains__(item)
+
+    @property
+    def names(self):
+        """The method names of the rows, in order."""
+        return tuple(row.name for row in self)
 
 
 def _format(value, spec):
@@ -103,27 +135,23 @@ class ProtocolReport:
 
     Attributes
     ----------
-    rows : tuple of ReportRow
-        "No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)".
-    ablation : tuple of ReportRow or None
+    rows : ReportRows
+        "No Seq", "Ours", "Fixed (Train Len)", "Fixed (Match Len)", "Fixed (Match Sects)",
+        then the other fitted methods ("Adaptive (query)", the calibrated rows), in the
+        table's order; ``rows["Ours"]`` looks one up by name.
+    ablation : ReportRows or None
         "Ours (no feat. sel.)" and the fixed length matching its median (Table III).
     lengths : ndarray of int
         The sequence-length grid.
     operating_curve : ndarray of float
         Sects % of every fixed length of ``lengths`` on the test chunks.
-    curve_at_ours : float
-        The operating curve linearly interpolated at Ours' median length.
-    above_curve : bool
-        Whether Ours' Sects % exceeds ``curve_at_ours``.
     target_recall : float
     split_sizes : dict
         Number of train, validation and test chunks.
-    query_start, predicted_lengths, required_lengths : ndarray of int, shape (n_test,)
-        Window start frame, Ours' length and the required length of each test chunk.
+    query_start : ndarray of int, shape (n_test,)
+        Window start frame of each test chunk.
     test_recall : ndarray of float, shape (n_test, n_lengths)
         Recall table of the test chunks.
-    model, fixed_model, ablation_model : estimators
-        Ours, the Fixed (Train Len) baseline and the ablation, fitted on the calibration chunks.
     notes : tuple of str
         What the reader should know (e.g. a target no chunk reaches).
     name : str
@@ -150,33 +178,37 @@ class ProtocolReport:
         With a requested coverage: ``asked`` (the fraction) and, per calibrated method, the
         Sects % it reached on the ``calibration`` chunks (out of fold for Ours) and on the
         ``test`` chunks.
+    model, fixed_model, ablation_model : estimators
+        Ours, the Fixed (Train Len) baseline and the ablation (None without one), fitted on
+        the calibration chunks: entries of ``models``.
+    predicted_lengths : ndarray of int, shape (n_test,)
+        Ours' length on each test chunk: ``test_lengths["Ours"]``.
+    required_lengths : ndarray of int, shape (n_test,)
+        The length each test chunk requires (:func:`required_lengths` of ``test_recall``).
+    curve_at_ours : float
+        The operating curve linearly interpolated at Ours' median length.
+    above_curve : bool
+        Whether Ours' Sects % exceeds ``curve_at_ours``.
 
     Notes
     -----
     Frozen: the arrays are read-only.
     """
 
-    rows: tuple
-    ablation: tuple | None
+    rows: ReportRows
+    ablation: ReportRows | None
     lengths: np.ndarray
     operating_curve: np.ndarray
-    curve_at_ours: float
-    above_curve: bool
     target_recall: float
     split_sizes: dict
     query_start: np.ndarray
-    predicted_lengths: np.ndarray
-    required_lengths: np.ndarray
     test_recall: np.ndarray
-    model: object = field(repr=False)
-    fixed_model: object = field(repr=False)
-    ablation_model: object = field(repr=False, default=None)
+    models: dict = field(repr=False)
+    test_lengths: dict = field(repr=False)
     notes: tuple = ()
     name: str = ""
     tuning: dict | None = None
     sweep: object = field(repr=False, default=None)
-    models: dict = field(repr=False, default_factory=dict)
-    test_lengths: dict = field(repr=False, default_factory=dict)
     test_correct: np.ndarray | None = field(repr=False, default=None)
     method_curves: dict = field(repr=False, default_factory=dict)
     coverage: dict | None = None
@@ -187,6 +219,8 @@ class ProtocolReport:
         if self.test_correct is not None:
             object.__setattr__(self, "test_correct", read_only(self.test_correct))
         frozen = {
+            "rows": ReportRows(self.rows),
+            "ablation": None if self.ablation is None else ReportRows(self.ablation),
             "test_lengths": {k: read_only(v) for k, v in self.test_lengths.items()},
             "method_curves": {
                 k: tuple(read_only(part) for part in curve)
@@ -196,15 +230,44 @@ class ProtocolReport:
         for name, value in frozen.items():
             object.__setattr__(self, name, value)
 
+    @property
+    def model(self):
+        return self.models[OURS]
+
+    @property
+    def fixed_model(self):
+        return self.models[FIXED_TRAIN_LEN]
+
+    @property
+    def ablation_model(self):
+        return self.models.get(ABLATION)
+
+    @property
+    def predicted_lengths(self):
+        return self.test_lengths[OURS]
+
+    @property
+    def required_lengths(self):
+        columns = _required_columns(self.test_recall, self.target_recall)
+        return read_only(self.lengths[columns])
+
+    @property
+    def curve_at_ours(self):
+        return _curve_at(self.operating_curve, self.lengths, self.rows[OURS].median_length)
+
+    @property
+    def above_curve(self):
+        return bool(self.rows[OURS].margin > 0)
+
     def row(self, name):
         """The row called ``name`` (of ``rows`` or ``ablation``)."""
-        for row in (*self.rows, *(self.ablation or ())):
-            if row.name == name:
-                return row
-        raise KeyError(f"no row named {name!r}; rows are {[r.name for r in self.rows]}")
+        for rows in (self.rows, self.ablation or ReportRows()):
+            if name in rows:
+                return rows[name]
+        raise KeyError(f"no row named {name!r}; rows are {list(self.rows.names)}")
 
     def _summary(self):
-        ours = self.row("Ours")
+        ours = self.rows[OURS]
         sizes = self.split_sizes
         where = "above" if self.above_curve else "not above"
         return (

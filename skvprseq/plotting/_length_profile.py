@@ -4,6 +4,7 @@ import numpy as np
 
 from .._validation import check_lengths, check_outcomes, check_target_recall
 from ..engine._grid import _recall_at, _recall_table, _required_columns, _snap, grid_columns
+from ..evaluation._methods import OURS
 from ..model._tree import grid_settings
 from ._base import (
     HEADROOM,
@@ -208,7 +209,7 @@ class LengthProfileDisplay(Display):
         )
 
     @classmethod
-    def from_report(cls, report, *, method="Ours", ax=None, **kwargs):
+    def from_report(cls, report, *, method=OURS, ax=None, **kwargs):
         """Draw the lengths a method of a protocol report uses on the test chunks.
 
         Parameters
@@ -230,7 +231,7 @@ class LengthProfileDisplay(Display):
         display : LengthProfileDisplay
         """
         kwargs.setdefault("name", getattr(report, "name", None) or None)
-        available = getattr(report, "test_lengths", {}) or {"Ours": report.predicted_lengths}
+        available = getattr(report, "test_lengths", {}) or {OURS: report.predicted_lengths}
         if method not in available:
             raise ValueError(f"method must be one of {sorted(available)}, got {method!r}")
         predicted = np.asarray(available[method])

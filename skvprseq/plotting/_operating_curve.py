@@ -4,7 +4,7 @@ import numpy as np
 
 from .._compat import _validate_style_kwargs
 from .._validation import check_lengths, check_numeric_array, check_real
-from ..evaluation._report import ABLATION_NAME
+from ..evaluation._methods import ABLATION, FIXED_TRAIN_LEN, OURS
 from ._base import SECTS_LABEL, Display, length_ticks, vector
 
 
@@ -133,7 +133,7 @@ class OperatingCurveDisplay(Display):
             color="tab:red",
             markeredgecolor="black",
             zorder=5,
-            label=f"Ours ({sects:.1f} % at length {median:g})",
+            label=f"{OURS} ({sects:.1f} % at length {median:g})",
         )
         markers = "sD^vPX<>"
         colors = ["tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive"]
@@ -172,9 +172,7 @@ class OperatingCurveDisplay(Display):
         return self._finish(ax)
 
     @classmethod
-    def from_report(
-        cls, report, *, baselines=("Fixed (Train Len)",), others=None, ax=None, **kwargs
-    ):
+    def from_report(cls, report, *, baselines=(FIXED_TRAIN_LEN,), others=None, ax=None, **kwargs):
         """Draw the operating curve of a protocol report, with every method's point.
 
         Ours, the ablation, the baselines, and every other fitted method of the report
@@ -204,21 +202,19 @@ class OperatingCurveDisplay(Display):
         display : OperatingCurveDisplay
         """
         kwargs.setdefault("name", getattr(report, "name", None) or None)
-        fitted = [
-            m for m in getattr(report, "test_lengths", {}) if m not in ("Ours", ABLATION_NAME)
-        ]
+        fitted = [m for m in getattr(report, "test_lengths", {}) if m not in (OURS, ABLATION)]
         owners = dict.fromkeys([*baselines, *fitted], report)
         ablation = getattr(report, "ablation", None)
         if ablation is not None:
             # A ProtocolReport finds the ablation's rows itself; other reports may nest them.
-            owners = {ABLATION_NAME: ablation if hasattr(ablation, "row") else report, **owners}
+            owners = {ABLATION: ablation if hasattr(ablation, "row") else report, **owners}
         points = {}
         for name, owner in owners.items():
             row = owner.row(name)
             if np.isfinite(row.median_length) and np.isfinite(row.sects):
                 points[name] = (row.median_length, row.sects)
         points.update(others or {})
-        ours = report.row("Ours")
+        ours = report.row(OURS)
         return cls.from_predictions(
             report.lengths,
             report.operating_curve,

@@ -6,16 +6,12 @@ import numpy as np
 import pytest
 
 from skvprseq import ProtocolReport, ReportRow, protocol_from_sweep
-from skvprseq.evaluation._report import ABLATION_NAME
+from skvprseq.evaluation._methods import ABLATION, FIXED_MATCH_SECTS, OURS
+from skvprseq.evaluation._report import ReportRows
 
-ARRAYS = (
-    "lengths",
-    "operating_curve",
-    "query_start",
-    "predicted_lengths",
-    "required_lengths",
-    "test_recall",
-)
+# The arrays a report is given, and those it derives from them.
+GIVEN = ("lengths", "operating_curve", "query_start", "test_recall")
+ARRAYS = (*GIVEN, "predicted_lengths", "required_lengths")
 
 
 @pytest.fixture(scope="module")
@@ -51,9 +47,35 @@ def test_report_renders_as_text_markdown_and_json(case, report, tmp_path):
 
 
 def test_rows_are_found_by_name_in_the_table_and_the_ablation(report):
-    assert report.row("Ours") is report.rows[1]
-    assert report.row(ABLATION_NAME) is report.ablation[0]
-    assert ABLATION_NAME == "Ours (no feat. sel.)"
+    assert report.row("Ours") is report.rows[1] is report.rows[OURS] is report.rows["Ours"]
+    assert report.row(ABLATION) is report.ablation[0] is report.ablation[ABLATION]
+    assert ABLATION == "Ours (no feat. sel.)"
+    assert report.rows.names == tuple(row.name for row in report.rows)
+    assert FIXED_MATCH_SECTS in report.rows and "Nope" not in report.rows
+    assert report.rows[1] in report.rows and report.rows[1:3] == (report.rows[1], report.rows[2])
+    with pytest.raises(KeyError, match=r"no row named 'Nope'; rows are \['No Seq', 'Ours'"):
+        report.rows["Nope"]
+
+
+def test_rows_keep_the_tuple_behaviour():
+    rows = ReportRows([ReportRow("No Seq", 10.0, 1), ReportRow("Ours", 60.0, 5)])
+    assert isinstance(rows, tuple) and len(rows) == 2 and rows == tuple(rows)
+    assert [row.name for row in rows] == ["No Seq", "Ours"] and rows[-1].sects == 60.0
+    assert ReportRows() == () and "Ours" not in ReportRows()
+
+
+def test_derived_values_follow_from_the_fields(oracle, report):
+    ours = report.rows[OURS]
+    curve = list(report.operating_curve)
+    at_ours = oracle.curve_at(curve, list(report.lengths), ours.median_length)
+    assert report.curve_at_ours == pytest.approx(at_ours, abs=1e-12)
+    assert report.above_curve == (ours.sects > at_ours)
+    expected = oracle.required_lengths(report.test_recall, list(report.lengths), 0.6)
+    np.testing.assert_array_equal(report.required_lengths, expected)
+    assert report.model is report.models["Ours"]
+    assert report.fixed_model is report.models["Fixed (Train Len)"]
+    assert report.ablation_model is report.models[ABLATION]
+    assert report.predicted_lengths is report.test_lengths["Ours"]
 
 
 @pytest.mark.parametrize("name", ARRAYS)
@@ -68,9 +90,9 @@ def test_report_arrays_are_read_only(report, name):
 
 def test_a_report_keeps_copies_of_the_arrays_it_is_given(report):
     fields = {field.name: getattr(report, field.name) for field in dataclasses.fields(report)}
-    given = {name: np.array(fields[name]) for name in ARRAYS}
+    given = {name: np.array(fields[name]) for name in GIVEN}
     copy = ProtocolReport(**(fields | given))
-    for name in ARRAYS:
+    for name in GIVEN:
         assert given[name].flags.writeable
         given[name][0] = 0
         np.testing.assert_array_equal(getattr(copy, name), getattr(report, name))

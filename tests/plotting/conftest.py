@@ -111,16 +111,12 @@ def real_report(report_stand_in):
         ablation=(ReportRow("Ours (no feat. sel.)", 61.0, 9.0),),
         lengths=stand_in.lengths,
         operating_curve=stand_in.operating_curve,
-        curve_at_ours=50.0,
-        above_curve=True,
         target_recall=stand_in.target_recall,
         split_sizes={"train": 7, "valid": 5, "test": 12},
         query_start=stand_in.query_start,
-        predicted_lengths=stand_in.predicted_lengths,
-        required_lengths=stand_in.required_lengths,
         test_recall=stand_in.test_recall,
-        model=None,
-        fixed_model=None,
+        models={},
+        test_lengths={"Ours": stand_in.predicted_lengths},
         name="stand-in pair",
     )
 
