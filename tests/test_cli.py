@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from skvprseq.cli import FIGURES, main
+from skvprseq.cli import FIGURES, build_parser, main
 from skvprseq.datasets import make_traverse_pair
 
 ROWS = [
@@ -129,11 +129,11 @@ def test_errors_are_one_line(pair_files, tmp_path, capsys, change, message):
             args += [flag, value]
         else:
             args[position + 1] = value if flag != "--query" else tmp_path / value
-    if message is None:  # argparse's own usage error
-        with pytest.raises(SystemExit) as exit_info:
-            main([str(a) for a in args])
-        assert exit_info.value.code == 2
-        assert "expected a number in (0, 1]" in capsys.readouterr().err
+    if message is None:  # argparse's own usage error, also one line
+        status, _, err = run(args, capsys)
+        assert status == 2 and err.count("\n") == 1
+        assert err.startswith("skvprseq evaluate: error: argument --target-recall: expected a")
+        assert "number in (0, 1], got '1.5' (see skvprseq evaluate --help)" in err
         return
     status, _, err = run(args, capsys)
     assert status == 1
@@ -245,7 +245,7 @@ def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path,
         "--tolerance",
         "2",
         "--lengths",
-        f"1,{2**40}",
+        "1,5000",
         "--out",
         tmp_path / "out",
         "--no-progress",
@@ -253,6 +253,11 @@ def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path,
     status, _, err = run(args, capsys)
     assert status == 1 and err.count("\n") == 1
     assert "lengths must be at most n_query + n_reference = 1800" in err
+    # Beyond any traverse, refused before anything is read.
+    args[args.index("--lengths") + 1] = f"1,{2**40}"
+    status, _, err = run(args, capsys)
+    assert status == 2 and err.count("\n") == 1
+    assert "argument --lengths: expected comma-separated integers from 1 to 2147483647" in err
 
 
 # Output folders and interruptions (issue 11, items 1 and 8).
@@ -282,7 +287,10 @@ def test_an_interrupted_run_exits_130_and_leaves_nothing(
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    target = "skvprseq.evaluation.paper_protocol" if when == "protocol" else "skvprseq.cli._figures"
+    target = {
+        "protocol": "skvprseq.evaluation.paper_protocol",
+        "figures": "skvprseq.cli._commands._figures",
+    }[when]
     monkeypatch.setattr(target, interrupt)
     created, existing = tmp_path / "new", tmp_path / "empty"
     existing.mkdir()
@@ -304,11 +312,11 @@ def test_out_of_memory_is_one_line(pair_files, tmp_path, capsys, monkeypatch):
 
 
 def test_default_folders_started_in_the_same_second_do_not_collide(tmp_path, monkeypatch):
-    from skvprseq.cli import _Output
+    from skvprseq.cli._output import OutputFolder
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr("skvprseq.cli.time.strftime", lambda *a: "20260101-000000")
-    with _Output(None, "demo") as first, _Output(None, "demo") as second:
+    monkeypatch.setattr("skvprseq.cli._output.time.strftime", lambda *a: "20260101-000000")
+    with OutputFolder(None, "demo") as first, OutputFolder(None, "demo") as second:
         assert first.name == "skvprseq-demo-20260101-000000"
         assert second.name == "skvprseq-demo-20260101-000000-2"
     assert sorted(p.name for p in tmp_path.iterdir()) == [first.name, second.name]
@@ -329,3 +337,102 @@ def test_ctrl_c_while_starting_is_one_line(capsys, monkeypatch):
     monkeypatch.setattr(sys, "meta_path", [Interrupting(), *sys.meta_path])
     assert skvprseq.__main__.main(["--help"]) == 130
     assert capsys.readouterr().err == "skvprseq: interrupted while starting; nothing written\n"
+
+
+# Issue 14, item 2: every option declared once, one-line errors that tell how to see more.
+
+
+def test_every_option_is_declared_once_and_reads_the_same_everywhere():
+    from skvprseq.cli._options import GROUPS
+
+    flags = [flag for group in GROUPS for option in group.options for flag in option.flags]
+    assert len(flags) == len(set(flags))
+    parser = build_parser()
+    (commands,) = [a for a in parser._actions if a.dest == "command"]
+    seen = {}
+    for name, subparser in commands.choices.items():
+        for action in subparser._actions:
+            for flag in action.option_strings:
+                # The default --out folder is named after the command.
+                text = action.help.replace(f"skvprseq-{name}-", "skvprseq-{command}-")
+                described = (text, action.default, action.type, action.choices)
+                assert seen.setdefault(flag, described) == described, (name, flag)
+    shared = {"--ref-scale", "--metric", "--out", "--no-progress", "--debug"}
+    for name, subparser in commands.choices.items():
+        expected = shared | ({"--radius", "--query-positions"} if name != "demo" else set())
+        assert expected <= set(subparser._option_string_actions), name
+
+
+@pytest.mark.parametrize("command", ["", "demo", "evaluate", "sweep", "localize"])
+def test_help_shows_percent_signs_as_typed(command):
+    args = [sys.executable, "-m", "skvprseq", *([command] if command else []), "--help"]
+    result = subprocess.run(args, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "%%" not in result.stdout and "%(" not in result.stdout
+    if command == "evaluate":
+        assert "calibrate on the first 50 % of the route (30 % train, 20 %" in result.stdout
+
+
+def test_an_input_error_tells_how_to_see_its_traceback(pair_files, tmp_path, capsys, monkeypatch):
+    args = evaluate_args(pair_files, tmp_path / "out")
+    args[args.index("--query") + 1] = tmp_path / "missing.npy"
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert err.endswith("(--debug or SKVPRSEQ_DEBUG=1 shows the traceback)\n")
+    with pytest.raises(FileNotFoundError, match=r"missing\.npy"):
+        main([str(a) for a in [*args, "--debug"]])
+    monkeypatch.setenv("SKVPRSEQ_DEBUG", "1")
+    with pytest.raises(FileNotFoundError, match=r"missing\.npy"):
+        main([str(a) for a in args])
+    monkeypatch.setenv("SKVPRSEQ_DEBUG", "0")
+    assert run(args, capsys)[0] == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "bug, error",
+    [
+        (lambda *args, **kwargs: {}["ours"], KeyError),  # a row looked up under a wrong name
+        (lambda *args, **kwargs: np.add("a", 1), TypeError),  # raised inside numpy
+        (lambda *args, **kwargs: None.rows, AttributeError),
+    ],
+)
+def test_an_unexpected_exception_is_not_dressed_up_as_an_input_error(
+    pair_files, tmp_path, capsys, monkeypatch, bug, error
+):
+    monkeypatch.setattr("skvprseq.evaluation.paper_protocol", bug)
+    with pytest.raises(error):
+        main([str(a) for a in evaluate_args(pair_files, tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert err.startswith("skvprseq evaluate: unexpected ") and err.count("\n") == 1
+    assert ", a bug in skvprseq: please report it with the traceback below" in err
+    assert "error:" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_library_checks_are_input_errors():
+    from skvprseq import make_chunks
+    from skvprseq.cli._main import is_input_error
+
+    with pytest.raises(ValueError) as raised:
+        make_chunks(10, size=20)
+    assert is_input_error(raised.value)
+    with pytest.raises(ValueError) as raised:
+        int("x")
+    assert not is_input_error(raised.value)
+    assert is_input_error(FileNotFoundError("x")) and not is_input_error(ZeroDivisionError())
+
+
+@pytest.mark.parametrize("command", ["sweep", "evaluate"])
+def test_position_files_must_count_the_frames(pair_files, tmp_path, capsys, command):
+    xy = np.c_[np.arange(900.0), np.zeros(900)]
+    np.savetxt(tmp_path / "query.csv", xy[:899], delimiter=",", header="x,y", comments="")
+    np.savetxt(tmp_path / "reference.csv", xy, delimiter=",", header="x,y", comments="")
+    args = [command, "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--query-positions", tmp_path / "query.csv"]
+    args += ["--reference-positions", tmp_path / "reference.csv", "--radius", 3]
+    args += ["--target-recall", 0.7, "--out", tmp_path / "out"]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert "the position files give 899 query and 900 reference positions, but the " in err
+    assert "traverses have 900 and 900 frames" in err

@@ -240,12 +240,12 @@ def test_existing_output_is_never_overwritten(pair_files, tmp_path, capsys):
     [
         (["--length", 3], "give one prior: --window M, or --query-positions"),
         (["--length", 3, "--window", 20, "--radius", 2], "give one prior"),
-        (["--length", 3, "--radius", 2], "a position prior needs --query-positions"),
+        (["--length", 3, "--radius", 2], "positions need --query-positions"),
         (["--window", 20], "give --model DIR (a saved localizer or modulator) or --length L"),
         (["--window", 20, "--length", 3, "--model", "m"], "give --model DIR"),
         (["--window", 20, "--model", "missing"], "is not a folder from save_localizer or"),
         (["--window", 400, "--length", 3], "size=400 is larger than the reference traverse"),
-        (["--window", 20, "--length", 0], "length must be >= 1"),
+        (["--window", 20, "--length", 301], "--length 301 is longer than the query traverse"),
         (["--window", 20, "--length", 3, "--tolerance", 2, "--ground-truth", "g.npy"], "at most"),
     ],
 )
@@ -285,5 +285,45 @@ def test_a_failure_part_way_leaves_nothing_behind(pair_files, tmp_path, capsys):
     args += [pair_files / "reference.npy", "--window", 20, "--length", 3, "--out", out]
     status, _, err = run(args, capsys)
     assert status == 1 and err.count("\n") == 1
-    assert "the query traverse must be finite: row 280 holds NaN or inf" in err
+    assert "queries must be finite: row 280 holds NaN or inf" in err
     assert not out.exists()
+
+
+# Issue 14, item 2: the command line passes the arrays through unchanged.
+
+
+def test_float64_euclidean_descriptors_with_an_offset_match_the_api(tmp_path, capsys):
+    # Far from the origin, float32 keeps about 8 of the 9 digits of 1e8 + x: the distances
+    # between frames drown in rounding. In float64, as given, they do not.
+    pair = make_traverse_pair(n_frames=300, n_features=64, random_state=2)
+    query = pair.query.astype(np.float64) + 1e8
+    reference = pair.reference.astype(np.float64) + 1e8
+    np.save(tmp_path / "query.npy", query)
+    np.save(tmp_path / "reference.npy", reference)
+    out = tmp_path / "out"
+    args = ["localize", "--query", tmp_path / "query.npy", "--reference"]
+    args += [tmp_path / "reference.npy", "--window", 25, "--length", 5, "--metric", "euclidean"]
+    args += ["--tolerance", 2, "--out", out, "--no-progress"]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    localizer = OnlineLocalizer(reference, length=5, metric="euclidean")
+    result = localizer.localize(query, aligned_windows(300, size=25))
+    truth = ground_truth_from_tolerance(300, tolerance=2)
+    matches = read_matches(out / "matches.csv")
+    assert_same_matches(matches, result, truth)
+    recall = np.mean([abs(int(match) - i) <= 2 for i, match in enumerate(result.reference)])
+    assert recall > 0.9  # the float32 copy the command line made gave about 0.2
+    assert text.startswith(f"300 frames: Recall@1 {recall:.3f}, median length 5, ")
+
+
+def test_position_files_must_count_the_frames(pair_files, tmp_path, capsys):
+    xy = np.c_[np.arange(300.0), np.zeros(300)]
+    np.savetxt(tmp_path / "query.csv", xy, delimiter=",", header="x,y", comments="")
+    np.savetxt(tmp_path / "reference.csv", xy[:299], delimiter=",", header="x,y", comments="")
+    args = ["localize", "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--query-positions", tmp_path / "query.csv"]
+    args += ["--reference-positions", tmp_path / "reference.csv", "--radius", 3]
+    args += ["--length", 3, "--out", tmp_path / "out"]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert "the position files give 300 query and 299 reference positions" in err

@@ -1,0 +1,7 @@
+"""``python -m skvprseq.cli``: the ``skvprseq`` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

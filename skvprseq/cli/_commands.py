@@ -1,0 +1,310 @@
+"""What each command does: read its inputs, call the public API, write and print the results."""
+
+import csv
+import time
+
+import numpy as np
+
+from ..evaluation._methods import ADAPTIVE
+from . import _inputs
+from ._output import CommandError, OutputFolder
+
+FIGURES = {
+    "recall_sweep.png": "recall vs sequence length per chunk (paper Fig. 2a)",
+    "required_lengths.png": "required length per chunk (paper Fig. 2b)",
+    "ami_scores.png": "AMI score per feature and the threshold (paper Fig. 3a)",
+    "operating_curve.png": "Sects % of fixed lengths, with every method (RobotCar-Dusk figure)",
+    "length_profile.png": "predicted length along the test route (paper Fig. 1)",
+    "length_profile_adaptive.png": f"per-query lengths of {ADAPTIVE} along the test route",
+}
+DEFAULT_METRIC = "cosine"
+DEFAULT_EXCLUSION = 2
+
+
+def _progress(args):
+    return False if args.no_progress else None
+
+
+def _sweep_options(args):
+    """The options of the sweep that demo, evaluate and sweep share."""
+    return {
+        "lengths": args.lengths,
+        "metric": args.metric or DEFAULT_METRIC,
+        "alignment": args.alignment,
+        "n_jobs": args.n_jobs,
+        "progress": _progress(args),
+    }
+
+
+def _protocol(args, query, reference, ground_truth, *, target_recall, similarity=None, name=""):
+    """The paper's protocol with the command line's options."""
+    from .. import evaluation  # scikit-learn loads here, not for --help
+
+    options = {} if not args.no_tune else {"param_grid": None}
+    return evaluation.paper_protocol(
+        query,
+        reference,
+        ground_truth,
+        target_recall=target_recall,
+        chunk_size=args.chunk_size,
+        step=args.step,
+        ref_scale=args.ref_scale,
+        similarity=similarity,
+        ablation=not args.no_ablation,
+        coverage=args.coverage,
+        random_state=args.seed,
+        name=name,
+        **_sweep_options(args),
+        **options,
+    )
+
+
+def _save_sweep(out, sweep):
+    np.savez(
+        out / "sweep.npz",
+        recall=sweep.recall,
+        lengths=sweep.lengths,
+        query_start=sweep.chunks.query_start,
+        reference_start=sweep.chunks.reference_start,
+    )
+
+
+def _figures(out, sweep, target_recall, report=None):
+    """Write the figures; without matplotlib, say so and carry on."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print('figures skipped: matplotlib is missing (pip install "skvprseq[plot]")')
+        return []
+    from .. import plotting
+
+    displays = {
+        "recall_sweep.png": plotting.RecallSweepDisplay.from_sweep(
+            sweep, target_recall=target_recall
+        )
+    }
+    if target_recall is not None:
+        displays["required_lengths.png"] = plotting.RequiredLengthDisplay.from_sweep(
+            sweep, target_recall=target_recall
+        )
+    if report is not None:
+        # The command line's model is always the paper's pipeline, which selects features.
+        displays["ami_scores.png"] = plotting.AMIScoresDisplay.from_estimator(report.model)
+        displays["operating_curve.png"] = plotting.OperatingCurveDisplay.from_report(report)
+        displays["length_profile.png"] = plotting.LengthProfileDisplay.from_report(report)
+        if ADAPTIVE in report.test_lengths:
+            displays["length_profile_adaptive.png"] = plotting.LengthProfileDisplay.from_report(
+                report, method=ADAPTIVE
+            )
+    for name, display in displays.items():
+        display.figure_.savefig(out / name, dpi=150, bbox_inches="tight")
+        plt.close(display.figure_)
+    return list(displays)
+
+
+def _report_to_folder(args, inputs):
+    """Run the protocol on ``inputs()`` in a claimed output folder and write its report.
+
+    ``inputs`` returns the keyword arguments of :func:`_protocol` besides ``args``; it is
+    called once the folder is claimed, so that an unusable ``--out`` fails before any work.
+    """
+    with OutputFolder(args.out, args.command) as out:
+        report = _protocol(args, **inputs())
+        report.to_json(out / "report.json")
+        (out / "report.md").write_text(report.to_markdown(), encoding="utf-8")
+        _save_sweep(out, report.sweep)
+        written = ["report.json", "report.md", "sweep.npz"]
+        written += _figures(out, report.sweep, report.target_recall, report)
+    print(report)
+    print(f"\nwrote {', '.join(written)} to {out}/")
+    return 0
+
+
+def run_demo(args):
+    from ..datasets import make_traverse_pair
+
+    if args.frames < args.chunk_size:
+        raise CommandError(
+            f"--frames {args.frames} is too few for windows of --chunk-size {args.chunk_size} "
+            "frames: give more --frames (the default is 6000) or a smaller --chunk-size"
+        )
+    pair = make_traverse_pair(
+        n_frames=args.frames,
+        n_features=args.features,
+        difficulty=args.difficulty,
+        random_state=args.pair_seed,
+    )
+    target_recall = args.target_recall or pair.recommended_target_recall
+    print(
+        f"synthetic pair: {args.frames} frames x {args.features} features, {args.difficulty} "
+        f"conditions, seed {args.pair_seed}; target Recall@1 {target_recall:g}"
+    )
+    return _report_to_folder(
+        args,
+        lambda: {
+            "query": pair.query,
+            "reference": pair.reference,
+            "ground_truth": pair.ground_truth,
+            "target_recall": target_recall,
+            "name": f"synthetic pair ({args.difficulty})",
+        },
+    )
+
+
+def run_evaluate(args):
+    def inputs():
+        query, reference, similarity, n_query, n_reference = _inputs.traverses(
+            args, need_reference=True
+        )
+        return {
+            "query": query,
+            "reference": reference,
+            "ground_truth": _inputs.ground_truth(args, n_query, n_reference),
+            "target_recall": args.target_recall,
+            "similarity": similarity,
+        }
+
+    return _report_to_folder(args, inputs)
+
+
+def _print_sweep(sweep, target_recall):
+    print(f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames")
+    header = "length  mean Recall@1  median"
+    if target_recall is not None:
+        header += f"  % chunks >= {target_recall:g}"
+    print(header)
+    for column, length in enumerate(sweep.lengths):
+        values = sweep.recall[:, column]
+        line = f"{length:6d}  {values.mean():13.3f}  {np.median(values):6.3f}"
+        if target_recall is not None:
+            line += f"  {100 * (values >= target_recall).mean():16.1f}"
+        print(line)
+    if target_recall is not None:
+        required = sweep.required_lengths(target_recall)
+        reached = (sweep.recall >= target_recall).any(axis=1).mean()
+        print(
+            f"\n{100 * reached:.1f} % of chunks reach {target_recall:g} at some length; "
+            f"median required length {np.median(required):g}"
+        )
+
+
+def run_sweep(args):
+    from ..engine import make_chunks, sequence_sweep
+
+    with OutputFolder(args.out, "sweep") as out:
+        query, reference, similarity, n_query, n_reference = _inputs.traverses(
+            args, need_reference=False
+        )
+        truth = _inputs.ground_truth(args, n_query, n_reference)
+        chunks = make_chunks(
+            n_query,
+            size=args.chunk_size,
+            step=args.step,
+            n_reference=n_reference,
+            ref_scale=args.ref_scale,
+        )
+        sweep = sequence_sweep(
+            query, reference, truth, chunks, similarity=similarity, **_sweep_options(args)
+        )
+        _save_sweep(out, sweep)
+        written = ["sweep.npz", *_figures(out, sweep, args.target_recall)]
+    _print_sweep(sweep, args.target_recall)
+    print(f"\nwrote {', '.join(written)} to {out}/")
+    return 0
+
+
+def _localizer(args, reference, n_query):
+    from ..model import load_modulator
+    from ..online import OnlineLocalizer, load_localizer
+
+    if (args.model is None) == (args.length is None):
+        raise CommandError("give --model DIR (a saved localizer or modulator) or --length L")
+    settings = {
+        "metric": args.metric or DEFAULT_METRIC,
+        "exclusion": DEFAULT_EXCLUSION if args.exclusion is None else args.exclusion,
+    }
+    if args.length is not None:
+        # Its history holds a sequence's frames: a length beyond the traverse only costs memory.
+        if args.length > n_query:
+            raise CommandError(
+                f"--length {args.length} is longer than the query traverse ({n_query} frames)"
+            )
+        return OnlineLocalizer(reference, length=args.length, **settings)
+    try:
+        localizer = load_localizer(args.model, reference)
+    except FileNotFoundError:
+        try:
+            selector = load_modulator(args.model)
+        except FileNotFoundError:
+            raise CommandError(
+                f"--model {args.model} is not a folder from save_localizer or save_modulator"
+            ) from None
+        return OnlineLocalizer(reference, selector=selector, lengths=selector.lengths_, **settings)
+    for option in ("metric", "exclusion"):
+        given, saved = getattr(args, option), getattr(localizer, option)
+        if given is not None and given != saved:
+            raise CommandError(
+                f"--{option} {given} differs from the saved localizer's {saved!r}; leave it out"
+            )
+    return localizer
+
+
+def _write_matches(path, result, correct):
+    with path.open("w", encoding="utf-8", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(
+            ["query", "match", "length", "confidence", "score"]
+            + ([] if correct is None else ["correct"])
+        )
+        columns = [
+            range(len(result.reference)),
+            result.reference.tolist(),
+            result.length.tolist(),
+            # 9 significant digits read a float32 back exactly.
+            [f"{value:.9g}" for value in result.confidence.tolist()],
+            [f"{value:.9g}" for value in result.score.tolist()],
+        ]
+        if correct is not None:
+            columns.append(correct.astype(int).tolist())
+        writer.writerows(zip(*columns))
+
+
+def run_localize(args):
+    # A traverse that fails part way (a frame holding NaN, an interruption) leaves nothing
+    # behind, so that the same --out can be given again.
+    with OutputFolder(args.out, "localize") as out:
+        query, reference = (
+            _inputs.descriptors(args, "query"),
+            _inputs.descriptors(args, "reference"),
+        )
+        if query is None or reference is None:
+            raise CommandError(
+                "localize needs the query and reference traverses: --query/--reference files "
+                "or --query-images/--reference-images folders"
+            )
+        n_query, n_reference = len(query), len(reference)
+        localizer = _localizer(args, reference, n_query)
+        windows = _inputs.prior_windows(args, n_query, n_reference)
+        truth = _inputs.file_or_tolerance_truth(args, n_query, n_reference)
+        began = time.perf_counter()
+        # The whole traverse in one call, as the Python API takes it: the localizer reads a
+        # memory map a block at a time, in the file's own dtype.
+        result = localizer.localize(query, windows, progress=_progress(args))
+        elapsed = time.perf_counter() - began
+        correct = None
+        if truth is not None:
+            correct = np.asarray(truth[np.arange(n_query), result.reference]).ravel()
+        _write_matches(out / "matches.csv", result, correct)
+    recall = "n/a (no ground truth)" if correct is None else f"{correct.mean():.3f}"
+    print(
+        f"{n_query} frames: Recall@1 {recall}, median length {np.median(result.length):g}, "
+        f"{n_query / max(elapsed, 1e-9):,.0f} frames/s"
+    )
+    print(f"wrote matches.csv to {out}/")
+    return 0
+
+
+RUNS = {"demo": run_demo, "evaluate": run_evaluate, "sweep": run_sweep, "localize": run_localize}

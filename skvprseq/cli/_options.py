@@ -1,0 +1,536 @@
+"""The options of the ``skvprseq`` command, each declared once for every command that takes it.
+
+An option names the commands it belongs to; a group gathers options under one heading of the
+help. ``build_parser`` gives each command the options that name it, in the order declared
+here, so that adding an option to several commands is one declaration in one place.
+"""
+
+import argparse
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..engine._grid import DEFAULT_LENGTHS
+
+# Commands that run the paper's protocol, that sweep lengths over chunks, that read the
+# user's traverses, and all of them.
+PROTOCOL = frozenset({"demo", "evaluate"})
+SWEEPING = PROTOCOL | {"sweep"}
+ROUTES = frozenset({"evaluate", "sweep", "localize"})
+EVERY = SWEEPING | ROUTES
+
+# No traverse has 2**31 frames nor a descriptor 2**31 features: a larger count is a typo,
+# and refusing it here keeps it out of numpy's index arithmetic (which would overflow).
+LARGEST_COUNT = 2**31 - 1
+# numpy's random seeds are 32-bit.
+LARGEST_SEED = 2**32 - 1
+
+
+class _OneLineErrors(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line, as every other error is."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _integer(low, high=LARGEST_COUNT):
+    """An argparse type: an integer in ``[low, high]``."""
+
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer from {low} to {high}, got {text!r}"
+            )
+        return value
+
+    return parse
+
+
+def _jobs(text):
+    """An argparse type: -1 (every core) or a number of parallel jobs up to the cores."""
+    cores = os.cpu_count() or 1
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or not (value == -1 or 1 <= value <= cores):
+        raise argparse.ArgumentTypeError(
+            f"expected -1 (every core) or a number of jobs from 1 to the {cores} cores here, "
+            f"got {text!r}"
+        )
+    return value
+
+
+def _positive(text):
+    """An argparse type: a finite number above 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number above 0, got {text!r}")
+    return value
+
+
+def _fraction(text):
+    """An argparse type: a number in (0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value <= 1:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return value
+
+
+def _lengths(text):
+    """An argparse type: comma-separated sequence lengths."""
+    parse = _integer(1)
+    try:
+        return [parse(part) for part in text.split(",") if part.strip()]
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers from 1 to {LARGEST_COUNT} such as 1,3,5, "
+            f"got {text!r}"
+        ) from None
+
+
+@dataclass(frozen=True)
+class Option:
+    """One option: its flags, the commands that take it, and its ``add_argument`` settings.
+
+    ``help`` is plain text (a ``%`` is a percent sign) in which ``{command}`` stands for the
+    command's name; ``required_by`` lists the commands for which the option is required.
+    """
+
+    flags: tuple
+    commands: frozenset
+    settings: dict
+    required_by: frozenset = frozenset()
+
+    def add_to(self, group, command):
+        settings = dict(self.settings)
+        # argparse %-formats help texts: escape the percent signs of plain text.
+        settings["help"] = settings["help"].format(command=command).replace("%", "%%")
+        group.add_argument(*self.flags, required=command in self.required_by, **settings)
+
+
+def option(*flags, commands, required_by=(), **settings):
+    return Option(flags, frozenset(commands), settings, frozenset(required_by))
+
+
+@dataclass(frozen=True)
+class Group:
+    """A heading of the help and the options under it."""
+
+    title: str
+    description: str | None
+    options: tuple
+
+
+GROUPS = (
+    Group(
+        "synthetic pair",
+        None,
+        (
+            option(
+                "--frames",
+                commands={"demo"},
+                type=_integer(2),
+                default=6000,
+                metavar="N",
+                help="frames per traverse (default: 6000)",
+            ),
+            option(
+                "--features",
+                commands={"demo"},
+                type=_integer(64),
+                default=1024,
+                metavar="N",
+                help="descriptor size, at least 64 (default: 1024)",
+            ),
+            option(
+                "--difficulty",
+                commands={"demo"},
+                choices=["easy", "medium", "hard"],
+                default="medium",
+                help="query conditions (default: medium)",
+            ),
+            option(
+                "--pair-seed",
+                commands={"demo"},
+                type=_integer(0, LARGEST_SEED),
+                default=0,
+                metavar="S",
+                help="random seed of the pair (default: 0)",
+            ),
+        ),
+    ),
+    Group(
+        "traverses",
+        "descriptor files (.npy, .npz, .mat, .h5) or folders of images, in route order",
+        (
+            option("--query", commands=ROUTES, type=Path, metavar="FILE", help="query descriptors"),
+            option(
+                "--reference",
+                commands=ROUTES,
+                type=Path,
+                metavar="FILE",
+                help="reference descriptors",
+            ),
+            option(
+                "--query-key",
+                commands=ROUTES,
+                metavar="KEY",
+                help="array name in a .npz/.mat/.h5 query file",
+            ),
+            option(
+                "--reference-key",
+                commands=ROUTES,
+                metavar="KEY",
+                help="array name in a .npz/.mat/.h5 reference file",
+            ),
+            option(
+                "--query-images",
+                commands=ROUTES,
+                type=Path,
+                metavar="DIR",
+                help="folder of query images (described by patch-normalized thumbnails)",
+            ),
+            option(
+                "--reference-images",
+                commands=ROUTES,
+                type=Path,
+                metavar="DIR",
+                help="folder of reference images",
+            ),
+            option(
+                "--similarity",
+                commands={"evaluate", "sweep"},
+                type=Path,
+                metavar="FILE",
+                help="precomputed (n_query, n_reference) similarity matrix, higher = better; "
+                "evaluate still needs --reference or --reference-images: the model reads them",
+            ),
+            option(
+                "--similarity-key",
+                commands={"evaluate", "sweep"},
+                metavar="KEY",
+                help="array name in the similarity file",
+            ),
+        ),
+    ),
+    Group(
+        "ground truth",
+        "evaluate and sweep need one: a file, a frame tolerance, or position files with "
+        "--radius; localize may take a file or a tolerance, for Recall@1 and the correct column",
+        (
+            option(
+                "--ground-truth",
+                commands=ROUTES,
+                type=Path,
+                metavar="FILE",
+                help="(query, reference) pairs, a boolean matrix or the VPR-Bench (n, 2) object "
+                "array (.npy, .npz, .mat, .csv)",
+            ),
+            option(
+                "--ground-truth-key",
+                commands=ROUTES,
+                metavar="KEY",
+                help="array name in the ground-truth file",
+            ),
+            option(
+                "--allow-pickle",
+                commands=ROUTES,
+                action="store_true",
+                help="allow a pickled ground-truth file (the VPR-Bench object array); loading "
+                "a pickle runs code: only for files you trust",
+            ),
+            option(
+                "--tolerance",
+                commands=ROUTES,
+                type=_integer(0),
+                metavar="T",
+                help="index-aligned traverses: query i matches references |i - j| <= T",
+            ),
+        ),
+    ),
+    Group(
+        "positions",
+        "x, y of every frame (CSV, e.g. GPS), with --radius: the ground truth of evaluate and "
+        "sweep, the prior window of each query for localize",
+        (
+            option(
+                "--query-positions",
+                commands=ROUTES,
+                type=Path,
+                metavar="CSV",
+                help="query x, y per frame",
+            ),
+            option(
+                "--reference-positions",
+                commands=ROUTES,
+                type=Path,
+                metavar="CSV",
+                help="reference x, y per frame",
+            ),
+            option(
+                "--radius",
+                commands=ROUTES,
+                type=_positive,
+                metavar="R",
+                help="distance, in the unit of the positions: a reference frame within R of a "
+                "query is a correct match (evaluate, sweep); a query's window is the run of "
+                "consecutive reference frames within R around its nearest one (localize)",
+            ),
+            option(
+                "--outside",
+                commands={"localize"},
+                choices=["raise", "nearest"],
+                default="raise",
+                help="a query with no reference frame within R: stop with an error (raise, the "
+                "default), or use the window of its nearest reference frame",
+            ),
+        ),
+    ),
+    Group(
+        "windows",
+        "the coarse position prior: the reference frames a query may match",
+        (
+            option(
+                "--chunk-size",
+                commands=SWEEPING,
+                type=_integer(1),
+                default=75,
+                metavar="M",
+                help="query frames per coarse-position-prior window (default: 75)",
+            ),
+            option(
+                "--step",
+                commands=SWEEPING,
+                type=_integer(1),
+                default=5,
+                metavar="S",
+                help="frames between consecutive window starts (default: 5, as the paper's "
+                "Table I)",
+            ),
+            option(
+                "--window",
+                commands={"localize"},
+                type=_integer(1),
+                metavar="M",
+                help="a window of M reference frames centred on each query's index-aligned "
+                "reference frame floor(i * ref_scale), shifted to stay inside the reference "
+                "traverse near its ends (the paper's windows hold 75)",
+            ),
+            option(
+                "--ref-scale",
+                commands=EVERY,
+                type=_positive,
+                default=1.0,
+                metavar="F",
+                help="reference frames per query frame, when the traverses were sampled at "
+                "different rates: it scales the reference windows (default: 1.0)",
+            ),
+        ),
+    ),
+    Group(
+        "sequences",
+        None,
+        (
+            option(
+                "--lengths",
+                commands=SWEEPING,
+                type=_lengths,
+                default=list(DEFAULT_LENGTHS),
+                metavar="L1,L2,...",
+                help="sequence lengths to sweep, increasing; must start at 1 for demo and "
+                "evaluate (default: 1,3,...,21)",
+            ),
+            option(
+                "--alignment",
+                commands=SWEEPING,
+                choices=["centered", "trailing"],
+                default="centered",
+                help="centered sequences (offline evaluation, the default) or trailing ones "
+                "(only past frames, as online use)",
+            ),
+            option(
+                "--metric",
+                commands=EVERY,
+                choices=["cosine", "euclidean"],
+                help="frame similarity of the descriptors (default: cosine; for localize with "
+                "a saved localizer, its own); ignored with --similarity",
+            ),
+            option(
+                "--exclusion",
+                commands={"localize"},
+                type=_integer(0),
+                metavar="E",
+                help="candidates within E frames of the best one are not its rivals in the "
+                "confidence (default: the saved localizer's, else 2)",
+            ),
+        ),
+    ),
+    Group(
+        "length",
+        "localize: one of a saved model or a fixed length",
+        (
+            option(
+                "--model",
+                commands={"localize"},
+                type=Path,
+                metavar="DIR",
+                help="a folder from save_localizer (its selector and settings), or from "
+                "save_modulator (a SeqLengthModulator or FixedSeqLength, with --metric and "
+                "--exclusion)",
+            ),
+            option(
+                "--length",
+                commands={"localize"},
+                type=_integer(1),
+                metavar="L",
+                help="a fixed sequence length, at most the query traverse's frames",
+            ),
+        ),
+    ),
+    Group(
+        "target and model",
+        None,
+        (
+            option(
+                "--target-recall",
+                commands=SWEEPING,
+                required_by={"evaluate"},
+                type=_fraction,
+                metavar="T",
+                help="target Recall@1, in (0, 1]: required by evaluate; demo uses the "
+                "synthetic pair's recommended target without it; sweep draws it and labels "
+                "the chunks with the length they need",
+            ),
+            option(
+                "--seed",
+                commands=PROTOCOL,
+                type=_integer(0, LARGEST_SEED),
+                default=0,
+                metavar="S",
+                help="random seed of the networks (default: 0)",
+            ),
+            option(
+                "--no-tune",
+                commands=PROTOCOL,
+                action="store_true",
+                help="keep the paper's loss asymmetry (gamma=0.01) instead of the protocol's "
+                "gamma=0.3",
+            ),
+            option(
+                "--no-ablation",
+                commands=PROTOCOL,
+                action="store_true",
+                help="skip Ours without feature selection",
+            ),
+            option(
+                "--coverage",
+                commands=PROTOCOL,
+                type=_fraction,
+                metavar="C",
+                help="also calibrate Fixed, Ours and Adaptive on the calibration chunks so that "
+                "a share C of the chunks meets the target, and report what the test part "
+                "achieved",
+            ),
+        ),
+    ),
+    Group(
+        "output and execution",
+        None,
+        (
+            option(
+                "--out",
+                commands=EVERY,
+                type=Path,
+                metavar="DIR",
+                help="folder for the results; must not exist or be empty (default: a new "
+                "folder skvprseq-{command}-<date-time> here)",
+            ),
+            option(
+                "--no-progress",
+                commands=EVERY,
+                action="store_true",
+                help="hide the progress bars (shown on a terminal)",
+            ),
+            option(
+                "--n-jobs",
+                commands=SWEEPING,
+                type=_jobs,
+                metavar="N",
+                help="parallel threads for the sweep and fits while tuning; -1: every core "
+                "(default: 1)",
+            ),
+            option(
+                "--debug",
+                commands=EVERY,
+                action="store_true",
+                help="on an error, show its traceback (as the environment variable "
+                "SKVPRSEQ_DEBUG=1 does)",
+            ),
+        ),
+    ),
+)
+
+
+@dataclass(frozen=True)
+class Command:
+    help: str
+    description: str
+
+
+COMMANDS = {
+    "demo": Command(
+        "the whole protocol on a built-in synthetic traverse pair",
+        "Generate a synthetic traverse pair, run the paper's protocol on it (sweep, 30/20/50 "
+        "split, fit, test), print the report table, and write the figures and report.json.",
+    ),
+    "evaluate": Command(
+        "the whole protocol on your traverse pair",
+        "Run the paper's protocol on your traverse pair: sweep the lengths in every window, "
+        "calibrate on the first 50 % of the route (30 % train, 20 % validation), test on the "
+        "rest, print the table, and write the figures and report.json.",
+    ),
+    "sweep": Command(
+        "the sweep alone, to choose a target recall",
+        "Sweep sequence lengths in every window and plot recall per chunk (Fig. 2a) and, with "
+        "--target-recall, the required length per chunk (Fig. 2b).",
+    ),
+    "localize": Command(
+        "localize a query traverse online, frame by frame",
+        "Stream the query traverse through an online localizer: each frame is matched by a "
+        "trailing sequence (itself and the frames before it) against the reference frames of "
+        "its prior window, with the length of a saved model or a fixed length. Writes "
+        "matches.csv (query, match, length, confidence, score and, with ground truth, "
+        "correct) and prints Recall@1, the median length and the frames per second.",
+    ),
+}
+
+
+def build_parser():
+    """The argument parser of the ``skvprseq`` command."""
+    parser = _OneLineErrors(
+        prog="skvprseq",
+        description="Learn, per place, how long a visual place recognition sequence must be "
+        "to reach a target Recall@1 (Malone et al., IROS 2024).",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, command in COMMANDS.items():
+        subparser = commands.add_parser(name, help=command.help, description=command.description)
+        for group in GROUPS:
+            options = [option for option in group.options if name in option.commands]
+            if options:
+                heading = subparser.add_argument_group(group.title, group.description)
+                for declared in options:
+                    declared.add_to(heading, name)
+    return parser
