@@ -52,6 +52,20 @@ TARGET_STYLE = {"color": "black", "linestyle": ":", "linewidth": 1.5, "zorder": 
 HEADROOM = 1.3
 
 
+def expect(value, name, expected, attributes):
+    """TypeError naming the ``expected`` type unless ``value`` has every one of ``attributes``.
+
+    The ``from_*`` constructors read results by their attributes (so that stand-ins work);
+    anything else would fail with an AttributeError that names neither the argument nor
+    what it should be.
+    """
+    missing = [attribute for attribute in attributes if not hasattr(value, attribute)]
+    if missing:
+        raise TypeError(
+            f"{name} must be {expected}, got {type(value).__name__} (without {', '.join(missing)})"
+        )
+
+
 def length_scale(lengths, cmap):
     """One colour per grid length: a resampled colormap and the norm mapping a length to it."""
     from matplotlib import colormaps

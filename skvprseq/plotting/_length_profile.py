@@ -15,6 +15,7 @@ from ._base import (
     bars,
     chunk_lengths,
     colorbar,
+    expect,
     length_grid,
     length_scale,
     length_ticks,
@@ -230,6 +231,8 @@ class LengthProfileDisplay(Display):
         -------
         display : LengthProfileDisplay
         """
+        needed = ("test_recall", "lengths", "target_recall", "query_start", "required_lengths")
+        expect(report, "report", "a ProtocolReport", needed)
         kwargs.setdefault("name", getattr(report, "name", None) or None)
         available = getattr(report, "test_lengths", {}) or {OURS: report.predicted_lengths}
         if method not in available:

@@ -5,7 +5,7 @@ import numpy as np
 from .._compat import _validate_style_kwargs
 from .._validation import check_lengths, check_numeric_array, check_real
 from ..evaluation._methods import ABLATION, FIXED_TRAIN_LEN, OURS
-from ._base import SECTS_LABEL, Display, length_ticks, vector
+from ._base import SECTS_LABEL, Display, expect, length_ticks, vector
 
 
 def _point(value, name):
@@ -201,6 +201,7 @@ class OperatingCurveDisplay(Display):
         -------
         display : OperatingCurveDisplay
         """
+        expect(report, "report", "a ProtocolReport", ("lengths", "operating_curve", "row"))
         kwargs.setdefault("name", getattr(report, "name", None) or None)
         fitted = [m for m in getattr(report, "test_lengths", {}) if m not in (OURS, ABLATION)]
         owners = dict.fromkeys([*baselines, *fitted], report)

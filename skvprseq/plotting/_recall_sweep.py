@@ -14,6 +14,7 @@ from ._base import (
     TARGET_STYLE,
     Display,
     colorbar,
+    expect,
     length_scale,
     length_ticks,
     vector,
@@ -183,6 +184,7 @@ class RecallSweepDisplay(Display):
         -------
         display : RecallSweepDisplay
         """
+        expect(sweep, "sweep", "a SweepResult", ("recall", "lengths", "chunks"))
         return cls.from_predictions(
             sweep.recall,
             sweep.lengths,

@@ -10,6 +10,7 @@ from ._base import (
     bars,
     chunk_lengths,
     colorbar,
+    expect,
     length_grid,
     length_scale,
     length_ticks,
@@ -115,6 +116,7 @@ class RequiredLengthDisplay(Display):
         -------
         display : RequiredLengthDisplay
         """
+        expect(sweep, "sweep", "a SweepResult", ("required_lengths", "lengths", "chunks"))
         return cls.from_predictions(
             sweep.required_lengths(target_recall),
             positions=getattr(sweep.chunks, "query_start", None),

@@ -1,6 +1,7 @@
 """What every display does: draw on given axes or on one new figure of its own, take a name for
 its title, leave its inputs alone, and say how to install matplotlib when it is missing."""
 
+import re
 import sys
 
 import numpy as np
@@ -107,3 +108,56 @@ def test_inputs_are_not_modified(paper_lengths, recall):
     LengthProfileDisplay.from_predictions(predicted, [0.1, 0.2, 0.3])
     np.testing.assert_array_equal(recall, before)
     np.testing.assert_array_equal(predicted, [3, 5, 5])
+
+
+# Issue 18, item 9: a wrong object is named, not an AttributeError.
+
+WRONG_OBJECTS = [
+    (lambda: RecallSweepDisplay.from_sweep("x"), "sweep must be a SweepResult, got str"),
+    (
+        lambda: RequiredLengthDisplay.from_sweep("x", target_recall=0.5),
+        "sweep must be a SweepResult, got str",
+    ),
+    (
+        lambda: OperatingCurveDisplay.from_report("x"),
+        "report must be a ProtocolReport, got str",
+    ),
+    (
+        lambda: LengthProfileDisplay.from_report("x"),
+        "report must be a ProtocolReport, got str",
+    ),
+    (
+        lambda: LengthProfileDisplay.from_estimator("x", None, None),
+        "use a SeqLengthModulator or a FixedSeqLength",
+    ),
+    (
+        lambda: AMIScoresDisplay.from_estimator("x"),
+        "estimator must be a fitted AMIFeatureSelector",
+    ),
+    (
+        lambda: RecallSweepDisplay.from_predictions("x", [1, 3]),
+        "recall must hold real numbers",
+    ),
+    (
+        lambda: RequiredLengthDisplay.from_predictions("x"),
+        "required_lengths must hold real numbers",
+    ),
+    (
+        lambda: AMIScoresDisplay.from_predictions("x", alpha=0.1),
+        "scores must hold real numbers",
+    ),
+    (
+        lambda: OperatingCurveDisplay.from_predictions("x", [1.0], ours=(1, 2)),
+        "lengths must be a non-empty 1-D sequence of integers",
+    ),
+    (
+        lambda: LengthProfileDisplay.from_predictions("x", [[0.5]], lengths=[1], target_recall=0.5),
+        "predicted_lengths must hold real numbers",
+    ),
+]
+
+
+@pytest.mark.parametrize("construct, message", WRONG_OBJECTS)
+def test_issue18_every_from_constructor_names_what_it_expected(construct, message):
+    with pytest.raises((TypeError, ValueError), match=re.escape(message)):
+        construct()
