@@ -1,6 +1,7 @@
 """Synthetic traverse pairs whose required sequence length varies for physical reasons."""
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -298,6 +299,28 @@ def _traverse(route, rng, shift, noise):
     return out
 
 
+def _memory_bytes():
+    """The machine's physical memory, or None where the platform does not say."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _check_fits_in_memory(n_frames, n_features):
+    """Refuse, before any work, a pair whose two traverses alone exceed the machine's memory.
+
+    Generating one would loop over its stretches and grow until the system ran out.
+    """
+    needed, available = 2 * n_frames * n_features * np.dtype(np.float32).itemsize, _memory_bytes()
+    if available is not None and needed > available:
+        raise ValueError(
+            f"make_traverse_pair(n_frames={n_frames}, n_features={n_features}) needs "
+            f"{needed / 2**30:,.1f} GiB for its two float32 traverses, more than the "
+            f"{available / 2**30:,.1f} GiB of memory here: use fewer frames or features"
+        )
+
+
 def _seed_sequence(random_state):
     entropy = check_random_state(random_state).randint(np.iinfo(np.int32).max, size=4)
     return np.random.SeedSequence([int(value) for value in entropy])
@@ -411,6 +434,7 @@ def make_traverse_pair(
     """
     n_frames = check_int(n_frames, "n_frames", minimum=2)
     n_features = check_int(n_features, "n_features", minimum=2 * N_CELLS)
+    _check_fits_in_memory(n_frames, n_features)
     if not isinstance(difficulty, str) or difficulty not in DIFFICULTIES:
         raise ValueError(f"difficulty must be one of {sorted(DIFFICULTIES)}, got {difficulty!r}")
     place_fraction = check_real(place_fraction, "place_fraction", low=0.0, high=1.0, low_open=True)
