@@ -1,6 +1,10 @@
 import json
+import os
+import signal
+import socket
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -436,3 +440,148 @@ def test_position_files_must_count_the_frames(pair_files, tmp_path, capsys, comm
     assert status == 1 and err.count("\n") == 1
     assert "the position files give 899 query and 900 reference positions, but the " in err
     assert "traverses have 900 and 900 frames" in err
+
+
+# Issue 18: termination signals, stale markers, huge numbers, output folders.
+
+# A run of evaluate whose protocol writes a partial file in the output folder, says so, and
+# then works until a signal stops it.
+SLOW_RUN = """
+import pathlib, sys, time
+import skvprseq.evaluation
+from skvprseq.cli import main
+
+out = pathlib.Path(sys.argv[1])
+
+def slow_protocol(*args, **kwargs):
+    (out / "partial.txt").write_text("half a report")
+    time.sleep(120)
+
+skvprseq.evaluation.paper_protocol = slow_protocol
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def start_slow_run(pair_files, out):
+    """A slow evaluate writing to ``out``, once it has written its partial file."""
+    args = [str(a) for a in evaluate_args(pair_files, out, "--no-tune")]
+    process = subprocess.Popen(
+        [sys.executable, "-c", SLOW_RUN, str(out), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not (out / "partial.txt").exists():
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "the run never started its work"
+        time.sleep(0.1)
+    return process
+
+
+@pytest.mark.parametrize("name, status", [("SIGTERM", 143), ("SIGHUP", 129)])
+def test_issue18_sigterm_and_sighup_leave_nothing_and_exit_128_plus_the_signal(
+    pair_files, tmp_path, name, status
+):
+    out = tmp_path / "new" / "parents" / "out"
+    process = start_slow_run(pair_files, out)
+    process.send_signal(getattr(signal, name))
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == status, err
+    assert err.endswith(f"skvprseq evaluate: terminated ({name}); nothing written\n")
+    assert list(tmp_path.iterdir()) == []  # the folder and the parents it created
+
+
+def test_issue18_a_stale_marker_is_taken_over_and_a_live_one_refused(pair_files, tmp_path, capsys):
+    out = tmp_path / "out"
+    killed = start_slow_run(pair_files, out)
+    killed.kill()  # SIGKILL: no handler runs, the marker and the partial file stay
+    killed.communicate(timeout=60)
+    marker = (out / ".skvprseq-running").read_text()
+    assert marker.split() == [str(killed.pid), socket.gethostname()]
+    args = ["sweep", "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--tolerance", 2, "--out", out, "--no-progress"]
+    status, _, err = run(args, capsys)
+    assert status == 0, err
+    assert f"taking over {out} from process {killed.pid}, which is gone" in err
+    assert sorted(p.name for p in out.iterdir()) == ["recall_sweep.png", "sweep.npz"]
+    # A marker whose process lives is another run's: refused.
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / ".skvprseq-running").write_text(f"{os.getpid()}\n{socket.gethostname()}\n")
+    status, _, err = run([*args[:-3], "--out", busy], capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert f"another run (process {os.getpid()}) is writing it" in err
+    assert [p.name for p in busy.iterdir()] == [".skvprseq-running"]
+
+
+def test_issue18_the_marker_records_the_running_process(tmp_path):
+    from skvprseq.cli._output import OutputFolder
+
+    with OutputFolder(tmp_path / "out", "sweep") as out:
+        owner = (out / ".skvprseq-running").read_text().split()
+        assert owner == [str(os.getpid()), socket.gethostname()]
+    assert list(out.iterdir()) == []
+
+
+HUGE = "1" + "0" * 30
+
+
+@pytest.mark.parametrize(
+    "command, change, status, message",
+    [
+        ("sweep", ["--tolerance", HUGE], 2, "argument --tolerance: expected an integer from 0"),
+        ("sweep", ["--tolerance", "1e30"], 2, "argument --tolerance: expected an integer"),
+        ("sweep", ["--tolerance", 900], 1, "--tolerance 900 is not below the 900 frames"),
+        ("sweep", ["--n-jobs", 1000000], 2, "argument --n-jobs: expected -1 (every core) or"),
+        ("sweep", ["--ref-scale", "inf"], 2, "argument --ref-scale: expected a finite number"),
+        ("demo", ["--features", "1e30"], 2, "argument --features: expected an integer from 64"),
+        ("demo", ["--features", HUGE], 2, "argument --features: expected an integer from 64"),
+        ("demo", ["--frames", 10**12], 2, "argument --frames: expected an integer from 2 to"),
+        ("demo", ["--frames", 2 * 10**9], 1, "GiB for its two float32 traverses, more than"),
+        ("demo", ["--pair-seed", 2**32], 2, "argument --pair-seed: expected an integer from 0"),
+        ("localize", ["--length", "1e30"], 2, "argument --length: expected an integer from 1"),
+        ("localize", ["--length", 10**7], 1, "--length 10000000 is longer than the query"),
+        ("localize", ["--exclusion", HUGE], 2, "argument --exclusion: expected an integer"),
+    ],
+)
+def test_issue18_huge_numbers_are_one_named_line_at_once(
+    pair_files, tmp_path, capsys, command, change, status, message
+):
+    args = [command, *change, "--out", tmp_path / "out"]
+    if command != "demo":
+        args += ["--query", pair_files / "query.npy", "--reference", pair_files / "reference.npy"]
+    if command == "sweep" and "--tolerance" not in change:
+        args += ["--tolerance", 2]
+    if command == "localize":
+        args += ["--window", 20] + (["--length", 3] if "--length" not in change else [])
+    began = time.perf_counter()
+    result, _, err = run(args, capsys)
+    assert time.perf_counter() - began < 30
+    assert result == status and err.count("\n") == 1, err
+    assert err.startswith(f"skvprseq {command}: error: ") and message in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_issue18_a_failed_run_removes_the_parents_it_created(pair_files, tmp_path, capsys):
+    out = tmp_path / "made" / "for" / "this" / "run"
+    args = evaluate_args(pair_files, out)
+    args[args.index("--query") + 1] = tmp_path / "missing.npy"
+    status, _, err = run(args, capsys)
+    assert status == 1 and "missing.npy" in err
+    assert list(tmp_path.iterdir()) == []
+    # Parents that were there before stay, with what they hold.
+    (tmp_path / "kept").mkdir()
+    (tmp_path / "kept" / "notes.txt").write_text("mine")
+    status, _, _ = run([*args[:-3], "--out", tmp_path / "kept" / "new" / "out"], capsys)
+    assert status == 1
+    assert [p.name for p in (tmp_path / "kept").iterdir()] == ["notes.txt"]
+
+
+def test_issue18_out_naming_a_file_says_so(pair_files, tmp_path, capsys):
+    file = tmp_path / "report.txt"
+    file.write_text("mine")
+    status, _, err = run(evaluate_args(pair_files, file), capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert f"--out {file} is a file, not a folder; choose another --out" in err
+    assert file.read_text() == "mine"
