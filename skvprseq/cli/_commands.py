@@ -7,7 +7,8 @@ import numpy as np
 
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
-from ._output import CommandError, OutputFolder
+from ._errors import CommandError
+from ._output import OutputFolder
 
 FIGURES = {
     "recall_sweep.png": "recall vs sequence length per chunk (paper Fig. 2a)",
@@ -194,7 +195,7 @@ def _print_sweep(sweep, target_recall):
 def run_sweep(args):
     from ..engine import make_chunks, sequence_sweep
 
-    with OutputFolder(args.out, "sweep") as out:
+    with OutputFolder(args.out, args.command) as out:
         query, reference, similarity, n_query, n_reference = _inputs.traverses(
             args, need_reference=False
         )
@@ -275,7 +276,7 @@ def _write_matches(path, result, correct):
 def run_localize(args):
     # A traverse that fails part way (a frame holding NaN, an interruption) leaves nothing
     # behind, so that the same --out can be given again.
-    with OutputFolder(args.out, "localize") as out:
+    with OutputFolder(args.out, args.command) as out:
         query, reference = (
             _inputs.descriptors(args, "query"),
             _inputs.descriptors(args, "reference"),

@@ -4,7 +4,7 @@ Arrays go to the library as they were loaded: in the file's own dtype, memory-ma
 the file allows, so that the command line and the Python API give the same answers.
 """
 
-from ._output import CommandError
+from ._errors import CommandError
 
 
 def descriptors(args, which):

@@ -19,8 +19,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ._commands import RUNS
+from ._errors import CommandError
 from ._options import build_parser
-from ._output import CommandError
 
 # The package's own source: a ValueError, TypeError or KeyError raised there is one of its
 # checks, written for the user; the same types raised inside numpy or Python are bugs.

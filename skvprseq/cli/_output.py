@@ -9,10 +9,7 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-
-class CommandError(Exception):
-    """A problem with the user's input, reported as one line."""
-
+from ._errors import CommandError
 
 MARKER = ".skvprseq-running"
 # Signals held back while a failed run removes what it wrote, so that a second Ctrl-C or
