@@ -1,11 +1,15 @@
 import json
+import os
+import signal
+import socket
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 
-from skvprseq.cli import FIGURES, main
+from skvprseq.cli import FIGURES, build_parser, main
 from skvprseq.datasets import make_traverse_pair
 
 ROWS = [
@@ -129,11 +133,11 @@ def test_errors_are_one_line(pair_files, tmp_path, capsys, change, message):
             args += [flag, value]
         else:
             args[position + 1] = value if flag != "--query" else tmp_path / value
-    if message is None:  # argparse's own usage error
-        with pytest.raises(SystemExit) as exit_info:
-            main([str(a) for a in args])
-        assert exit_info.value.code == 2
-        assert "expected a number in (0, 1]" in capsys.readouterr().err
+    if message is None:  # argparse's own usage error, also one line
+        status, _, err = run(args, capsys)
+        assert status == 2 and err.count("\n") == 1
+        assert err.startswith("skvprseq evaluate: error: argument --target-recall: expected a")
+        assert "number in (0, 1], got '1.5' (see skvprseq evaluate --help)" in err
         return
     status, _, err = run(args, capsys)
     assert status == 1
@@ -245,7 +249,7 @@ def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path,
         "--tolerance",
         "2",
         "--lengths",
-        f"1,{2**40}",
+        "1,5000",
         "--out",
         tmp_path / "out",
         "--no-progress",
@@ -253,6 +257,11 @@ def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path,
     status, _, err = run(args, capsys)
     assert status == 1 and err.count("\n") == 1
     assert "lengths must be at most n_query + n_reference = 1800" in err
+    # Beyond any traverse, refused before anything is read.
+    args[args.index("--lengths") + 1] = f"1,{2**40}"
+    status, _, err = run(args, capsys)
+    assert status == 2 and err.count("\n") == 1
+    assert "argument --lengths: expected comma-separated integers from 1 to 2147483647" in err
 
 
 # Output folders and interruptions (issue 11, items 1 and 8).
@@ -282,7 +291,10 @@ def test_an_interrupted_run_exits_130_and_leaves_nothing(
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    target = "skvprseq.evaluation.paper_protocol" if when == "protocol" else "skvprseq.cli._figures"
+    target = {
+        "protocol": "skvprseq.evaluation.paper_protocol",
+        "figures": "skvprseq.cli._commands._figures",
+    }[when]
     monkeypatch.setattr(target, interrupt)
     created, existing = tmp_path / "new", tmp_path / "empty"
     existing.mkdir()
@@ -304,11 +316,11 @@ def test_out_of_memory_is_one_line(pair_files, tmp_path, capsys, monkeypatch):
 
 
 def test_default_folders_started_in_the_same_second_do_not_collide(tmp_path, monkeypatch):
-    from skvprseq.cli import _Output
+    from skvprseq.cli._output import OutputFolder
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr("skvprseq.cli.time.strftime", lambda *a: "20260101-000000")
-    with _Output(None, "demo") as first, _Output(None, "demo") as second:
+    monkeypatch.setattr("skvprseq.cli._output.time.strftime", lambda *a: "20260101-000000")
+    with OutputFolder(None, "demo") as first, OutputFolder(None, "demo") as second:
         assert first.name == "skvprseq-demo-20260101-000000"
         assert second.name == "skvprseq-demo-20260101-000000-2"
     assert sorted(p.name for p in tmp_path.iterdir()) == [first.name, second.name]
@@ -329,3 +341,247 @@ def test_ctrl_c_while_starting_is_one_line(capsys, monkeypatch):
     monkeypatch.setattr(sys, "meta_path", [Interrupting(), *sys.meta_path])
     assert skvprseq.__main__.main(["--help"]) == 130
     assert capsys.readouterr().err == "skvprseq: interrupted while starting; nothing written\n"
+
+
+# Issue 14, item 2: every option declared once, one-line errors that tell how to see more.
+
+
+def test_every_option_is_declared_once_and_reads_the_same_everywhere():
+    from skvprseq.cli._options import GROUPS
+
+    flags = [flag for group in GROUPS for option in group.options for flag in option.flags]
+    assert len(flags) == len(set(flags))
+    parser = build_parser()
+    (commands,) = [a for a in parser._actions if a.dest == "command"]
+    seen = {}
+    for name, subparser in commands.choices.items():
+        for action in subparser._actions:
+            for flag in action.option_strings:
+                # The default --out folder is named after the command.
+                text = action.help.replace(f"skvprseq-{name}-", "skvprseq-{command}-")
+                described = (text, action.default, action.type, action.choices)
+                assert seen.setdefault(flag, described) == described, (name, flag)
+    shared = {"--ref-scale", "--metric", "--out", "--no-progress", "--debug"}
+    for name, subparser in commands.choices.items():
+        expected = shared | ({"--radius", "--query-positions"} if name != "demo" else set())
+        assert expected <= set(subparser._option_string_actions), name
+
+
+@pytest.mark.parametrize("command", ["", "demo", "evaluate", "sweep", "localize"])
+def test_help_shows_percent_signs_as_typed(command):
+    args = [sys.executable, "-m", "skvprseq", *([command] if command else []), "--help"]
+    result = subprocess.run(args, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "%%" not in result.stdout and "%(" not in result.stdout
+    if command == "evaluate":
+        assert "calibrate on the first 50 % of the route (30 % train, 20 %" in result.stdout
+
+
+def test_an_input_error_tells_how_to_see_its_traceback(pair_files, tmp_path, capsys, monkeypatch):
+    args = evaluate_args(pair_files, tmp_path / "out")
+    args[args.index("--query") + 1] = tmp_path / "missing.npy"
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert err.endswith("(--debug or SKVPRSEQ_DEBUG=1 shows the traceback)\n")
+    with pytest.raises(FileNotFoundError, match=r"missing\.npy"):
+        main([str(a) for a in [*args, "--debug"]])
+    monkeypatch.setenv("SKVPRSEQ_DEBUG", "1")
+    with pytest.raises(FileNotFoundError, match=r"missing\.npy"):
+        main([str(a) for a in args])
+    monkeypatch.setenv("SKVPRSEQ_DEBUG", "0")
+    assert run(args, capsys)[0] == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "bug, error",
+    [
+        (lambda *args, **kwargs: {}["ours"], KeyError),  # a row looked up under a wrong name
+        (lambda *args, **kwargs: np.add("a", 1), TypeError),  # raised inside numpy
+        (lambda *args, **kwargs: None.rows, AttributeError),
+    ],
+)
+def test_an_unexpected_exception_is_not_dressed_up_as_an_input_error(
+    pair_files, tmp_path, capsys, monkeypatch, bug, error
+):
+    monkeypatch.setattr("skvprseq.evaluation.paper_protocol", bug)
+    with pytest.raises(error):
+        main([str(a) for a in evaluate_args(pair_files, tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert err.startswith("skvprseq evaluate: unexpected ") and err.count("\n") == 1
+    assert ", a bug in skvprseq: please report it with the traceback below" in err
+    assert "error:" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_library_checks_are_input_errors():
+    from skvprseq import make_chunks
+    from skvprseq.cli._main import is_input_error
+
+    with pytest.raises(ValueError) as raised:
+        make_chunks(10, size=20)
+    assert is_input_error(raised.value)
+    with pytest.raises(ValueError) as raised:
+        int("x")
+    assert not is_input_error(raised.value)
+    assert is_input_error(FileNotFoundError("x")) and not is_input_error(ZeroDivisionError())
+
+
+@pytest.mark.parametrize("command", ["sweep", "evaluate"])
+def test_position_files_must_count_the_frames(pair_files, tmp_path, capsys, command):
+    xy = np.c_[np.arange(900.0), np.zeros(900)]
+    np.savetxt(tmp_path / "query.csv", xy[:899], delimiter=",", header="x,y", comments="")
+    np.savetxt(tmp_path / "reference.csv", xy, delimiter=",", header="x,y", comments="")
+    args = [command, "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--query-positions", tmp_path / "query.csv"]
+    args += ["--reference-positions", tmp_path / "reference.csv", "--radius", 3]
+    args += ["--target-recall", 0.7, "--out", tmp_path / "out"]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert "the position files give 899 query and 900 reference positions, but the " in err
+    assert "traverses have 900 and 900 frames" in err
+
+
+# Issue 18: termination signals, stale markers, huge numbers, output folders.
+
+# A run of evaluate whose protocol writes a partial file in the output folder, says so, and
+# then works until a signal stops it.
+SLOW_RUN = """
+import pathlib, sys, time
+import skvprseq.evaluation
+from skvprseq.cli import main
+
+out = pathlib.Path(sys.argv[1])
+
+def slow_protocol(*args, **kwargs):
+    (out / "partial.txt").write_text("half a report")
+    time.sleep(120)
+
+skvprseq.evaluation.paper_protocol = slow_protocol
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def start_slow_run(pair_files, out):
+    """A slow evaluate writing to ``out``, once it has written its partial file."""
+    args = [str(a) for a in evaluate_args(pair_files, out, "--no-tune")]
+    process = subprocess.Popen(
+        [sys.executable, "-c", SLOW_RUN, str(out), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not (out / "partial.txt").exists():
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "the run never started its work"
+        time.sleep(0.1)
+    return process
+
+
+@pytest.mark.parametrize("name, status", [("SIGTERM", 143), ("SIGHUP", 129)])
+def test_issue18_sigterm_and_sighup_leave_nothing_and_exit_128_plus_the_signal(
+    pair_files, tmp_path, name, status
+):
+    out = tmp_path / "new" / "parents" / "out"
+    process = start_slow_run(pair_files, out)
+    process.send_signal(getattr(signal, name))
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == status, err
+    assert err.endswith(f"skvprseq evaluate: terminated ({name}); nothing written\n")
+    assert list(tmp_path.iterdir()) == []  # the folder and the parents it created
+
+
+def test_issue18_a_stale_marker_is_taken_over_and_a_live_one_refused(pair_files, tmp_path, capsys):
+    out = tmp_path / "out"
+    killed = start_slow_run(pair_files, out)
+    killed.kill()  # SIGKILL: no handler runs, the marker and the partial file stay
+    killed.communicate(timeout=60)
+    marker = (out / ".skvprseq-running").read_text()
+    assert marker.split() == [str(killed.pid), socket.gethostname()]
+    args = ["sweep", "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--tolerance", 2, "--out", out, "--no-progress"]
+    status, _, err = run(args, capsys)
+    assert status == 0, err
+    assert f"taking over {out} from process {killed.pid}, which is gone" in err
+    assert sorted(p.name for p in out.iterdir()) == ["recall_sweep.png", "sweep.npz"]
+    # A marker whose process lives is another run's: refused.
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / ".skvprseq-running").write_text(f"{os.getpid()}\n{socket.gethostname()}\n")
+    status, _, err = run([*args[:-3], "--out", busy], capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert f"another run (process {os.getpid()}) is writing it" in err
+    assert [p.name for p in busy.iterdir()] == [".skvprseq-running"]
+
+
+def test_issue18_the_marker_records_the_running_process(tmp_path):
+    from skvprseq.cli._output import OutputFolder
+
+    with OutputFolder(tmp_path / "out", "sweep") as out:
+        owner = (out / ".skvprseq-running").read_text().split()
+        assert owner == [str(os.getpid()), socket.gethostname()]
+    assert list(out.iterdir()) == []
+
+
+HUGE = "1" + "0" * 30
+
+
+@pytest.mark.parametrize(
+    "command, change, status, message",
+    [
+        ("sweep", ["--tolerance", HUGE], 2, "argument --tolerance: expected an integer from 0"),
+        ("sweep", ["--tolerance", "1e30"], 2, "argument --tolerance: expected an integer"),
+        ("sweep", ["--tolerance", 900], 1, "--tolerance 900 is not below the 900 frames"),
+        ("sweep", ["--n-jobs", 1000000], 2, "argument --n-jobs: expected -1 (every core) or"),
+        ("sweep", ["--ref-scale", "inf"], 2, "argument --ref-scale: expected a finite number"),
+        ("demo", ["--features", "1e30"], 2, "argument --features: expected an integer from 64"),
+        ("demo", ["--features", HUGE], 2, "argument --features: expected an integer from 64"),
+        ("demo", ["--frames", 10**12], 2, "argument --frames: expected an integer from 2 to"),
+        ("demo", ["--frames", 2 * 10**9], 1, "GiB for its two float32 traverses, more than"),
+        ("demo", ["--pair-seed", 2**32], 2, "argument --pair-seed: expected an integer from 0"),
+        ("localize", ["--length", "1e30"], 2, "argument --length: expected an integer from 1"),
+        ("localize", ["--length", 10**7], 1, "--length 10000000 is longer than the query"),
+        ("localize", ["--exclusion", HUGE], 2, "argument --exclusion: expected an integer"),
+    ],
+)
+def test_issue18_huge_numbers_are_one_named_line_at_once(
+    pair_files, tmp_path, capsys, command, change, status, message
+):
+    args = [command, *change, "--out", tmp_path / "out"]
+    if command != "demo":
+        args += ["--query", pair_files / "query.npy", "--reference", pair_files / "reference.npy"]
+    if command == "sweep" and "--tolerance" not in change:
+        args += ["--tolerance", 2]
+    if command == "localize":
+        args += ["--window", 20] + (["--length", 3] if "--length" not in change else [])
+    began = time.perf_counter()
+    result, _, err = run(args, capsys)
+    assert time.perf_counter() - began < 30
+    assert result == status and err.count("\n") == 1, err
+    assert err.startswith(f"skvprseq {command}: error: ") and message in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_issue18_a_failed_run_removes_the_parents_it_created(pair_files, tmp_path, capsys):
+    out = tmp_path / "made" / "for" / "this" / "run"
+    args = evaluate_args(pair_files, out)
+    args[args.index("--query") + 1] = tmp_path / "missing.npy"
+    status, _, err = run(args, capsys)
+    assert status == 1 and "missing.npy" in err
+    assert list(tmp_path.iterdir()) == []
+    # Parents that were there before stay, with what they hold.
+    (tmp_path / "kept").mkdir()
+    (tmp_path / "kept" / "notes.txt").write_text("mine")
+    status, _, _ = run([*args[:-3], "--out", tmp_path / "kept" / "new" / "out"], capsys)
+    assert status == 1
+    assert [p.name for p in (tmp_path / "kept").iterdir()] == ["notes.txt"]
+
+
+def test_issue18_out_naming_a_file_says_so(pair_files, tmp_path, capsys):
+    file = tmp_path / "report.txt"
+    file.write_text("mine")
+    status, _, err = run(evaluate_args(pair_files, file), capsys)
+    assert status == 1 and err.count("\n") == 1
+    assert f"--out {file} is a file, not a folder; choose another --out" in err
+    assert file.read_text() == "mine"
