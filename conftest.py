@@ -137,6 +137,23 @@ def route_per_query(
     return correct, confidence
 
 
+def ranks(similarity, ground_truth, chunks, lengths, alignment="centered"):
+    """Per query and length: 1 + the number of the window's candidates scoring strictly
+    higher than the query's best correct candidate, 0 where the window holds none."""
+    correct_matrix = ground_truth.toarray()
+    rank = np.zeros((len(chunks), chunks.query_size, len(lengths)), dtype=np.int64)
+    for column, length in enumerate(lengths):
+        for c in range(len(chunks)):
+            s, r = chunks.query_start[c], chunks.reference_start[c]
+            for a, i in enumerate(range(s, s + chunks.query_size)):
+                candidates = range(r, r + chunks.reference_size)
+                scores = [sequence_score(similarity, i, j, length, alignment) for j in candidates]
+                good = [x for x, j in zip(scores, candidates) if correct_matrix[i, j]]
+                if good:
+                    rank[c, a, column] = 1 + sum(x > max(good) for x in scores)
+    return rank
+
+
 def contrast_enhanced(similarity, radius):
     """Each ``S[i, j]`` minus the mean of ``S[i, j']`` over ``|j' - j| <= radius`` inside the
     reference traverse, over their population standard deviation (0 where that is 0)."""
@@ -301,6 +318,7 @@ def oracle():
         operating_curve=operating_curve,
         per_query=per_query,
         per_query_recall=per_query_recall,
+        ranks=ranks,
         recall_at=recall_at,
         required_lengths=required_lengths,
         route_per_query=route_per_query,

@@ -71,38 +71,66 @@ def best_and_strength(scores, exclusion):
     return chosen, best_score, best_score - scores.max(axis=-1)
 
 
-def _best_and_strength(windows, exclusion):
+def _best_and_strength(windows, exclusion, truth=None):
     """:func:`best_and_strength` of every window, one length at a time: its windows are copied
-    once, contiguous and small enough to stay in cache."""
+    once, contiguous and small enough to stay in cache. With ``truth`` (whether each
+    candidate of each window is correct, shape ``windows.shape[1:]``), also the rank of each
+    query's best correct candidate (see :func:`window_best`)."""
     n_lengths, n_chunks, query_size, n_candidates = windows.shape
     best = np.empty(windows.shape[:-1], dtype=np.intp)
     strength = np.empty(windows.shape[:-1], dtype=np.float32)
+    rank = None if truth is None else np.empty(windows.shape[:-1], dtype=np.int32)
+    correct = None if truth is None else truth.reshape(-1, n_candidates)
     for index in range(n_lengths):
         others = np.array(windows[index]).reshape(-1, n_candidates)
+        if correct is not None:
+            best_correct = np.where(correct, others, -np.inf).max(axis=-1)
+            above = (others > best_correct[:, None]).sum(axis=-1)
+            rank[index] = np.where(correct.any(axis=-1), 1 + above, 0).reshape(n_chunks, query_size)
         chosen, _, gap = best_and_strength(others, exclusion)
         best[index] = chosen.reshape(n_chunks, query_size)
         strength[index] = gap.reshape(n_chunks, query_size)
-    return best, strength
+    return best, strength, rank
 
 
-def window_best(scores, row_offset, col_offset, query_size, reference_size, exclusion=None):
+def window_best(
+    scores, row_offset, col_offset, query_size, reference_size, exclusion=None, truth=None
+):
     """Best candidate ``t`` of each chunk's reference window, for each length and query.
 
     Ties go to the smallest ``t``. Returns an int array of shape ``(n_lengths, n_chunks,
     query_size)`` and, when ``exclusion`` is an int, the float32 hypothesis strength of
-    each best candidate (see :func:`_best_and_strength`), of the same shape.
+    each best candidate (see :func:`best_and_strength`) and, when ``truth`` (the band's
+    ground truth, as the scores' rows and columns) is given too, the int32 rank of each
+    query's best correct candidate: 1 + the number of the window's candidates scoring
+    strictly higher, 0 where the window holds no correct candidate.
     """
     n_chunks = len(row_offset)
     best = np.empty((scores.shape[0], n_chunks, query_size), dtype=np.intp)
     strength = None if exclusion is None else np.empty(best.shape, dtype=np.float32)
+    rank = None if truth is None else np.empty(best.shape, dtype=np.int32)
     for chunks, windows in _candidate_windows(
         scores, row_offset, col_offset, query_size, reference_size
     ):
         if exclusion is None:
             best[:, chunks] = windows.argmax(axis=-1)
-        else:
-            best[:, chunks], strength[:, chunks] = _best_and_strength(windows, exclusion)
-    return best, strength
+            continue
+        correct = None
+        if truth is not None:
+            # Candidate t of query a of chunk c is the band cell (row + a, col + t - a).
+            rows = row_offset[chunks, None, None] + np.arange(query_size)[:, None]
+            cols = (
+                col_offset[chunks, None, None]
+                + np.arange(reference_size)
+                - np.arange(query_size)[:, None]
+            )
+            correct = truth[rows, cols]
+        best[:, chunks], strength[:, chunks], ranks = _best_and_strength(
+            windows, exclusion, correct
+        )
+        if rank is not None:
+            rank[:, chunks] = ranks
+    return best, strength, rank
 
 
 def ground_truth_band(ground_truth, lo, hi, d0, width):

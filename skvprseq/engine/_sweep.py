@@ -51,6 +51,12 @@ class SweepResult:
         With ``per_query=True``: the hypothesis strength of each match, its sequence score
         minus the best score among the window's candidates farther than ``exclusion``
         frames from it (``+inf`` where there is none).
+    rank : ndarray of int32, shape (n_chunks, query_size, n_lengths), or None
+        With ``per_query=True``: 1 + the number of the window's candidates scoring strictly
+        higher than the query's best correct candidate, 0 where the window holds none, so
+        that Recall@N is ``mean(1 <= rank <= N)``. An exact tie with a wrong candidate of
+        smaller index counts as rank 1 here but as a miss in ``correct``, whose match goes
+        to the smallest index.
     exclusion : int or None
         The ``exclusion`` of ``confidence``.
     """
@@ -64,20 +70,30 @@ class SweepResult:
     enhance: int | None = None
     correct: np.ndarray | None = field(default=None, repr=False)
     confidence: np.ndarray | None = field(default=None, repr=False)
+    rank: np.ndarray | None = field(default=None, repr=False)
     exclusion: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "recall", read_only(self.recall, np.float64))
         object.__setattr__(self, "lengths", read_only(self.lengths, np.int64))
         object.__setattr__(self, "velocities", read_only(self.velocities, np.float64))
-        for name, dtype in (("correct", bool), ("confidence", np.float32)):
+        for name, dtype in (("correct", bool), ("confidence", np.float32), ("rank", np.int32)):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, read_only(getattr(self, name), dtype))
 
     @property
     def per_query(self):
-        """Whether the per-query outcomes ``correct`` and ``confidence`` are there."""
+        """Whether the per-query outcomes ``correct``, ``confidence`` and ``rank`` are there."""
         return self.correct is not None
+
+    def recall_at(self, n):
+        """Recall@N of each chunk at each length, shape (n_chunks, n_lengths): the share of
+        its queries whose best correct candidate ranks ``n`` or better (needs
+        ``per_query=True``)."""
+        if self.rank is None:
+            raise ValueError("recall_at needs the per-query ranks: sweep with per_query=True")
+        n = check_int(n, "n", minimum=1)
+        return ((self.rank >= 1) & (self.rank <= n)).mean(axis=1)
 
     def required_lengths(self, target_recall):
         """The length each chunk needs to reach ``target_recall`` (see :func:`required_lengths`)."""
@@ -232,7 +248,8 @@ def sequence_sweep(
         is 0), before sequences are scored (SeqSLAM's normalization). None: no enhancement.
     per_query : bool, default=False
         Also keep, for every query of every chunk at every length, whether its match is
-        correct and how strong the match is (``correct`` and ``confidence`` of the result).
+        correct, how strong the match is and where its best correct candidate ranks
+        (``correct``, ``confidence`` and ``rank`` of the result).
     exclusion : int, default=2
         With ``per_query``: the hypothesis strength of a match is its sequence score minus
         the best score among the window's candidates farther than ``exclusion`` frames from
@@ -332,20 +349,29 @@ def sequence_sweep(
             band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, margin
         )
         row_offset, col_offset = starts - candidate_lo, lags - d0
-        best, strength = window_best(
-            scores, row_offset, col_offset, query_size, reference_size, exclusion
-        )
         truth = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width)
+        best, strength, rank = window_best(
+            scores,
+            row_offset,
+            col_offset,
+            query_size,
+            reference_size,
+            exclusion,
+            truth if per_query else None,
+        )
         queries = np.arange(query_size)
         rows = row_offset[:, None] + queries
         cols = col_offset[:, None] + best - queries
         # (n_lengths, n_chunks, query_size) -> (n_chunks, query_size, n_lengths)
         hits = truth[rows, cols].transpose(1, 2, 0)
-        return first, stop, hits, None if strength is None else strength.transpose(1, 2, 0)
+        if strength is None:
+            return first, stop, hits, None, None
+        return first, stop, hits, strength.transpose(1, 2, 0), rank.transpose(1, 2, 0)
 
     per_query_shape = (len(chunks), query_size, len(lengths))
     correct = np.empty(per_query_shape, dtype=bool)
     confidence = np.empty(per_query_shape, dtype=np.float32) if per_query else None
+    ranks = np.empty(per_query_shape, dtype=np.int32) if per_query else None
     # Threads of this process, whatever joblib backend is active: the blocks share the
     # inputs in memory, which a process or Dask backend would have to ship.
     if n_jobs is None:
@@ -363,10 +389,11 @@ def sequence_sweep(
         else:
             parallel = Parallel(n_workers, backend="threading", return_as="generator_unordered")
             results = parallel(delayed(block_recall)(first, stop) for first, stop in blocks)
-        for first, stop, hits, strength in results:
+        for first, stop, hits, strength, rank in results:
             correct[order[first:stop]] = hits
             if per_query:
                 confidence[order[first:stop]] = strength
+                ranks[order[first:stop]] = rank
             bar.update(stop - first)
     if isinstance(source, DescriptorSimilarity):
         source.warn_degenerate()
@@ -380,5 +407,6 @@ def sequence_sweep(
         enhance=enhance,
         correct=correct if per_query else None,
         confidence=confidence,
+        rank=ranks,
         exclusion=exclusion if per_query else None,
     )

@@ -656,3 +656,75 @@ def test_a_large_common_offset_in_float64_keeps_euclidean_precision():
             metric="euclidean",
         )
     assert lost.recall.mean() < shifted.recall.mean() - 0.05  # what a float32 cast costs
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+def test_ranks_match_the_definition(oracle, alignment, metric):
+    query, reference = noisy_route(80, 80, 6, seed=12, noise=1.2)
+    band = ground_truth_from_tolerance(80, tolerance=1).toarray()
+    band[30:36] = False  # queries with no correct reference: rank 0
+    truth = as_ground_truth(band, 80, 80)
+    chunks = make_chunks(80, size=15, step=6)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=LENGTHS,
+        metric=metric,
+        alignment=alignment,
+        per_query=True,
+        block_size=3,
+    )
+    similarity = getattr(oracle, metric)(query, reference)
+    expected = oracle.ranks(similarity, truth, chunks, LENGTHS, alignment)
+    assert sweep.rank.dtype == np.int32
+    np.testing.assert_array_equal(sweep.rank, expected)
+    assert (sweep.rank > 1).any() and (sweep.rank == 0).any()  # not a trivial case
+    # Without exact ties, rank 1 is a correct match, and Recall@N grows with N.
+    np.testing.assert_array_equal(sweep.rank == 1, sweep.correct)
+    np.testing.assert_array_equal(sweep.recall_at(1), sweep.recall)
+    assert np.all(sweep.recall_at(5) >= sweep.recall_at(1))
+    np.testing.assert_array_equal(sweep.recall_at(15), (sweep.rank >= 1).mean(axis=1))
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    n_query=st.integers(6, 30),
+    size=st.integers(1, 8),
+    step=st.integers(1, 5),
+    lengths=st.lists(st.integers(1, 7), min_size=1, max_size=3, unique=True).map(sorted),
+    alignment=st.sampled_from(["centered", "trailing"]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_ranks_with_exact_ties_match_the_definition(
+    oracle, n_query, size, step, lengths, alignment, seed
+):
+    rng = np.random.default_rng(seed)
+    similarity = rng.integers(0, 3, size=(n_query, n_query)).astype(np.float64)
+    truth = as_ground_truth(rng.random((n_query, n_query)) < 0.2, n_query, n_query)
+    chunks = make_chunks(n_query, size=min(size, n_query), step=step)
+    sweep = sequence_sweep(
+        None,
+        None,
+        truth,
+        chunks,
+        similarity=similarity,
+        lengths=lengths,
+        alignment=alignment,
+        per_query=True,
+    )
+    np.testing.assert_array_equal(
+        sweep.rank, oracle.ranks(similarity, truth, chunks, lengths, alignment)
+    )
+
+
+def test_recall_at_needs_the_ranks(small_case):
+    query, reference, ground_truth, chunks = small_case
+    sweep = sequence_sweep(query, reference, ground_truth, chunks, lengths=[1, 3])
+    with pytest.raises(ValueError, match="recall_at needs the per-query ranks"):
+        sweep.recall_at(5)
+    sweep = sequence_sweep(query, reference, ground_truth, chunks, lengths=[1, 3], per_query=True)
+    with pytest.raises(ValueError, match="n must be >= 1"):
+        sweep.recall_at(0)
