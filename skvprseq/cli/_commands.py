@@ -8,6 +8,7 @@ import numpy as np
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
 from ._errors import CommandError
+from ._options import PROTOCOL
 from ._output import OutputFolder
 
 FIGURES = {
@@ -26,6 +27,21 @@ def _progress(args):
     return False if args.no_progress else None
 
 
+def _matching(args):
+    """``velocities`` and ``enhance`` of the command line: the protocol's commands choose
+    ("auto") unless told, the others match straight sequences without enhancement."""
+    chooses = args.command in PROTOCOL
+    for option in ("velocities", "enhance"):
+        if getattr(args, option) == "auto" and not chooses:
+            raise CommandError(
+                f"--{option} auto chooses on the calibration part of demo and evaluate; "
+                f"{args.command} takes a value"
+            )
+    velocities = args.velocities or ("auto" if chooses else (1.0,))
+    enhance = args.enhance or ("auto" if chooses else "none")
+    return {"velocities": velocities, "enhance": None if enhance == "none" else enhance}
+
+
 def _sweep_options(args):
     """The options of the sweep that demo, evaluate and sweep share."""
     return {
@@ -34,14 +50,28 @@ def _sweep_options(args):
         "alignment": args.alignment,
         "n_jobs": args.n_jobs,
         "progress": _progress(args),
+        **_matching(args),
     }
 
 
-def _protocol(args, query, reference, ground_truth, *, target_recall, similarity=None, name=""):
+def _protocol(
+    args,
+    query,
+    reference,
+    ground_truth,
+    *,
+    target_recall,
+    similarity=None,
+    name="",
+    windows="linear",
+    xy=None,
+):
     """The paper's protocol with the command line's options."""
     from .. import evaluation  # scikit-learn loads here, not for --help
 
     options = {} if not args.no_tune else {"param_grid": None}
+    if windows == "positions":
+        options.update(query_xy=xy[0], reference_xy=xy[1])
     return evaluation.paper_protocol(
         query,
         reference,
@@ -50,6 +80,7 @@ def _protocol(args, query, reference, ground_truth, *, target_recall, similarity
         chunk_size=args.chunk_size,
         step=args.step,
         ref_scale=args.ref_scale,
+        windows=windows,
         similarity=similarity,
         ablation=not args.no_ablation,
         coverage=args.coverage,
@@ -58,6 +89,36 @@ def _protocol(args, query, reference, ground_truth, *, target_recall, similarity
         **_sweep_options(args),
         **options,
     )
+
+
+def _route(args, *, need_reference):
+    """The traverses of evaluate and sweep, their positions, the ground truth and where the
+    windows are, thinned first with --resample."""
+    query, reference, similarity, n_query, n_reference = _inputs.traverses(
+        args, need_reference=need_reference
+    )
+    xy = _inputs.positions(args, n_query, n_reference)
+    kept = _inputs.resampled(args, xy, n_query, n_reference)
+    truth = _inputs.ground_truth(
+        args, n_query, n_reference, None if xy is None else _inputs.thin(kept, *xy), kept
+    )
+    if kept is not None:
+        query, reference = _inputs.thin(kept, query, reference)
+        xy = _inputs.thin(kept, *xy)
+        if similarity is not None:
+            similarity = similarity[kept[0]][:, kept[1]]
+        print(
+            f"resampled every {args.resample:g}: {len(kept[0])} of {n_query} query and "
+            f"{len(kept[1])} of {n_reference} reference frames kept"
+        )
+    return {
+        "query": query,
+        "reference": reference,
+        "ground_truth": truth,
+        "similarity": similarity,
+        "windows": _inputs.windows_kind(args, xy),
+        "xy": xy,
+    }
 
 
 def _save_sweep(out, sweep):
@@ -156,19 +217,9 @@ def run_demo(args):
 
 
 def run_evaluate(args):
-    def inputs():
-        query, reference, similarity, n_query, n_reference = _inputs.traverses(
-            args, need_reference=True
-        )
-        return {
-            "query": query,
-            "reference": reference,
-            "ground_truth": _inputs.ground_truth(args, n_query, n_reference),
-            "target_recall": args.target_recall,
-            "similarity": similarity,
-        }
-
-    return _report_to_folder(args, inputs)
+    return _report_to_folder(
+        args, lambda: {**_route(args, need_reference=True), "target_recall": args.target_recall}
+    )
 
 
 def _print_sweep(sweep, target_recall):
@@ -193,22 +244,35 @@ def _print_sweep(sweep, target_recall):
 
 
 def run_sweep(args):
-    from ..engine import make_chunks, sequence_sweep
+    from ..engine import sequence_sweep
+    from ..engine._chunks import chunks_by
 
     with OutputFolder(args.out, args.command) as out:
-        query, reference, similarity, n_query, n_reference = _inputs.traverses(
-            args, need_reference=False
+        route = _route(args, need_reference=False)
+        similarity = route["similarity"]
+        n_query, n_reference = (
+            similarity.shape
+            if similarity is not None
+            else (len(route["query"]), len(route["reference"]))
         )
-        truth = _inputs.ground_truth(args, n_query, n_reference)
-        chunks = make_chunks(
+        xy = route["xy"] if route["windows"] == "positions" else (None, None)
+        chunks = chunks_by(
+            route["windows"],
             n_query,
+            n_reference,
+            route["ground_truth"],
+            *xy,
             size=args.chunk_size,
             step=args.step,
-            n_reference=n_reference,
             ref_scale=args.ref_scale,
         )
         sweep = sequence_sweep(
-            query, reference, truth, chunks, similarity=similarity, **_sweep_options(args)
+            route["query"],
+            route["reference"],
+            route["ground_truth"],
+            chunks,
+            similarity=similarity,
+            **_sweep_options(args),
         )
         _save_sweep(out, sweep)
         written = ["sweep.npz", *_figures(out, sweep, args.target_recall)]
@@ -226,6 +290,8 @@ def _localizer(args, reference, n_query):
     settings = {
         "metric": args.metric or DEFAULT_METRIC,
         "exclusion": DEFAULT_EXCLUSION if args.exclusion is None else args.exclusion,
+        "ref_scale": args.ref_scale,
+        **_matching(args),
     }
     if args.length is not None:
         # Its history holds a sequence's frames: a length beyond the traverse only costs memory.
@@ -244,11 +310,27 @@ def _localizer(args, reference, n_query):
                 f"--model {args.model} is not a folder from save_localizer or save_modulator"
             ) from None
         return OnlineLocalizer(reference, selector=selector, lengths=selector.lengths_, **settings)
-    for option in ("metric", "exclusion"):
-        given, saved = getattr(args, option), getattr(localizer, option)
-        if given is not None and given != saved:
+    # Options given on the command line must agree with what the localizer was saved with.
+    given = {
+        "metric": args.metric,
+        "exclusion": args.exclusion,
+        "velocities": args.velocities,
+        "enhance": {"none": None}.get(args.enhance, args.enhance),
+        "ref-scale": args.ref_scale if args.ref_scale != 1 else None,
+    }
+    saved = {
+        "metric": localizer.metric,
+        "exclusion": localizer.exclusion,
+        "velocities": localizer.velocities.tolist(),
+        "enhance": localizer.enhance,
+        "ref-scale": localizer.ref_scale,
+    }
+    for option, value in given.items():
+        explicit = value is not None or (option == "enhance" and args.enhance == "none")
+        if explicit and value != saved[option]:
             raise CommandError(
-                f"--{option} {given} differs from the saved localizer's {saved!r}; leave it out"
+                f"--{option} {args.enhance if option == 'enhance' else value} differs from the "
+                f"saved localizer's {saved[option]!r}; leave it out"
             )
     return localizer
 
@@ -287,9 +369,15 @@ def run_localize(args):
                 "or --query-images/--reference-images folders"
             )
         n_query, n_reference = len(query), len(reference)
+        xy = _inputs.positions(args, n_query, n_reference)
+        kept = _inputs.resampled(args, xy, n_query, n_reference)
+        truth = _inputs.file_or_tolerance_truth(args, n_query, n_reference, kept)
+        if kept is not None:
+            query, reference = _inputs.thin(kept, query, reference)
+            xy = _inputs.thin(kept, *xy)
+            n_query, n_reference = len(query), len(reference)
         localizer = _localizer(args, reference, n_query)
-        windows = _inputs.prior_windows(args, n_query, n_reference)
-        truth = _inputs.file_or_tolerance_truth(args, n_query, n_reference)
+        windows = _inputs.prior_windows(args, n_query, n_reference, xy)
         began = time.perf_counter()
         # The whole traverse in one call, as the Python API takes it: the localizer reads a
         # memory map a block at a time, in the file's own dtype.

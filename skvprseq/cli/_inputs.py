@@ -54,15 +54,15 @@ def traverses(args, *, need_reference):
 
 
 def positions(args, n_query, n_reference):
-    """The query and reference positions of ``--query-positions``/``--reference-positions``
-    (with ``--radius``), checked against the traverses; None without any of the three."""
+    """The query and reference positions of ``--query-positions``/``--reference-positions``,
+    checked against the traverses; None without them."""
     from ..datasets import load_positions
 
-    given = [args.query_positions, args.reference_positions, args.radius]
+    given = [args.query_positions, args.reference_positions]
     if all(value is None for value in given):
         return None
     if any(value is None for value in given):
-        raise CommandError("positions need --query-positions, --reference-positions and --radius")
+        raise CommandError("positions need both --query-positions and --reference-positions")
     query_xy = load_positions(args.query_positions)
     reference_xy = load_positions(args.reference_positions)
     if (len(query_xy), len(reference_xy)) != (n_query, n_reference):
@@ -73,23 +73,64 @@ def positions(args, n_query, n_reference):
     return query_xy, reference_xy
 
 
-def file_or_tolerance_truth(args, n_query, n_reference):
-    """The ground truth of --ground-truth FILE or --tolerance T, or None without either."""
+def resampled(args, xy, n_query, n_reference):
+    """The frames each traverse keeps with ``--resample`` (``(query, reference)`` index
+    arrays), or None without it."""
+    from ..engine import resample_by_distance
+
+    if args.resample is None:
+        return None
+    if xy is None:
+        raise CommandError(
+            "--resample thins the traverses by their positions: give --query-positions and "
+            "--reference-positions"
+        )
+    kept = tuple(resample_by_distance(positions, args.resample) for positions in xy)
+    least = getattr(args, "chunk_size", 1)
+    for name, frames, total in zip(("query", "reference"), kept, (n_query, n_reference)):
+        if len(frames) < least:
+            raise CommandError(
+                f"--resample {args.resample:g} keeps {len(frames)} of the {total} {name} frames, "
+                f"fewer than one window of --chunk-size {least}: give a smaller spacing"
+            )
+    return kept
+
+
+def thin(kept, query_side, reference_side):
+    """A query-side and a reference-side array (traverses or positions) restricted to the
+    frames --resample keeps; unchanged without it (None stays None)."""
+    if kept is None:
+        return query_side, reference_side
+    return tuple(
+        None if array is None else array[frames]
+        for array, frames in zip((query_side, reference_side), kept)
+    )
+
+
+def file_or_tolerance_truth(args, n_query, n_reference, kept=None):
+    """The ground truth of --ground-truth FILE or --tolerance T (of the frames ``kept`` by
+    --resample), or None without either."""
     from ..datasets import load_ground_truth
     from ..engine import ground_truth_from_tolerance
 
     if args.ground_truth is not None and args.tolerance is not None:
         raise CommandError("give at most one ground truth: --ground-truth FILE or --tolerance T")
     if args.ground_truth is not None:
-        return load_ground_truth(
+        truth = load_ground_truth(
             args.ground_truth,
             n_query,
             n_reference,
             key=args.ground_truth_key,
             allow_pickle=args.allow_pickle,
         )
+        return truth if kept is None else truth[kept[0]][:, kept[1]]
     if args.tolerance is None:
         return None
+    if kept is not None:
+        raise CommandError(
+            "--tolerance assumes frame-aligned traverses, which --resample changes: give the "
+            "ground truth as --ground-truth FILE or by the positions with --radius"
+        )
     if args.tolerance >= max(n_query, n_reference):
         raise CommandError(
             f"--tolerance {args.tolerance} is not below the {max(n_query, n_reference)} frames "
@@ -98,37 +139,62 @@ def file_or_tolerance_truth(args, n_query, n_reference):
     return ground_truth_from_tolerance(n_query, n_reference, tolerance=args.tolerance)
 
 
-def ground_truth(args, n_query, n_reference):
-    """The one ground truth of evaluate and sweep: a file, a tolerance or positions."""
+def ground_truth(args, n_query, n_reference, xy=None, kept=None):
+    """The one ground truth of evaluate and sweep: a file, a tolerance or the positions ``xy``
+    with --radius (``n_query`` and ``n_reference`` count the frames before --resample)."""
     from ..engine import ground_truth_from_positions
 
-    given = [
-        args.ground_truth is not None,
-        args.tolerance is not None,
-        args.query_positions is not None or args.reference_positions is not None,
-    ]
+    given = [args.ground_truth is not None, args.tolerance is not None, args.radius is not None]
     if sum(given) != 1:
         raise CommandError(
             "give exactly one ground truth: --ground-truth FILE, --tolerance T, or "
             "--query-positions/--reference-positions with --radius"
         )
-    truth = file_or_tolerance_truth(args, n_query, n_reference)
+    truth = file_or_tolerance_truth(args, n_query, n_reference, kept)
     if truth is not None:
         return truth
-    query_xy, reference_xy = positions(args, n_query, n_reference)
-    return ground_truth_from_positions(query_xy, reference_xy, radius=args.radius)
+    if xy is None:
+        raise CommandError("--radius needs --query-positions and --reference-positions")
+    return ground_truth_from_positions(*xy, radius=args.radius)
 
 
-def prior_windows(args, n_query, n_reference):
+def windows_kind(args, xy):
+    """``--windows``, checked against the inputs; by default linear (localize: positions when
+    position files are given)."""
+    kind = args.windows
+    if kind is None:
+        kind = "positions" if args.command == "localize" and xy is not None else "linear"
+    if kind == "positions" and xy is None:
+        raise CommandError("--windows positions needs --query-positions and --reference-positions")
+    if kind == "ground-truth" and args.command == "localize":
+        raise CommandError(
+            "localize has no ground-truth windows (a robot has no ground truth): give "
+            "--windows linear with --window M, or positions"
+        )
+    return kind
+
+
+def prior_windows(args, n_query, n_reference, xy):
     """The window of each query of localize: ``--window M`` or the positions' windows."""
     from ..engine import aligned_windows, windows_from_positions
 
-    position_options = (args.query_positions, args.reference_positions, args.radius)
-    if (args.window is None) == all(value is None for value in position_options):
-        raise CommandError(
-            "give one prior: --window M, or --query-positions/--reference-positions with --radius"
-        )
-    if args.window is not None:
+    if args.radius is not None and xy is None:
+        if args.window is not None:
+            raise CommandError(
+                "give one prior: --window M, or --query-positions/--reference-positions with "
+                "--radius"
+            )
+        raise CommandError("positions need --query-positions and --reference-positions")
+    kind = windows_kind(args, xy)
+    if kind == "linear":
+        if args.window is None:
+            raise CommandError(
+                "give one prior: --window M, or --query-positions/--reference-positions with "
+                "--radius"
+            )
         return aligned_windows(n_query, n_reference, size=args.window, ref_scale=args.ref_scale)
-    query_xy, reference_xy = positions(args, n_query, n_reference)
-    return windows_from_positions(query_xy, reference_xy, radius=args.radius, outside=args.outside)
+    if args.window is not None:
+        raise CommandError("--window M is a linear prior: leave it out with --windows positions")
+    if args.radius is None:
+        raise CommandError("a position prior needs --radius")
+    return windows_from_positions(*xy, radius=args.radius, outside=args.outside)

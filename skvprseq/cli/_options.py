@@ -100,6 +100,25 @@ def _lengths(text):
         ) from None
 
 
+def _velocities(text):
+    """An argparse type: "auto" or comma-separated velocities above 0."""
+    if text.strip() == "auto":
+        return "auto"
+    try:
+        return [_positive(part) for part in text.split(",") if part.strip()]
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"expected 'auto' or comma-separated numbers above 0 such as 0.8,1,1.25, got {text!r}"
+        ) from None
+
+
+def _enhance(text):
+    """An argparse type: "auto", "none" or a contrast radius of at least 1 frame."""
+    if text.strip() in ("auto", "none"):
+        return text.strip()
+    return _integer(1)(text)
+
+
 @dataclass(frozen=True)
 class Option:
     """One option: its flags, the commands that take it, and its ``add_argument`` settings.
@@ -329,6 +348,25 @@ GROUPS = (
                 "traverse near its ends (the paper's windows hold 75)",
             ),
             option(
+                "--windows",
+                commands=ROUTES,
+                choices=["linear", "ground-truth", "positions"],
+                help="where the reference windows are: from the frame rates (linear: "
+                "make_chunks with --ref-scale; for localize, --window M), where the ground "
+                "truth puts the route (evaluate, sweep), or where the position files put it "
+                "(a GPS prior; localize also needs --radius). Default: linear, or positions "
+                "for localize with position files",
+            ),
+            option(
+                "--resample",
+                commands=ROUTES,
+                type=_positive,
+                metavar="SPACING",
+                help="first thin both traverses to one frame per SPACING of path length, by "
+                "their position files (as the paper's 1 m sampling); the ground truth comes "
+                "from a file (its rows and columns kept) or from the positions with --radius",
+            ),
+            option(
                 "--ref-scale",
                 commands=EVERY,
                 type=_positive,
@@ -366,6 +404,26 @@ GROUPS = (
                 choices=["cosine", "euclidean"],
                 help="frame similarity of the descriptors (default: cosine; for localize with "
                 "a saved localizer, its own); ignored with --similarity",
+            ),
+            option(
+                "--velocities",
+                commands=EVERY,
+                type=_velocities,
+                metavar="V1,V2,...",
+                help="relative speeds of the reference to search, in reference frames per "
+                "query frame (times --ref-scale), for traverses driven at changing speeds, "
+                "e.g. 0.6,0.8,1,1.25,1.6; 'auto' (the default of demo and evaluate) chooses on "
+                "the calibration chunks between 1 and that search; sweep and localize default "
+                "to 1 (straight sequences)",
+            ),
+            option(
+                "--enhance",
+                commands=EVERY,
+                type=_enhance,
+                metavar="R",
+                help="local contrast enhancement of radius R frames (SeqSLAM's), or 'none'; "
+                "'auto' (the default of demo and evaluate) chooses on the calibration chunks "
+                "between none and 10; sweep and localize default to none",
             ),
             option(
                 "--exclusion",

@@ -393,3 +393,33 @@ def chunks_from_positions(
     return _centred_windows(
         query_start, size, centres, len(query_xy), len(reference_xy), reference_size, ref_scale
     )
+
+
+WINDOWS = ("linear", "ground-truth", "positions")
+
+
+def chunks_by(windows, n_query, n_reference, ground_truth, query_xy, reference_xy, **geometry):
+    """The chunks of ``windows`` ("linear", "ground-truth" or "positions"): placed by the frame
+    rates (:func:`make_chunks`), the ground truth or positions; ``geometry`` holds ``size``,
+    ``step`` and ``ref_scale``, and the reference windows hold ``round(size * ref_scale)``
+    frames whatever places them."""
+    if windows not in WINDOWS:
+        raise ValueError(f"windows must be one of {WINDOWS}, got {windows!r}")
+    if (windows == "positions") != (query_xy is not None or reference_xy is not None):
+        raise ValueError(
+            "windows='positions' takes query_xy and reference_xy (the traverses' positions), "
+            "and only it does"
+        )
+    if windows == "linear":
+        return make_chunks(n_query, n_reference=n_reference, **geometry)
+    size, ref_scale = geometry["size"], geometry["ref_scale"]
+    reference_size = round(size * ref_scale)
+    if windows == "positions":
+        return chunks_from_positions(
+            query_xy, reference_xy, reference_size=reference_size, **geometry
+        )
+    return chunks_from_ground_truth(
+        as_ground_truth(ground_truth, n_query, n_reference),
+        reference_size=reference_size,
+        **geometry,
+    )

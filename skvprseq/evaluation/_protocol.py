@@ -9,7 +9,7 @@ length, and the ablation without feature selection. Each step is a small functio
 import inspect
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 
 import numpy as np
@@ -18,7 +18,7 @@ from sklearn.feature_selection import SelectorMixin
 from sklearn.model_selection import GridSearchCV
 
 from .._validation import check_numeric_array, check_real, check_target_recall
-from ..engine._chunks import make_chunks
+from ..engine._chunks import chunks_by
 from ..engine._grid import (
     _margin,
     _offset_trade_off,
@@ -35,6 +35,8 @@ from ..model._modulation import (
     paper_pipeline,
     precomputed_head,
 )
+from ._matching import AUTO, check_enhance_setting, check_velocities_setting
+from ._matching import choose as choose_matching
 from ._methods import (
     ABLATION,
     ADAPTIVE,
@@ -424,6 +426,13 @@ def _report(models, route, target_recall, *, coverage=None, name="", notes=(), t
         test_correct=None if not sweep.per_query else sweep.correct[test],
         method_curves=_method_curves(models, test_lengths, route, target_recall),
         coverage=summary,
+        matching={
+            "metric": sweep.metric,
+            "alignment": sweep.alignment,
+            "ref_scale": sweep.chunks.ref_scale,
+            "velocities": sweep.velocities.tolist(),
+            "enhance": sweep.enhance,
+        },
     )
 
 
@@ -579,14 +588,21 @@ def paper_protocol(
     chunk_size=75,
     step=5,
     ref_scale=1.0,
+    windows="linear",
+    query_xy=None,
+    reference_xy=None,
+    velocities=AUTO,
+    enhance=AUTO,
     n_jobs=None,
     progress=None,
     **options,
 ):
     """The paper's whole protocol on a traverse pair: chunks, sweep, fit, report.
 
-    Cuts the pair into chunks (:func:`make_chunks`), sweeps the lengths
-    (:func:`sequence_sweep`), and runs :func:`protocol_from_sweep` on the result.
+    Cuts the pair into chunks (:func:`make_chunks`, or where the route is:
+    :func:`chunks_from_ground_truth`, :func:`chunks_from_positions`), chooses on the
+    calibration chunks whether to search velocities and whether to enhance contrast, sweeps
+    the lengths (:func:`sequence_sweep`), and runs :func:`protocol_from_sweep` on the result.
 
     Parameters
     ----------
@@ -599,7 +615,22 @@ def paper_protocol(
     target_recall : float
         Target Recall@1, in (0, 1].
     chunk_size, step, ref_scale
-        Window geometry: ``size``, ``step`` and ``ref_scale`` of :func:`make_chunks`.
+        Window geometry: ``size``, ``step`` and ``ref_scale`` of :func:`make_chunks` (the
+        reference windows hold ``round(chunk_size * ref_scale)`` frames whatever places them).
+    windows : {"linear", "ground-truth", "positions"}, default="linear"
+        Where the reference windows are: from the frame rates (frame-aligned traverses, or
+        traverses recorded at known rates), centred where the ground truth says the route is
+        (what sequences can do where the prior is right), or where noisy positions say
+        (a GPS prior; give ``query_xy`` and ``reference_xy``).
+    query_xy, reference_xy : array-like of shape (n, n_dims), optional
+        The traverses' positions, for ``windows="positions"``.
+    velocities : "auto" or sequence of float, default="auto"
+        The velocities of the sweep (see :func:`sequence_sweep`); ``"auto"`` chooses, on the
+        calibration chunks, between straight sequences and the search over
+        ``VELOCITY_SEARCH`` = (0.6, 0.8, 1, 1.25, 1.6).
+    enhance : "auto", int or None, default="auto"
+        The contrast enhancement of the sweep; ``"auto"`` chooses between none and a radius
+        of ``CONTRAST_RADIUS`` = 10.
     n_jobs : int, optional
         Parallel threads for the sweep and parallel fits for the tuning.
     progress : bool, optional
@@ -612,6 +643,15 @@ def paper_protocol(
     Returns
     -------
     report : ProtocolReport
+        Its ``matching`` says how frames and sequences were matched and, where the protocol
+        chose, what each candidate setting gave on the calibration chunks.
+
+    Notes
+    -----
+    With ``"auto"``, every candidate setting sweeps the calibration chunks (at most four
+    sweeps of half the route); the one with the largest mean Sects % over the fixed lengths
+    wins, a costlier one (a velocity search, enhancement) only if it beats a cheaper one by
+    ``MIN_GAIN`` = 1 point. The test chunks take no part in the choice.
 
     Examples
     --------
@@ -633,6 +673,7 @@ def paper_protocol(
     unknown = sorted(set(options) - _PROTOCOL_OPTIONS)
     if unknown:
         raise TypeError(f"paper_protocol() got unexpected keyword arguments {unknown}")
+    target_recall = check_target_recall(target_recall)
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     similarity = sweep_options.get("similarity")
     if query is None and similarity is not None:
@@ -640,13 +681,47 @@ def paper_protocol(
     else:
         query = check_numeric_array(query, "query", ndim=2, finite=False)
         n_query = len(query)
-    chunks = make_chunks(
-        n_query, size=chunk_size, step=step, n_reference=len(reference), ref_scale=ref_scale
+    velocities = check_velocities_setting(velocities)
+    enhance = check_enhance_setting(enhance, len(reference))
+    chunks = chunks_by(
+        windows,
+        n_query,
+        len(reference),
+        ground_truth,
+        query_xy,
+        reference_xy,
+        size=chunk_size,
+        step=step,
+        ref_scale=ref_scale,
+    )
+    fractions = options.get("fractions", (0.3, 0.2, 0.5))
+    train, valid, _ = paper_split(len(chunks), fractions)
+    choice_options = {k: v for k, v in sweep_options.items() if k != "per_query"}
+    velocities, enhance, choice = choose_matching(
+        query,
+        reference,
+        ground_truth,
+        chunks,
+        np.concatenate([train, valid]),
+        target_recall=target_recall,
+        velocities=velocities,
+        enhance=enhance,
+        n_jobs=n_jobs,
+        progress=False,
+        **choice_options,
     )
     sweep = sequence_sweep(
-        query, reference, ground_truth, chunks, n_jobs=n_jobs, progress=progress, **sweep_options
+        query,
+        reference,
+        ground_truth,
+        chunks,
+        velocities=velocities,
+        enhance=enhance,
+        n_jobs=n_jobs,
+        progress=progress,
+        **sweep_options,
     )
-    return protocol_from_sweep(
+    report = protocol_from_sweep(
         sweep,
         chunks.reference_windows(reference),
         target_recall=target_recall,
@@ -654,6 +729,7 @@ def paper_protocol(
         progress=progress,
         **options,
     )
+    return replace(report, matching={**report.matching, "windows": windows, "choice": choice})
 
 
 def _options_of(function, *shared):
@@ -663,5 +739,5 @@ def _options_of(function, *shared):
 
 
 # What paper_protocol forwards in **options: the options of the two functions it calls.
-_SWEEP_OPTIONS = _options_of(sequence_sweep, "n_jobs", "progress")
+_SWEEP_OPTIONS = _options_of(sequence_sweep, "n_jobs", "progress", "velocities", "enhance")
 _PROTOCOL_OPTIONS = _options_of(protocol_from_sweep, "target_recall", "n_jobs", "progress")

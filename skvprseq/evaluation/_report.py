@@ -8,6 +8,7 @@ import numpy as np
 
 from .._validation import read_only
 from ..engine._grid import _curve_at, _required_columns
+from ._matching import describe
 from ._methods import ABLATION, FIXED_TRAIN_LEN, OURS
 
 # Per-chunk arrays of a report, frozen read-only.
@@ -178,6 +179,11 @@ class ProtocolReport:
         With a requested coverage: ``asked`` (the fraction) and, per calibrated method, the
         Sects % it reached on the ``calibration`` chunks (out of fold for Ours) and on the
         ``test`` chunks.
+    matching : dict
+        How the sweep matched: ``metric``, ``alignment``, ``ref_scale``, ``velocities`` and
+        ``enhance``; from :func:`paper_protocol`, also ``windows`` (how the reference
+        windows were placed) and ``choice`` (what each candidate setting gave on the
+        calibration chunks where the protocol chose, else None).
     model, fixed_model, ablation_model : estimators
         Ours, the Fixed (Train Len) baseline and the ablation (None without one), fitted on
         the calibration chunks: entries of ``models``.
@@ -212,6 +218,7 @@ class ProtocolReport:
     test_correct: np.ndarray | None = field(repr=False, default=None)
     method_curves: dict = field(repr=False, default_factory=dict)
     coverage: dict | None = None
+    matching: dict = field(default_factory=dict)
 
     def __post_init__(self):
         for name in _ARRAYS:
@@ -310,6 +317,29 @@ class ProtocolReport:
         )
         return (f"Coverage asked: {100 * self.coverage['asked']:g} % of chunks. {achieved}.",)
 
+    def _matching(self):
+        matching = self.matching
+        if not matching:
+            return ()
+        where = {
+            "linear": "windows from the frame rates",
+            "ground-truth": "windows where the ground truth puts the route",
+            "positions": "windows where the positions put the route",
+        }.get(matching.get("windows"), "windows")
+        line = (
+            f"Matching: {matching['metric']} similarity, {matching['alignment']} sequences, "
+            f"{where} (ref_scale {matching['ref_scale']:g}); "
+            f"{describe(matching['velocities'], matching['enhance'])}"
+        )
+        choice = matching.get("choice")
+        if choice:
+            tried = ", ".join(
+                f"{describe(c['velocities'], c['enhance'], short=True)} {c['mean_sects']:.1f}"
+                for c in choice["candidates"]
+            )
+            line += f"; chosen by the {choice['criterion']} ({tried})"
+        return (line + ".",)
+
     def _curve(self):
         pairs = ", ".join(
             f"{length}: {sects:.1f}"
@@ -323,7 +353,8 @@ class ProtocolReport:
         lines = [*title, *self._summary(), "", *_table(self.rows, markdown=False)]
         if self.ablation:
             lines += ["", "Ablation (Table III)", *_table(self.ablation, markdown=False)]
-        lines += ["", self._curve(), *self._coverage(), *self._tuning(), *self.notes]
+        lines += ["", self._curve(), *self._matching(), *self._coverage(), *self._tuning()]
+        lines += list(self.notes)
         return "\n".join(lines)
 
     __str__ = to_text
@@ -334,7 +365,7 @@ class ProtocolReport:
         lines = [*title, *self._summary(), "", *_table(self.rows, markdown=True)]
         if self.ablation:
             lines += ["", "Ablation (Table III):", "", *_table(self.ablation, markdown=True)]
-        lines += ["", self._curve(), *self._coverage(), *self._tuning()]
+        lines += ["", self._curve(), *self._matching(), *self._coverage(), *self._tuning()]
         lines += [f"> {note}" for note in self.notes]
         return "\n".join(lines) + "\n"
 
@@ -362,6 +393,7 @@ class ProtocolReport:
                 for name, (median, sects) in self.method_curves.items()
             },
             "coverage": self.coverage,
+            "matching": self.matching,
             "tuning": self.tuning,
             "notes": list(self.notes),
         }

@@ -9,7 +9,10 @@ from skvprseq import (
     ProtocolReport,
     SeqLengthModulator,
     SweepResult,
+    as_ground_truth,
     chunk_gap,
+    chunks_from_ground_truth,
+    chunks_from_positions,
     ground_truth_from_tolerance,
     make_chunks,
     operating_margin_score,
@@ -18,6 +21,7 @@ from skvprseq import (
     sequence_sweep,
     transfer_protocol,
 )
+from skvprseq.evaluation._matching import CONTRAST_RADIUS, MIN_GAIN, VELOCITY_SEARCH
 
 
 def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
@@ -101,6 +105,8 @@ def test_paper_protocol_runs_the_whole_chain(case, ridge_pipeline):
         ground_truth,
         target_recall=0.7,
         chunk_size=40,
+        velocities=(1.0,),
+        enhance=None,
         estimator=ridge_pipeline(),
         param_grid=None,
         ablation=False,
@@ -108,6 +114,100 @@ def test_paper_protocol_runs_the_whole_chain(case, ridge_pipeline):
     )
     assert isinstance(report, ProtocolReport)
     np.testing.assert_array_equal(report.test_recall, sweep.recall[int(0.5 * len(sweep.recall)) :])
+    assert report.matching["choice"] is None  # nothing to choose
+    assert report.matching["windows"] == "linear"
+
+
+def test_paper_protocol_chooses_velocities_and_contrast_on_the_calibration_chunks(
+    case, ridge_pipeline
+):
+    query, reference, ground_truth, _, _ = case
+    report = paper_protocol(
+        query,
+        reference,
+        ground_truth,
+        target_recall=0.7,
+        chunk_size=40,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        ablation=False,
+        progress=False,
+    )
+    choice = report.matching["choice"]
+    settings = [(tuple(c["velocities"]), c["enhance"]) for c in choice["candidates"]]
+    assert settings == [
+        ((1.0,), None),
+        ((1.0,), CONTRAST_RADIUS),
+        (VELOCITY_SEARCH, None),
+        (VELOCITY_SEARCH, CONTRAST_RADIUS),
+    ]
+    # Each candidate's figure: the mean over the lengths of the share of calibration chunks
+    # meeting the target, from a sweep of those chunks alone.
+    chunks = make_chunks(len(query), size=40, step=5)
+    calibration = chunks[: report.split_sizes["train"] + report.split_sizes["valid"]]
+    means = []
+    for velocities, enhance in settings:
+        recall = sequence_sweep(
+            query, reference, ground_truth, calibration, velocities=velocities, enhance=enhance
+        ).recall
+        means.append(100 * np.mean([(column >= 0.7).mean() for column in recall.T]))
+    np.testing.assert_allclose([c["mean_sects"] for c in choice["candidates"]], means)
+    # The cheapest wins unless a costlier one beats the best so far by MIN_GAIN points.
+    best = 0
+    for index in range(1, 4):
+        if means[index] > means[best] + MIN_GAIN:
+            best = index
+    assert (tuple(report.matching["velocities"]), report.matching["enhance"]) == settings[best]
+    assert (tuple(report.sweep.velocities), report.sweep.enhance) == settings[best]
+    assert "chosen by the mean Sects % of the fixed lengths" in str(report)
+    assert report.to_dict()["matching"]["choice"]["candidates"][0]["mean_sects"] == means[0]
+
+
+@pytest.mark.parametrize(
+    ("options", "error", "match"),
+    [
+        (dict(windows="gps"), ValueError, "windows must be one of"),
+        (dict(windows="positions"), ValueError, "windows='positions' takes query_xy"),
+        (dict(query_xy=np.zeros((5, 2))), ValueError, "and only it does"),
+        (dict(velocities="fast"), ValueError, "velocities must be 'auto' or a value"),
+        (dict(velocities=[1.0, 1.0]), ValueError, "velocities must not repeat"),
+        (dict(enhance=0), ValueError, "enhance must be >= 1"),
+    ],
+)
+def test_paper_protocol_checks_its_matching_options(case, options, error, match):
+    query, reference, ground_truth, _, _ = case
+    with pytest.raises(error, match=match):
+        paper_protocol(query, reference, ground_truth, target_recall=0.7, **options)
+
+
+def test_paper_protocol_windows_where_the_route_is(case, ridge_pipeline):
+    query, reference, ground_truth, _, _ = case
+    n = len(query)
+    xy = np.c_[np.arange(n, dtype=float), np.zeros(n)]
+    options = dict(
+        target_recall=0.7,
+        chunk_size=40,
+        velocities=(1.0,),
+        enhance=None,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        ablation=False,
+        progress=False,
+    )
+    by_positions = paper_protocol(
+        query, reference, ground_truth, windows="positions", query_xy=xy, reference_xy=xy, **options
+    )
+    expected = chunks_from_positions(xy, xy, size=40, step=5)
+    np.testing.assert_array_equal(
+        by_positions.sweep.chunks.reference_start, expected.reference_start
+    )
+    by_truth = paper_protocol(query, reference, ground_truth, windows="ground-truth", **options)
+    expected = chunks_from_ground_truth(
+        as_ground_truth(ground_truth, n, len(reference)), size=40, step=5
+    )
+    np.testing.assert_array_equal(by_truth.sweep.chunks.reference_start, expected.reference_start)
+    assert by_truth.matching["windows"] == "ground-truth"
+    assert "windows where the ground truth puts the route" in str(by_truth)
 
 
 def test_default_model_is_the_paper_pipeline(case):

@@ -1,0 +1,249 @@
+"""The command line on real routes: velocities, contrast enhancement, windows where the
+route is and resampling by distance, each against the Python API on the same inputs."""
+
+import json
+
+import numpy as np
+import pytest
+
+import skvprseq as sv
+from skvprseq.cli import main
+
+
+@pytest.fixture(scope="module")
+def route_files(tmp_path_factory):
+    """A reference route and a query driven at 1.5 times its speed, with positions."""
+    folder = tmp_path_factory.mktemp("route")
+    rng = np.random.default_rng(0)
+    n_reference = 900
+    reference = np.cumsum(0.3 * rng.standard_normal((n_reference, 24)), axis=0) + 2.0
+    place = np.arange(0, n_reference - 1, 1.5)
+    query = reference[np.round(place).astype(int)] + 0.6 * rng.standard_normal((len(place), 24))
+    np.save(folder / "query.npy", query.astype(np.float32))
+    np.save(folder / "reference.npy", reference.astype(np.float32))
+    reference_xy = np.c_[np.arange(n_reference, dtype=float), np.zeros(n_reference)]
+    query_xy = np.c_[place + rng.normal(scale=0.3, size=len(place)), np.zeros(len(place))]
+    np.savetxt(folder / "query_xy.csv", query_xy, delimiter=",")
+    np.savetxt(folder / "reference_xy.csv", reference_xy, delimiter=",")
+    rows = np.repeat(np.arange(len(place)), 5)
+    cols = (np.round(place).astype(int)[:, None] + np.arange(-2, 3)).ravel()
+    inside = (cols >= 0) & (cols < n_reference)
+    np.save(folder / "pairs.npy", np.c_[rows[inside], cols[inside]])
+    return folder
+
+
+def run(args, capsys):
+    status = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def traverses(folder):
+    return ["--query", folder / "query.npy", "--reference", folder / "reference.npy"]
+
+
+def positions(folder):
+    return [
+        "--query-positions",
+        folder / "query_xy.csv",
+        "--reference-positions",
+        folder / "reference_xy.csv",
+    ]
+
+
+def test_sweep_with_velocities_contrast_and_gps_windows_equals_the_api(
+    route_files, tmp_path, capsys
+):
+    out = tmp_path / "sweep"
+    args = [
+        "sweep",
+        *traverses(route_files),
+        *positions(route_files),
+        "--ground-truth",
+        route_files / "pairs.npy",
+        "--windows",
+        "positions",
+        "--ref-scale",
+        "1.5",
+        "--velocities",
+        "0.8,1,1.25",
+        "--enhance",
+        "4",
+        "--chunk-size",
+        "30",
+        "--lengths",
+        "1,5,9",
+        "--out",
+        out,
+        "--no-progress",
+    ]
+    status, _, err = run(args, capsys)
+    assert status == 0, err
+    query = np.load(route_files / "query.npy")
+    reference = np.load(route_files / "reference.npy")
+    query_xy = sv.datasets.load_positions(route_files / "query_xy.csv")
+    reference_xy = sv.datasets.load_positions(route_files / "reference_xy.csv")
+    chunks = sv.chunks_from_positions(
+        query_xy, reference_xy, size=30, step=5, reference_size=45, ref_scale=1.5
+    )
+    truth = sv.as_ground_truth(np.load(route_files / "pairs.npy"), len(query), len(reference))
+    expected = sv.sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=[1, 5, 9],
+        velocities=(0.8, 1.0, 1.25),
+        enhance=4,
+    )
+    saved = np.load(out / "sweep.npz")
+    np.testing.assert_array_equal(saved["recall"], expected.recall)
+    np.testing.assert_array_equal(saved["reference_start"], chunks.reference_start)
+    assert expected.mean_recall()[-1] > expected.mean_recall()[0]
+
+
+def test_evaluate_chooses_and_reports_the_matching(route_files, tmp_path, capsys):
+    out = tmp_path / "report"
+    args = [
+        "evaluate",
+        *traverses(route_files),
+        *positions(route_files),
+        "--ground-truth",
+        route_files / "pairs.npy",
+        "--windows",
+        "positions",
+        "--ref-scale",
+        "1.5",
+        "--target-recall",
+        "0.7",
+        "--chunk-size",
+        "30",
+        "--no-tune",
+        "--no-ablation",
+        "--out",
+        out,
+        "--no-progress",
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    matching = json.loads((out / "report.json").read_text())["matching"]
+    assert matching["windows"] == "positions" and matching["ref_scale"] == 1.5
+    assert len(matching["choice"]["candidates"]) == 4
+    assert "Matching: cosine similarity, centered sequences, windows where the positions" in text
+
+
+def test_resample_thins_both_traverses_by_their_positions(route_files, tmp_path, capsys):
+    out = tmp_path / "thinned"
+    args = [
+        "sweep",
+        *traverses(route_files),
+        *positions(route_files),
+        "--radius",
+        "3",
+        "--resample",
+        "3",
+        "--windows",
+        "positions",
+        "--chunk-size",
+        "20",
+        "--lengths",
+        "1,3",
+        "--out",
+        out,
+        "--no-progress",
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    query_xy = sv.datasets.load_positions(route_files / "query_xy.csv")
+    reference_xy = sv.datasets.load_positions(route_files / "reference_xy.csv")
+    kept_query = sv.resample_by_distance(query_xy, 3.0)
+    kept_reference = sv.resample_by_distance(reference_xy, 3.0)
+    assert f"{len(kept_query)} of {len(query_xy)} query" in text
+    query = np.load(route_files / "query.npy")[kept_query]
+    reference = np.load(route_files / "reference.npy")[kept_reference]
+    truth = sv.ground_truth_from_positions(
+        query_xy[kept_query], reference_xy[kept_reference], radius=3.0
+    )
+    chunks = sv.chunks_from_positions(
+        query_xy[kept_query], reference_xy[kept_reference], size=20, step=5
+    )
+    expected = sv.sequence_sweep(query, reference, truth, chunks, lengths=[1, 3])
+    np.testing.assert_array_equal(np.load(out / "sweep.npz")["recall"], expected.recall)
+
+
+def test_localize_with_velocities_and_contrast_equals_the_api(route_files, tmp_path, capsys):
+    out = tmp_path / "matches"
+    args = [
+        "localize",
+        *traverses(route_files),
+        *positions(route_files),
+        "--radius",
+        "20",
+        "--length",
+        "9",
+        "--velocities",
+        "0.8,1,1.25",
+        "--enhance",
+        "3",
+        "--ref-scale",
+        "1.5",
+        "--out",
+        out,
+        "--no-progress",
+    ]
+    status, _, err = run(args, capsys)
+    assert status == 0, err
+    query = np.load(route_files / "query.npy")
+    reference = np.load(route_files / "reference.npy")
+    windows = sv.windows_from_positions(
+        sv.datasets.load_positions(route_files / "query_xy.csv"),
+        sv.datasets.load_positions(route_files / "reference_xy.csv"),
+        radius=20.0,
+    )
+    expected = sv.OnlineLocalizer(
+        reference, length=9, velocities=(0.8, 1.0, 1.25), enhance=3, ref_scale=1.5
+    ).localize(query, windows)
+    matches = np.loadtxt(out / "matches.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(matches[:, 1], expected.reference)
+
+
+@pytest.mark.parametrize(
+    ("command", "extra", "message"),
+    [
+        ("sweep", ["--tolerance", "2", "--velocities", "auto"], "--velocities auto chooses"),
+        ("sweep", ["--tolerance", "2", "--enhance", "auto"], "--enhance auto chooses"),
+        ("sweep", ["--tolerance", "2", "--resample", "2"], "--resample thins the traverses"),
+        ("sweep", ["--tolerance", "2", "--windows", "positions"], "--windows positions needs"),
+        ("sweep", ["--tolerance", "2", "--velocities", "1,-1"], "expected 'auto' or"),
+        ("sweep", ["--tolerance", "2", "--enhance", "0"], "expected an integer from 1"),
+        ("sweep", ["--radius", "2", "--resample", "900"], "keeps 1 of the 600 query frames"),
+        ("localize", ["--length", "3", "--windows", "ground-truth"], "no ground-truth windows"),
+    ],
+)
+def test_route_options_are_checked(route_files, tmp_path, capsys, command, extra, message):
+    needs_positions = any(option in extra for option in ("--radius",))
+    args = [command, *traverses(route_files), *extra, "--out", tmp_path / "x", "--no-progress"]
+    if needs_positions:
+        args += positions(route_files)
+    status, _, err = run(args, capsys)
+    assert status != 0
+    assert message in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_tolerance_is_refused_with_resample(route_files, tmp_path, capsys):
+    args = [
+        "sweep",
+        *traverses(route_files),
+        *positions(route_files),
+        "--tolerance",
+        "2",
+        "--resample",
+        "2",
+        "--chunk-size",
+        "20",
+        "--out",
+        tmp_path / "x",
+    ]
+    status, _, err = run(args, capsys)
+    assert status == 1 and "--tolerance assumes frame-aligned traverses" in err
