@@ -727,3 +727,36 @@ def test_save_and_load_a_paper_modulator_localizer(tmp_path):
     np.testing.assert_array_equal(
         loaded.localize(query, windows).length, localizer.localize(query, windows).length
     )
+
+
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+def test_issue18_duplicate_reference_frames_tie_to_the_first_copy_offline_and_online(metric):
+    # Real-valued descriptors (whose products BLAS rounds by position) with a stretch of the
+    # reference recorded twice; the query drives the second copy. Both copies tie exactly at
+    # every length, and the match goes to the first, in the sweep as in the localizer.
+    rng = np.random.default_rng(21)
+    reference = rng.random((160, 200)).astype(np.float32)
+    reference[100:140] = reference[20:60]
+    query = reference[100:140] + 0.05 * rng.random((40, 200)).astype(np.float32)
+    chunks = make_chunks(40, size=40, step=40, n_reference=160)
+    chunks = type(chunks)(
+        chunks.query_start, np.array([0]), 40, 160, 40, 160
+    )  # one window: the whole reference
+    first_copy = np.zeros((40, 160), dtype=bool)
+    first_copy[np.arange(40), np.arange(20, 60)] = True
+    sweep = sequence_sweep(
+        query,
+        reference,
+        first_copy,
+        chunks,
+        lengths=[1, 3, 7],
+        metric=metric,
+        alignment="trailing",
+        per_query=True,
+        progress=False,
+    )
+    assert sweep.correct.all()
+    for length in (1, 3, 7):
+        result = OnlineLocalizer(reference, length=length, lengths=[1, 3, 7], metric=metric)
+        matched = result.localize(query, np.array([0, 160])).reference
+        np.testing.assert_array_equal(matched, np.arange(20, 60))
