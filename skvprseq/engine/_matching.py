@@ -13,17 +13,18 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 
-def _candidate_windows(scores, row_offset, col_offset, query_size, reference_size):
+def _candidate_windows(scores, row_offset, col_offset, query_size, reference_size, skew=1):
     """Each chunk's candidate block, as read-only strided views of ``scores``.
 
-    Chunk ``c``'s block ``scores[:, row_offset[c] + a, col_offset[c] + t - a]`` (``a`` its
-    query, ``t`` its reference frame) is a strided view. Yields ``(chunks, view)``: one view
-    of shape ``(n_lengths, n_chunks, query_size, reference_size)`` for all chunks when they
-    are evenly spaced in the band, else one ``(n_lengths, 1, ...)`` view per chunk.
+    Chunk ``c``'s block ``scores[:, row_offset[c] + a, col_offset[c] + t - skew * a]`` (``a``
+    its query, ``t`` its reference frame; ``skew`` that of the band) is a strided view.
+    Yields ``(chunks, view)``: one view of shape ``(n_lengths, n_chunks, query_size,
+    reference_size)`` for all chunks when they are evenly spaced in the band, else one
+    ``(n_lengths, 1, ...)`` view per chunk.
     """
     n_lengths, _, width = scores.shape
     length_stride, row_stride, col_stride = scores.strides
-    window_strides = (row_stride - col_stride, col_stride)
+    window_strides = (row_stride - skew * col_stride, col_stride)
     base = row_offset * width + col_offset
     chunk_steps = np.diff(base)
     window_shape = (query_size, reference_size)
@@ -94,7 +95,7 @@ def _best_and_strength(windows, exclusion, truth=None):
 
 
 def window_best(
-    scores, row_offset, col_offset, query_size, reference_size, exclusion=None, truth=None
+    scores, row_offset, col_offset, query_size, reference_size, exclusion=None, truth=None, skew=1
 ):
     """Best candidate ``t`` of each chunk's reference window, for each length and query.
 
@@ -110,19 +111,19 @@ def window_best(
     strength = None if exclusion is None else np.empty(best.shape, dtype=np.float32)
     rank = None if truth is None else np.empty(best.shape, dtype=np.int32)
     for chunks, windows in _candidate_windows(
-        scores, row_offset, col_offset, query_size, reference_size
+        scores, row_offset, col_offset, query_size, reference_size, skew
     ):
         if exclusion is None:
             best[:, chunks] = windows.argmax(axis=-1)
             continue
         correct = None
         if truth is not None:
-            # Candidate t of query a of chunk c is the band cell (row + a, col + t - a).
+            # Candidate t of query a of chunk c is the band cell (row + a, col + t - skew a).
             rows = row_offset[chunks, None, None] + np.arange(query_size)[:, None]
             cols = (
                 col_offset[chunks, None, None]
                 + np.arange(reference_size)
-                - np.arange(query_size)[:, None]
+                - skew * np.arange(query_size)[:, None]
             )
             correct = truth[rows, cols]
         best[:, chunks], strength[:, chunks], ranks = _best_and_strength(
@@ -133,26 +134,37 @@ def window_best(
     return best, strength, rank
 
 
-def ground_truth_band(ground_truth, lo, hi, d0, width):
-    """Ground truth in band coordinates: ``G[a, t] = ground_truth[lo + a, lo + a + d0 + t]``."""
+def ground_truth_band(ground_truth, lo, hi, d0, width, skew=1):
+    """Ground truth in band coordinates: ``G[a, t] = ground_truth[lo + a, skew * (lo + a) + d0
+    + t]``."""
     rows = ground_truth[lo:hi]
     row_of_entry = np.repeat(np.arange(hi - lo), np.diff(rows.indptr))
-    column = rows.indices - (row_of_entry + lo) - d0
+    column = rows.indices - skew * (row_of_entry + lo) - d0
     inside = (column >= 0) & (column < width)
     band = np.zeros((hi - lo, width), dtype=bool)
     band[row_of_entry[inside], column[inside]] = True
     return band
 
 
-def plan_blocks(query_start, reference_start, query_size, reference_size, max_chunks, max_width):
+def plan_blocks(
+    query_start, reference_start, query_size, reference_size, max_chunks, max_width, max_rows
+):
     """Split chunks (sorted by query start) into runs whose band stays small.
 
     A run grows while it holds at most ``max_chunks`` chunks and its band, which spans the
     diagonals ``min(r - s) - (query_size - 1) .. max(r - s) + reference_size - 1``, is at most
     ``max_width`` wide (the band drifts when reference and query are sampled at different rates).
-    Yields ``(first, stop)`` index ranges.
+    A chunk whose own candidates exceed the budget (a window as large as the traverse: a
+    global search) is cut into runs of ``max_rows`` of its queries, so that memory is bounded
+    by a block, whatever the window. Yields ``(first, stop, a0, a1)``: the chunks ``first ..
+    stop - 1`` and their queries ``a0 .. a1 - 1``.
     """
     lag = reference_start - query_start
+    if max_rows < query_size and max_chunks <= 1:
+        for chunk in range(len(lag)):
+            for a0 in range(0, query_size, max_rows):
+                yield chunk, chunk + 1, a0, min(a0 + max_rows, query_size)
+        return
     first = 0
     while first < len(lag):
         stop = first + 1
@@ -162,5 +174,5 @@ def plan_blocks(query_start, reference_start, query_size, reference_size, max_ch
             if high - low + query_size + reference_size - 1 > max_width:
                 break
             stop += 1
-        yield first, stop
+        yield first, stop, 0, query_size
         first = stop

@@ -104,7 +104,15 @@ class SequencePlan:
     def diagonal_reach(self):
         """``(left, right)``: how far the trajectories leave the diagonal of their first term,
         in reference frames (``max(0, -min(step - k))``, ``max(0, max(step - k))``)."""
-        drift = np.concatenate([step - k for step, k in zip(self.steps, self.increments)], axis=1)
+        return self.reach(skew=1)
+
+    def reach(self, skew):
+        """``(left, right)``: how far the trajectories reach, in the columns of a band of
+        ``skew`` (1: diagonals, :attr:`diagonal_reach`; 0: reference frames), from their
+        first term's column."""
+        drift = np.concatenate(
+            [step - skew * k for step, k in zip(self.steps, self.increments)], axis=1
+        )
         return int(max(0, -drift.min())), int(max(0, drift.max()))
 
     def terms(self):
@@ -114,23 +122,26 @@ class SequencePlan:
                 yield index, int(offset), steps[:, position]
 
 
-def band_scores(band, valid, first_row, n_rows, plan, margin):
+def band_scores(band, valid, first_row, n_rows, plan, margin, skew=1):
     """Sequence scores of the band rows ``first_row : first_row + n_rows``, for each length.
 
     Parameters
     ----------
     band : ndarray of shape (n_band_rows, left + width + right)
-        Frame similarities in diagonal coordinates: ``band[a, u]`` is ``S[q, q + d]`` for the
-        query frame ``q`` of row ``a`` and the diagonal ``d = d0 - left + u``, 0 outside the
-        reference traverse.
+        Frame similarities: ``band[a, u]`` is ``S[q, skew * q + d0 - left + u]`` for the query
+        frame ``q`` of row ``a`` (``skew=1``: diagonal coordinates; ``skew=0``: reference
+        frames), 0 outside the reference traverse.
     valid : ndarray of bool, same shape
         The cells whose reference frame lies inside the reference traverse.
     first_row, n_rows : int
         The candidate rows.
     plan : SequencePlan
     margin : (int, int)
-        ``(left, right)``, at least the plan's :attr:`~SequencePlan.diagonal_reach`: the
+        ``(left, right)``, at least the plan's :meth:`~SequencePlan.reach` for ``skew``: the
         band's extra columns on each side of the ``width`` candidate columns.
+    skew : {1, 0}, default=1
+        The band's coordinates: a term at offset ``k`` with reference step ``r`` reads the
+        band ``k`` rows down and ``r - skew * k`` columns across.
 
     Returns
     -------
@@ -144,7 +155,16 @@ def band_scores(band, valid, first_row, n_rows, plan, margin):
     left, right = margin
     width = band.shape[1] - left - right
     total = np.zeros((plan.n_slopes, n_rows, width), dtype=np.float64)
-    n_terms = np.zeros((plan.n_slopes, n_rows, width), dtype=np.int32)
+    # Where every term of every candidate lies inside both traverses, a length's number of
+    # terms is the same for every cell: no count to keep.
+    offsets = np.concatenate(plan.increments)
+    complete = (
+        valid.all()
+        and first_row + offsets.min() >= 0
+        and first_row + n_rows + offsets.max() <= band.shape[0]
+    )
+    n_terms = None if complete else np.zeros((plan.n_slopes, n_rows, width), dtype=np.int32)
+    n_added = 0
     scores = np.empty((len(plan.lengths), n_rows, width), dtype=band.dtype)
     per_slope = np.empty((n_rows, width), dtype=band.dtype)
     terms = iter(plan.terms())
@@ -158,17 +178,20 @@ def band_scores(band, valid, first_row, n_rows, plan, margin):
             if a_lo < a_hi:
                 rows = slice(first_row + offset + a_lo, first_row + offset + a_hi)
                 for slope, step in enumerate(steps.tolist()):
-                    columns = slice(left + step - offset, left + step - offset + width)
+                    shift = left + step - skew * offset
+                    columns = slice(shift, shift + width)
                     total[slope, a_lo:a_hi] += band[rows, columns]
-                    n_terms[slope, a_lo:a_hi] += valid[rows, columns]
+                    if n_terms is not None:
+                        n_terms[slope, a_lo:a_hi] += valid[rows, columns]
+            n_added += 1
             pending = next(terms, None)
         # Cells off the reference traverse have no valid term; they are never candidates.
-        np.divide(total[0], np.maximum(n_terms[0], 1), out=scores[index], casting="same_kind")
-        for slope in range(1, plan.n_slopes):
-            np.divide(
-                total[slope], np.maximum(n_terms[slope], 1), out=per_slope, casting="same_kind"
-            )
-            np.maximum(scores[index], per_slope, out=scores[index])
+        for slope in range(plan.n_slopes):
+            count = n_added if n_terms is None else np.maximum(n_terms[slope], 1)
+            out = scores[index] if slope == 0 else per_slope
+            np.divide(total[slope], count, out=out, casting="same_kind")
+            if slope:
+                np.maximum(scores[index], per_slope, out=scores[index])
     return scores
 
 

@@ -258,6 +258,10 @@ class DescriptorSimilarity:
         self.n_query, self.n_reference = len(query), len(reference)
         self.degenerate = {"query": set(), "reference": set()}
         self._lock = threading.Lock()  # bands may be read in parallel threads
+        # The reference rows of the last band, read, checked and prepared: the blocks of a
+        # global search all need every reference frame. (Threads may race to replace it;
+        # each computes the same thing.)
+        self._last_references = (None, None)
 
     def _rows(self, name, start, stop):
         rows = read_rows(getattr(self, name), start, stop)
@@ -274,20 +278,34 @@ class DescriptorSimilarity:
         if found:
             warn_degenerate(found, self.metric)
 
-    def band(self, lo, hi, d0, width):
-        """The band ``B[a, t] = S[lo + a, lo + a + d0 + t]`` (0 outside the reference traverse)."""
-        ref_lo = max(0, lo + d0)
-        ref_hi = min(self.n_reference, hi + d0 + width - 1)
+    def band(self, lo, hi, d0, width, skew=1):
+        """The band ``B[a, t] = S[lo + a, skew * (lo + a) + d0 + t]`` (0 outside the reference
+        traverse): ``skew=1`` holds diagonals, ``skew=0`` reference frames."""
+        ref_lo = max(0, skew * lo + d0)
+        ref_hi = min(self.n_reference, skew * (hi - 1) + d0 + width)
         if ref_lo >= ref_hi:
             return np.zeros((hi - lo, width), dtype=self.dtype)
+        key, prepared = self._last_references
+        if key != (ref_lo, ref_hi):
+            references = self._rows("reference", ref_lo, ref_hi)
+            canonical = first_copies(references)
+            # A unit row depends on its row alone: prepared once for the blocks that share it.
+            unit = _unit_rows(references) if self.metric == "cosine" else None
+            prepared = (references, canonical, unit)
+            self._last_references = ((ref_lo, ref_hi), prepared)
+        references, canonical, unit = prepared
         pair = prepare_pair(
-            self._rows("query", lo, hi), self._rows("reference", ref_lo, ref_hi), self.metric
+            self._rows("query", lo, hi),
+            references,
+            self.metric,
+            canonical=canonical,
+            unit_reference=unit,
         )
 
         def tile(q0, q1, r0, r1):
             return pair.similarity(slice(q0 - lo, q1 - lo), slice(r0 - ref_lo, r1 - ref_lo))
 
-        return _band_from_tiles(tile, lo, hi, d0, width, self.n_reference, self.dtype)
+        return _band_from_tiles(tile, lo, hi, d0, width, self.n_reference, self.dtype, skew)
 
 
 class PrecomputedSimilarity:
@@ -298,41 +316,48 @@ class PrecomputedSimilarity:
         self.n_query, self.n_reference = similarity.shape
         self.dtype = np.result_type(similarity.dtype, np.float32)
 
-    def band(self, lo, hi, d0, width):
-        """The band ``B[a, t] = S[lo + a, lo + a + d0 + t]`` (0 outside the reference traverse)."""
+    def band(self, lo, hi, d0, width, skew=1):
+        """The band ``B[a, t] = S[lo + a, skew * (lo + a) + d0 + t]`` (0 outside the reference
+        traverse)."""
 
         def tile(q0, q1, r0, r1):
             values = np.asarray(self.similarity[q0:q1, r0:r1], dtype=self.dtype)
             check_finite(values, "similarity", row_offset=q0)
             return values
 
-        return _band_from_tiles(tile, lo, hi, d0, width, self.n_reference, self.dtype)
+        return _band_from_tiles(tile, lo, hi, d0, width, self.n_reference, self.dtype, skew)
 
 
-def _band_from_tiles(tile, lo, hi, d0, width, n_reference, dtype):
-    """Band ``B[a, t] = S[lo + a, lo + a + d0 + t]`` (0 outside the reference traverse).
+def _band_from_tiles(tile, lo, hi, d0, width, n_reference, dtype, skew=1):
+    """Band ``B[a, t] = S[lo + a, skew * (lo + a) + d0 + t]`` (0 outside the reference
+    traverse).
 
     ``tile(q0, q1, r0, r1)`` returns the similarities ``S[q0:q1, r0:r1]``; every row of the
     band comes from one call, so a query's candidates are all computed together.
     """
     band = np.zeros((hi - lo, width), dtype=dtype)
-    for q0 in range(lo, hi, TILE_ROWS):
-        q1 = min(q0 + TILE_ROWS, hi)
-        # Column u of ``padded`` is reference q0 + d0 + u, so row a's band is padded[a, a:a+width].
-        padded = np.zeros((q1 - q0, q1 - q0 + width - 1), dtype=dtype)
-        r0, r1 = max(0, q0 + d0), min(n_reference, q1 - 1 + d0 + width)
+    # A band of reference frames is a plain block of S: one product (small tiles only save
+    # work on the cells a diagonal band skips).
+    rows_per_tile = TILE_ROWS if skew else max(1, hi - lo)
+    for q0 in range(lo, hi, rows_per_tile):
+        q1 = min(q0 + rows_per_tile, hi)
+        # Column u of ``padded`` is reference skew * q0 + d0 + u, so row a's band is
+        # padded[a, skew * a : skew * a + width].
+        first = skew * q0 + d0
+        padded = np.zeros((q1 - q0, skew * (q1 - q0 - 1) + width), dtype=dtype)
+        r0, r1 = max(0, first), min(n_reference, first + padded.shape[1])
         if r0 < r1:
-            padded[:, r0 - (q0 + d0) : r1 - (q0 + d0)] = tile(q0, q1, r0, r1)
+            padded[:, r0 - first : r1 - first] = tile(q0, q1, r0, r1)
         row_stride, col_stride = padded.strides
         band[q0 - lo : q1 - lo] = as_strided(
-            padded, shape=(q1 - q0, width), strides=(row_stride + col_stride, col_stride)
+            padded, shape=(q1 - q0, width), strides=(row_stride + skew * col_stride, col_stride)
         )
     return band
 
 
-def valid_cells(lo, hi, d0, width, n_reference):
+def valid_cells(lo, hi, d0, width, n_reference, skew=1):
     """Mask of the band cells whose reference frame lies inside the reference traverse."""
-    reference = np.arange(lo, hi)[:, None] + d0 + np.arange(width)
+    reference = skew * np.arange(lo, hi)[:, None] + d0 + np.arange(width)
     return (reference >= 0) & (reference < n_reference)
 
 

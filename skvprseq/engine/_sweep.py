@@ -16,6 +16,7 @@ from ._ground_truth import as_ground_truth
 from ._matching import ground_truth_band, plan_blocks, window_best
 from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity, valid_cells
+from ._sliding import sliding_best
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
 # (n_lengths, query_size, reference_size) block, so this bounds the working memory.
@@ -152,6 +153,50 @@ def _similarity_source(query, reference, similarity, chunks, metric):
                 f"pass n_{name}={len(array)} to make_chunks"
             )
     return DescriptorSimilarity(query, reference, metric)
+
+
+def _slides(chunks):
+    """The step between chunks, when their best candidates are cheaper from the maxima of
+    sliding blocks (:mod:`._sliding`) than window by window; else 0.
+
+    Each query row lies in about ``query_size / step`` windows of ``reference_size``
+    candidates: window by window costs that many passes over them, the blocks a few passes
+    over the row's ``query_size + reference_size`` candidates and a few lookups per window
+    (measured: blocks win from about 25 windows per row).
+    """
+    steps = np.diff(chunks.query_start)
+    if len(chunks) < 2 or not chunks.reference_step or np.any(steps != steps[0]) or steps[0] < 1:
+        return 0
+    step = int(steps[0])
+    windows_per_row = chunks.query_size / step
+    by_window = windows_per_row * chunks.reference_size
+    by_blocks = 6 * (chunks.query_size + chunks.reference_size) + 5 * windows_per_row
+    return step if by_window > 2 * by_blocks else 0
+
+
+def _sliding_best(
+    scores, row_offset, col_offset, query_size, reference_size, exclusion, truth, skew
+):
+    """:func:`window_best` by :func:`sliding_best`, one length at a time."""
+    queries = np.arange(query_size)
+    rows = (row_offset[:, None] + queries).ravel()
+    starts = (col_offset[:, None] - skew * queries).ravel()
+    # Every window of a row starts on the grid of the spacing of the reference windows.
+    delta = int(np.gcd.reduce(np.abs(np.diff(col_offset + skew * row_offset))))
+    shape = (scores.shape[0], len(row_offset), query_size)
+    best = np.empty(shape, dtype=np.intp)
+    strength = None if exclusion is None else np.empty(shape, dtype=np.float32)
+    rank = None if truth is None else np.empty(shape, dtype=np.int32)
+    for index, values in enumerate(scores):
+        found, gap, ranks = sliding_best(
+            values, rows, starts, reference_size, max(delta, 1), exclusion, truth
+        )
+        best[index] = found.reshape(shape[1:])
+        if strength is not None:
+            strength[index] = gap.reshape(shape[1:])
+        if rank is not None:
+            rank[index] = ranks.reshape(shape[1:])
+    return best, strength, rank
 
 
 def _check_chunks(chunks):
@@ -309,64 +354,86 @@ def sequence_sweep(
 
     plan = SequencePlan.build(lengths, alignment, velocities, chunks.ref_scale)
     behind, ahead = plan.query_reach
-    margin = plan.diagonal_reach
     radius = enhance or 0
     query_size, reference_size = chunks.query_size, chunks.reference_size
+    sliding = _slides(chunks)
     if block_size is None:
-        window_bytes = len(lengths) * query_size * reference_size * source.dtype.itemsize
-        block_size = max(1, BLOCK_BYTES // window_bytes)
+        itemsize = len(lengths) * source.dtype.itemsize
+        if sliding:
+            # Blocks bounded by their band of scores: a query row holds its windows' width.
+            rows = BLOCK_BYTES // (itemsize * (query_size + reference_size))
+            block_size = max(1, (rows - query_size) // sliding + 1)
+        else:
+            # Blocks bounded by their windows of candidates.
+            block_size = max(1, BLOCK_BYTES // (itemsize * query_size * reference_size))
 
     order = np.argsort(chunks.query_start, kind="stable")
     query_start = chunks.query_start[order]
-    lag = chunks.reference_start[order] - query_start
+    reference_start = chunks.reference_start[order]
+    lag = reference_start - query_start
     blocks = plan_blocks(
         query_start,
-        chunks.reference_start[order],
+        reference_start,
         query_size,
         reference_size,
         max_chunks=block_size,
         max_width=2 * (query_size + reference_size - 1),
+        max_rows=max(1, BLOCK_BYTES // (len(lengths) * reference_size * source.dtype.itemsize)),
     )
 
-    def block_recall(first, stop):
+    def block_recall(first, stop, a0, a1):
+        """The chunks ``first .. stop - 1`` (in query order), their queries ``a0 .. a1 - 1``."""
         starts, lags = query_start[first:stop], lag[first:stop]
-        candidate_lo, candidate_hi = int(starts[0]), int(starts[-1]) + query_size
-        d0 = int(lags.min()) - (query_size - 1)
-        width = int(lags.max()) - int(lags.min()) + query_size + reference_size - 1
+        n_queries = a1 - a0
+        candidate_lo, candidate_hi = int(starts[0]) + a0, int(starts[-1]) + a1
+        row_offset = starts - starts[0]
+        # The band in the coordinates where it is narrower: diagonals (windows that follow
+        # the route; query a0 + u of chunk c has its candidate t on the diagonal lag[c] + t -
+        # a0 - u), or reference frames (windows wider than the run of queries: a global
+        # search).
+        references = reference_start[first:stop]
+        diagonal_width = int(lags.max()) - int(lags.min()) + n_queries + reference_size - 1
+        reference_width = int(references.max()) - int(references.min()) + reference_size
+        if reference_width < diagonal_width:
+            skew, d0, width = 0, int(references.min()), reference_width
+            col_offset = references - d0
+        else:
+            skew, d0, width = 1, int(lags.min()) - (a1 - 1), diagonal_width
+            col_offset = lags - a0 - d0
         lo = max(0, candidate_lo - behind)
         hi = min(chunks.n_query, candidate_hi + ahead)
-        # The band reaches past the candidates' diagonals by the trajectories' drift, and by
+        # The band reaches past the candidates' columns by the trajectories' reach, and by
         # the contrast window beyond that.
-        left, right = margin
+        left, right = plan.reach(skew)
         band_d0, band_width = d0 - left, width + left + right
-        band = source.band(lo, hi, band_d0 - radius, band_width + 2 * radius)
+        band = source.band(lo, hi, band_d0 - radius, band_width + 2 * radius, skew)
         if enhance is not None:
-            band = enhance_rows(
-                band, np.arange(lo, hi) + band_d0 - radius, chunks.n_reference, radius
-            )
-        valid = valid_cells(lo, hi, band_d0, band_width, chunks.n_reference)
+            first_references = skew * np.arange(lo, hi) + band_d0 - radius
+            band = enhance_rows(band, first_references, chunks.n_reference, radius)
+        valid = valid_cells(lo, hi, band_d0, band_width, chunks.n_reference, skew)
         scores = band_scores(
-            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, margin
+            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, (left, right), skew
         )
-        row_offset, col_offset = starts - candidate_lo, lags - d0
-        truth = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width)
-        best, strength, rank = window_best(
+        truth = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width, skew)
+        find_best = window_best if not sliding or len(starts) < 2 else _sliding_best
+        best, strength, rank = find_best(
             scores,
             row_offset,
             col_offset,
-            query_size,
+            n_queries,
             reference_size,
             exclusion,
             truth if per_query else None,
+            skew,
         )
-        queries = np.arange(query_size)
+        queries = np.arange(n_queries)
         rows = row_offset[:, None] + queries
-        cols = col_offset[:, None] + best - queries
-        # (n_lengths, n_chunks, query_size) -> (n_chunks, query_size, n_lengths)
+        cols = col_offset[:, None] + best - skew * queries
+        # (n_lengths, n_chunks, n_queries) -> (n_chunks, n_queries, n_lengths)
         hits = truth[rows, cols].transpose(1, 2, 0)
         if strength is None:
-            return first, stop, hits, None, None
-        return first, stop, hits, strength.transpose(1, 2, 0), rank.transpose(1, 2, 0)
+            return first, stop, a0, a1, hits, None, None
+        return first, stop, a0, a1, hits, strength.transpose(1, 2, 0), rank.transpose(1, 2, 0)
 
     per_query_shape = (len(chunks), query_size, len(lengths))
     correct = np.empty(per_query_shape, dtype=bool)
@@ -385,16 +452,18 @@ def sequence_sweep(
         threadpool_limits(1, user_api="blas") if n_workers > 1 else nullcontext(),
     ):
         if n_workers == 1:
-            results = (block_recall(first, stop) for first, stop in blocks)
+            results = (block_recall(*block) for block in blocks)
         else:
             parallel = Parallel(n_workers, backend="threading", return_as="generator_unordered")
-            results = parallel(delayed(block_recall)(first, stop) for first, stop in blocks)
-        for first, stop, hits, strength, rank in results:
-            correct[order[first:stop]] = hits
+            results = parallel(delayed(block_recall)(*block) for block in blocks)
+        for first, stop, a0, a1, hits, strength, rank in results:
+            chunks_of_block = order[first:stop]
+            correct[chunks_of_block, a0:a1] = hits
             if per_query:
-                confidence[order[first:stop]] = strength
-                ranks[order[first:stop]] = rank
-            bar.update(stop - first)
+                confidence[chunks_of_block, a0:a1] = strength
+                ranks[chunks_of_block, a0:a1] = rank
+            # Chunks count when their last queries are done.
+            bar.update((stop - first) * (a1 == query_size))
     if isinstance(source, DescriptorSimilarity):
         source.warn_degenerate()
     return SweepResult(

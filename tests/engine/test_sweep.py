@@ -728,3 +728,28 @@ def test_recall_at_needs_the_ranks(small_case):
     sweep = sequence_sweep(query, reference, ground_truth, chunks, lengths=[1, 3], per_query=True)
     with pytest.raises(ValueError, match="n must be >= 1"):
         sweep.recall_at(0)
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+def test_a_global_search_is_cut_into_blocks_of_queries(oracle, alignment, monkeypatch):
+    # One chunk holding the whole traverse (global search: every reference a candidate),
+    # swept with a block budget of a few query rows: the same outcomes as the definition.
+    import skvprseq.engine._sweep as sweep_module
+
+    query, reference = noisy_route(60, 70, 6, seed=13, noise=1.0)
+    truth = as_ground_truth(
+        np.c_[np.repeat(np.arange(60), 3), (np.arange(60)[:, None] + [0, 1, 2]).ravel()], 60, 70
+    )
+    chunks = make_chunks(60, size=60, step=1, n_reference=70, ref_scale=70 / 60)
+    lengths = [1, 3, 6]
+    options = dict(lengths=lengths, alignment=alignment, per_query=True, velocities=(1.0,))
+    whole = sequence_sweep(query, reference, truth, chunks, **options)
+    # Budget for 4 query rows of 70 candidates at 3 lengths.
+    monkeypatch.setattr(sweep_module, "BLOCK_BYTES", 4 * 70 * 3 * 4)
+    cut = sequence_sweep(query, reference, truth, chunks, **options)
+    np.testing.assert_array_equal(cut.correct, whole.correct)
+    np.testing.assert_array_equal(cut.confidence, whole.confidence)
+    np.testing.assert_array_equal(cut.rank, whole.rank)
+    similarity = oracle.cosine(query, reference)
+    correct, _ = oracle.route_per_query(similarity, truth, chunks, lengths, alignment)
+    np.testing.assert_array_equal(cut.correct, correct)
