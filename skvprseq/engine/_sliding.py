@@ -33,6 +33,21 @@ def _columns(keys):
     return _LOW - (keys & _LOW)
 
 
+def _running_max(runs, reverse=False):
+    """Maxima from the start (or, ``reverse``, to the end) of each run along the last axis.
+
+    The runs are short: one vectorized maximum per position of a run, over a transposed
+    copy, is many times faster than ``np.maximum.accumulate`` (which does not vectorize).
+    """
+    along_first = np.moveaxis(runs, -1, 0)
+    along_first = np.ascontiguousarray(along_first[::-1] if reverse else along_first)
+    for position in range(1, len(along_first)):
+        np.maximum(along_first[position - 1], along_first[position], out=along_first[position])
+    if reverse:
+        along_first = along_first[::-1]
+    return np.ascontiguousarray(np.moveaxis(along_first, 0, -1))
+
+
 def _sliding_max(keys, k):
     """``out[:, j] = max(keys[:, j : j + k])`` for every ``j`` with a full run (van Herk)."""
     n_rows, n = keys.shape
@@ -40,8 +55,8 @@ def _sliding_max(keys, k):
     padded = np.full((n_rows, n_runs * k), np.iinfo(np.int64).min, dtype=np.int64)
     padded[:, :n] = keys
     runs = padded.reshape(n_rows, n_runs, k)
-    prefix = np.maximum.accumulate(runs, axis=2).reshape(n_rows, -1)
-    suffix = np.maximum.accumulate(runs[:, :, ::-1], axis=2)[:, :, ::-1].reshape(n_rows, -1)
+    prefix = _running_max(runs).reshape(n_rows, -1)
+    suffix = _running_max(runs, reverse=True).reshape(n_rows, -1)
     return np.maximum(suffix[:, : n - k + 1], prefix[:, k - 1 : n])
 
 
@@ -56,40 +71,6 @@ def _blocks(values, origin, delta):
     return padded.reshape(n_rows, n_blocks, delta), origin + delta * np.arange(n_blocks)
 
 
-def _range_max(blocks, table, row, start, stop, origin, delta):
-    """The largest value of each row's columns ``start .. stop - 1`` (-inf where empty)."""
-    n_blocks = blocks.shape[1]
-    first = (start - origin) // delta
-    last = (stop - 1 - origin) // delta
-    cells = np.arange(delta)
-    # The first and last blocks, masked to the range; the whole blocks between, by the
-    # sparse table of block maxima.
-    head = blocks[row, np.clip(first, 0, n_blocks - 1)]
-    head_columns = origin + delta * first[:, None] + cells
-    head = np.where(
-        (head_columns >= start[:, None]) & (head_columns < stop[:, None]), head, -np.inf
-    ).max(axis=1)
-    tail = blocks[row, np.clip(last, 0, n_blocks - 1)]
-    tail_columns = origin + delta * last[:, None] + cells
-    tail = np.where(
-        (tail_columns >= start[:, None]) & (tail_columns < stop[:, None]) & (last > first)[:, None],
-        tail,
-        -np.inf,
-    ).max(axis=1)
-    middle = np.full(len(row), -np.inf, dtype=blocks.dtype)
-    count = last - first - 1
-    some = count > 0
-    if some.any():
-        level = np.floor(np.log2(np.maximum(count, 1))).astype(np.intp)
-        span = 1 << level
-        lo = np.clip(first + 1, 0, n_blocks - 1)
-        hi = np.clip(last - span, 0, n_blocks - 1)
-        value = np.maximum(table[level, row, lo], table[level, row, hi])
-        middle[some] = value[some]
-    result = np.maximum(np.maximum(head, tail), middle)
-    return np.where(stop > start, result, -np.inf)
-
-
 def _sparse_table(block_max, levels):
     """``table[l, :, j] = max(block_max[:, j : j + 2**l])`` (clipped at the end)."""
     table = np.empty((levels, *block_max.shape), dtype=block_max.dtype)
@@ -101,7 +82,66 @@ def _sparse_table(block_max, levels):
     return table
 
 
-def sliding_best(values, rows, starts, size, delta, exclusion=None, truth=None):
+def _blocks_max(table, row, first, stop):
+    """The largest block maximum of blocks ``first .. stop - 1`` of each row (-inf where
+    there are none), from the sparse ``table``."""
+    count = stop - first
+    level = np.floor(np.log2(np.maximum(count, 1))).astype(np.intp)
+    last = table.shape[2] - 1
+    value = np.maximum(
+        table[level, row, np.clip(first, 0, last)],
+        table[level, row, np.clip(stop - (1 << level), 0, last)],
+    )
+    return np.where(count > 0, value, -np.inf)
+
+
+def _strength(
+    blocks, block_max, row_values, row_of, starts, chosen, size, delta, origin, exclusion
+):
+    """The best score minus the best score of its window farther than ``exclusion`` from it.
+
+    A window is whole blocks ``first .. first + k - 1`` and the head of block ``first + k``.
+    The zone around the best cuts it into a part before the zone (whole blocks, then the
+    head of the block the zone starts in) and a part after it (the tail of the block the zone
+    ends in, whole blocks, then the window's head block): prefix and suffix maxima within
+    blocks and a sparse table of block maxima give each. Where the zone ends inside the
+    window's last, partial block, the cells left there are read directly.
+    """
+    k, remainder = divmod(size, delta)
+    n_blocks = blocks.shape[1]
+    prefix = _running_max(blocks)
+    suffix = _running_max(blocks, reverse=True)
+    table = _sparse_table(block_max, int(np.log2(max(k, 1))) + 1)
+    first = (starts - origin) // delta
+    stop = starts + size
+    last = first + k  # the window's partial head block (or the block past it)
+    # Before the zone: the cells starts .. zone_start - 1.
+    zone_start = np.maximum(chosen - exclusion, starts)
+    block, offset = np.divmod(zone_start - origin, delta)
+    before = _blocks_max(table, row_of, first, block)
+    head = prefix[row_of, np.minimum(block, n_blocks - 1), np.maximum(offset - 1, 0)]
+    before = np.maximum(before, np.where(offset > 0, head, -np.inf))
+    # After the zone: the cells zone_stop .. stop - 1.
+    zone_stop = np.minimum(chosen + exclusion + 1, stop)
+    block, offset = np.divmod(zone_stop - origin, delta)
+    whole = block < last  # the zone ends in one of the window's whole blocks
+    tail = suffix[row_of, np.minimum(block, n_blocks - 1), offset]
+    after = np.where(whole, tail, -np.inf)
+    after = np.maximum(after, _blocks_max(table, row_of, np.minimum(block + 1, last), last))
+    if remainder:
+        window_head = prefix[row_of, np.minimum(last, n_blocks - 1), remainder - 1]
+        after = np.maximum(after, np.where(whole, window_head, -np.inf))
+        inside = np.flatnonzero(~whole & (zone_stop < stop))
+        if inside.size:
+            cells = zone_stop[inside, None] + np.arange(remainder)
+            read = row_values[row_of[inside, None], np.minimum(cells, row_values.shape[1] - 1)]
+            read = np.where(cells < stop[inside, None], read, -np.inf).max(axis=1)
+            after[inside] = np.maximum(after[inside], read)
+    score = row_values[row_of, chosen]
+    return score - np.maximum(before, after)
+
+
+def sliding_best(values, rows, starts, size, delta, exclusion=None, truth=None, truth_count=None):
     """Best candidate of windows of ``size`` columns of rows of ``values``.
 
     Parameters
@@ -119,6 +159,9 @@ def sliding_best(values, rows, starts, size, delta, exclusion=None, truth=None):
     truth : ndarray of bool, shape (n_rows, width), optional
         With ``exclusion``: the correct candidates, for the rank of each window's best correct
         one (1 + the candidates scoring strictly higher; 0 where none is correct).
+    truth_count : ndarray of int, shape (n_rows, width + 1), optional
+        The running count of ``truth`` along each row (from 0), when known: the same for
+        every length.
 
     Returns
     -------
@@ -162,38 +205,34 @@ def sliding_best(values, rows, starts, size, delta, exclusion=None, truth=None):
             candidates.append(head_keys[row_of, first_block + k])
         chosen = _columns(np.maximum.reduce(candidates))
         best[group] = chosen - starts[group]
-        if exclusion is None:
-            continue
-        # The strength: the best score against the best outside its exclusion zone.
-        score = values[rows[group], chosen]
-        levels = max(1, int(np.floor(np.log2(max(k, 1)))) + 1)
-        table = _sparse_table(block_max, levels)
-        window_stop = starts[group] + size
-        left = _range_max(
-            blocks,
-            table,
-            row_of,
-            starts[group],
-            np.maximum(chosen - exclusion, starts[group]),
-            origin,
-            delta,
-        )
-        right = _range_max(
-            blocks,
-            table,
-            row_of,
-            np.minimum(chosen + exclusion + 1, window_stop),
-            window_stop,
-            origin,
-            delta,
-        )
-        strength[group] = score - np.maximum(left, right)
-        if truth is not None:
-            rank[group] = _ranks(values, truth, rows[group], starts[group], size)
+        if exclusion is not None:
+            strength[group] = _strength(
+                blocks,
+                block_max,
+                values[group_rows],
+                row_of,
+                starts[group],
+                chosen,
+                size,
+                delta,
+                origin,
+                exclusion,
+            )
+    if truth is not None:
+        if truth_count is None:
+            truth_count = running_count(truth)
+        rank[:] = _ranks(values, truth, truth_count, rows, starts, size)
     return best, strength, rank
 
 
-def _ranks(values, truth, rows, starts, size):
+def running_count(truth):
+    """``count[:, x]``: the True cells of each row before column ``x``."""
+    count = np.zeros((len(truth), truth.shape[1] + 1), dtype=np.int32)
+    np.cumsum(truth, axis=1, out=count[:, 1:])
+    return count
+
+
+def _ranks(values, truth, correct_count, rows, starts, size):
     """1 + the window's candidates scoring strictly higher than its best correct one, 0
     where the window holds none.
 
@@ -201,23 +240,18 @@ def _ranks(values, truth, rows, starts, size):
     row's, and the count is a difference of prefix counts along the row; the few windows
     that cut a row's correct candidates are counted directly.
     """
-    unique_rows, row_of = np.unique(rows, return_inverse=True)
-    part = values[unique_rows]
-    correct = truth[unique_rows]
-    best_correct = np.where(correct, part, -np.inf).max(axis=1)
-    above = np.zeros((len(unique_rows), part.shape[1] + 1), dtype=np.int32)
-    np.cumsum(part > best_correct[:, None], axis=1, out=above[:, 1:])
-    correct_count = np.zeros_like(above)
-    np.cumsum(correct, axis=1, out=correct_count[:, 1:])
+    best_correct = np.where(truth, values, -np.inf).max(axis=1)
+    above = np.zeros((len(values), values.shape[1] + 1), dtype=np.int32)
+    np.cumsum(values > best_correct[:, None], axis=1, out=above[:, 1:])
     stops = starts + size
-    inside = correct_count[row_of, stops] - correct_count[row_of, starts]
-    whole = inside == correct_count[row_of, -1]
-    rank = np.where(inside > 0, 1 + above[row_of, stops] - above[row_of, starts], 0)
+    inside = correct_count[rows, stops] - correct_count[rows, starts]
+    whole = inside == correct_count[rows, -1]
+    rank = np.where(inside > 0, 1 + above[rows, stops] - above[rows, starts], 0)
     cut = np.flatnonzero((inside > 0) & ~whole)
     if cut.size:
         columns = starts[cut, None] + np.arange(size)
-        window = part[row_of[cut, None], columns]
-        good = correct[row_of[cut, None], columns]
+        window = values[rows[cut, None], columns]
+        good = truth[rows[cut, None], columns]
         threshold = np.where(good, window, -np.inf).max(axis=1)
         rank[cut] = 1 + (window > threshold[:, None]).sum(axis=1)
     return rank

@@ -16,7 +16,7 @@ from ._ground_truth import as_ground_truth
 from ._matching import ground_truth_band, plan_blocks, window_best
 from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity, valid_cells
-from ._sliding import sliding_best
+from ._sliding import running_count, sliding_best
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
 # (n_lengths, query_size, reference_size) block, so this bounds the working memory.
@@ -187,9 +187,10 @@ def _sliding_best(
     best = np.empty(shape, dtype=np.intp)
     strength = None if exclusion is None else np.empty(shape, dtype=np.float32)
     rank = None if truth is None else np.empty(shape, dtype=np.int32)
+    truth_count = None if truth is None else running_count(truth)
     for index, values in enumerate(scores):
         found, gap, ranks = sliding_best(
-            values, rows, starts, reference_size, max(delta, 1), exclusion, truth
+            values, rows, starts, reference_size, max(delta, 1), exclusion, truth, truth_count
         )
         best[index] = found.reshape(shape[1:])
         if strength is not None:
