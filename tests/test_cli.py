@@ -55,6 +55,7 @@ def evaluate_args(folder, out, *extra):
     ]
 
 
+@pytest.mark.slow
 def test_evaluate_writes_the_report_and_figures(pair_files, tmp_path, capsys):
     out = tmp_path / "report"
     status, text, err = run(evaluate_args(pair_files, out, "--no-tune"), capsys)
@@ -151,6 +152,7 @@ def test_frame_counts_must_match_the_ground_truth(pair_files, tmp_path, capsys):
     assert "ground_truth" in err or "query indices" in err
 
 
+@pytest.mark.slow
 def test_demo_runs_the_whole_protocol(tmp_path, capsys):
     out = tmp_path / "demo"
     status, text, err = run(
@@ -169,6 +171,7 @@ def test_demo_runs_the_whole_protocol(tmp_path, capsys):
     ) in text
 
 
+@pytest.mark.slow
 def test_corridor_images_end_to_end(corridor, tmp_path, capsys):
     out = tmp_path / "corridor-report"
     args = [
@@ -216,6 +219,7 @@ def test_pickled_ground_truth_needs_consent(corridor, tmp_path, capsys):
     assert "18 chunks of 25 frames" in text  # step 5 over 111 frames
 
 
+@pytest.mark.slow
 def test_help_lists_every_command():
     result = subprocess.run(
         [sys.executable, "-m", "skvprseq.cli", "--help"], capture_output=True, text=True
@@ -275,7 +279,7 @@ def test_an_unusable_output_folder_fails_before_any_work(pair_files, capsys, mon
     assert status == 1 and err.startswith("skvprseq evaluate: error:") and not calls
 
 
-@pytest.mark.parametrize("when", ["protocol", "figures"])
+@pytest.mark.parametrize("when", ["protocol", pytest.param("figures", marks=pytest.mark.slow)])
 def test_an_interrupted_run_exits_130_and_leaves_nothing(
     pair_files, tmp_path, capsys, monkeypatch, when
 ):

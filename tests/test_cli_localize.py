@@ -121,6 +121,7 @@ def nordland(nordland_folder):
     return query, reference, truth, adaptive
 
 
+@pytest.mark.slow
 def test_nordland_with_a_saved_adaptive_localizer(nordland, nordland_folder, tmp_path, capsys):
     query, reference, truth, adaptive = nordland
     localizer = OnlineLocalizer(reference, selector=adaptive)
@@ -154,6 +155,7 @@ def test_nordland_with_a_saved_adaptive_localizer(nordland, nordland_folder, tmp
     assert status == 1 and "--metric euclidean differs from the saved localizer's" in err
 
 
+@pytest.mark.slow
 def test_nordland_with_a_saved_modulator_and_a_fixed_length(
     nordland, nordland_folder, tmp_path, capsys
 ):

@@ -34,6 +34,7 @@ def _search(**kwargs):
     )
 
 
+@pytest.mark.slow
 def test_grid_search_on_a_local_cluster_matches_sequential():
     rng = np.random.default_rng(0)
     windows = rng.standard_normal((90, 10, 8)).astype(np.float32)

@@ -1,127 +1,38 @@
-"""Fuzz the public functions' array inputs (issue 11, item 12).
+"""Fuzz the array inputs of ground truth, chunks and the sweep (issue 11, item 12).
 
-Every test draws arrays of many dtypes, shapes, memory layouts and values (NaN, inf, huge,
-tiny, empty) and asserts one of two outcomes: the result equals the plain reference (the
-conftest oracles, or a plain loop written here), or the call raises a ValueError or
-TypeError whose message names the offending argument. Inputs the contract accepts must give
-the reference result; inputs it refuses must raise. Values are drawn so that the reference is
-exact (small integers times a power of two), so that "equal" can mean equal.
+Each test draws arrays of many dtypes, shapes, layouts and values and asserts that the call
+either equals the plain reference or refuses the input naming the argument (the strategies and
+that rule are in ``fuzzing.py``). The fuzz tests of the other public functions sit beside their
+modules' tests.
 """
 
 import math
-import statistics
 import warnings
-from fractions import Fraction
 
 import numpy as np
-import pytest
 import scipy.sparse as sp
-from hypothesis import HealthCheck, event, given, settings
+from fuzzing import (
+    EXPONENTS,
+    FUZZ,
+    counts,
+    exact_arrays,
+    expect,
+    is_count,
+    laid_out,
+    mostly,
+    outcome,
+)
+from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
-from sklearn.metrics import adjusted_mutual_info_score
-from sklearn.preprocessing import KBinsDiscretizer
 
 from skvprseq import (
-    AMIFeatureSelector,
-    AppearanceVariation,
     as_ground_truth,
     ground_truth_from_positions,
     ground_truth_from_tolerance,
     make_chunks,
-    paper_split,
-    required_lengths,
-    sects_score,
     sequence_sweep,
-    snap_to_grid,
 )
-
-# Small examples, few of them: the whole module runs in well under a minute.
-FUZZ = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-FLOATS = (np.float16, np.float32, np.float64)
-INTEGERS = (np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint64)
-# Powers of two whose products with small integers, and sums of 21 of those, are exact (and
-# whose squares stay normal) in each float type: the "huge" and "tiny" values of the draws.
-EXPONENTS = {np.float16: (-6, 0, 8), np.float32: (-60, 0, 60), np.float64: (-400, 0, 400)}
-SPECIAL = (np.nan, np.inf, -np.inf)
-
-
-def outcome(call):
-    """``(result, None)``, or ``(None, error)`` for a ValueError or TypeError."""
-    try:
-        return call(), None
-    except (ValueError, TypeError) as error:
-        return None, error
-
-
-def expect(error, problems):
-    """No error for an input the contract accepts; else one naming a faulty argument."""
-    event("accepted: compared with the reference" if not problems else "refused")
-    if not problems:
-        assert error is None, f"refused an input the contract accepts: {error!r}"
-        return True
-    assert error is not None, f"accepted an input the contract refuses ({sorted(problems)})"
-    assert any(name in str(error) for name in problems), f"{error!r} names none of {problems}"
-    return False
-
-
-@st.composite
-def laid_out(draw, array):
-    """The same values in another memory layout: C, Fortran, strided, reversed, read-only."""
-    layout = draw(st.sampled_from(["C", "F", "strided", "reversed", "read-only"]))
-    if layout == "F":
-        return np.asfortranarray(array)
-    if array.ndim == 0:
-        return array.copy()
-    if layout == "strided":
-        return np.repeat(array, 2, axis=0)[::2]
-    if layout == "reversed":
-        return np.flip(np.flip(array, axis=0).copy(), axis=0)
-    if layout == "read-only":
-        copy = array.copy()
-        copy.setflags(write=False)
-        return copy
-    return np.ascontiguousarray(array)
-
-
-@st.composite
-def exact_arrays(draw, shape, dtypes=FLOATS + INTEGERS, low=0, high=3, special=True, scaled=True):
-    """Small integers times a power of two, in any dtype; maybe a NaN or inf at one cell.
-
-    Returns ``(array, bad)``: ``bad`` is the flat index of the non-finite cell, or None.
-    """
-    dtype = draw(st.sampled_from(dtypes))
-    if np.dtype(dtype).kind == "u":
-        low = max(low, 0)
-    values = draw(hnp.arrays(np.int64, shape, elements=st.integers(low, high)))
-    if np.dtype(dtype).kind == "f":
-        exponent = draw(st.sampled_from(EXPONENTS[dtype])) if scaled else 0
-        array = np.ldexp(values.astype(dtype), exponent)
-    else:
-        array = values.astype(dtype)
-    bad = None
-    if special and array.size and np.dtype(dtype).kind == "f" and draw(st.integers(0, 4)) == 0:
-        bad = draw(st.integers(0, array.size - 1))
-        array.flat[bad] = draw(st.sampled_from(SPECIAL))
-    return draw(laid_out(array)), bad
-
-
-def mostly(good, bad, odds=4):
-    """``good`` ``odds`` times as often as ``bad`` (``one_of`` would merge the copies)."""
-    return st.sampled_from([good] * odds + [bad]).flatmap(lambda strategy: strategy)
-
-
-def counts(minimum=1, maximum=12):
-    """Frame counts: mostly valid integers, sometimes bools, floats, numpy ints, negatives."""
-    good = st.one_of(st.integers(minimum, maximum), st.integers(minimum, maximum).map(np.int64))
-    return mostly(good, st.sampled_from([0, -1, True, 2.0, 1.5, "3", None]))
-
-
-def is_count(value, minimum=1):
-    integral = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-    return integral and value >= minimum
-
 
 # Ground truth (DESIGN section 2).
 
@@ -497,213 +408,3 @@ def test_fuzz_sequence_sweep_descriptors(oracle, case, data, n_features):
     similarity = oracle.cosine(query, reference)
     expected = oracle.sweep(similarity, sp.csr_array(truth), chunks, lengths, alignment)
     np.testing.assert_array_equal(result.recall, expected)
-
-
-# The length grid and the metrics (DESIGN sections 4-5).
-
-GRIDS = st.sets(st.integers(1, 25), min_size=1, max_size=5).map(sorted)
-RECALLS = st.sampled_from([0.0, 0.25, 0.5, 0.75, 1.0])
-TARGETS = mostly(st.sampled_from([0.25, 0.5, 0.75, 1.0]), st.sampled_from([0.0, 1.5, np.nan, True]))
-
-
-def is_target(value):
-    return isinstance(value, float) and 0 < value <= 1
-
-
-@st.composite
-def recall_tables(draw, n_lengths):
-    """A recall table ``(n_chunks, n_lengths)``, sometimes of another shape, dtype or range."""
-    n_chunks = draw(mostly(st.integers(1, 6), st.just(0)))
-    columns = draw(mostly(st.just(n_lengths), st.just(n_lengths + 1)))
-    table = draw(hnp.arrays(np.float64, (n_chunks, columns), elements=RECALLS))
-    kind = draw(
-        mostly(
-            st.sampled_from(["float64", "float32", "float16", "int"]),
-            st.sampled_from(["bool", "bad value"]),
-        )
-    )
-    bad = kind == "bool" or columns != n_lengths
-    if kind == "int":
-        table = np.round(table).astype(np.int32)
-    elif kind == "bool":
-        table = table > 0.5
-    elif kind == "bad value":
-        if table.size:
-            table.flat[draw(st.integers(0, table.size - 1))] = draw(
-                st.sampled_from([np.nan, np.inf, -0.5, 1.5])
-            )
-            bad = True
-    else:
-        table = table.astype(kind)
-    return draw(laid_out(table)), bad
-
-
-@FUZZ
-@given(data=st.data(), lengths=GRIDS, target=TARGETS)
-def test_fuzz_required_lengths(oracle, data, lengths, target):
-    recall, bad = data.draw(recall_tables(len(lengths)))
-    result, error = outcome(lambda: required_lengths(recall, lengths, target_recall=target))
-    problems = {"recall"} if bad else set()
-    if not is_target(target):
-        problems.add("target_recall")
-    if not expect(error, problems):
-        return
-    expected = oracle.required_lengths(recall.astype(np.float64), lengths, target)
-    np.testing.assert_array_equal(result, expected)
-
-
-@FUZZ
-@given(
-    raw=hnp.arrays(
-        st.sampled_from([np.float16, np.float32, np.float64, np.int16, np.uint8, np.int64]),
-        hnp.array_shapes(min_dims=0, max_dims=2, min_side=0, max_side=5),
-    ).flatmap(laid_out),
-    lengths=GRIDS,
-)
-def test_fuzz_snap_to_grid(oracle, raw, lengths):
-    result, error = outcome(lambda: snap_to_grid(raw, lengths))
-    flat = raw[:, 0] if raw.ndim == 2 and raw.shape[1] == 1 else raw
-    valid = flat.ndim == 1 and np.isfinite(flat.astype(np.float64)).all()
-    if not expect(error, () if valid else {"raw_lengths"}):
-        return
-    # Exact distances: a float like -1e308 is not at the same distance from every length.
-    expected = oracle.snap([Fraction(float(value)) for value in flat], lengths)
-    np.testing.assert_array_equal(result, expected)
-
-
-@FUZZ
-@given(data=st.data(), lengths=GRIDS, target=TARGETS)
-def test_fuzz_sects_score(oracle, data, lengths, target):
-    Y, bad = data.draw(recall_tables(len(lengths)))
-    n_chunks = Y.shape[0]
-    on_grid = st.sampled_from(lengths)
-    predicted = data.draw(
-        mostly(
-            st.lists(on_grid, min_size=n_chunks, max_size=n_chunks),
-            st.one_of(
-                st.lists(st.integers(0, 30), min_size=n_chunks, max_size=n_chunks),
-                st.lists(on_grid, min_size=n_chunks + 1, max_size=n_chunks + 1),
-            ),
-        ).map(np.array)
-    )
-    result, error = outcome(
-        lambda: sects_score(Y, predicted, lengths=lengths, target_recall=target)
-    )
-    problems = {"Y"} if bad or n_chunks == 0 else set()
-    if not is_target(target):
-        problems.add("target_recall")
-    if len(predicted) != n_chunks or not np.isin(predicted, lengths).all():
-        problems.add("predicted_lengths")
-    if not expect(error, problems):
-        return
-    expected = oracle.sects(Y.astype(np.float64), predicted, lengths, target)
-    assert result == pytest.approx(expected, rel=1e-12)
-
-
-# Splits and estimators (DESIGN sections 4-5).
-
-
-@FUZZ
-@given(
-    n_chunks=mostly(st.integers(3, 800), st.sampled_from([-1, 0, 2, True, 10.0, "9"])),
-    fractions=mostly(
-        st.lists(st.integers(0, 20), min_size=2, max_size=2)
-        .filter(lambda parts: sum(parts) <= 20)
-        .map(lambda parts: (parts[0] / 20, parts[1] / 20, (20 - sum(parts)) / 20)),
-        st.sampled_from(
-            [(0.5, 0.5), (0.3, 0.2, 0.4), (0.3, np.nan, 0.7), (-0.1, 0.6, 0.5), "abc", 0.3]
-        ),
-    ),
-)
-def test_fuzz_paper_split(n_chunks, fractions):
-    result, error = outcome(lambda: paper_split(n_chunks, fractions))
-    problems = set() if is_count(n_chunks, minimum=3) else {"n_chunks"}
-    parts = fractions if isinstance(fractions, tuple) else ()
-    exact = [Fraction(str(f)) for f in parts if isinstance(f, float) and math.isfinite(f)]
-    if len(exact) != 3 or min(exact) < 0 or sum(exact) != 1:
-        problems.add("fractions")
-    if not expect(error, problems):
-        return
-    n_train = math.floor(exact[0] * n_chunks)
-    n_first_two = math.floor((exact[0] + exact[1]) * n_chunks)
-    expected = (range(n_train), range(n_train, n_first_two), range(n_first_two, n_chunks))
-    for part, indices in zip(result, expected):
-        assert part.tolist() == list(indices)
-
-
-def variation_oracle(windows, ddof=1):
-    """Per window and feature, the sample standard deviation (exact arithmetic)."""
-    assert ddof == 1
-    return np.array(
-        [
-            [statistics.stdev([float(v) for v in window[:, j]]) for j in range(window.shape[1])]
-            for window in windows
-        ]
-    ).reshape(len(windows), windows.shape[2])
-
-
-@FUZZ
-@given(
-    data=st.data(),
-    shape=st.tuples(
-        mostly(st.integers(1, 4), st.just(0)),
-        mostly(st.integers(2, 5), st.integers(0, 1)),
-        st.integers(0, 4),
-    ),
-    ndim=mostly(st.just(3), st.just(2), 9),
-)
-def test_fuzz_appearance_variation(data, shape, ndim):
-    X, bad = data.draw(exact_arrays(shape if ndim == 3 else shape[:2], high=7))
-    if X.dtype.kind == "f" and data.draw(st.booleans()):
-        X = X + X.dtype.type(1.5)  # an offset: variation is invariant to it
-    result, error = outcome(lambda: AppearanceVariation().fit_transform(X))
-    problems = {"X"} if ndim != 3 or shape[0] == 0 or bad is not None else set()
-    if shape[1] < 2:
-        problems.add("ddof")
-    if not expect(error, problems):
-        return
-    expected = variation_oracle(X)
-    assert result.dtype == (np.float64 if X.dtype == np.float64 else np.float32)
-    scale = float(np.abs(X.astype(np.float64)).max()) if X.size else 1.0
-    rtol = 1e-12 if result.dtype == np.float64 else 1e-6
-    np.testing.assert_allclose(result, expected, rtol=rtol, atol=rtol * scale)
-
-
-def ami_oracle(X, y, n_bins):
-    """scikit-learn's AMI of each feature's quantile codes (or raw values) with ``y``."""
-    X = X.astype(np.float64)
-    if n_bins is None:
-        codes = np.column_stack([np.unique(x, return_inverse=True)[1] for x in X.T])  # labels
-    else:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            codes = KBinsDiscretizer(
-                n_bins=n_bins,
-                encode="ordinal",
-                strategy="quantile",
-                quantile_method="averaged_inverted_cdf",
-                subsample=None,
-            ).fit_transform(X)
-    codes = codes.astype(np.int64)
-    return np.array([adjusted_mutual_info_score(codes[:, j], y) for j in range(X.shape[1])])
-
-
-@FUZZ
-@given(
-    data=st.data(),
-    n_samples=st.integers(2, 25),
-    n_features=st.integers(1, 4),
-    n_bins=st.sampled_from([2, 3, 10, None]),
-)
-def test_fuzz_ami_feature_selector(data, n_samples, n_features, n_bins):
-    dtypes = FLOATS[1:] + INTEGERS
-    X, bad = data.draw(exact_arrays((n_samples, n_features), dtypes=dtypes, high=5))
-    if data.draw(st.integers(0, 5)) == 0:
-        X, bad = data.draw(laid_out(np.nan_to_num(X.astype(np.float64)) > 2)), None  # booleans
-    y = data.draw(hnp.arrays(np.int64, n_samples, elements=st.sampled_from([1, 3, 5])))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        result, error = outcome(lambda: AMIFeatureSelector(alpha=0.0, n_bins=n_bins).fit(X, y))
-    if not expect(error, {"X"} if bad is not None else ()):
-        return
-    np.testing.assert_allclose(result.scores_, ami_oracle(X, y, n_bins), rtol=0, atol=1e-9)

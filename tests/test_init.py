@@ -21,6 +21,7 @@ def test_importing_skvprseq_does_not_import_matplotlib():
     assert run("import sys, skvprseq; print('matplotlib' in sys.modules)") == ["False"]
 
 
+@pytest.mark.slow
 def test_importing_skvprseq_and_a_sweep_do_not_import_torch_or_skorch():
     printed = run(
         """

@@ -83,6 +83,7 @@ def frame_similarity(oracle, metric, query, reference):
 # Exactness against the offline sweep.
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("metric", ["cosine", "euclidean"])
 def test_matches_the_trailing_sweep_on_non_overlapping_chunks(metric, paper_lengths, oracle):
     query, reference = walk(330, 24, seed=1)

@@ -1,8 +1,11 @@
+from fractions import Fraction
+
 import numpy as np
 import pytest
+from fuzzing import FUZZ, GRIDS, TARGETS, expect, is_target, laid_out, outcome, recall_tables
 from hypothesis import given
 from hypothesis import strategies as st
-from hypothesis.extra.numpy import arrays
+from hypothesis.extra.numpy import array_shapes, arrays
 
 from skvprseq import required_lengths, snap_to_grid
 from skvprseq.engine._grid import _curve_at, _operating_curve, _sects, grid_columns
@@ -193,3 +196,39 @@ def test_issue11_recall_table_messages_print_plain_lengths():
     with pytest.raises(ValueError, match=r"the lengths \[1, 3, 5, 7\], got shape") as info:
         required_lengths(np.zeros((2, 3)), np.array([1, 3, 5, 7]), target_recall=0.5)
     assert "np.int64" not in str(info.value)
+
+
+# Fuzzing (issue 11, item 12): any dtype, shape, layout or value; the plain rule or a named error.
+
+
+@FUZZ
+@given(data=st.data(), lengths=GRIDS, target=TARGETS)
+def test_fuzz_required_lengths(oracle, data, lengths, target):
+    recall, bad = data.draw(recall_tables(len(lengths)))
+    result, error = outcome(lambda: required_lengths(recall, lengths, target_recall=target))
+    problems = {"recall"} if bad else set()
+    if not is_target(target):
+        problems.add("target_recall")
+    if not expect(error, problems):
+        return
+    expected = oracle.required_lengths(recall.astype(np.float64), lengths, target)
+    np.testing.assert_array_equal(result, expected)
+
+
+@FUZZ
+@given(
+    raw=arrays(
+        st.sampled_from([np.float16, np.float32, np.float64, np.int16, np.uint8, np.int64]),
+        array_shapes(min_dims=0, max_dims=2, min_side=0, max_side=5),
+    ).flatmap(laid_out),
+    lengths=GRIDS,
+)
+def test_fuzz_snap_to_grid(oracle, raw, lengths):
+    result, error = outcome(lambda: snap_to_grid(raw, lengths))
+    flat = raw[:, 0] if raw.ndim == 2 and raw.shape[1] == 1 else raw
+    valid = flat.ndim == 1 and np.isfinite(flat.astype(np.float64)).all()
+    if not expect(error, () if valid else {"raw_lengths"}):
+        return
+    # Exact distances: a float like -1e308 is not at the same distance from every length.
+    expected = oracle.snap([Fraction(float(value)) for value in flat], lengths)
+    np.testing.assert_array_equal(result, expected)

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from fuzzing import FUZZ, GRIDS, TARGETS, expect, is_target, mostly, outcome, recall_tables
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -232,3 +233,35 @@ def test_sects_of_per_query_lengths_is_the_share_of_chunks_meeting_the_target(
 def test_per_query_sects_rejects_bad_input(Y, predicted, error, match):
     with pytest.raises(error, match=match):
         sects_score(Y, predicted, lengths=[1, 3, 5], target_recall=0.5)
+
+
+# Fuzzing (issue 11, item 12): any dtype, shape, layout or value; the plain rule or a named error.
+
+
+@FUZZ
+@given(data=st.data(), lengths=GRIDS, target=TARGETS)
+def test_fuzz_sects_score(oracle, data, lengths, target):
+    Y, bad = data.draw(recall_tables(len(lengths)))
+    n_chunks = Y.shape[0]
+    on_grid = st.sampled_from(lengths)
+    predicted = data.draw(
+        mostly(
+            st.lists(on_grid, min_size=n_chunks, max_size=n_chunks),
+            st.one_of(
+                st.lists(st.integers(0, 30), min_size=n_chunks, max_size=n_chunks),
+                st.lists(on_grid, min_size=n_chunks + 1, max_size=n_chunks + 1),
+            ),
+        ).map(np.array)
+    )
+    result, error = outcome(
+        lambda: sects_score(Y, predicted, lengths=lengths, target_recall=target)
+    )
+    problems = {"Y"} if bad or n_chunks == 0 else set()
+    if not is_target(target):
+        problems.add("target_recall")
+    if len(predicted) != n_chunks or not np.isin(predicted, lengths).all():
+        problems.add("predicted_lengths")
+    if not expect(error, problems):
+        return
+    expected = oracle.sects(Y.astype(np.float64), predicted, lengths, target)
+    assert result == pytest.approx(expected, rel=1e-12)

@@ -110,6 +110,7 @@ def test_paper_protocol_runs_the_whole_chain(case, ridge_pipeline):
     np.testing.assert_array_equal(report.test_recall, sweep.recall[int(0.5 * len(sweep.recall)) :])
 
 
+@pytest.mark.slow
 def test_default_model_is_the_paper_pipeline(case):
     _, _, _, sweep, windows = case
     report = protocol_from_sweep(sweep, windows, target_recall=0.7, ablation=False, random_state=3)
@@ -304,6 +305,7 @@ def test_transfer_keeps_the_adaptive_models_where_it_can(case, per_query_case, r
     assert "Adaptive (query)" not in [row.name for row in without.rows]
 
 
+@pytest.mark.slow
 def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
     _, _, _, sweep, windows = case
     with pytest.raises(ValueError, match=r"coverage must be in \(0, 1\]"):

@@ -1,7 +1,9 @@
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
+from fuzzing import FUZZ, expect, is_count, mostly, outcome
 from hypothesis import given
 from hypothesis import strategies as st
 from sklearn.model_selection import cross_val_score
@@ -149,3 +151,34 @@ def test_chunk_gap_of_the_paper_chunks_and_bad_input():
     assert chunk_gap(make_chunks(3876, size=75, step=5)) == 14
     with pytest.raises(TypeError, match="chunks must be a Chunks"):
         chunk_gap(np.arange(10))
+
+
+# Fuzzing (issue 11, item 12): any count or fractions; the authors' rule or a named error.
+
+
+@FUZZ
+@given(
+    n_chunks=mostly(st.integers(3, 800), st.sampled_from([-1, 0, 2, True, 10.0, "9"])),
+    fractions=mostly(
+        st.lists(st.integers(0, 20), min_size=2, max_size=2)
+        .filter(lambda parts: sum(parts) <= 20)
+        .map(lambda parts: (parts[0] / 20, parts[1] / 20, (20 - sum(parts)) / 20)),
+        st.sampled_from(
+            [(0.5, 0.5), (0.3, 0.2, 0.4), (0.3, np.nan, 0.7), (-0.1, 0.6, 0.5), "abc", 0.3]
+        ),
+    ),
+)
+def test_fuzz_paper_split(n_chunks, fractions):
+    result, error = outcome(lambda: paper_split(n_chunks, fractions))
+    problems = set() if is_count(n_chunks, minimum=3) else {"n_chunks"}
+    parts = fractions if isinstance(fractions, tuple) else ()
+    exact = [Fraction(str(f)) for f in parts if isinstance(f, float) and math.isfinite(f)]
+    if len(exact) != 3 or min(exact) < 0 or sum(exact) != 1:
+        problems.add("fractions")
+    if not expect(error, problems):
+        return
+    n_train = math.floor(exact[0] * n_chunks)
+    n_first_two = math.floor((exact[0] + exact[1]) * n_chunks)
+    expected = (range(n_train), range(n_train, n_first_two), range(n_first_two, n_chunks))
+    for part, indices in zip(result, expected):
+        assert part.tolist() == list(indices)

@@ -2,8 +2,10 @@ import warnings
 
 import numpy as np
 import pytest
+from fuzzing import FLOATS, FUZZ, INTEGERS, exact_arrays, expect, laid_out, outcome
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from sklearn.linear_model import Ridge
 from sklearn.metrics import adjusted_mutual_info_score
 from sklearn.pipeline import Pipeline
@@ -323,3 +325,28 @@ def test_issue11_boolean_features_score_as_their_0_1_values():
     np.testing.assert_allclose(selector.scores_, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(feature_ami_scores(X, y), expected, rtol=1e-12, atol=1e-12)
     assert selector.transform(X).shape[0] == 40
+
+
+# Fuzzing (issue 11, item 12): any dtype, layout or value; scikit-learn's AMI or a named error.
+
+
+@FUZZ
+@given(
+    data=st.data(),
+    n_samples=st.integers(2, 25),
+    n_features=st.integers(1, 4),
+    n_bins=st.sampled_from([2, 3, 10, None]),
+)
+def test_fuzz_ami_feature_selector(data, n_samples, n_features, n_bins):
+    dtypes = FLOATS[1:] + INTEGERS
+    X, bad = data.draw(exact_arrays((n_samples, n_features), dtypes=dtypes, high=5))
+    if data.draw(st.integers(0, 5)) == 0:
+        X, bad = data.draw(laid_out(np.nan_to_num(X.astype(np.float64)) > 2)), None  # booleans
+    y = data.draw(arrays(np.int64, n_samples, elements=st.sampled_from([1, 3, 5])))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        result, error = outcome(lambda: AMIFeatureSelector(alpha=0.0, n_bins=n_bins).fit(X, y))
+    if not expect(error, {"X"} if bad is not None else ()):
+        return
+    expected = reference_scores(X.astype(np.float64), y, n_bins)
+    np.testing.assert_allclose(result.scores_, expected, rtol=0, atol=1e-9)

@@ -109,6 +109,7 @@ def test_fixed_length_given():
         FixedSeqLength(4).fit([None] * 4, Y)
 
 
+@pytest.mark.slow
 def test_paper_model_on_windows_predicts_grid_lengths(oracle, paper_lengths, route):
     chunks, windows, Y = route
     model = paper_pipeline(regress__random_state=0, **SMALL)
@@ -201,6 +202,7 @@ def test_predict_and_score_before_fit(model):
         model.score(X, Y)
 
 
+@pytest.mark.slow
 def test_grid_search_picks_most_sects_then_shortest(oracle, paper_lengths, route):
     chunks, windows, Y = route
     base = SeqLengthModulator(paper_pipeline(regress__random_state=0, **SMALL), target_recall=0.5)
@@ -237,6 +239,7 @@ def test_grid_search_picks_most_sects_then_shortest(oracle, paper_lengths, route
         assert results[f"split{k}_test_median_length"][search.best_index_] == -np.median(predicted)
 
 
+@pytest.mark.slow
 def test_precomputed_variation_gives_the_same_search(route):
     _, windows, Y = route
     variation = AppearanceVariation().fit_transform(windows)

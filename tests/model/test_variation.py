@@ -1,8 +1,10 @@
 import math
 import pickle
+import statistics
 
 import numpy as np
 import pytest
+from fuzzing import FUZZ, exact_arrays, expect, mostly, outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.base import clone
@@ -232,3 +234,44 @@ def test_bad_ddof(ddof):
         AppearanceVariation(ddof=ddof).fit(windows)
     with pytest.raises(InvalidParameterError, match="'ddof' parameter"):
         AppearanceVariation(ddof=ddof).transform(windows)
+
+
+# Fuzzing (issue 11, item 12): any dtype, shape, layout or value; the exact std or a named error.
+
+
+def variation_oracle(windows, ddof=1):
+    """Per window and feature, the sample standard deviation (exact arithmetic)."""
+    assert ddof == 1
+    return np.array(
+        [
+            [statistics.stdev([float(v) for v in window[:, j]]) for j in range(window.shape[1])]
+            for window in windows
+        ]
+    ).reshape(len(windows), windows.shape[2])
+
+
+@FUZZ
+@given(
+    data=st.data(),
+    shape=st.tuples(
+        mostly(st.integers(1, 4), st.just(0)),
+        mostly(st.integers(2, 5), st.integers(0, 1)),
+        st.integers(0, 4),
+    ),
+    ndim=mostly(st.just(3), st.just(2), 9),
+)
+def test_fuzz_appearance_variation(data, shape, ndim):
+    X, bad = data.draw(exact_arrays(shape if ndim == 3 else shape[:2], high=7))
+    if X.dtype.kind == "f" and data.draw(st.booleans()):
+        X = X + X.dtype.type(1.5)  # an offset: variation is invariant to it
+    result, error = outcome(lambda: AppearanceVariation().fit_transform(X))
+    problems = {"X"} if ndim != 3 or shape[0] == 0 or bad is not None else set()
+    if shape[1] < 2:
+        problems.add("ddof")
+    if not expect(error, problems):
+        return
+    expected = variation_oracle(X)
+    assert result.dtype == (np.float64 if X.dtype == np.float64 else np.float32)
+    scale = float(np.abs(X.astype(np.float64)).max()) if X.size else 1.0
+    rtol = 1e-12 if result.dtype == np.float64 else 1e-6
+    np.testing.assert_allclose(result, expected, rtol=rtol, atol=rtol * scale)
