@@ -1,8 +1,10 @@
 """Pytest setup for the tests and the doctests: draw figures off screen and close them after use;
 the fixtures the tests share: the plain-loop oracles, the paper's length grid, the real data.
 
-The oracles restate the definitions of DESIGN.md as plain loops, one chunk, query or feature at
-a time. They never call skvprseq: a test compares the package against them, not against itself.
+The oracles restate the rules of the user guide's Definitions page
+(docs/user_guide/definitions.rst) as plain loops, one chunk, query or feature at a time, and
+cite each rule by its label there (``def-...``). They never call skvprseq: a test compares the
+package against them, not against itself.
 """
 
 import math
@@ -40,7 +42,7 @@ def _close_figures():
         pyplot.close("all")
 
 
-# Matching (DESIGN section 3).
+# Matching (Definitions: def-frame-similarity to def-recall, def-per-query).
 
 
 def cosine(query, reference):
@@ -57,14 +59,15 @@ def euclidean(query, reference):
 
 
 def offsets_of(length, alignment):
-    """The offsets k of a sequence of ``length`` frames (DESIGN section 3)."""
+    """The offsets k of a sequence of ``length`` frames (Definitions: def-offsets)."""
     if alignment == "centered":
         return range(-(length // 2), length - length // 2)
     return range(-(length - 1), 1)
 
 
 def sequence_score(similarity, i, j, length, alignment):
-    """Mean of the frame similarities along the sequence, terms outside the traverses dropped."""
+    """Mean of the frame similarities along the sequence, terms outside the traverses dropped
+    (Definitions: def-sequence-score)."""
     n_query, n_reference = similarity.shape
     terms = [
         similarity[i + k, j + k]
@@ -75,7 +78,7 @@ def sequence_score(similarity, i, j, length, alignment):
 
 
 def per_query(similarity, ground_truth, chunks, lengths, alignment="centered", exclusion=2):
-    """Per-query outcomes straight from the definitions (DESIGN sections 3 and 9): for every
+    """Per-query outcomes straight from the definitions (def-match, def-per-query): for every
     chunk, query and length, whether the best candidate is correct, and its hypothesis
     strength (best score minus the best score farther than ``exclusion`` from it)."""
     correct_matrix = ground_truth.toarray()
@@ -128,7 +131,7 @@ def per_query_recall(correct, chosen, lengths):
     ]
 
 
-# Ground truth (DESIGN section 2).
+# Ground truth (Definitions: def-ground-truth).
 
 
 def dense_ground_truth(pairs, n_query, n_reference):
@@ -149,7 +152,7 @@ def within_radius(query_xy, reference_xy, radius):
     return np.array([[math.dist(q, r) <= radius for r in reference_xy] for q in query_xy])
 
 
-# The rules of the length grid (DESIGN sections 4-6).
+# The rules of the length grid (Definitions: def-required-length to def-fixed-baselines).
 
 
 def required_lengths(recall, lengths, target):

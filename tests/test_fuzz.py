@@ -34,7 +34,7 @@ from skvprseq import (
     sequence_sweep,
 )
 
-# Ground truth (DESIGN section 2).
+# Ground truth (Definitions: def-ground-truth).
 
 
 @FUZZ
@@ -111,7 +111,7 @@ def _entries(n_reference):
 
 def per_query_oracle(entries, n_query, n_reference):
     """The documented reading of a list of per-query entries: a dense matrix, or None when
-    the list is refused (DESIGN section 2 and the as_ground_truth docstring)."""
+    the list is refused (Definitions: def-ground-truth; the as_ground_truth docstring)."""
     if len(entries) != n_query:
         return None
     lists = []
@@ -223,7 +223,7 @@ def test_fuzz_ground_truth_from_positions(
     np.testing.assert_array_equal(result.toarray(), unscaled)
 
 
-# Chunks and the sweep (DESIGN sections 2-3).
+# Chunks and the sweep (Definitions: def-chunks to def-recall).
 
 
 def chunks_oracle(n_query, size, step, n_reference, ref_scale):

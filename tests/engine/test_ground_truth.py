@@ -219,7 +219,7 @@ def test_issue11_the_explicit_forms_of_an_ambiguous_list_are_read_as_they_say(or
 
 
 def test_issue11_unambiguous_lists_still_work(oracle):
-    # Ragged per-query lists of ints (DESIGN section 2), scalars and empty entries.
+    # Ragged per-query lists of ints (Definitions: def-ground-truth), scalars and empty entries.
     lists = [[0, 1, 2], [1], [], 3, range(2, 4)]
     expected = oracle.dense_ground_truth(
         [(0, 0), (0, 1), (0, 2), (1, 1), (3, 3), (4, 2), (4, 3)], 5, 4

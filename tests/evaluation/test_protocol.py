@@ -21,7 +21,8 @@ from skvprseq import (
 
 
 def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
-    """The table's numbers straight from the definitions of DESIGN section 6."""
+    """The table's numbers straight from the definitions (Definitions: def-fixed-baselines,
+    def-operating-curve)."""
     n = len(sweep.recall)
     n_train, n_first_two = int(0.3 * n), int(0.5 * n)
     calibration, test = sweep.recall[:n_first_two], sweep.recall[n_first_two:]
@@ -202,7 +203,7 @@ def test_bad_input(case, ridge_pipeline):
         paper_protocol(None, reference[0], None, target_recall=0.5)
 
 
-# The query-adaptive and calibrated rows (DESIGN section 9).
+# The query-adaptive and calibrated rows (Definitions: def-query-adaptive, def-coverage).
 
 
 def plain_per_query_sects(oracle, correct, chosen, lengths, target):

@@ -290,7 +290,7 @@ def test_pipeline_memory_computes_the_variation_once_per_fold(route, tmp_path, m
     np.testing.assert_array_equal(results[None][1], results[str(tmp_path)][1])
 
 
-# Coverage (DESIGN section 9): the cheapest setting whose Sects % reaches 100 c.
+# Coverage (Definitions: def-coverage): the cheapest setting whose Sects % reaches 100 c.
 
 
 def plain_cheapest(sects, costs, coverage):
