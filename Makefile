@@ -48,7 +48,8 @@ docs: $(VENV)/.installed-docs
 # Empty when $(PYTHON) runs and is Python 3.11 or newer, else what is wrong with it; expanded
 # only when .venv must be created (an existing .venv never needs $(PYTHON)).
 python_problem = $(shell $(PYTHON) -c 'import sys; print("" if sys.version_info >= (3, 11) \
-	else "is Python %d.%d" % sys.version_info[:2])' 2>/dev/null || echo "was not found or does not run")
+	else "is Python %d.%d" % sys.version_info[:2])' 2>/dev/null \
+	|| echo "was not found or does not run")
 python_error = $(PYTHON) $(python_problem): skvprseq needs Python 3.11 or newer; choose one \
 	with PYTHON=, e.g. make $(firstword $(MAKECMDGOALS) demo) PYTHON=python3.12
 
