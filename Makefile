@@ -5,7 +5,7 @@
 # when pyproject.toml has changed since the last install (a stamp file per target in .venv).
 #
 #   make test PYTHON=python3.12        the interpreter of a new .venv (remove .venv to switch)
-#   make test-fast                     the tests not marked slow (about half the time)
+#   make test-fast                     all but the tests marked slow (2 s or more each)
 #   make test PYTEST_FLAGS="-x -k sweep"
 #
 # Without make, or in an environment of your own, README.md lists the same steps by hand.
