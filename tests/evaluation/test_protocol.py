@@ -25,7 +25,8 @@ from skvprseq.evaluation._matching import CONTRAST_RADIUS, MIN_GAIN, VELOCITY_SE
 
 
 def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
-    """The table's numbers straight from the definitions of DESIGN section 6."""
+    """The table's numbers straight from the definitions (Definitions: def-fixed-baselines,
+    def-operating-curve)."""
     n = len(sweep.recall)
     n_train, n_first_two = int(0.3 * n), int(0.5 * n)
     calibration, test = sweep.recall[:n_first_two], sweep.recall[n_first_two:]
@@ -210,6 +211,7 @@ def test_paper_protocol_windows_where_the_route_is(case, ridge_pipeline):
     assert "windows where the ground truth puts the route" in str(by_truth)
 
 
+@pytest.mark.slow
 def test_default_model_is_the_paper_pipeline(case):
     _, _, _, sweep, windows = case
     report = protocol_from_sweep(sweep, windows, target_recall=0.7, ablation=False, random_state=3)
@@ -301,7 +303,7 @@ def test_bad_input(case, ridge_pipeline):
         paper_protocol(None, reference[0], None, target_recall=0.5)
 
 
-# The query-adaptive and calibrated rows (DESIGN section 9).
+# The query-adaptive and calibrated rows (Definitions: def-query-adaptive, def-coverage).
 
 
 def plain_per_query_sects(oracle, correct, chosen, lengths, target):
@@ -404,6 +406,7 @@ def test_transfer_keeps_the_adaptive_models_where_it_can(case, per_query_case, r
     assert "Adaptive (query)" not in [row.name for row in without.rows]
 
 
+@pytest.mark.slow
 def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
     _, _, _, sweep, windows = case
     with pytest.raises(ValueError, match=r"coverage must be in \(0, 1\]"):
