@@ -26,8 +26,10 @@ the variants are
 - ``gt windows + velocities``: windows from the ground truth (``chunks_from_ground_truth``).
 
 Printed: each variant's mean Recall@1 at lengths 1, 5, 11 and 21, the share of queries whose
-window holds a correct reference ("in window"), and the time of its sweep. The README's
-real-routes table comes from this script.
+window holds a correct reference ("in window"), and the time of its sweep; then what the
+protocol chooses on each route's calibration half (GPS windows, target 0.7: the mean Sects %
+of the fixed lengths of each candidate setting, as ``paper_protocol(velocities="auto",
+enhance="auto")`` decides). The README's real-routes table comes from this script.
 
 Run: ``python benchmarks/bench_real_routes.py`` (``--data DIR`` for another copy of the
 Nordland folders; ``--velocities``/``--enhance`` to try other settings).
@@ -42,6 +44,7 @@ from _pairs import NORDLAND, nordland_pair
 from _routes import make_routes
 
 import skvprseq as sv
+from skvprseq.evaluation._matching import choose
 
 LENGTHS = np.arange(1, 22, 2)
 SHOWN = (1, 5, 11, 21)
@@ -103,6 +106,43 @@ def variants(route, velocities, radii):
     yield "gt windows + velocities", truth, {"velocities": velocities}
 
 
+def protocol_choice(route, target_recall=0.7):
+    """What paper_protocol chooses on the route's calibration half, with GPS windows."""
+    size = max(75, round(75 / route.ref_scale))
+    chunks = sv.chunks_from_positions(
+        route.query_xy,
+        route.reference_xy,
+        size=size,
+        step=5,
+        reference_size=round(size * route.ref_scale),
+        ref_scale=route.ref_scale,
+    )
+    train, valid, _ = sv.paper_split(len(chunks))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        velocities, enhance, summary = choose(
+            route.query,
+            route.reference,
+            route.ground_truth,
+            chunks,
+            np.concatenate([train, valid]),
+            target_recall=target_recall,
+            velocities="auto",
+            enhance="auto",
+            lengths=LENGTHS,
+            progress=False,
+        )
+    tried = ", ".join(
+        f"{'v' if len(c['velocities']) > 1 else '1'}{'+e' if c['enhance'] else ''} "
+        f"{c['mean_sects']:.1f}"
+        for c in summary["candidates"]
+    )
+    chosen = ("velocities" if len(velocities) > 1 else "straight") + (
+        f" + enhance {enhance}" if enhance else ""
+    )
+    return f"{chosen} ({tried})"
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", default=NORDLAND, help="folder with summer/ and winter/")
@@ -141,6 +181,7 @@ def main():
             recall = sweep.mean_recall()
             cells = "".join(f"{recall[list(LENGTHS).index(L)]:8.3f}" for L in SHOWN)
             print(f"{name:<34}{cells}{in_window(route, chunks):11.3f}{elapsed:9.2f}")
+        print(f"protocol's choice at target 0.7: {protocol_choice(route)}")
 
 
 if __name__ == "__main__":
