@@ -420,6 +420,14 @@ class ReferenceRows:
         pair = prepare_pair(query, rows, self.metric, canonical=canonical, unit_reference=unit)
         return pair.similarity()[0]
 
+    def rows(self, lo, hi):
+        """The reference rows ``lo .. hi - 1`` as read (checked: NaN and inf refused)."""
+        self._cover(lo, hi)
+        rows = self._rows[lo - self._lo : hi - self._lo]
+        if self._non_finite:
+            check_finite(rows, "reference", row_offset=lo)
+        return rows
+
     def _cover(self, lo, hi):
         if self._lo <= lo and hi <= self._hi:
             return

@@ -85,12 +85,13 @@ def precomputed_head(estimator, X):
     gives the same output in every fold and candidate, so a search or a cross-validation
     need not recompute it (nor copy the windows of every training fold).
     """
-    while (
-        isinstance(estimator, Pipeline)
-        and len(estimator.steps) > 1
-        and not get_tags(estimator.steps[0][1]).requires_fit
-    ):
-        X = estimator.steps[0][1].transform(X)
+    while isinstance(estimator, Pipeline) and len(estimator.steps) > 1:
+        step = estimator.steps[0][1]
+        skipped = step is None or (isinstance(step, str) and step == "passthrough")
+        if not skipped and get_tags(step).requires_fit:
+            break
+        if not skipped:
+            X = step.transform(X)
         estimator = estimator[1:]
     return estimator, X
 

@@ -600,5 +600,44 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         X = np.require(X, requirements=["C", "W"])
         with _torch_threads(self.n_threads):
             outputs = [net.predict(X).reshape(-1) for net in self.nets_]
+        return self._destandardized(outputs)
+
+    def _destandardized(self, outputs):
+        """The networks' outputs averaged (in float64) and brought back to lengths."""
         z = np.mean(outputs, axis=0, dtype=np.float64)
         return self.target_mean_ + self.target_scale_ * z
+
+    def _forward(self, X):
+        """:meth:`predict` of features already checked (float32, ``(n_samples, n_features)``),
+        for a robot's one window at a time: each network's layers applied in numpy, without
+        skorch's data loader and torch's per-operation dispatch (about 4 times faster for one
+        row). The layers are :class:`SeqLengthMLP`'s (affine maps, ReLU between); numpy's
+        products may round the last bit differently from torch's."""
+        outputs = []
+        for layers in self._numpy_layers():
+            values = np.asarray(X, dtype=np.float32)
+            for weight, bias in layers[:-1]:
+                values = values @ weight + bias
+                np.maximum(values, 0, out=values)
+            weight, bias = layers[-1]
+            outputs.append((values @ weight + bias).reshape(-1))
+        return self._destandardized(outputs)
+
+    def _numpy_layers(self):
+        """Each network's affine layers as float32 ``(weight.T, bias)`` pairs, read once per
+        fit."""
+        cached = getattr(self, "_layers_cache", None)
+        if cached is None or cached[0] is not self.nets_:
+            layers = [
+                [
+                    (
+                        layer.weight.detach().cpu().numpy().T.copy(),
+                        layer.bias.detach().cpu().numpy().copy(),
+                    )
+                    for layer in net.module_.layers
+                    if isinstance(layer, torch.nn.Linear)
+                ]
+                for net in self.nets_
+            ]
+            cached = self._layers_cache = (self.nets_, layers)
+        return cached[1]

@@ -21,6 +21,7 @@ from ..engine._similarity import (
     warn_degenerate,
 )
 from ..model._adaptive import QueryAdaptiveLength, evidence_of
+from ..model._window_predictor import window_predictor
 from ._results import LocalizationResult, OnlineMatch
 
 __all__ = ["OnlineLocalizer"]
@@ -181,6 +182,7 @@ class OnlineLocalizer:
         drift = np.round(self._ref_scale * self._term_age)[:, None] + self._term_steps
         self._reach = (int(min(0, drift.min())), int(max(0, drift.max())))
         self._window_lengths_cache = OrderedDict()
+        self._predict_window = window_predictor(selector) if self._mode == "window" else None
         self._steps_of_size = {}
         self._warned = set()  # the traverses a degenerate frame was named for
         self._references = ReferenceRows(
@@ -398,6 +400,9 @@ class OnlineLocalizer:
 
     def _predict_lengths(self, windows):
         """The selector's length for each ``(start, stop)`` window (a list)."""
+        if self._predict_window is not None:
+            # The paper's model, one window at a time without the framework around predict.
+            return [self._predict_window(self._references.rows(lo, hi)) for lo, hi in windows]
         views = [self._reference[start:stop] for start, stop in windows]
         predicted = np.asarray(self._selector.predict(views))
         if predicted.shape != (len(views),):

@@ -397,3 +397,26 @@ def test_issue11_length_lists_in_messages_are_plain_numbers():
     with pytest.raises(ValueError, match=r"the lengths \[1, 3, 5\], got shape") as info:
         modulator.fit([0, 0], np.zeros((2, 4)))
     assert "np.int64" not in str(info.value)
+
+
+def test_coverage_with_the_selection_passed_through():
+    # The ablation's pipeline ("select": "passthrough") calibrated to a coverage: the
+    # stateless head before the fitted steps skips the passed-through step (it failed).
+    from sklearn.linear_model import Ridge
+    from sklearn.pipeline import Pipeline
+
+    from skvprseq import AMIFeatureSelector, AppearanceVariation, SeqLengthModulator
+
+    rng = np.random.default_rng(0)
+    windows = rng.random((60, 10, 6)).astype(np.float32)
+    recall = np.sort(rng.random((60, 11)), axis=1)
+    pipeline = Pipeline(
+        [
+            ("variation", AppearanceVariation()),
+            ("select", AMIFeatureSelector()),
+            ("regress", Ridge()),
+        ]
+    ).set_params(select="passthrough")
+    modulator = SeqLengthModulator(pipeline, target_recall=0.5, coverage=0.8, cv=3)
+    modulator.fit(windows, recall)
+    assert modulator.coverage_ is not None
