@@ -1,4 +1,5 @@
-"""Speed and memory of the banded sweep, against a full-matrix sweep measured in the same run.
+"""Speed and memory of the banded sweep, against a full-matrix sweep and against an earlier
+checkout of the package, each measured in the same run.
 
 1. Nordland size: 11923 x 4096 float32 query and reference, lengths 1, 3, ..., 21, windows of
    75 frames, step 5. The baseline builds the whole similarity matrix, shifts and adds it once
@@ -9,20 +10,44 @@
    peak of the memory the sweep allocates (tracemalloc) must be bounded by its blocks, not by
    the traverse.
 
-Run: ``python benchmarks/bench_sweep.py`` (add ``--no-scale`` to skip part 2).
+3. Against an earlier checkout (``--baseline DIR``, e.g. a ``git worktree`` of the main branch
+   before a change): the same workloads, each timed in a fresh process of either version,
+   alternately, best of ``--repeat``; the ratio new / earlier, and whether the results are
+   bit-identical (hashes of the recall table and, with ``per_query``, of the per-query
+   outcomes): the Nordland-size sweep, windows of 225 frames (n = 6000, d = 1024), a global
+   search of the Nordland half (one window holding the whole traverse).
+4. Growth (``--growth``): the sweep's time as the traverse, the features and the window grow.
+5. What real routes cost (``--routes``): five velocities and contrast enhancement, against
+   the plain sweep at Nordland size.
+
+Run: ``python benchmarks/bench_sweep.py`` (add ``--no-scale`` to skip part 2,
+``--baseline ../baseline`` for part 3, ``--growth`` and ``--routes`` for parts 4 and 5).
 """
 
 import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
 import time
 import tracemalloc
+import warnings
+from pathlib import Path
 
 import numpy as np
-from _pairs import memory_mapped_pair, random_walk_pair
+from _pairs import memory_mapped_pair, nordland_pair, random_walk_pair
 
 import skvprseq as sv
-from skvprseq.engine._matching import sequence_offsets
 
 MiB = 2**20
+
+
+def sequence_offsets(length, alignment):
+    """First and last offset of a sequence (the package's rule, restated)."""
+    if alignment == "centered":
+        return -(length // 2), length - 1 - length // 2
+    return -(length - 1), 0
 
 
 def full_matrix_sweep(query, reference, ground_truth, chunks, lengths, alignment="centered"):
@@ -144,14 +169,158 @@ def scale(n_frames=120_000, n_features=1024):
         print(f"  mean recall at L=1 / L=21: {mean[0]:.3f} / {mean[-1]:.3f}")
 
 
+# Workloads that any version of the package runs: (traverse frames, features, window,
+# per-query outcomes). "global" sweeps the real Nordland half (or a random walk of its size)
+# with one window holding the whole traverse.
+WORKLOADS = {
+    "Nordland size, m=75": (11923, 4096, 75, False),
+    "Nordland size, m=75, per_query": (11923, 4096, 75, True),
+    "n=6000, d=1024, m=225": (6000, 1024, 225, False),
+    "n=6000, d=1024, m=225, per_query": (6000, 1024, 225, True),
+    "global search, Nordland half": ("global", None, None, False),
+    "global search, Nordland half, per_query": ("global", None, None, True),
+}
+
+
+def _workload(name):
+    n_frames, n_features, size, per_query = WORKLOADS[name]
+    if n_frames == "global":
+        pair = nordland_pair()
+        query, reference = pair if pair is not None else random_walk_pair(1788, 2048)
+        n_frames = size = len(query)
+    else:
+        query, reference = random_walk_pair(n_frames, n_features)
+    ground_truth = sv.ground_truth_from_tolerance(n_frames, tolerance=2)
+    chunks = sv.make_chunks(n_frames, size=size, step=5)
+    return (query, reference, ground_truth, chunks), {"per_query": per_query, "progress": False}
+
+
+def _digest(sweep):
+    """A hash of the sweep's decisions (the recall table and, with ``per_query``, which
+    matches are correct): equal hashes, bit-identical decisions. Confidences are compared by
+    their largest difference (a matrix product rounds by its shape, so another blocking of
+    the same sweep may move a float32 confidence by its last bit)."""
+    digest = hashlib.sha1(np.ascontiguousarray(sweep.recall).tobytes())
+    if getattr(sweep, "correct", None) is not None:
+        digest.update(np.ascontiguousarray(sweep.correct).tobytes())
+    return digest.hexdigest()[:12]
+
+
+def worker(name, repeat):
+    """Time one workload with whatever skvprseq the interpreter imports; print JSON."""
+    args, options = _workload(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # Nordland's black frames
+        sweep, seconds = timed(sv.sequence_sweep, *args, repeat=repeat, **options)
+    confidence = None
+    if getattr(sweep, "confidence", None) is not None:
+        confidence = _CONFIDENCE_FILE.format(name=name.replace(" ", "_").replace(",", ""))
+        np.save(confidence, sweep.confidence)
+    print(json.dumps({"seconds": seconds, "digest": _digest(sweep), "confidence": confidence}))
+
+
+_CONFIDENCE_FILE = os.path.join(
+    os.environ.get("TMPDIR", "/tmp"), f"skvprseq-bench-{os.getpid()}-{{name}}.npy"
+)
+
+
+def _run_worker(name, repeat, pythonpath):
+    environment = dict(os.environ)
+    environment["PYTHONPATH"] = os.pathsep.join(
+        [str(pythonpath), str(Path(__file__).parent)]
+        if pythonpath
+        else [str(Path(__file__).parent)]
+    )
+    done = subprocess.run(
+        [sys.executable, __file__, "--worker", name, "--repeat", str(repeat)],
+        capture_output=True,
+        text=True,
+        env=environment,
+        check=True,
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def against(baseline, repeat):
+    """Each workload timed with this checkout and with ``baseline``, alternately."""
+    print(f"\nAgainst the checkout in {baseline} (best of {repeat}, a fresh process each):")
+    print(f"  {'workload':<42}{'earlier':>9}{'now':>9}{'ratio':>8}  identical")
+    for name in WORKLOADS:
+        earlier = _run_worker(name, repeat, Path(baseline).resolve())
+        now = _run_worker(name, repeat, None)
+        ratio = now["seconds"] / earlier["seconds"]
+        same = "yes" if now["digest"] == earlier["digest"] else "NO"
+        print(f"  {name:<42}{earlier['seconds']:8.3f}s{now['seconds']:8.3f}s{ratio:7.2f}x  {same}")
+
+
+def growth(repeat):
+    """The sweep's time as the traverse, the features and the window grow."""
+    print("\nGrowth (lengths 1, 3, ..., 21, step 5; best of", repeat, "):")
+    cases = [(n, 1024, 75) for n in (3000, 6000, 12000, 24000)]
+    cases += [(6000, d, 75) for d in (256, 1024, 4096)]
+    cases += [(6000, 1024, m) for m in (25, 75, 225, 675)]
+    for n_frames, n_features, size in cases:
+        query, reference = random_walk_pair(n_frames, n_features)
+        truth = sv.ground_truth_from_tolerance(n_frames, tolerance=2)
+        chunks = sv.make_chunks(n_frames, size=size, step=5)
+        _, seconds = timed(
+            sv.sequence_sweep, query, reference, truth, chunks, progress=False, repeat=repeat
+        )
+        print(f"  n={n_frames:<6} d={n_features:<5} m={size:<4} {seconds:7.3f} s")
+
+
+def routes(repeat):
+    """Five velocities and contrast enhancement, against the plain sweep, at Nordland size."""
+    n_frames, n_features = 11923, 4096
+    query, reference = random_walk_pair(n_frames, n_features)
+    truth = sv.ground_truth_from_tolerance(n_frames, tolerance=2)
+    chunks = sv.make_chunks(n_frames, size=75, step=5)
+    print(f"\nReal-route settings at Nordland size ({n_frames} x {n_features}, best of {repeat}):")
+    _, plain = timed(
+        sv.sequence_sweep, query, reference, truth, chunks, progress=False, repeat=repeat
+    )
+    print(f"  plain sweep                  {plain:7.3f} s")
+    for label, options in (
+        ("five velocities 0.6..1.6", {"velocities": (0.6, 0.8, 1.0, 1.25, 1.6)}),
+        ("contrast enhancement R=10", {"enhance": 10}),
+        ("both", {"velocities": (0.6, 0.8, 1.0, 1.25, 1.6), "enhance": 10}),
+    ):
+        _, seconds = timed(
+            sv.sequence_sweep,
+            query,
+            reference,
+            truth,
+            chunks,
+            progress=False,
+            repeat=repeat,
+            **options,
+        )
+        print(f"  {label:<28} {seconds:7.3f} s  ({seconds / plain:.2f}x the plain sweep)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-scale", action="store_true", help="skip the 120,000-frame run")
     parser.add_argument("--repeat", type=int, default=3, help="best of this many banded runs")
+    parser.add_argument("--baseline", help="an earlier checkout to compare with (part 3)")
+    parser.add_argument("--growth", action="store_true", help="the growth table (part 4)")
+    parser.add_argument("--routes", action="store_true", help="real-route settings (part 5)")
+    parser.add_argument("--only-new", action="store_true", help="skip parts 1 and 2")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    nordland(args.repeat)
-    if not args.no_scale:
-        scale()
+    if args.worker:
+        worker(args.worker, args.repeat)
+        return
+    if not args.only_new:
+        nordland(args.repeat)
+        if not args.no_scale:
+            scale()
+    if args.baseline:
+        against(args.baseline, args.repeat)
+    if args.growth:
+        growth(args.repeat)
+    if args.routes:
+        routes(args.repeat)
 
 
 if __name__ == "__main__":

@@ -72,26 +72,63 @@ def best_and_strength(scores, exclusion):
     return chosen, best_score, best_score - scores.max(axis=-1)
 
 
-def _best_and_strength(windows, exclusion, truth=None):
+def _best_and_strength(windows, exclusion):
     """:func:`best_and_strength` of every window, one length at a time: its windows are copied
-    once, contiguous and small enough to stay in cache. With ``truth`` (whether each
-    candidate of each window is correct, shape ``windows.shape[1:]``), also the rank of each
-    query's best correct candidate (see :func:`window_best`)."""
+    once, contiguous and small enough to stay in cache."""
     n_lengths, n_chunks, query_size, n_candidates = windows.shape
     best = np.empty(windows.shape[:-1], dtype=np.intp)
     strength = np.empty(windows.shape[:-1], dtype=np.float32)
-    rank = None if truth is None else np.empty(windows.shape[:-1], dtype=np.int32)
-    correct = None if truth is None else truth.reshape(-1, n_candidates)
     for index in range(n_lengths):
         others = np.array(windows[index]).reshape(-1, n_candidates)
-        if correct is not None:
-            best_correct = np.where(correct, others, -np.inf).max(axis=-1)
-            above = (others > best_correct[:, None]).sum(axis=-1)
-            rank[index] = np.where(correct.any(axis=-1), 1 + above, 0).reshape(n_chunks, query_size)
         chosen, _, gap = best_and_strength(others, exclusion)
         best[index] = chosen.reshape(n_chunks, query_size)
         strength[index] = gap.reshape(n_chunks, query_size)
-    return best, strength, rank
+    return best, strength
+
+
+def window_pairs(row_offset, col_offset, query_size, skew):
+    """Each window's band row and first column, for query ``a`` of chunk ``c`` at index
+    ``c * query_size + a``."""
+    queries = np.arange(query_size)
+    rows = (row_offset[:, None] + queries).ravel()
+    starts = (col_offset[:, None] - skew * queries).ravel()
+    return rows, starts
+
+
+def running_count(truth):
+    """``count[:, x]``: the True cells of each row before column ``x``; with the True cells'
+    rows and columns, as :func:`window_ranks` takes them."""
+    count = np.zeros((len(truth), truth.shape[1] + 1), dtype=np.int32)
+    np.cumsum(truth, axis=1, out=count[:, 1:])
+    return count, np.nonzero(truth)
+
+
+def window_ranks(values, truth, counted, rows, starts, size):
+    """1 + the window's candidates scoring strictly higher than its best correct one, 0
+    where the window holds none, for windows of ``size`` columns of rows of ``values``.
+
+    Where the window holds every correct candidate of its row, its best correct score is the
+    row's, and the count is a difference of running counts along the row; the few windows
+    that cut a row's correct candidates are counted directly. ``counted`` is
+    :func:`running_count` of ``truth``.
+    """
+    truth_count, (truth_rows, truth_columns) = counted
+    best_correct = np.full(len(values), -np.inf, dtype=values.dtype)
+    np.maximum.at(best_correct, truth_rows, values[truth_rows, truth_columns])
+    above = np.zeros((len(values), values.shape[1] + 1), dtype=np.int32)
+    np.cumsum(values > best_correct[:, None], axis=1, out=above[:, 1:])
+    stops = starts + size
+    inside = truth_count[rows, stops] - truth_count[rows, starts]
+    whole = inside == truth_count[rows, -1]
+    rank = np.where(inside > 0, 1 + above[rows, stops] - above[rows, starts], 0)
+    cut = np.flatnonzero((inside > 0) & ~whole)
+    if cut.size:
+        columns = starts[cut, None] + np.arange(size)
+        window = values[rows[cut, None], columns]
+        good = truth[rows[cut, None], columns]
+        threshold = np.where(good, window, -np.inf).max(axis=1)
+        rank[cut] = 1 + (window > threshold[:, None]).sum(axis=1)
+    return rank.astype(np.int32)
 
 
 def window_best(
@@ -103,34 +140,26 @@ def window_best(
     query_size)`` and, when ``exclusion`` is an int, the float32 hypothesis strength of
     each best candidate (see :func:`best_and_strength`) and, when ``truth`` (the band's
     ground truth, as the scores' rows and columns) is given too, the int32 rank of each
-    query's best correct candidate: 1 + the number of the window's candidates scoring
-    strictly higher, 0 where the window holds no correct candidate.
+    query's best correct candidate (:func:`window_ranks`).
     """
     n_chunks = len(row_offset)
-    best = np.empty((scores.shape[0], n_chunks, query_size), dtype=np.intp)
-    strength = None if exclusion is None else np.empty(best.shape, dtype=np.float32)
-    rank = None if truth is None else np.empty(best.shape, dtype=np.int32)
+    shape = (scores.shape[0], n_chunks, query_size)
+    best = np.empty(shape, dtype=np.intp)
+    strength = None if exclusion is None else np.empty(shape, dtype=np.float32)
     for chunks, windows in _candidate_windows(
         scores, row_offset, col_offset, query_size, reference_size, skew
     ):
         if exclusion is None:
             best[:, chunks] = windows.argmax(axis=-1)
-            continue
-        correct = None
-        if truth is not None:
-            # Candidate t of query a of chunk c is the band cell (row + a, col + t - skew a).
-            rows = row_offset[chunks, None, None] + np.arange(query_size)[:, None]
-            cols = (
-                col_offset[chunks, None, None]
-                + np.arange(reference_size)
-                - skew * np.arange(query_size)[:, None]
-            )
-            correct = truth[rows, cols]
-        best[:, chunks], strength[:, chunks], ranks = _best_and_strength(
-            windows, exclusion, correct
-        )
-        if rank is not None:
-            rank[:, chunks] = ranks
+        else:
+            best[:, chunks], strength[:, chunks] = _best_and_strength(windows, exclusion)
+    rank = None
+    if truth is not None:
+        rows, starts = window_pairs(row_offset, col_offset, query_size, skew)
+        count = running_count(truth)
+        rank = np.stack(
+            [window_ranks(values, truth, count, rows, starts, reference_size) for values in scores]
+        ).reshape(shape)
     return best, strength, rank
 
 

@@ -17,6 +17,8 @@ the rank of the best correct candidate.
 
 import numpy as np
 
+from ._matching import running_count, window_ranks
+
 # Keys: the score's bits, ordered as the floats are, in the high 32 bits; the column,
 # reversed so that the smaller wins a tie, in the low 32.
 _LOW = np.int64(0xFFFFFFFF)
@@ -221,37 +223,5 @@ def sliding_best(values, rows, starts, size, delta, exclusion=None, truth=None, 
     if truth is not None:
         if truth_count is None:
             truth_count = running_count(truth)
-        rank[:] = _ranks(values, truth, truth_count, rows, starts, size)
+        rank[:] = window_ranks(values, truth, truth_count, rows, starts, size)
     return best, strength, rank
-
-
-def running_count(truth):
-    """``count[:, x]``: the True cells of each row before column ``x``."""
-    count = np.zeros((len(truth), truth.shape[1] + 1), dtype=np.int32)
-    np.cumsum(truth, axis=1, out=count[:, 1:])
-    return count
-
-
-def _ranks(values, truth, correct_count, rows, starts, size):
-    """1 + the window's candidates scoring strictly higher than its best correct one, 0
-    where the window holds none.
-
-    Where the window holds every correct candidate of its row, its best correct score is the
-    row's, and the count is a difference of prefix counts along the row; the few windows
-    that cut a row's correct candidates are counted directly.
-    """
-    best_correct = np.where(truth, values, -np.inf).max(axis=1)
-    above = np.zeros((len(values), values.shape[1] + 1), dtype=np.int32)
-    np.cumsum(values > best_correct[:, None], axis=1, out=above[:, 1:])
-    stops = starts + size
-    inside = correct_count[rows, stops] - correct_count[rows, starts]
-    whole = inside == correct_count[rows, -1]
-    rank = np.where(inside > 0, 1 + above[rows, stops] - above[rows, starts], 0)
-    cut = np.flatnonzero((inside > 0) & ~whole)
-    if cut.size:
-        columns = starts[cut, None] + np.arange(size)
-        window = values[rows[cut, None], columns]
-        good = truth[rows[cut, None], columns]
-        threshold = np.where(good, window, -np.inf).max(axis=1)
-        rank[cut] = 1 + (window > threshold[:, None]).sum(axis=1)
-    return rank

@@ -13,10 +13,10 @@ from ._chunks import Chunks
 from ._contrast import check_enhance, enhance_rows
 from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
-from ._matching import ground_truth_band, plan_blocks, window_best
+from ._matching import ground_truth_band, plan_blocks, running_count, window_best, window_pairs
 from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity, valid_cells
-from ._sliding import running_count, sliding_best
+from ._sliding import sliding_best
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
 # (n_lengths, query_size, reference_size) block, so this bounds the working memory.
@@ -178,9 +178,7 @@ def _sliding_best(
     scores, row_offset, col_offset, query_size, reference_size, exclusion, truth, skew
 ):
     """:func:`window_best` by :func:`sliding_best`, one length at a time."""
-    queries = np.arange(query_size)
-    rows = (row_offset[:, None] + queries).ravel()
-    starts = (col_offset[:, None] - skew * queries).ravel()
+    rows, starts = window_pairs(row_offset, col_offset, query_size, skew)
     # Every window of a row starts on the grid of the spacing of the reference windows.
     delta = int(np.gcd.reduce(np.abs(np.diff(col_offset + skew * row_offset))))
     shape = (scores.shape[0], len(row_offset), query_size)
