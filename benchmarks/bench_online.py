@@ -13,15 +13,27 @@
    frame by frame (``localize``, length 21, windows of 75): frames per second and the peak of
    the memory it allocates (tracemalloc), which must not grow with the traverse.
 
+3. Against an earlier checkout (``--baseline DIR``, e.g. a ``git worktree`` of the main branch
+   before a change): the median step of a fixed length 21, the query-adaptive selector, the
+   Euclidean metric and the paper's modulator with a new window every frame, each timed in a
+   fresh process of either version, and the ratio new / earlier. Real-route settings (five
+   velocities, contrast enhancement) are timed with this checkout only.
+
 The machine's cores may be shared: each timing is repeated and the quietest run (lowest
 median) is printed. Run: ``python benchmarks/bench_online.py`` (``--no-scale`` skips part 2,
-``--no-model`` the modulator).
+``--no-model`` the modulator, ``--baseline ../baseline`` adds part 3).
 """
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import time
 import tracemalloc
+import warnings
 from collections import deque
+from pathlib import Path
 
 import numpy as np
 from _pairs import memory_mapped_pair, random_walk_pair
@@ -119,6 +131,11 @@ def latency(repeat, frames, with_model):
             "OnlineLocalizer, length 21": {"length": 21},
             "OnlineLocalizer, adaptive, grows to 21": {"selector": adaptive},
             "OnlineLocalizer, length 21, euclidean": {"length": 21, "metric": "euclidean"},
+            "OnlineLocalizer, length 21, five velocities": {
+                "length": 21,
+                "velocities": (0.6, 0.8, 1.0, 1.25, 1.6),
+            },
+            "OnlineLocalizer, length 21, contrast R=10": {"length": 21, "enhance": 10},
         }
         for name, options in settings.items():
             times, matches = quietest(
@@ -130,19 +147,16 @@ def latency(repeat, frames, with_model):
             )
             median = describe(name, times)
             note = f"{naive_median / median:5.1f}x faster than naive"
-            if "euclidean" not in name:
+            if "euclidean" not in name and "velocities" not in name and "contrast" not in name:
                 note += f"; same match as naive in {np.mean(matches == naive):.2%} of frames"
             print(f"  {'':<44} {note}")
         if with_model:
             modulator_latency(query, reference, windows, frames, repeat, naive_median)
 
 
-def modulator_latency(query, reference, windows, frames, repeat, naive_median):
-    try:
-        model = sv.paper_pipeline(regress__random_state=0, regress__max_epochs=10)
-    except ImportError:
-        print("  (modulator skipped: torch is missing)")
-        return
+def fitted_modulator(query, reference):
+    """The paper's modulator, fitted on the first 2000 frames (trailing sequences)."""
+    model = sv.paper_pipeline(regress__random_state=0, regress__max_epochs=10)
     n_calibration = 2000
     chunks = sv.make_chunks(n_calibration, size=75, step=5)
     truth = sv.ground_truth_from_tolerance(n_calibration, tolerance=2)
@@ -155,7 +169,15 @@ def modulator_latency(query, reference, windows, frames, repeat, naive_median):
         progress=False,
     )
     modulator = sv.SeqLengthModulator(model, target_recall=0.7)
-    modulator.fit(chunks.reference_windows(reference[:n_calibration]), sweep.recall)
+    return modulator.fit(chunks.reference_windows(reference[:n_calibration]), sweep.recall)
+
+
+def modulator_latency(query, reference, windows, frames, repeat, naive_median):
+    try:
+        modulator = fitted_modulator(query, reference)
+    except ImportError:
+        print("  (modulator skipped: torch is missing)")
+        return
     times, _ = quietest(
         lambda: sv.OnlineLocalizer(reference, selector=modulator), query, windows, frames, repeat
     )
@@ -205,16 +227,88 @@ def scale(n_frames=120_000, n_features=1024):
         print(f"  Recall@1 {recall:.3f}")
 
 
+# The settings any version of the localizer takes, for part 3.
+WORKLOADS = ("length 21", "adaptive, grows to 21", "length 21, euclidean", "modulator, new window")
+
+
+def worker(name, repeat, frames):
+    """The quietest median step of one workload with whatever skvprseq is imported; JSON."""
+    n_frames, n_features = 4000, 4096
+    query, reference = random_walk_pair(n_frames, n_features)
+    windows = sv.aligned_windows(n_frames, size=75)
+    lengths = np.arange(1, 22, 2)
+    with warnings.catch_warnings(), threadpool_limits(1):
+        warnings.simplefilter("ignore")
+        if name == "length 21":
+            make = lambda: sv.OnlineLocalizer(reference, length=21)  # noqa: E731
+        elif name == "length 21, euclidean":
+            make = lambda: sv.OnlineLocalizer(reference, length=21, metric="euclidean")  # noqa: E731
+        elif name == "adaptive, grows to 21":
+            adaptive = sv.QueryAdaptiveLength(1e30).fit(
+                np.zeros((1, 1, len(lengths))), np.ones((1, 1, len(lengths)), dtype=bool)
+            )
+            make = lambda: sv.OnlineLocalizer(reference, selector=adaptive)  # noqa: E731
+        else:
+            modulator = fitted_modulator(query, reference)
+            make = lambda: sv.OnlineLocalizer(reference, selector=modulator)  # noqa: E731
+        times, matches = quietest(make, query, windows, frames, repeat)
+    print(json.dumps({"median": float(np.median(times)), "matches": matches.tolist()}))
+
+
+def against(baseline, repeat, frames):
+    print(f"\nAgainst the checkout in {baseline} (a fresh process each, quietest of {repeat}):")
+    print(f"  {'workload':<28}{'earlier':>11}{'now':>11}{'ratio':>8}  same matches")
+    for name in WORKLOADS:
+        results = []
+        for path in (Path(baseline).resolve(), None):
+            environment = dict(os.environ)
+            environment["PYTHONPATH"] = os.pathsep.join(
+                ([str(path)] if path else []) + [str(Path(__file__).parent)]
+            )
+            done = subprocess.run(
+                [
+                    sys.executable,
+                    __file__,
+                    "--worker",
+                    name,
+                    "--repeat",
+                    str(repeat),
+                    "--frames",
+                    str(frames),
+                ],
+                capture_output=True,
+                text=True,
+                env=environment,
+                check=True,
+            )
+            results.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        earlier, now = results
+        same = np.mean(np.array(earlier["matches"]) == np.array(now["matches"]))
+        print(
+            f"  {name:<28}{earlier['median']:9.3f}ms{now['median']:9.3f}ms"
+            f"{now['median'] / earlier['median']:7.2f}x  {same:.2%}"
+        )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-scale", action="store_true", help="skip the 120,000-frame run")
     parser.add_argument("--no-model", action="store_true", help="skip the paper's modulator")
     parser.add_argument("--repeat", type=int, default=3, help="runs per timing (quietest kept)")
     parser.add_argument("--frames", type=int, default=2000, help="timed frames per run")
+    parser.add_argument("--baseline", help="an earlier checkout to compare with (part 3)")
+    parser.add_argument("--only-baseline", action="store_true", help="part 3 alone")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    latency(args.repeat, args.frames, not args.no_model)
-    if not args.no_scale:
-        scale()
+    if args.worker:
+        worker(args.worker, args.repeat, args.frames)
+        return
+    if not args.only_baseline:
+        latency(args.repeat, args.frames, not args.no_model)
+        if not args.no_scale:
+            scale()
+    if args.baseline:
+        against(args.baseline, args.repeat, args.frames)
 
 
 if __name__ == "__main__":
