@@ -65,7 +65,7 @@ def speed_profile(n_places, low=0.6, high=1.6, period=300):
         t += 1
 
 
-def make_routes(winter, summer, seed=0, *, fast_camera=False):
+def make_routes(winter, summer, seed=0):
     """The routes of the benchmark, from the winter (query) and summer (reference) descriptors."""
     rng = np.random.default_rng(seed)
     n = len(summer)
@@ -80,11 +80,10 @@ def make_routes(winter, summer, seed=0, *, fast_camera=False):
     # a varying speed, 0.1 to 0.17 reference frames per frame), as it is, and thinned to one
     # frame per reference frame of distance by its odometry, as the paper samples at 1 m.
     fast = speed_profile(n, low=0.1, high=0.17)
-    if fast_camera:
-        # As recorded: 13000 frames, whose windows of 75 reference frames hold 560 query
-        # frames (slow to sweep today: about 25 minutes for the six variants).
-        scale = float(np.mean(np.diff(fast)))
-        routes.append(_route("fast camera (0.1..0.17)", winter, summer, fast, scale, rng))
+    # As recorded: 13000 frames, whose windows of 75 reference frames hold 560 query frames
+    # (a sequence of 21 frames spans 3 places).
+    scale = float(np.mean(np.diff(fast)))
+    routes.append(_route("fast camera (0.1..0.17)", winter, summer, fast, scale, rng))
     thinned = fast[sv.resample_by_distance(np.c_[fast, np.zeros(len(fast))], 1.0)]
     scale = float(np.mean(np.diff(thinned)))
     routes.append(_route("fast camera, thinned by distance", winter, summer, thinned, scale, rng))

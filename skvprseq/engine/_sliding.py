@@ -161,9 +161,9 @@ def sliding_best(values, rows, starts, size, delta, exclusion=None, truth=None, 
     truth : ndarray of bool, shape (n_rows, width), optional
         With ``exclusion``: the correct candidates, for the rank of each window's best correct
         one (1 + the candidates scoring strictly higher; 0 where none is correct).
-    truth_count : ndarray of int, shape (n_rows, width + 1), optional
-        The running count of ``truth`` along each row (from 0), when known: the same for
-        every length.
+    truth_count : tuple, optional
+        :func:`~skvprseq.engine._matching.running_count` of ``truth``, when known: the same
+        for every length.
 
     Returns
     -------
