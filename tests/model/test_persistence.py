@@ -428,7 +428,8 @@ def test_version_1_saves_still_load(name):
     loaded = load_length_rule(VERSION_1 / name)
     windows = np.load(VERSION_1 / "windows.npy")
     raw = np.load(VERSION_1 / f"paper_{name.split('_')[1]}_raw.npy")
-    np.testing.assert_array_equal(loaded.estimator_.predict(windows), raw)
+    # Equal up to float32 rounding: the oldest torch and numpy allowed sum in another order.
+    np.testing.assert_allclose(loaded.estimator_.predict(windows), raw, rtol=1e-6)
     lengths = np.arange(1, 22, 2)
     nearest = lengths[np.argmin(np.abs(raw[:, None] - lengths), axis=1)]
     assert np.all(np.abs(loaded.predict(windows) - nearest) <= 2)  # ties go to the longer
