@@ -10,6 +10,7 @@ from .._validation import read_only
 from ..engine._grid import _curve_at, _required_columns
 from ._matching import describe
 from ._methods import ABLATION, FIXED_TRAIN_LEN, OURS
+from ._vpr_metrics import DEFAULT_N_VALUES, vpr_metrics
 
 # Per-chunk arrays of a report, frozen read-only.
 _ARRAYS = ("lengths", "operating_curve", "query_start", "test_recall")
@@ -340,6 +341,24 @@ class ProtocolReport:
             line += f"; chosen by the {choice['criterion']} ({tried})"
         return (line + ".",)
 
+    def vpr_metrics(self, *, n_values=DEFAULT_N_VALUES, queries="centred"):
+        """Recall@N, AUC-PR and recall at 100 % precision on the test chunks, per length
+        (:func:`vpr_metrics`); None when the sweep kept no per-query outcomes."""
+        sweep = self.sweep
+        if sweep is None or not sweep.per_query:
+            return None
+        # The test part is the tail of the contiguous split.
+        test = np.arange(len(sweep.recall) - len(self.query_start), len(sweep.recall))
+        if not np.array_equal(sweep.chunks.query_start[test], self.query_start):
+            return None
+        return vpr_metrics(sweep, n_values=n_values, queries=queries, chunks=test)
+
+    def _vpr_lines(self, markdown):
+        metrics = self.vpr_metrics()
+        if metrics is None:
+            return []
+        return ["", f"{metrics.describe()} Test chunks:", "", *metrics.table(markdown)]
+
     def _curve(self):
         pairs = ", ".join(
             f"{length}: {sects:.1f}"
@@ -355,6 +374,7 @@ class ProtocolReport:
             lines += ["", "Ablation (Table III)", *_table(self.ablation, markdown=False)]
         lines += ["", self._curve(), *self._matching(), *self._coverage(), *self._tuning()]
         lines += list(self.notes)
+        lines += self._vpr_lines(markdown=False)
         return "\n".join(lines)
 
     __str__ = to_text
@@ -367,10 +387,12 @@ class ProtocolReport:
             lines += ["", "Ablation (Table III):", "", *_table(self.ablation, markdown=True)]
         lines += ["", self._curve(), *self._matching(), *self._coverage(), *self._tuning()]
         lines += [f"> {note}" for note in self.notes]
+        lines += self._vpr_lines(markdown=True)
         return "\n".join(lines) + "\n"
 
     def to_dict(self):
         """The report's numbers as plain Python types (what :meth:`to_json` writes)."""
+        metrics = self.vpr_metrics()
         return {
             "name": self.name,
             "target_recall": self.target_recall,
@@ -396,6 +418,7 @@ class ProtocolReport:
             "matching": self.matching,
             "tuning": self.tuning,
             "notes": list(self.notes),
+            "vpr_metrics": None if metrics is None else metrics.to_dict(),
         }
 
     def to_json(self, path=None, *, indent=2):

@@ -1,0 +1,293 @@
+"""The paper's protocol on many traverse pairs, in this process or fanned out over a Dask
+cluster; each finished pair is kept in the output folder, so that a run resumes where it
+stopped."""
+
+import json
+import os
+import shutil
+import traceback
+import warnings
+from pathlib import Path
+from time import perf_counter
+from uuid import uuid4
+
+import joblib
+from threadpoolctl import threadpool_limits
+from tqdm.auto import tqdm
+
+from ... import __version__
+from ..._validation import check_int
+from .._protocol import paper_protocol
+from ._pairs import check_pairs
+from ._table import BenchmarkResult, PairFailure, PairResult
+
+# What a pair goes through, as its progress bar shows it.
+STAGES = ("queued", "reading", "protocol", "metrics", "done")
+# Where the finished pairs are kept in the output folder, one folder per pair.
+PAIRS_FOLDER = "pairs"
+RECORD = "pair.json"
+
+
+def fingerprint(pair):
+    """A hash of the pair's definition, the stamps of its files and the package version."""
+    return joblib.hash((pair, pair.stamps(), __version__))
+
+
+def run_pair(pair, fingerprint, *, n_jobs=None, notify=None):
+    """The protocol on one pair: its :class:`PairResult`, or a :class:`PairFailure` saying
+    what it raised (an ``Exception`` never escapes: the other pairs go on).
+
+    The pair runs with one BLAS thread per thread of its sweep (``n_jobs`` threads, joblib's
+    convention), in this process or on a Dask worker alike, so that the two give the same
+    numbers and a worker's thread uses one core.
+    """
+    notify = notify or (lambda name, stage: None)
+    began = perf_counter()
+    try:
+        with (
+            threadpool_limits(1, user_api="blas"),
+            warnings.catch_warnings(record=True) as caught,
+        ):
+            notify(pair.name, "reading")
+            traverses = pair.load()
+            notify(pair.name, "protocol")
+            report = paper_protocol(
+                traverses.query,
+                traverses.reference,
+                traverses.ground_truth,
+                target_recall=pair.target_recall,
+                query_xy=traverses.query_xy,
+                reference_xy=traverses.reference_xy,
+                name=pair.name,
+                n_jobs=n_jobs,
+                progress=False,
+                **pair.options,
+            )
+            notify(pair.name, "metrics")
+            report, text, markdown = report.to_dict(), report.to_text(), report.to_markdown()
+    except Exception as error:
+        return PairFailure(pair.name, f"{type(error).__name__}: {error}", traceback.format_exc())
+    notify(pair.name, "done")
+    return PairResult(
+        name=pair.name,
+        fingerprint=fingerprint,
+        seconds=perf_counter() - began,
+        report=report,
+        text=text,
+        markdown=markdown,
+        # Each distinct message once: a warning repeated per chunk says nothing more.
+        warnings=tuple(dict.fromkeys(str(w.message) for w in caught)),
+    )
+
+
+class ResultFolder:
+    """The finished pairs of a benchmark, one folder each under ``out/pairs/``.
+
+    A pair's folder (``pair.json``, ``report.md``) is written under a temporary name and
+    renamed into place, so that it holds a complete result or does not exist: an
+    interrupted run leaves only finished pairs behind.
+    """
+
+    def __init__(self, out):
+        self.folder = Path(out) / PAIRS_FOLDER
+
+    def finished(self, name, fingerprint):
+        """The kept result of pair ``name``, or None (none kept, or one of another
+        definition)."""
+        try:
+            record = json.loads((self.folder / name / RECORD).read_text(encoding="utf-8"))
+        except (FileNotFoundError, NotADirectoryError, json.JSONDecodeError):
+            return None
+        if record.get("fingerprint") != fingerprint:
+            return None
+        return PairResult.from_dict(record)
+
+    def save(self, result):
+        self.folder.mkdir(parents=True, exist_ok=True)
+        partial = self.folder / f".{result.name}.partial-{os.getpid()}"
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir()
+        (partial / RECORD).write_text(json.dumps(result.to_dict()) + "\n", encoding="utf-8")
+        (partial / "report.md").write_text(result.markdown, encoding="utf-8")
+        final, old = self.folder / result.name, self.folder / f".{result.name}.old-{os.getpid()}"
+        if final.exists():
+            final.rename(old)
+        partial.rename(final)
+        shutil.rmtree(old, ignore_errors=True)
+
+
+class _Bars:
+    """A progress bar per pair, moved through :data:`STAGES`; never backwards, since a Dask
+    worker's news of a stage may arrive after the pair's result."""
+
+    def __init__(self, names, progress):
+        width = max(len(name) for name in names)
+        self.bars = {
+            name: tqdm(
+                total=len(STAGES) - 1,
+                desc=f"{name:<{width}}",
+                position=position,
+                disable=None if progress is None else not progress,
+                bar_format="{desc} |{bar:20}| {postfix}",
+            )
+            for position, name in enumerate(names)
+        }
+        for name in names:
+            self.advance(name, "queued")
+
+    def advance(self, name, stage, text=None):
+        bar = self.bars[name]
+        step = STAGES.index(stage)
+        if step >= bar.n:
+            bar.n = step
+            bar.set_postfix_str(text or stage)
+
+    def event(self, event):
+        """A Dask event: ``(timestamp, [name, stage])``."""
+        _, (name, stage) = event
+        self.advance(name, stage)
+
+    def close(self):
+        for bar in self.bars.values():
+            bar.close()
+
+
+class WorkerNotice:
+    """Tell the client, from a Dask worker, that a pair reached a stage (an event of
+    ``topic``, which the client's progress bars subscribe to)."""
+
+    def __init__(self, topic):
+        self.topic = topic
+
+    def __call__(self, name, stage):
+        from distributed import get_worker
+
+        get_worker().log_event(self.topic, [name, stage])
+
+
+def _in_this_process(todo, fingerprints, n_jobs, bars):
+    for pair in todo:
+        yield run_pair(pair, fingerprints[pair.name], n_jobs=n_jobs, notify=bars.advance)
+
+
+def _on_dask(client, todo, fingerprints, n_jobs, bars):
+    from distributed import as_completed
+
+    topic = f"skvprseq-benchmark-{uuid4().hex}"
+    client.subscribe_topic(topic, bars.event)
+    futures = {
+        client.submit(
+            run_pair,
+            pair,
+            fingerprints[pair.name],
+            n_jobs=n_jobs,
+            notify=WorkerNotice(topic),
+            key=f"{topic}-{pair.name}",
+        ): pair.name
+        for pair in todo
+    }
+    try:
+        for future in as_completed(futures):
+            try:
+                outcome = future.result()
+            except Exception as error:
+                # The task itself could not run: its worker died (memory, a crash).
+                outcome = PairFailure(futures[future], f"{type(error).__name__}: {error}")
+            future.release()
+            yield outcome
+    finally:
+        client.cancel(list(futures))
+        client.unsubscribe_topic(topic)
+
+
+def _check_client(client):
+    if client is not None and not all(hasattr(client, a) for a in ("submit", "subscribe_topic")):
+        raise TypeError(
+            f"client must be a dask.distributed Client or None, got {type(client).__name__}"
+        )
+
+
+def paper_benchmark(pairs, *, client=None, out=None, n_jobs=None, progress=None):
+    """The paper's protocol on every traverse pair, and the table over them (Table II).
+
+    Every pair is checked first (:meth:`BenchmarkPair.check`), so that a missing file or a
+    ground truth that does not fit fails before any work. The pairs then run one after
+    another in this process, or, with a Dask ``client``, as one task each on its workers;
+    both give the same numbers. A pair that fails is reported in ``failures`` and the
+    others go on.
+
+    Parameters
+    ----------
+    pairs : sequence of BenchmarkPair
+        The pairs, of distinct names (e.g. from :func:`load_benchmark_config`).
+    client : dask.distributed.Client, optional
+        Run the pairs on this client's cluster, one task per pair. Each worker thread runs
+        one pair at a time, with one BLAS thread per sweep thread: start workers with
+        ``threads_per_worker=1`` (and ``n_jobs=None``) to use a core each.
+    out : path, optional
+        Keep each finished pair in ``out/pairs/<name>/`` (``pair.json``, ``report.md``)
+        as soon as it finishes. A pair already kept there from an earlier call, with the
+        same definition and unchanged files, is not run again: an interrupted benchmark
+        resumes where it stopped. One run at a time per folder.
+    n_jobs : int, optional
+        Threads of each pair's sweep (see :func:`sequence_sweep`).
+    progress : bool, optional
+        A progress bar per pair; by default only on a terminal.
+
+    Returns
+    -------
+    result : BenchmarkResult
+
+    Examples
+    --------
+    >>> from skvprseq.evaluation import BenchmarkPair, paper_benchmark
+    >>> pairs = [
+    ...     BenchmarkPair(f"world {seed}", target_recall=0.7,
+    ...                   synthetic={"n_frames": 1200, "n_features": 64, "random_state": seed},
+    ...                   options={"param_grid": None, "ablation": False})
+    ...     for seed in (0, 1)
+    ... ]
+    >>> result = paper_benchmark(pairs, progress=False)
+    >>> result.names, result.failures
+    (['world 0', 'world 1'], ())
+    >>> result.methods[:3]
+    ['No Seq', 'Ours', 'Fixed (Train Len)']
+    """
+    pairs = check_pairs(pairs)
+    _check_client(client)
+    if n_jobs is not None and check_int(n_jobs, "n_jobs") == 0:
+        raise ValueError("n_jobs must be a non-zero integer or None (-1: every core), got 0")
+    fingerprints = {pair.name: fingerprint(pair) for pair in pairs}
+    store = None if out is None else ResultFolder(out)
+    results, failures = {}, {}
+    if store is not None:
+        for pair in pairs:
+            kept = store.finished(pair.name, fingerprints[pair.name])
+            if kept is not None:
+                results[pair.name] = kept
+    resumed = tuple(results)
+    todo = [pair for pair in pairs if pair.name not in results]
+    bars = _Bars([pair.name for pair in pairs], progress)
+    try:
+        for name in resumed:
+            bars.advance(name, "done", "kept from an earlier run")
+        if client is None:
+            outcomes = _in_this_process(todo, fingerprints, n_jobs, bars)
+        else:
+            outcomes = _on_dask(client, todo, fingerprints, n_jobs, bars)
+        for outcome in outcomes:
+            if isinstance(outcome, PairFailure):
+                failures[outcome.name] = outcome
+                bars.advance(outcome.name, "done", f"failed: {outcome.error}"[:60])
+                continue
+            if store is not None:
+                store.save(outcome)
+            results[outcome.name] = outcome
+            bars.advance(outcome.name, "done", f"done in {outcome.seconds:.0f} s")
+    finally:
+        bars.close()
+    return BenchmarkResult(
+        pairs=tuple(results[p.name] for p in pairs if p.name in results),
+        failures=tuple(failures[p.name] for p in pairs if p.name in failures),
+        resumed=resumed,
+    )
