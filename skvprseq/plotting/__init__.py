@@ -7,13 +7,17 @@ Each display has ``from_*`` class methods that check the data and draw it, and `
 """
 
 from ._ami_scores import AMIScoresDisplay
+from ._benchmark_deltas import BenchmarkDeltaDisplay
 from ._length_profile import LengthProfileDisplay
 from ._operating_curve import OperatingCurveDisplay
+from ._precision_recall import LengthPrecisionRecallDisplay
 from ._recall_sweep import RecallSweepDisplay
 from ._required_length import RequiredLengthDisplay
 
 __all__ = [
     "AMIScoresDisplay",
+    "BenchmarkDeltaDisplay",
+    "LengthPrecisionRecallDisplay",
     "LengthProfileDisplay",
     "OperatingCurveDisplay",
     "RecallSweepDisplay",

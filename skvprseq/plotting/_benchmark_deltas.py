@@ -1,0 +1,151 @@
+"""BenchmarkDeltaDisplay: what Ours gains over fixed lengths on each pair of a benchmark
+(the paper's Fig. 4)."""
+
+import math
+
+import numpy as np
+
+from .._compat import _validate_style_kwargs
+from ._base import Display, expect
+
+# What each kind of delta compares, and its axis label.
+KINDS = {
+    "sects": "Ours - Fixed (Match Len), Sects % (points)",
+    "length": "Fixed (Match Sects) - Ours, median length (frames)",
+}
+GAIN, LOSS = "tab:green", "tab:red"
+
+
+class BenchmarkDeltaDisplay(Display):
+    """One bar per traverse pair: Ours' gain over the fixed length that matches it (the
+    paper's Fig. 4).
+
+    ``kind="sects"`` (Fig. 4 top): Ours' Sects % minus that of the fixed length nearest its
+    median length, in points. ``kind="length"`` (Fig. 4 bottom): the median length of the
+    shortest fixed length reaching Ours' Sects % minus Ours' median length, in frames. Above
+    zero (green), Ours does better; a pair where no fixed length reaches Ours is marked
+    "none". Pairs are numbered in the order of the table, as in the paper. Create it with
+    :meth:`from_benchmark` or :meth:`from_predictions`; the parameters are stored as
+    attributes.
+
+    Parameters
+    ----------
+    names : list of str
+        The pairs, in the table's order.
+    deltas : ndarray of float, shape (n_pairs,)
+        The gain of each pair; NaN where there is no fixed length to compare with.
+    kind : {"sects", "length"}
+    name : str or None, default=None
+        Title of the axes.
+
+    Attributes
+    ----------
+    bars_ : matplotlib.container.BarContainer
+    ax_ : matplotlib.axes.Axes
+    figure_ : matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> from skvprseq.plotting import BenchmarkDeltaDisplay
+    >>> display = BenchmarkDeltaDisplay.from_predictions(
+    ...     ["RC Dusk", "Ford 3", "Nord Fall-Spring"], [8.5, -1.0, 3.2], kind="sects")
+    >>> [float(bar.get_height()) for bar in display.bars_]
+    [8.5, -1.0, 3.2]
+    """
+
+    def __init__(self, *, names, deltas, kind, name=None):
+        self.names = names
+        self.deltas = deltas
+        self.kind = kind
+        self.name = name
+
+    def plot(self, ax=None, **kwargs):
+        """Draw the bars.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
+        **kwargs
+            Passed to :meth:`matplotlib.axes.Axes.bar`.
+
+        Returns
+        -------
+        display : BenchmarkDeltaDisplay
+        """
+        ax = self._axes(ax, figsize=(max(4.0, 0.6 * len(self.names) + 2), 3.6))
+        x = np.arange(1, len(self.names) + 1)
+        heights = np.nan_to_num(self.deltas, nan=0.0)
+        colors = [GAIN if delta > 0 else LOSS for delta in heights]
+        style = _validate_style_kwargs({"color": colors, "edgecolor": "black"}, kwargs)
+        self.bars_ = ax.bar(x, heights, **style)
+        for position, delta in zip(x, self.deltas):
+            if math.isnan(delta):
+                ax.annotate("none", (position, 0), ha="center", va="bottom", fontsize="small")
+        ax.axhline(0, color="black", linewidth=0.8)
+        ax.set_xticks(x, [f"{i}. {n}" for i, n in zip(x, self.names)], rotation=30, ha="right")
+        ax.set_xlabel("traverse pair")
+        ax.set_ylabel(KINDS[self.kind])
+        return self._finish(ax)
+
+    @classmethod
+    def from_benchmark(cls, result, *, kind="sects", ax=None, **kwargs):
+        """Draw the deltas of a :class:`~skvprseq.evaluation.BenchmarkResult`.
+
+        Parameters
+        ----------
+        result : BenchmarkResult
+            From :func:`~skvprseq.evaluation.paper_benchmark`.
+        kind : {"sects", "length"}, default="sects"
+            Ours against the fixed length of its median length (Sects % gained) or against
+            the fixed length of its Sects % (frames saved).
+        ax : matplotlib Axes, default=None
+        **kwargs
+            ``name``, the title of the axes, and the keyword arguments of :meth:`plot`.
+
+        Returns
+        -------
+        display : BenchmarkDeltaDisplay
+        """
+        expect(result, "result", "a BenchmarkResult", ("names", "deltas"))
+        _check_kind(kind)
+        return cls.from_predictions(result.names, result.deltas()[kind], kind=kind, ax=ax, **kwargs)
+
+    @classmethod
+    def from_predictions(cls, names, deltas, *, kind="sects", name=None, ax=None, **kwargs):
+        """Draw given deltas.
+
+        Parameters
+        ----------
+        names : sequence of str
+            The pairs.
+        deltas : array-like of float, shape (n_pairs,)
+            The gain of each pair; NaN where there is no fixed length to compare with.
+        kind : {"sects", "length"}, default="sects"
+        name : str, optional
+            Title of the axes.
+        ax : matplotlib Axes, default=None
+        **kwargs
+            Keyword arguments of :meth:`plot`.
+
+        Returns
+        -------
+        display : BenchmarkDeltaDisplay
+        """
+        _check_kind(kind)
+        if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+            raise TypeError(f"names must be a sequence of strings, got {names!r}")
+        names = list(names)
+        deltas = np.asarray(deltas, dtype=np.float64)
+        if deltas.shape != (len(names),) or not names:
+            raise ValueError(
+                f"deltas must hold one value per pair ({len(names)}), got shape {deltas.shape}"
+            )
+        if np.isinf(deltas).any():
+            raise ValueError("deltas must be finite, or NaN where there is nothing to compare")
+        return cls(names=names, deltas=deltas, kind=kind, name=name).plot(ax=ax, **kwargs)
+
+
+def _check_kind(kind):
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {tuple(KINDS)}, got {kind!r}")

@@ -1,0 +1,59 @@
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib.pyplot")
+
+from matplotlib.colors import to_rgba
+
+from skvprseq.evaluation import BenchmarkResult, PairResult
+from skvprseq.plotting import BenchmarkDeltaDisplay
+
+
+def pair(name, ours, match_len, match_sects):
+    rows = [
+        {"name": "Ours", "sects": ours[0], "median_length": ours[1]},
+        {"name": "Fixed (Match Len)", "sects": match_len, "median_length": ours[1]},
+        {"name": "Fixed (Match Sects)", "sects": None, "median_length": match_sects},
+    ]
+    report = {"rows": rows, "target_recall": 0.5, "above_curve": True}
+    return PairResult(name, "", 0.0, report, "", "")
+
+
+def test_bars_are_ours_minus_the_matching_fixed_length():
+    result = BenchmarkResult(
+        (pair("RC Dusk", (72.3, 11), 60.0, 15), pair("Ford 3", (51.3, 13), 55.0, None))
+    )
+    sects = BenchmarkDeltaDisplay.from_benchmark(result)
+    assert [bar.get_height() for bar in sects.bars_] == pytest.approx([12.3, -3.7])
+    gain, loss = to_rgba("tab:green"), to_rgba("tab:red")
+    assert [bar.get_facecolor() for bar in sects.bars_] == [gain, loss]
+    ticks = [tick.get_text() for tick in sects.ax_.get_xticklabels()]
+    assert ticks == ["1. RC Dusk", "2. Ford 3"]
+    assert sects.ax_.get_ylabel().startswith("Ours - Fixed (Match Len)")
+    length = BenchmarkDeltaDisplay.from_benchmark(result, kind="length")
+    assert length.bars_[0].get_height() == 4 and length.bars_[1].get_height() == 0
+    assert math.isnan(length.deltas[1])
+    assert [text.get_text() for text in length.ax_.texts] == ["none"]
+
+
+@pytest.mark.parametrize(
+    ("names", "deltas", "kwargs", "error", "match"),
+    [
+        (["a"], [1.0], {"kind": "len"}, ValueError, r"kind must be one of \('sects', 'length'\)"),
+        ("ab", [1.0, 2.0], {}, TypeError, "names must be a sequence of strings"),
+        (["a", "b"], [1.0], {}, ValueError, r"one value per pair \(2\), got shape \(1,\)"),
+        ([], [], {}, ValueError, "one value per pair"),
+        (["a"], [np.inf], {}, ValueError, "deltas must be finite"),
+    ],
+)
+def test_bad_input_is_named(names, deltas, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        BenchmarkDeltaDisplay.from_predictions(names, deltas, **kwargs)
+
+
+def test_from_benchmark_needs_a_benchmark_result():
+    with pytest.raises(TypeError, match="result must be a BenchmarkResult, got SimpleNamespace"):
+        BenchmarkDeltaDisplay.from_benchmark(SimpleNamespace())
