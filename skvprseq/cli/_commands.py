@@ -1,12 +1,14 @@
 """What each command does: read its inputs, call the public API, write and print the results."""
 
 import csv
+import json
 import time
 
 import numpy as np
 
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
+from ._benchmark import run_benchmark
 from ._errors import CommandError
 from ._options import PROTOCOL
 from ._output import OutputFolder
@@ -222,7 +224,7 @@ def run_evaluate(args):
     )
 
 
-def _print_sweep(sweep, target_recall):
+def _print_sweep(sweep, target_recall, metrics):
     print(f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames")
     header = "length  mean Recall@1  median"
     if target_recall is not None:
@@ -241,11 +243,30 @@ def _print_sweep(sweep, target_recall):
             f"\n{100 * reached:.1f} % of chunks reach {target_recall:g} at some length; "
             f"median required length {np.median(required):g}"
         )
+    print(f"\n{metrics.describe()}")
+    print("\n".join(metrics.table()))
+
+
+def _precision_recall_figure(out, metrics):
+    """The precision-recall curves of the sweep; nothing without matplotlib (_figures said)."""
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return []
+    from ..plotting import LengthPrecisionRecallDisplay
+
+    display = LengthPrecisionRecallDisplay.from_predictions(
+        metrics.correct, metrics.confidence, lengths=metrics.lengths
+    )
+    display.figure_.savefig(out / "precision_recall.png", dpi=150, bbox_inches="tight")
+    plt.close(display.figure_)
+    return ["precision_recall.png"]
 
 
 def run_sweep(args):
     from ..engine import sequence_sweep
     from ..engine._chunks import chunks_by
+    from ..evaluation import vpr_metrics
 
     with OutputFolder(args.out, args.command) as out:
         route = _route(args, need_reference=False)
@@ -272,11 +293,17 @@ def run_sweep(args):
             route["ground_truth"],
             chunks,
             similarity=similarity,
+            per_query=True,
             **_sweep_options(args),
         )
         _save_sweep(out, sweep)
-        written = ["sweep.npz", *_figures(out, sweep, args.target_recall)]
-    _print_sweep(sweep, args.target_recall)
+        metrics = vpr_metrics(sweep)
+        (out / "vpr_metrics.json").write_text(
+            json.dumps(metrics.to_dict(), indent=2) + "\n", encoding="utf-8"
+        )
+        written = ["sweep.npz", "vpr_metrics.json", *_figures(out, sweep, args.target_recall)]
+        written += _precision_recall_figure(out, metrics)
+    _print_sweep(sweep, args.target_recall, metrics)
     print(f"\nwrote {', '.join(written)} to {out}/")
     return 0
 
@@ -396,4 +423,10 @@ def run_localize(args):
     return 0
 
 
-RUNS = {"demo": run_demo, "evaluate": run_evaluate, "sweep": run_sweep, "localize": run_localize}
+RUNS = {
+    "demo": run_demo,
+    "evaluate": run_evaluate,
+    "sweep": run_sweep,
+    "localize": run_localize,
+    "benchmark": run_benchmark,
+}

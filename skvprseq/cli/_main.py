@@ -26,6 +26,8 @@ from ._options import build_parser
 # checks, written for the user; the same types raised inside numpy or Python are bugs.
 _PACKAGE = Path(__file__).resolve().parent.parent
 _DEBUG_HINT = "--debug or SKVPRSEQ_DEBUG=1 shows the traceback"
+# What an interrupted command leaves: nothing, except the finished pairs of a benchmark.
+_LEFT_BEHIND = {"benchmark": "finished pairs kept: run it again with --resume --out DIR"}
 
 
 class Terminated(BaseException):
@@ -110,11 +112,13 @@ def main(argv=None):
         try:
             return RUNS[args.command](args)
         except KeyboardInterrupt:
-            print(f"{command}: interrupted; nothing written", file=sys.stderr)
+            left = _LEFT_BEHIND.get(args.command, "nothing written")
+            print(f"{command}: interrupted; {left}", file=sys.stderr)
             return 128 + signal.SIGINT
         except Terminated as terminated:
             name = signal.Signals(terminated.signum).name
-            print(f"{command}: terminated ({name}); nothing written", file=sys.stderr)
+            left = _LEFT_BEHIND.get(args.command, "nothing written")
+            print(f"{command}: terminated ({name}); {left}", file=sys.stderr)
             return 128 + terminated.signum
         except MemoryError:
             if debugging(args):

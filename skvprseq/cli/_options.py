@@ -19,6 +19,7 @@ PROTOCOL = frozenset({"demo", "evaluate"})
 SWEEPING = PROTOCOL | {"sweep"}
 ROUTES = frozenset({"evaluate", "sweep", "localize"})
 EVERY = SWEEPING | ROUTES
+BENCHMARK = frozenset({"benchmark"})
 
 # No traverse has 2**31 frames nor a descriptor 2**31 features: a larger count is a typo,
 # and refusing it here keeps it out of numpy's index arithmetic (which would overflow).
@@ -136,7 +137,9 @@ class Option:
         settings = dict(self.settings)
         # argparse %-formats help texts: escape the percent signs of plain text.
         settings["help"] = settings["help"].format(command=command).replace("%", "%%")
-        group.add_argument(*self.flags, required=command in self.required_by, **settings)
+        if self.flags[0].startswith("-"):  # a positional argument is always required
+            settings["required"] = command in self.required_by
+        group.add_argument(*self.flags, **settings)
 
 
 def option(*flags, commands, required_by=(), **settings):
@@ -153,6 +156,43 @@ class Group:
 
 
 GROUPS = (
+    Group(
+        "benchmark",
+        "the pairs, and where they run",
+        (
+            option(
+                "config",
+                commands=BENCHMARK,
+                type=Path,
+                metavar="CONFIG.toml",
+                help="the traverse pairs: a TOML file of [[pairs]] tables and optional "
+                "[defaults] (see the user guide's benchmark page)",
+            ),
+            option(
+                "--resume",
+                commands=BENCHMARK,
+                action="store_true",
+                help="continue the run whose --out folder is given: the pairs it finished "
+                "(unchanged in the file) are kept, the others run",
+            ),
+            option(
+                "--workers",
+                commands=BENCHMARK,
+                type=_integer(0, 4096),
+                metavar="N",
+                help="Dask worker processes of a local cluster, one thread each (default: one "
+                "per core, at most one per pair); 0 runs the pairs one after another in this "
+                "process",
+            ),
+            option(
+                "--scheduler",
+                commands=BENCHMARK,
+                metavar="ADDRESS",
+                help="run on an existing Dask cluster, e.g. tcp://host:8786, instead of a "
+                "local one",
+            ),
+        ),
+    ),
     Group(
         "synthetic pair",
         None,
@@ -509,21 +549,22 @@ GROUPS = (
         (
             option(
                 "--out",
-                commands=EVERY,
+                commands=EVERY | BENCHMARK,
                 type=Path,
                 metavar="DIR",
-                help="folder for the results; must not exist or be empty (default: a new "
-                "folder skvprseq-{command}-<date-time> here)",
+                help="folder for the results; must not exist or be empty, except for "
+                "benchmark --resume (default: a new folder skvprseq-{command}-<date-time> "
+                "here)",
             ),
             option(
                 "--no-progress",
-                commands=EVERY,
+                commands=EVERY | BENCHMARK,
                 action="store_true",
                 help="hide the progress bars (shown on a terminal)",
             ),
             option(
                 "--n-jobs",
-                commands=SWEEPING,
+                commands=SWEEPING | BENCHMARK,
                 type=_jobs,
                 metavar="N",
                 help="parallel threads for the sweep and fits while tuning; -1: every core "
@@ -531,7 +572,7 @@ GROUPS = (
             ),
             option(
                 "--debug",
-                commands=EVERY,
+                commands=EVERY | BENCHMARK,
                 action="store_true",
                 help="on an error, show its traceback (as the environment variable "
                 "SKVPRSEQ_DEBUG=1 does)",
@@ -563,6 +604,14 @@ COMMANDS = {
         "the sweep alone, to choose a target recall",
         "Sweep sequence lengths in every window and plot recall per chunk (Fig. 2a) and, with "
         "--target-recall, the required length per chunk (Fig. 2b).",
+    ),
+    "benchmark": Command(
+        "the protocol on many traverse pairs: the paper's Table II",
+        "Run the paper's protocol on every traverse pair of CONFIG.toml, fanned out over "
+        "Dask workers, and write the table over the pairs in the layout of the paper's Table "
+        "II (benchmark.md, benchmark.csv, benchmark.json), the delta bars of its Fig. 4 and "
+        "each pair's report (pairs/NAME/). Finished pairs are kept as they finish: after an "
+        "interruption or a failed pair, run again with --resume --out DIR.",
     ),
     "localize": Command(
         "localize a query traverse online, frame by frame",
