@@ -364,6 +364,8 @@ def test_every_option_is_declared_once_and_reads_the_same_everywhere():
     shared = {"--ref-scale", "--metric", "--out", "--no-progress", "--debug"}
     for name, subparser in commands.choices.items():
         expected = shared | ({"--radius", "--query-positions"} if name != "demo" else set())
+        if name == "benchmark":  # each pair of its file has its own matching options
+            expected = {"--out", "--no-progress", "--debug", "--n-jobs"}
         assert expected <= set(subparser._option_string_actions), name
 
 
@@ -504,7 +506,8 @@ def test_issue18_a_stale_marker_is_taken_over_and_a_live_one_refused(pair_files,
     status, _, err = run(args, capsys)
     assert status == 0, err
     assert f"taking over {out} from process {killed.pid}, which is gone" in err
-    assert sorted(p.name for p in out.iterdir()) == ["recall_sweep.png", "sweep.npz"]
+    written = ["precision_recall.png", "recall_sweep.png", "sweep.npz", "vpr_metrics.json"]
+    assert sorted(p.name for p in out.iterdir()) == written
     # A marker whose process lives is another run's: refused.
     busy = tmp_path / "busy"
     busy.mkdir()
