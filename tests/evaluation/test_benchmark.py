@@ -120,10 +120,12 @@ def test_the_table_renders_as_markdown_csv_and_json(quick, tmp_path):
         result["c"]
 
 
-def test_on_dask_the_results_are_the_sequential_ones(quick):
+def test_on_dask_the_results_are_the_sequential_ones(quick, monkeypatch):
     distributed = pytest.importorskip("dask.distributed")
     pairs = [synthetic(f"world {seed}", seed, quick) for seed in (0, 1, 2)]
     sequential = paper_benchmark(pairs, progress=False)
+    events = []
+    monkeypatch.setattr(_run._Bars, "event", lambda bars, event: events.append(event[1]))
     with (
         distributed.LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
@@ -137,6 +139,8 @@ def test_on_dask_the_results_are_the_sequential_ones(quick):
         assert mine.fingerprint == theirs.fingerprint
     # The pairs differ, so the comparison is not between equal tables.
     assert len({p.row("Ours")["sects"] for p in sequential.pairs}) > 1
+    # The workers told the client's progress bars where each pair was.
+    assert sorted(name for name, stage in events if stage == "protocol") == on_dask.names
 
 
 def test_a_failing_pair_is_reported_and_the_others_finish(quick, tmp_path):
