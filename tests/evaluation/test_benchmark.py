@@ -338,8 +338,13 @@ def test_bad_arguments_are_named(quick):
         BenchmarkPair(
             "a", 0.7, query=np.ones(100), reference=np.ones((100, 4)), tolerance=1
         ).check()
-    with pytest.raises(ValueError, match="pair 'a', query_frames: keeps 20 frames, fewer than"):
+    with pytest.raises(
+        ValueError, match="pair 'a', query_frames: 20 query frames, fewer than one chunk of 30"
+    ):
         synthetic("a", 0, quick, query_frames=(0, 20)).check()
+    short = BenchmarkPair("a", 0.7, query=np.ones((50, 4)), reference=np.ones((50, 4)), tolerance=1)
+    with pytest.raises(ValueError, match="pair 'a', query: 50 query frames, fewer than one chunk"):
+        short.check()
 
 
 def test_an_empty_result_says_so():

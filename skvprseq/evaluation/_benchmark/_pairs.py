@@ -159,12 +159,11 @@ class BenchmarkPair:
             raise self._error(
                 "windows", "'positions' needs query_positions and reference_positions"
             )
-        for key, (start, stop) in cut.items():
-            size = self.options.get("chunk_size", 75)
-            if stop - start < size:
-                raise self._error(
-                    key, f"keeps {stop - start} frames, fewer than one chunk of {size}"
-                )
+        start, stop = cut["query_frames"]
+        size = self.options.get("chunk_size", 75)
+        if stop - start < size:
+            key = "query_frames" if self.query_frames is not None else "query"
+            raise self._error(key, f"{stop - start} query frames, fewer than one chunk of {size}")
 
     def _check_name(self):
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
@@ -208,7 +207,9 @@ class BenchmarkPair:
                     f"make_traverse_pair; it takes {sorted(_synthetic_keywords())}",
                 )
             n_frames = check_int(
-                self.synthetic.get("n_frames", 3000), "synthetic.n_frames", minimum=1
+                self.synthetic.get("n_frames", 3000),
+                f"pair {self.name!r}, synthetic.n_frames",
+                minimum=1,
             )
             return n_frames, n_frames
         return self._frame_count("query"), self._frame_count("reference")
