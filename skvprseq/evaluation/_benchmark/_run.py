@@ -44,6 +44,8 @@ def run_pair(pair, fingerprint, *, n_jobs=None, notify=None):
     notify = notify or (lambda name, stage: None)
     began = perf_counter()
     try:
+        # Recording warnings changes the process's warning state: on a worker running several
+        # pairs in threads, a warning may be recorded with another pair than its own.
         with (
             threadpool_limits(1, user_api="blas"),
             warnings.catch_warnings(record=True) as caught,
