@@ -90,12 +90,12 @@ class BenchmarkDeltaDisplay(Display):
 
     @classmethod
     def from_benchmark(cls, result, *, kind="sects", ax=None, **kwargs):
-        """Draw the deltas of a :class:`~skvprseq.evaluation.BenchmarkResult`.
+        """Draw the deltas of a :class:`~skvprseq.BenchmarkResult`.
 
         Parameters
         ----------
         result : BenchmarkResult
-            From :func:`~skvprseq.evaluation.paper_benchmark`.
+            From :func:`~skvprseq.paper_benchmark`.
         kind : {"sects", "length"}, default="sects"
             Ours against the fixed length of its median length (Sects % gained) or against
             the fixed length of its Sects % (frames saved).

@@ -129,7 +129,7 @@ class LengthPrecisionRecallDisplay(Display):
         lengths : sequence of int, optional
             The lengths to draw, of the sweep's grid; all by default.
         queries : {"centred", "window"}, default="centred"
-            Which outcomes count (see :func:`~skvprseq.evaluation.vpr_metrics`).
+            Which outcomes count (see :func:`~skvprseq.vpr_metrics`).
         chunks : array-like of int, optional
             The chunks to count; all by default.
         ax : matplotlib Axes, default=None

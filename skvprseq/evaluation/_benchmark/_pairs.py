@@ -57,8 +57,9 @@ class BenchmarkPair:
 
     The traverses are descriptor files (``.npy``, ``.npz``, ``.mat``, ``.h5``), folders of
     images (described by :class:`PatchNormalizedThumbnail`), arrays, or a synthetic world
-    (``synthetic``, the keyword arguments of :func:`make_traverse_pair`). The ground truth is
-    one of ``ground_truth`` (a file of :func:`load_ground_truth`, or any form of
+    (``synthetic``, the keyword arguments of
+    :func:`~skvprseq.datasets.make_traverse_pair`). The ground truth is one of
+    ``ground_truth`` (a file of :func:`~skvprseq.datasets.load_ground_truth`, or any form of
     :func:`as_ground_truth`), ``tolerance`` (frame-aligned traverses) or ``radius`` (with
     the position files); a synthetic world brings its own.
 
@@ -78,11 +79,11 @@ class BenchmarkPair:
         With ``query_positions`` and ``reference_positions``: a reference within ``radius``
         of a query matches it.
     query_positions, reference_positions : path or array-like, optional
-        Positions of the frames (a CSV of :func:`load_positions`, or an ``(n, 2)`` array),
-        for ``radius`` and for ``windows="positions"``.
+        Positions of the frames (a CSV of :func:`~skvprseq.datasets.load_positions`, or an
+        ``(n, 2)`` array), for ``radius`` and for ``windows="positions"``.
     synthetic : dict, optional
-        Keyword arguments of :func:`make_traverse_pair`, instead of ``query``,
-        ``reference`` and a ground truth.
+        Keyword arguments of :func:`~skvprseq.datasets.make_traverse_pair`, instead of
+        ``query``, ``reference`` and a ground truth.
     query_key, reference_key, ground_truth_key : str, optional
         Array names in ``.npz``, ``.mat`` and ``.h5`` files.
     allow_pickle : bool, default=False

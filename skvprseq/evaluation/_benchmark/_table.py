@@ -159,7 +159,7 @@ class BenchmarkResult:
 
     @property
     def methods(self):
-        """The table's methods: those of :data:`TABLE_METHODS` some pair reports."""
+        """The table's methods: those of ``TABLE_METHODS`` some pair reports."""
         return [m for m in TABLE_METHODS if any(p.row(m) is not None for p in self.pairs)]
 
     def deltas(self):
@@ -261,7 +261,7 @@ class BenchmarkResult:
         return "\n".join(lines + self._metrics(True) + self._failures()) + "\n"
 
     def to_csv(self, path=None):
-        """One line per pair and method (the columns of :data:`CSV_COLUMNS`); also written to
+        """One line per pair and method (the columns of ``CSV_COLUMNS``); also written to
         ``path`` when given. Empty cells where a method does not exist."""
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
