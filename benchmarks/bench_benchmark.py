@@ -4,8 +4,9 @@ Four synthetic pairs (``make_traverse_pair``, 6000 x 1024 by default, medium and
 seeds each) through ``paper_benchmark`` with the protocol's defaults, timed back to back in
 the same run, ``--repeats`` times:
 
-- sequential: the pairs one after another in this process, each sweep on ``--n-jobs``
-  threads (default 2: both cores of this machine for the sweep);
+- sequential: the pairs one after another in this process, each with ``n_jobs`` threads for
+  its sweep and processes for its tuning folds (``--n-jobs``, default 2: both cores of this
+  machine; several values time several sequential runs);
 - Dask: a ``LocalCluster`` of ``--workers`` processes (default 2) with one thread each, one
   pair per worker at a time; its time includes starting the cluster.
 
@@ -44,7 +45,12 @@ def pairs(n_frames, n_features):
 
 
 def peak_rss_mb():
-    # ru_maxrss is in KiB on Linux.
+    """The peak resident memory of this process, in MiB: VmHWM of /proc (Linux), which starts
+    anew in a spawned process, where getrusage's ru_maxrss keeps its parent's peak."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
@@ -60,11 +66,14 @@ def sequential(benchmark_pairs, n_jobs):
 
 
 def on_dask(benchmark_pairs, n_workers):
+    import dask
     from distributed import Client, LocalCluster
 
     print(f"  Dask, {n_workers} workers ({load()}) ...", flush=True)
     began = time.perf_counter()
+    # As skvprseq benchmark starts its cluster: no dashboard, no statistical profiler.
     with (
+        dask.config.set({"distributed.worker.profile.enabled": False}),
         LocalCluster(
             n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
@@ -82,7 +91,9 @@ def main():
     parser.add_argument("--frames", type=int, default=6000)
     parser.add_argument("--features", type=int, default=1024)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--n-jobs", type=int, default=2)
+    parser.add_argument(
+        "--n-jobs", type=int, nargs="+", default=[2], help="sweep threads of the sequential runs"
+    )
     parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args()
     benchmark_pairs = pairs(args.frames, args.features)
@@ -114,7 +125,7 @@ def main():
             )
         )
     print()
-    print(serial)
+    print(dask)
 
 
 if __name__ == "__main__":

@@ -149,9 +149,14 @@ def _client(args, n_pairs):
         yield None
         return
     distributed = _distributed()
+    import dask
+
     # One thread per worker, so that a worker holds one pair at a time and its sweep's BLAS
-    # thread has a core (the workers' environment sets OMP/OPENBLAS/MKL_NUM_THREADS=1).
+    # thread has a core (the workers' environment sets OMP/OPENBLAS/MKL_NUM_THREADS=1). The
+    # workers' statistical profiler, which samples every thread 100 times a second for the
+    # dashboard, is off, as the dashboard is.
     with (
+        dask.config.set({"distributed.worker.profile.enabled": False}),
         distributed.LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
