@@ -104,26 +104,27 @@ def main():
     )
     for repeat in range(1, args.repeats + 1):
         print(f"run {repeat}:")
-        serial, serial_time = sequential(benchmark_pairs, args.n_jobs)
+        serial = {n_jobs: sequential(benchmark_pairs, n_jobs) for n_jobs in args.n_jobs}
         dask, dask_time, dask_run, worker_rss = on_dask(benchmark_pairs, args.workers)
-        same = [p.report for p in serial.pairs] == [p.report for p in dask.pairs]
-        print(
-            f"  sequential (n_jobs={args.n_jobs}) {serial_time:6.1f} s; Dask "
-            f"{dask_time:6.1f} s ({dask_run:.1f} s after the cluster started): ratio "
-            f"{dask_time / serial_time:.2f} ({dask_run / serial_time:.2f}); same tables: {same}"
-        )
-        print(
-            "  peak RSS: workers "
-            + ", ".join(f"{mb:.0f}" for mb in worker_rss)
-            + f" MB; this process {peak_rss_mb():.0f} MB"
-        )
-        print(
-            "  per pair (sequential s / Dask s): "
-            + ", ".join(
-                f"{a.name} {a.seconds:.0f}/{b.seconds:.0f}"
-                for a, b in zip(serial.pairs, dask.pairs)
+        for n_jobs, (result, serial_time) in serial.items():
+            same = [p.report for p in result.pairs] == [p.report for p in dask.pairs]
+            print(
+                f"  sequential (n_jobs={n_jobs}) {serial_time:6.1f} s; Dask {dask_time:6.1f} s "
+                f"({dask_run:.1f} s after the cluster started): ratio "
+                f"{dask_time / serial_time:.2f} ({dask_run / serial_time:.2f}); same tables: "
+                f"{same}"
             )
+        print(
+            "  peak RSS (VmHWM): workers "
+            + ", ".join(f"{mb:.0f}" for mb in worker_rss)
+            + f" MiB; this process {peak_rss_mb():.0f} MiB"
         )
+        for name, (result, _) in [
+            *((f"sequential n_jobs={n}", r) for n, r in serial.items()),
+            ("Dask", (dask, None)),
+        ]:
+            seconds = ", ".join(f"{p.name} {p.seconds:.0f}" for p in result.pairs)
+            print(f"  seconds per pair, {name}: {seconds}")
     print()
     print(dask)
 
