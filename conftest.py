@@ -181,16 +181,17 @@ def sweep(similarity, ground_truth, chunks, lengths, alignment="centered"):
     return correct.mean(axis=1)
 
 
-def adaptive_lengths(confidence, threshold, lengths, evidence="mean"):
-    """Per query, the shortest length whose confidence (times the length, for summed
-    evidence) reaches the threshold, else the longest."""
+def adaptive_lengths(confidence, threshold, lengths, evidence="mean", frames=None):
+    """Per query, the shortest length whose confidence (times the frames the sequence holds,
+    by default its length, for summed evidence) reaches the threshold, else the longest."""
     chosen = np.empty(confidence.shape[:2], dtype=np.int64)
     for c, chunk in enumerate(confidence):
         for q, values in enumerate(chunk):
+            held = lengths if frames is None else frames[c, q]
             reaching = [
                 length
-                for length, value in zip(lengths, values)
-                if float(value) * (length if evidence == "sum" else 1) >= threshold
+                for length, value, n in zip(lengths, values, held)
+                if float(value) * (n if evidence == "sum" else 1) >= threshold
             ]
             chosen[c, q] = reaching[0] if reaching else lengths[-1]
     return chosen

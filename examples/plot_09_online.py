@@ -60,16 +60,17 @@ print(name, "-", query.shape[0], "query frames,", reference.shape[0], "reference
 # The selector must be calibrated on the sequences it will see online: trailing ones. A sweep
 # with ``alignment="trailing"`` and ``per_query=True`` gives each query's match quality and
 # confidence at every length; :class:`~skvprseq.QueryAdaptiveLength` picks the threshold of
-# summed evidence (the confidence times the length, ``evidence="sum"``) that stops a sequence
-# from growing, here for windows that should reach a Recall@1 of 0.9. Chunks of 75 frames,
-# the paper's window, side by side (step 75) so that each query has one window.
+# summed evidence (the confidence times the frames the sequence holds, ``evidence="sum"``;
+# ``sweep.frames`` says how many, fewer than the length at the traverse's start) that stops a
+# sequence from growing, here for windows that should reach a Recall@1 of 0.9. Chunks of 75
+# frames, the paper's window, side by side (step 75) so that each query has one window.
 chunks = sv.make_chunks(n_frames, size=75, step=75)
 sweep = sv.sequence_sweep(
     query, reference, truth, chunks, alignment="trailing", per_query=True, progress=False
 )
 half = len(chunks) // 2
 adaptive = sv.QueryAdaptiveLength(target_recall=0.9, evidence="sum").fit(
-    sweep.confidence[:half], sweep.correct[:half]
+    sweep.confidence[:half], sweep.correct[:half], frames=sweep.frames[:half]
 )
 print(f"threshold {adaptive.threshold_:.4f} (cosine similarity x frames)")
 

@@ -412,8 +412,9 @@ def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_l
     query, reference = walk(600, 20, seed=10, noise=1.6)
     chunks = make_chunks(600, size=30, step=30)
     sweep, truth = trailing_sweep_outcomes(query, reference, chunks, paper_lengths)
-    # What the threshold bounds: the confidence, or the confidence times the length.
-    scale = np.asarray(paper_lengths, dtype=np.float64) if evidence == "sum" else 1.0
+    # What the threshold bounds: the confidence, or the confidence times the frames the
+    # sequence holds (fewer than the length at the traverse's start).
+    scale = sweep.frames if evidence == "sum" else 1.0
     values = sweep.confidence * scale
     # A threshold in a gap between the calibration values: none is within float32 noise of
     # it, so every choice must be the same.
@@ -422,13 +423,14 @@ def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_l
     middle = gaps[np.argmin(np.abs(gaps - len(values) // 2))]
     given = float(values[middle] + values[middle + 1]) / 2
     options = {"evidence": evidence}
+    outcomes = (sweep.confidence, sweep.correct)
     fitted = QueryAdaptiveLength(target_recall=0.7, **options)
-    fitted.fit(sweep.confidence, sweep.correct)
+    fitted.fit(*outcomes, frames=sweep.frames)
     for adaptive in (
-        QueryAdaptiveLength(given, **options).fit(sweep.confidence, sweep.correct),
+        QueryAdaptiveLength(given, **options).fit(*outcomes, frames=sweep.frames),
         fitted,
     ):
-        expected = adaptive.predict(sweep.confidence)
+        expected = adaptive.predict(sweep.confidence, frames=sweep.frames)
         result = OnlineLocalizer(reference, selector=adaptive).localize(
             query, chunk_windows(chunks)
         )
@@ -444,6 +446,40 @@ def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_l
         correct = truth[np.arange(600), result.reference].reshape(20, 30)
         np.testing.assert_array_equal(correct[clear], offline[clear])
         assert 1 < len(np.unique(result.length))  # the choice really varies
+
+
+def test_issue18_summed_evidence_online_counts_the_frames_seen_since_the_reset(oracle):
+    # On the first frames (and after a reset) a trailing sequence holds only the frames
+    # seen: the summed evidence is the confidence times min(L, frames seen), not times L.
+    lengths = [1, 3, 5, 9]
+    query, reference = walk(120, 12, seed=21, noise=1.6)
+    chunks = make_chunks(120, size=120)
+    sweep, _ = trailing_sweep_outcomes(query, reference, chunks, lengths)
+    seen = np.arange(1, 121)[:, None]
+    frames = np.minimum(lengths, seen)[None]
+    summed = sweep.confidence * frames
+    # The first frame's sequences all hold that one frame, of confidence c at every length:
+    # a threshold of 2.5 c is never reached there, though c times 3 passes it.
+    first = float(sweep.confidence[0, 0, 0])
+    assert 0 < first < np.inf and np.all(sweep.confidence[0, 0] == first)
+    threshold = 2.5 * first
+    assert np.abs(summed - threshold).min() > 1e-6
+    adaptive = QueryAdaptiveLength(threshold, lengths=lengths, evidence="sum")
+    adaptive.fit(sweep.confidence, sweep.correct)
+    expected = oracle.adaptive_lengths(sweep.confidence, threshold, lengths, "sum", frames=frames)
+    # Times the nominal length, the start would stop earlier: the case the test is for.
+    nominal = oracle.adaptive_lengths(sweep.confidence, threshold, lengths, "sum")
+    assert expected[0, 0] == 9 and nominal[0, 0] == 3
+    localizer = OnlineLocalizer(reference, selector=adaptive, lengths=lengths)
+    windows = chunk_windows(chunks)
+    result = localizer.localize(query, windows)
+    np.testing.assert_array_equal(result.length, expected[0])
+    # After a reset the frames seen count from the reset: as a localizer started there.
+    localizer.reset()
+    again = localizer.localize(query[60:], windows[60:])
+    fresh = OnlineLocalizer(reference, selector=adaptive, lengths=lengths)
+    np.testing.assert_array_equal(again.length, fresh.localize(query[60:], windows[60:]).length)
+    assert (again.length[:9] != result.length[60:69]).any()
 
 
 def test_query_adaptive_stops_at_the_longest_length():

@@ -30,6 +30,30 @@ def sequence_offsets(length, alignment):
     return -(length - 1), 0
 
 
+def sequence_frames(queries, lengths, alignment, n_query):
+    """How many query frames each sequence really holds: its offsets (:func:`sequence_offsets`)
+    whose query frame ``queries + k`` lies inside the traverse of ``n_query`` frames.
+
+    Returns an int array of shape ``queries.shape + (len(lengths),)``; it equals the length
+    except near the traverse's ends (the start only, for trailing sequences).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skvprseq.engine._sequences import sequence_frames
+    >>> sequence_frames(np.arange(4), np.array([1, 3, 5]), "trailing", 100)
+    array([[1, 1, 1],
+           [1, 2, 2],
+           [1, 3, 3],
+           [1, 3, 4]])
+    """
+    first, last = np.array([sequence_offsets(int(L), alignment) for L in lengths]).T
+    queries = np.asarray(queries)[..., None]
+    lo = np.maximum(queries + first, 0)
+    hi = np.minimum(queries + last, n_query - 1)
+    return np.maximum(hi - lo + 1, 0)
+
+
 def check_velocities(velocities):
     """Velocities as a float64 array of distinct, finite, positive numbers."""
     if isinstance(velocities, (int, float, np.number)) and not isinstance(velocities, bool):

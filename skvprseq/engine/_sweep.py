@@ -14,7 +14,7 @@ from ._contrast import check_enhance, enhance_rows
 from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
 from ._matching import ground_truth_band, plan_blocks, running_count, window_best, window_pairs
-from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities
+from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities, sequence_frames
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity, valid_cells
 from ._sliding import sliding_best
 
@@ -86,6 +86,15 @@ class SweepResult:
     def per_query(self):
         """Whether the per-query outcomes ``correct``, ``confidence`` and ``rank`` are there."""
         return self.correct is not None
+
+    @property
+    def frames(self):
+        """Query frames each sequence really holds, int64 of shape (n_chunks, query_size,
+        n_lengths): the length, except where the sequence reaches past the traverse's start
+        (or end, centred). ``QueryAdaptiveLength(evidence="sum")`` multiplies by it."""
+        chunks = self.chunks
+        queries = chunks.query_start[:, None] + np.arange(chunks.query_size)
+        return sequence_frames(queries, self.lengths, self.alignment, chunks.n_query)
 
     def recall_at(self, n):
         """Recall@N of each chunk at each length, shape (n_chunks, n_lengths): the share of

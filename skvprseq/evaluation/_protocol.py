@@ -236,8 +236,9 @@ def _fit_models(model, route, ablation, coverage):
     sweep = route.sweep
     if sweep.per_query:
         outcomes = (sweep.confidence[part], sweep.correct[part])
+        frames = sweep.frames[part]
         adaptive = QueryAdaptiveLength(**grid, evidence=ADAPTIVE_EVIDENCE)
-        models[ADAPTIVE] = adaptive.fit(*outcomes)
+        models[ADAPTIVE] = adaptive.fit(*outcomes, frames=frames)
     if coverage is not None:
         models[FIXED_CALIBRATED] = FixedSeqLength(**grid, coverage=coverage).fit(windows, recall)
         folds = BlockedKFold(TUNING_FOLDS, gap=chunk_gap(sweep.chunks[part]))
@@ -245,14 +246,14 @@ def _fit_models(model, route, ablation, coverage):
         models[OURS_CALIBRATED] = calibrated.fit(windows, recall)
         if sweep.per_query:
             adaptive = QueryAdaptiveLength(**grid, coverage=coverage, evidence=ADAPTIVE_EVIDENCE)
-            models[ADAPTIVE_CALIBRATED] = adaptive.fit(*outcomes)
+            models[ADAPTIVE_CALIBRATED] = adaptive.fit(*outcomes, frames=frames)
     return models
 
 
 def _lengths_on(model, route, part):
     """The lengths ``model`` uses on the chunks ``part``: per chunk, or per query."""
     if isinstance(model, QueryAdaptiveLength):
-        return model.predict(route.sweep.confidence[part])
+        return model.predict(route.sweep.confidence[part], frames=route.sweep.frames[part])
     return np.asarray(model.predict(route.windows_of(part)))
 
 
@@ -319,7 +320,7 @@ def _method_curves(models, test_lengths, route, target_recall):
     if ADAPTIVE in models:
         sweep = route.sweep
         adaptive = models[ADAPTIVE]
-        evidence = evidence_of(sweep.confidence[test], lengths, adaptive.evidence)
+        evidence = evidence_of(sweep.confidence[test], sweep.frames[test], adaptive.evidence)
         thresholds = adaptive.calibration_["thresholds"]
         sects, median, _ = threshold_trade_off(
             evidence, sweep.correct[test], thresholds, lengths, target_recall

@@ -44,15 +44,38 @@ def _check_confidence(confidence, lengths, name="confidence"):
     return confidence
 
 
-def evidence_of(confidence, lengths, evidence):
-    """The quantity compared with the threshold: the confidence (``"mean"``), or the
-    confidence times the sequence length (``"sum"``: the same gap between summed scores).
+def _check_frames(frames, confidence, lengths):
+    """``frames`` as int64 of the shape of ``confidence``, each in ``1 .. length`` (None: every
+    sequence holds its full length)."""
+    if frames is None:
+        return lengths
+    frames = check_numeric_array(frames, "frames", ndim=3)
+    if frames.shape != confidence.shape:
+        raise ValueError(
+            f"frames must have the shape of confidence {confidence.shape}, got {frames.shape}"
+        )
+    if not np.issubdtype(frames.dtype, np.integer):
+        raise TypeError(f"frames must hold integer frame counts, got dtype {frames.dtype}")
+    if np.any(frames < 1) or np.any(frames > lengths):
+        raise ValueError(
+            "frames must count each sequence's frames, from 1 to its length "
+            f"({shown(lengths)}); got values from {frames.min()} to {frames.max()}"
+        )
+    return frames.astype(np.int64, copy=False)
 
-    ``lengths`` broadcasts against the last axis of ``confidence`` (or is one length).
+
+def evidence_of(confidence, frames, evidence):
+    """The quantity compared with the threshold: the confidence (``"mean"``), or the
+    confidence times the frames the sequence really holds (``"sum"``: the same gap between
+    summed scores; fewer frames than the length near the traverse's start, and online after
+    a reset).
+
+    ``frames`` broadcasts against ``confidence``: the lengths of its last axis, one length, or
+    the frame counts (:attr:`SweepResult.frames`).
     """
     if evidence == "mean":
         return confidence
-    return np.multiply(confidence, lengths, dtype=np.float64)
+    return np.multiply(confidence, frames, dtype=np.float64)
 
 
 def _columns(running_max, thresholds):
@@ -129,7 +152,9 @@ class QueryAdaptiveLength(BaseEstimator):
         of the highest Sects %.
     evidence : {"mean", "sum"}, default="mean"
         Compare the threshold with the confidence (``"mean"``) or with the confidence times
-        the length (``"sum"``); see above.
+        the frames the sequence holds (``"sum"``; see above): its length, except at the
+        traverse's start, where :meth:`fit`, :meth:`predict` and :meth:`score` need
+        ``frames=sweep.frames`` to know how many frames there were.
 
     Attributes
     ----------
@@ -197,7 +222,7 @@ class QueryAdaptiveLength(BaseEstimator):
         self.evidence = evidence
 
     @_fit_context(prefer_skip_nested_validation=True)
-    def fit(self, confidence, correct):
+    def fit(self, confidence, correct, *, frames=None):
         """Choose the threshold on calibration chunks.
 
         Parameters
@@ -207,6 +232,9 @@ class QueryAdaptiveLength(BaseEstimator):
             (``SweepResult.confidence``).
         correct : array-like of bool, same shape
             Whether each of these matches is correct (``SweepResult.correct``).
+        frames : array-like of int, same shape, or None
+            The query frames each sequence holds (``SweepResult.frames``), for
+            ``evidence="sum"``; None: each its full length.
 
         Returns
         -------
@@ -220,6 +248,7 @@ class QueryAdaptiveLength(BaseEstimator):
                 f"correct must be boolean per-query outcomes of the shape of confidence "
                 f"{confidence.shape}, got shape {correct.shape}"
             )
+        frames = _check_frames(frames, confidence, lengths)
         if self.threshold is not None and self.coverage is not None:
             raise ValueError("give threshold or coverage, not both: coverage chooses threshold")
         self.lengths_ = lengths
@@ -227,7 +256,7 @@ class QueryAdaptiveLength(BaseEstimator):
             self.threshold_ = float(self.threshold)
             self.calibration_ = {}
             return self
-        evidence = evidence_of(confidence, lengths, self.evidence)
+        evidence = evidence_of(confidence, frames, self.evidence)
         thresholds = self._candidates(evidence)
         sects, median, mean = threshold_trade_off(
             evidence, correct, thresholds, lengths, self.target_recall
@@ -269,42 +298,47 @@ class QueryAdaptiveLength(BaseEstimator):
         quantiles = np.quantile(finite, np.linspace(0, 1, N_CANDIDATES)) if finite.size else []
         return np.unique(np.concatenate([[0.0], quantiles, [np.inf]]))
 
-    def predict(self, confidence):
+    def predict(self, confidence, *, frames=None):
         """The length each query uses: the shortest whose evidence reaches ``threshold_``.
 
         Parameters
         ----------
         confidence : array-like of shape (n_chunks, query_size, n_lengths)
+        frames : array-like of int, same shape, or None
+            As in :meth:`fit`.
 
         Returns
         -------
         lengths : ndarray of int64, shape (n_chunks, query_size)
             Each one of ``lengths``.
         """
-        columns = self._predict_columns(confidence)
+        columns = self._predict_columns(confidence, frames)
         return self.lengths_[columns]
 
-    def _predict_columns(self, confidence):
+    def _predict_columns(self, confidence, frames):
         check_is_fitted(self)
         confidence = _check_confidence(confidence, self.lengths_)
-        evidence = evidence_of(confidence, self.lengths_, self.evidence)
+        frames = _check_frames(frames, confidence, self.lengths_)
+        evidence = evidence_of(confidence, frames, self.evidence)
         running_max = np.maximum.accumulate(evidence, axis=-1)
         return _columns(running_max, np.array([self.threshold_]))[0]
 
-    def score(self, confidence, correct):
+    def score(self, confidence, correct, *, frames=None):
         """Sects %: the percentage of chunks meeting the target with the per-query lengths.
 
         Parameters
         ----------
         confidence : array-like of shape (n_chunks, query_size, n_lengths)
         correct : array-like of bool, same shape
+        frames : array-like of int, same shape, or None
+            As in :meth:`fit`.
 
         Returns
         -------
         score : float
             Between 0 and 100.
         """
-        columns = self._predict_columns(confidence)
+        columns = self._predict_columns(confidence, frames)
         correct = check_outcomes(correct, self.lengths_, name="correct")
         if correct.shape[:2] != columns.shape:
             raise ValueError(

@@ -556,8 +556,10 @@ class OnlineLocalizer:
         best, score, confidence = best_and_strength(scores[rows], self._exclusion)
         choice = 0
         if self._mode == "adaptive":
-            # The shortest length whose evidence reaches the threshold, else the longest.
-            evidence = evidence_of(confidence, lengths, self._selector.evidence)
+            # The shortest length whose evidence reaches the threshold, else the longest;
+            # near the start (or after a reset) a sequence holds only the frames seen.
+            frames = np.minimum(lengths, self._seen)
+            evidence = evidence_of(confidence, frames, self._selector.evidence)
             reaching = np.flatnonzero(evidence >= self._selector.threshold_)
             choice = int(reaching[0]) if reaching.size else len(lengths) - 1
         return (

@@ -753,3 +753,23 @@ def test_a_global_search_is_cut_into_blocks_of_queries(oracle, alignment, monkey
     similarity = oracle.cosine(query, reference)
     correct, _ = oracle.route_per_query(similarity, truth, chunks, lengths, alignment)
     np.testing.assert_array_equal(cut.correct, correct)
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+def test_frames_count_the_query_frames_each_sequence_holds(alignment):
+    # Definitions: def-query-adaptive. A sequence of length L around query i holds the
+    # offsets k of its alignment with 0 <= i + k < n_query.
+    lengths = [1, 2, 3, 6, 9]
+    chunks = make_chunks(20, size=7, step=4)
+    sweep = SweepResult(np.zeros((len(chunks), len(lengths))), lengths, chunks, alignment=alignment)
+    expected = np.zeros((len(chunks), 7, len(lengths)), dtype=int)
+    for c, start in enumerate(chunks.query_start):
+        for q in range(7):
+            i = start + q
+            for column, L in enumerate(lengths):
+                offsets = (
+                    range(-(L - 1), 1) if alignment == "trailing" else range(-(L // 2), L - L // 2)
+                )
+                expected[c, q, column] = sum(0 <= i + k < 20 for k in offsets)
+    np.testing.assert_array_equal(sweep.frames, expected)
+    assert (expected < lengths).any() and (expected == lengths).all(axis=-1).any()

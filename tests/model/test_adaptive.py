@@ -62,6 +62,62 @@ def test_summed_evidence_is_the_confidence_times_the_length(oracle, case, thresh
     assert adaptive.score(confidence, correct) == pytest.approx(sects, abs=1e-12)
 
 
+@given(case=outcomes(), threshold=st.floats(0, 12), data=st.data())
+def test_issue18_summed_evidence_counts_the_frames_a_sequence_holds(oracle, case, threshold, data):
+    # Near the traverse's start a sequence of length L holds fewer frames: the sum is the
+    # confidence times the frames it holds, not times L.
+    confidence, correct = case
+    frames = np.stack(
+        [
+            data.draw(arrays(np.int64, confidence.shape[:2], elements=st.integers(1, L)))
+            for L in LENGTHS
+        ],
+        axis=-1,
+    )
+    adaptive = QueryAdaptiveLength(threshold, lengths=LENGTHS, evidence="sum")
+    adaptive.fit(confidence, correct, frames=frames)
+    expected = oracle.adaptive_lengths(confidence, threshold, LENGTHS, "sum", frames=frames)
+    np.testing.assert_array_equal(adaptive.predict(confidence, frames=frames), expected)
+    columns = np.searchsorted(LENGTHS, expected)
+    recall = np.take_along_axis(correct, columns[..., None], axis=-1)[..., 0].mean(axis=1)
+    sects = 100.0 * np.mean(recall >= 0.5 - 1e-9)
+    assert adaptive.score(confidence, correct, frames=frames) == pytest.approx(sects, abs=1e-12)
+    # Mean evidence does not look at the frames.
+    mean = QueryAdaptiveLength(threshold / 9, lengths=LENGTHS).fit(confidence, correct)
+    np.testing.assert_array_equal(mean.predict(confidence, frames=frames), mean.predict(confidence))
+
+
+def test_issue18_the_first_frame_does_not_pass_a_summed_threshold_on_one_frame():
+    # The issue's case: confidence 0.139 on the first frame passed a threshold of 0.5 "at
+    # length 5" (0.139 x 5 = 0.695) from one frame. Counted right, 0.139 x 1 does not.
+    confidence = np.array([[[0.139, 0.139, 0.139, 0.139]]])
+    correct = np.ones_like(confidence, dtype=bool)
+    adaptive = QueryAdaptiveLength(0.5, lengths=LENGTHS, evidence="sum").fit(confidence, correct)
+    assert adaptive.predict(confidence).tolist() == [[5]]
+    first_frame = np.ones_like(confidence, dtype=np.int64)
+    assert adaptive.predict(confidence, frames=first_frame).tolist() == [[9]]
+
+
+@pytest.mark.parametrize(
+    "frames, error, match",
+    [
+        (np.ones((1, 1, 4)), TypeError, "frames must hold integer frame counts"),
+        (np.ones((1, 2, 4), dtype=int), ValueError, r"frames must have the shape of confidence"),
+        (np.zeros((1, 1, 4), dtype=int), ValueError, "frames must count each sequence's frames"),
+        (np.full((1, 1, 4), 2), ValueError, "from 1 to its length"),
+        (np.array([[["a"] * 4]]), TypeError, "frames must hold real numbers"),
+    ],
+)
+def test_frames_are_checked(frames, error, match):
+    confidence = np.full((1, 1, 4), 0.2)
+    adaptive = QueryAdaptiveLength(0.5, lengths=LENGTHS, evidence="sum")
+    with pytest.raises(error, match=match):
+        adaptive.fit(confidence, confidence > 0, frames=frames)
+    adaptive.fit(confidence, confidence > 0)
+    with pytest.raises(error, match=match):
+        adaptive.predict(confidence, frames=frames)
+
+
 def test_summed_evidence_lets_a_longer_sequence_stop_on_a_smaller_gap():
     # One query whose gap per frame shrinks from 0.3 to 0.1 while the summed gap grows.
     confidence = np.array([[[0.3, 0.2, 0.15, 0.1]]], dtype=np.float32)
