@@ -155,8 +155,10 @@ def adaptive_rows(name, sweep, targets):
         cells = []
         for evidence in ("mean", "sum"):
             adaptive = sv.QueryAdaptiveLength(**score, evidence=evidence)
-            adaptive.fit(confidence[calibration], correct[calibration])
-            lengths = adaptive.predict(confidence[test])
+            adaptive.fit(
+                confidence[calibration], correct[calibration], frames=sweep.frames[calibration]
+            )
+            lengths = adaptive.predict(confidence[test], frames=sweep.frames[test])
             sects = sv.sects_score(correct[test], lengths, **score)
             margin = sv.operating_margin_score(correct[test], lengths, **score)
             at_mean = sects - np.interp(lengths.mean(), sweep.lengths, curve)
