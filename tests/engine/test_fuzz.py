@@ -1,4 +1,4 @@
-"""Fuzz the array inputs of ground truth, chunks and the sweep (issue 11, item 12).
+"""Fuzz the array inputs of the engine: ground truth, chunks and the sweep (issue 11, item 12).
 
 Each test draws arrays of many dtypes, shapes, layouts and values and asserts that the call
 either equals the plain reference or refuses the input naming the argument (the strategies and
