@@ -482,6 +482,33 @@ def test_issue18_summed_evidence_online_counts_the_frames_seen_since_the_reset(o
     assert (again.length[:9] != result.length[60:69]).any()
 
 
+@pytest.mark.parametrize("ref_scale, velocities", [(1.0, (1.0,)), (0.5, (1.0,)), (2.0, (0.6, 1.6))])
+def test_issue18_an_online_length_is_bounded_by_what_the_reference_holds(ref_scale, velocities):
+    # The history holds L frames: a length whose oldest frames match no reference frame at
+    # any velocity is refused at once (a length of 10 000 000 grew memory for a minute).
+    reference = np.random.default_rng(0).random((40, 3))
+    slope = ref_scale * min(velocities)
+    # The oldest frame of age a reaches j + floor(0.5 - slope a) for candidates j < 40.
+    longest = max(
+        a + 1 for a in range(1000) if any(j + math.floor(0.5 - slope * a) >= 0 for j in range(40))
+    )
+    options = {"ref_scale": ref_scale, "velocities": velocities}
+    OnlineLocalizer(reference, length=longest, **options)
+    with pytest.raises(ValueError, match=f"length asks for sequences of up to {longest + 1} "):
+        OnlineLocalizer(reference, length=longest + 1, **options)
+    with pytest.raises(ValueError, match=f"lengths asks for .* longer than the {longest} a "):
+        OnlineLocalizer(
+            reference,
+            selector=QueryAdaptiveLength(0.1, lengths=[1, longest + 1]).fit(
+                np.zeros((1, 1, 2)), np.ones((1, 1, 2), dtype=bool)
+            ),
+            lengths=[1, longest + 1],
+            **options,
+        )
+    with pytest.raises(ValueError, match="longer than the"):
+        OnlineLocalizer(reference, length=10**12, lengths=[1, 10**12], **options)
+
+
 def test_query_adaptive_stops_at_the_longest_length():
     query, reference = walk(80, 8, seed=11)
     adaptive = QueryAdaptiveLength(1e30, lengths=[1, 2, 5]).fit(

@@ -1,6 +1,7 @@
 """The online localizer: each new query frame matched now, by a trailing sequence inside the
 window of its position prior, with a fixed, modulated or query-adaptive length."""
 
+import math
 import numbers
 from collections import OrderedDict
 
@@ -169,6 +170,7 @@ class OnlineLocalizer:
             self._length = None
             self._mode = self._check_selector(selector, lengths)
             plan_lengths = lengths.tolist()
+        self._check_reach(plan_lengths[-1], "length" if length is not None else "lengths")
         self._plan = SequencePlan.build(plan_lengths, "trailing", self._velocities, self._ref_scale)
         self._max_length = int(plan_lengths[-1])
         # Each term of the plan, in summation order: the age of its query frame (0: the
@@ -189,6 +191,22 @@ class OnlineLocalizer:
             reference, metric, lambda frame: self._warn_degenerate("reference", frame)
         )
         self.reset()
+
+    def _check_reach(self, longest, name):
+        """Refuse a sequence longer than the reference can hold: its oldest frame, ``a = L -
+        1`` frames back, reaches ``floor(0.5 - s a)`` reference frames behind the candidate at
+        the smallest slope ``s``, outside the reference for every candidate once ``a > (n -
+        0.5) / s``. Older frames add nothing, and the history (sized by ``L``) would grow
+        without bound."""
+        slope = self._ref_scale * float(self._velocities.min())
+        limit = math.floor((len(self._reference) - 0.5) / slope) + 1
+        if longest > limit:
+            raise ValueError(
+                f"{name} asks for sequences of up to {longest} frames, longer than the {limit} a "
+                f"reference of {len(self._reference)} frames can hold at a slope of {slope:g} "
+                "reference frames per query frame (ref_scale x the slowest velocity): its older "
+                "frames would match no reference frame"
+            )
 
     # Settings are read-only: the history is sized by them.
     reference = property(lambda self: self._reference, doc="The reference descriptors.")
