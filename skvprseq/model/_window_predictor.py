@@ -7,15 +7,17 @@ none, standardization, the neural regressor) has such a path; any other model ke
 ``predict``.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
-from ..engine._grid import _shifted, grid_columns, snap_to_grid
+from ..engine._grid import _shifted, _snap
 from ._ami import AMIFeatureSelector
 from ._variation import AppearanceVariation
 
-__all__ = ["window_predictor"]
+__all__ = ["WindowPredictor", "window_predictor"]
 
 
 def _steps(pipeline):
@@ -43,8 +45,9 @@ def window_predictor(modulator):
 
     Returns
     -------
-    predict_window : callable or None
-        ``predict_window(window)`` for a ``(m, n_features)`` array gives an int.
+    predict_window : WindowPredictor or None
+        ``predict_window(window)`` for a ``(m, n_features)`` array gives an int;
+        ``predict_window.slide(rows, start, stop)`` the same along a reference.
     """
     from ._neural import SeqLengthRegressor
 
@@ -65,33 +68,115 @@ def window_predictor(modulator):
         and isinstance(regressor, SeqLengthRegressor)
     ):
         return None
-    n_features = variation.n_features_in_ if hasattr(variation, "n_features_in_") else None
-    support = None if selector is None else np.flatnonzero(selector.get_support())
-    mean = scaler.mean_ if scaler.with_mean else None
-    scale = scaler.scale_ if scaler.with_std else None
-    lengths, offset, ddof = modulator.lengths_, modulator.offset_, variation.ddof
+    return WindowPredictor(
+        n_features=getattr(variation, "n_features_in_", None),
+        support=None if selector is None else np.flatnonzero(selector.get_support()),
+        ddof=variation.ddof,
+        mean=scaler.mean_ if scaler.with_mean else None,
+        scale=scaler.scale_ if scaler.with_std else None,
+        regressor=regressor,
+        lengths=modulator.lengths_,
+        offset=modulator.offset_,
+    )
 
-    def predict_window(window):
-        if n_features is not None and window.shape[1] != n_features:
+
+@dataclass
+class _Sums:
+    """The sums of the last window's selected features about a pivot, and of their squares."""
+
+    start: int
+    stop: int
+    pivot: np.ndarray
+    total: np.ndarray
+    squares: np.ndarray
+    dtype: np.dtype
+    moves: int = 0
+
+
+class WindowPredictor:
+    """The fitted paper's model applied to one window (see :func:`window_predictor`).
+
+    Called with a window, it computes the variation of the selected features afresh.
+    :meth:`slide` gives the same for a window of a reference that moves along it (a robot's
+    prior, one frame on at a time): the sums of the selected features and of their squares
+    follow the window row by row, so a step reads the rows that entered and left instead of
+    the whole window.
+    """
+
+    # Sums moved this many times are computed afresh: their rounding stays that of a few
+    # additions, far below the float32 of the variation.
+    REFRESH = 64
+
+    def __init__(self, *, n_features, support, ddof, mean, scale, regressor, lengths, offset):
+        self._n_features, self._support, self._ddof = n_features, support, ddof
+        self._mean, self._scale, self._regressor = mean, scale, regressor
+        self._lengths, self._offset = lengths, offset
+        self._sums = None
+
+    def __call__(self, window):
+        return self._length(self._std(self._selected(window)), window.dtype)
+
+    def slide(self, rows, start, stop):
+        """The length of the window ``start .. stop - 1`` of a reference whose rows ``lo ..
+        hi - 1`` are ``rows(lo, hi)``: the last window's sums moved where it shares most of
+        its rows, else as a call with the window."""
+        sums, size = self._sums, stop - start
+        if (
+            sums is None
+            or sums.moves >= self.REFRESH
+            or size <= self._ddof
+            or abs(start - sums.start) + abs(stop - sums.stop) > size // 2
+        ):
+            window = rows(start, stop)
+            selected = self._selected(window)
+            # Sums about the window's mean (the pivot): no cancellation in the variance.
+            pivot = selected.mean(axis=0, dtype=np.float64)
+            centred = selected - pivot
+            total, squares = centred.sum(axis=0), np.square(centred).sum(axis=0)
+            self._sums = _Sums(start, stop, pivot, total, squares, window.dtype)
+            return self._length(self._std(selected), window.dtype)
+        total, squares = sums.total.copy(), sums.squares.copy()
+        for lo, hi, sign in (
+            (start, sums.start, 1.0),  # entered at the front
+            (sums.stop, stop, 1.0),  # entered at the back
+            (sums.start, start, -1.0),  # left at the front
+            (stop, sums.stop, -1.0),  # left at the back
+        ):
+            if lo < hi:
+                centred = self._selected(rows(lo, hi)) - sums.pivot
+                total += sign * centred.sum(axis=0)
+                squares += sign * np.square(centred).sum(axis=0)
+        self._sums = _Sums(start, stop, sums.pivot, total, squares, sums.dtype, sums.moves + 1)
+        variance = (squares - np.square(total) / size) / (size - self._ddof)
+        return self._length(np.sqrt(np.maximum(variance, 0.0)), sums.dtype)
+
+    def _selected(self, window):
+        if self._n_features is not None and window.shape[1] != self._n_features:
             raise ValueError(
                 f"the window has {window.shape[1]} features, but the modulator was fitted on "
-                f"{n_features}"
+                f"{self._n_features}"
             )
-        selected = window if support is None else window[:, support]
-        # AppearanceVariation: float64 arithmetic, float32 out for float32 windows.
-        features = np.std(selected, axis=0, ddof=ddof, dtype=np.float64)
-        if window.dtype != np.float64:
-            features = features.astype(np.float32)
+        return window if self._support is None else window[:, self._support]
+
+    def _std(self, selected):
+        # AppearanceVariation: float64 arithmetic (float32 out for float32 windows).
+        return np.std(selected, axis=0, ddof=self._ddof, dtype=np.float64)
+
+    def _length(self, variation, dtype):
+        """The grid length of one window's variation (float64), as the pipeline gives it."""
+        features = variation.astype(np.float32) if dtype != np.float64 else variation
         features = features[None]
         # StandardScaler.transform, in place in the features' dtype.
-        if mean is not None:
-            features -= mean
-        if scale is not None:
-            features /= scale
-        raw = regressor._forward(np.asarray(features, dtype=np.float32))
-        length = snap_to_grid(raw, lengths)
-        if offset:
-            length = lengths[_shifted(grid_columns(length, lengths), offset, len(lengths))]
-        return int(length[0])
-
-    return predict_window
+        if self._mean is not None:
+            features -= self._mean
+        if self._scale is not None:
+            features /= self._scale
+        raw = self._regressor._forward(np.asarray(features, dtype=np.float32))
+        raw = np.asarray(raw, dtype=np.float64).reshape(-1)
+        # snap_to_grid and the modulator's offset, without their checks of arguments that
+        # are known good here (a third of the step's time).
+        if not np.isfinite(raw).all():
+            raise ValueError("raw_lengths must be finite: the estimator predicted NaN or inf")
+        lengths = self._lengths
+        column = np.searchsorted(lengths, _snap(raw, lengths))
+        return int(lengths[_shifted(column, self._offset, len(lengths))][0])

@@ -419,8 +419,10 @@ class OnlineLocalizer:
     def _predict_lengths(self, windows):
         """The selector's length for each ``(start, stop)`` window (a list)."""
         if self._predict_window is not None:
-            # The paper's model, one window at a time without the framework around predict.
-            return [self._predict_window(self._references.rows(lo, hi)) for lo, hi in windows]
+            # The paper's model, one window at a time without the framework around predict,
+            # its sums moved along the reference from the window before.
+            slide = self._predict_window.slide
+            return [slide(self._reference_rows, lo, hi) for lo, hi in windows]
         views = [self._reference[start:stop] for start, stop in windows]
         predicted = np.asarray(self._selector.predict(views))
         if predicted.shape != (len(views),):
@@ -430,6 +432,12 @@ class OnlineLocalizer:
             )
         columns = grid_columns(predicted, self._lengths, name="the selector's predicted lengths")
         return self._lengths[columns].tolist()
+
+    def _reference_rows(self, lo, hi):
+        """The reference rows ``lo .. hi - 1``, NaN and inf refused."""
+        rows = np.asarray(self._reference[lo:hi])
+        check_finite(rows, "reference", row_offset=lo)
+        return rows
 
     def _window_length(self, start, stop):
         cache = self._window_lengths_cache

@@ -186,7 +186,7 @@ def test_query_adaptive_length_and_its_calibration_dict_round_trip(tmp_path):
     rng = np.random.default_rng(2)
     confidence = rng.random((6, 5, 11)).astype(np.float32)
     adaptive = QueryAdaptiveLength(target_recall=0.5).fit(confidence, confidence > 0.4)
-    reference = np.ones((10, 3))
+    reference = np.ones((21, 3))  # holds sequences of the 21 frames of the grid
     directory = save_localizer(OnlineLocalizer(reference, selector=adaptive), tmp_path / "qal")
     manifest = json.loads((directory / "localizer.json").read_text())
     assert manifest["estimator"]["class"] == "QueryAdaptiveLength"

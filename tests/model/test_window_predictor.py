@@ -65,6 +65,31 @@ def test_one_window_at_a_time_gives_the_lengths_of_predict(fitted, params, cover
     assert [predict_window(view) for view in views] == expected.tolist()
 
 
+def test_a_window_sliding_along_the_reference_gives_the_lengths_of_predict(fitted):
+    reference, windows, recall = fitted
+    modulator = SeqLengthModulator(model(), target_recall=0.8).fit(windows, recall)
+    predict_window = window_predictor(modulator)
+    # A prior moving on a frame at a time, sometimes two or back, growing and shrinking at the
+    # traverse's ends, and jumping (the sums are then computed afresh), for 600 windows:
+    # more than WindowPredictor.REFRESH moves in a row.
+    rng = np.random.default_rng(3)
+    centre, prior = 100.0, []
+    for step in range(600):
+        centre += rng.choice([1, 1, 1, 2, 0, -1]) if step % 250 else rng.uniform(-80, 80)
+        half = 20 + int(5 * np.sin(step / 40))
+        start = int(np.clip(centre - half, 0, 899))
+        prior.append((start, int(np.clip(centre + half, start + 2, 900))))
+    rows = []
+    slid = [
+        predict_window.slide(lambda lo, hi: rows.append((lo, hi)) or reference[lo:hi], a, b)
+        for a, b in prior
+    ]
+    assert slid == modulator.predict([reference[a:b] for a, b in prior]).tolist()
+    assert len(np.unique(slid)) > 1
+    # Most steps read the rows that entered and left, not the window.
+    assert sum(hi - lo for lo, hi in rows) < 0.2 * sum(b - a for a, b in prior)
+
+
 def test_other_models_keep_their_predict(fitted):
     _, windows, recall = fitted
     tree = Pipeline([("variation", AppearanceVariation()), ("regress", DecisionTreeRegressor())])
