@@ -1,6 +1,7 @@
 """OnlineLocalizer against the offline sweep with trailing sequences and against plain loops
 over the definitions (DESIGN sections 3, 9 and 10); the priors; persistence."""
 
+import json
 import math
 
 import numpy as np
@@ -27,6 +28,7 @@ from skvprseq import (
     save_modulator,
     sequence_sweep,
 )
+from skvprseq.online._persistence import saved_alignment
 
 # The oracles: the definitions as plain loops, in float64.
 
@@ -685,6 +687,28 @@ def test_save_and_load_a_fixed_length_localizer(tmp_path, small):
         load_modulator(directory)
     with pytest.raises(TypeError, match="localizer must be an OnlineLocalizer"):
         save_localizer(FixedSeqLength(), tmp_path / "x")
+
+
+def test_a_save_records_the_alignment_its_rule_was_calibrated_with(tmp_path, small):
+    localizer = OnlineLocalizer(small, length=5)
+    for alignment in ("centered", "trailing"):
+        directory = save_localizer(localizer, tmp_path / alignment, alignment=alignment)
+        manifest = json.loads((directory / "localizer.json").read_text())
+        assert manifest["calibration"] == {"alignment": alignment}
+        assert load_localizer(directory, small).length == 5
+        assert saved_alignment(directory) == alignment
+    # Saves without it (all of them before the key existed) load, and say nothing.
+    plain = save_localizer(localizer, tmp_path / "plain")
+    assert "calibration" not in json.loads((plain / "localizer.json").read_text())
+    assert load_localizer(plain, small).length == 5 and saved_alignment(plain) is None
+    with pytest.raises(ValueError, match=r"alignment must be one of .*, got 'causal'"):
+        save_localizer(localizer, tmp_path / "bad", alignment="causal")
+    manifest_path = tmp_path / "trailing" / "localizer.json"
+    manifest = json.loads(manifest_path.read_text())
+    manifest["calibration"] = {"alignment": "sideways"}
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match=r"localizer\.json: the calibration must be"):
+        load_localizer(tmp_path / "trailing", small)
 
 
 def test_save_and_load_a_query_adaptive_localizer(tmp_path, paper_lengths):

@@ -10,6 +10,7 @@ from ..evaluation._methods import ADAPTIVE
 from . import _inputs
 from ._benchmark import run_benchmark
 from ._errors import CommandError
+from ._models import MODELS_FOLDER, localize_command, save_models
 from ._options import PROTOCOL
 from ._output import OutputFolder
 
@@ -174,17 +175,41 @@ def _report_to_folder(args, inputs):
 
     ``inputs`` returns the keyword arguments of :func:`_protocol` besides ``args``; it is
     called once the folder is claimed, so that an unusable ``--out`` fails before any work.
+    With ``--save-models``, the models go to ``models/`` inside the folder, and with it if
+    the command fails.
     """
+    saving = getattr(args, "save_models", False)
     with OutputFolder(args.out, args.command) as out:
-        report = _protocol(args, **inputs())
+        given = inputs()
+        report = _protocol(args, **given)
         report.to_json(out / "report.json")
         (out / "report.md").write_text(report.to_markdown(), encoding="utf-8")
         _save_sweep(out, report.sweep)
         written = ["report.json", "report.md", "sweep.npz"]
         written += _figures(out, report.sweep, report.target_recall, report)
+        if saving:
+            saved = save_models(report, given["reference"], out / MODELS_FOLDER)
+            written.append(f"{MODELS_FOLDER}/")
     print(report)
     print(f"\nwrote {', '.join(written)} to {out}/")
+    if saving:
+        _print_models(args, report, saved)
     return 0
+
+
+def _print_models(args, report, saved):
+    """The saved models, and last the localize line of the one the report recommends."""
+    from ..evaluation._report import recommend
+
+    print(
+        f"\nModels for skvprseq localize --model, calibrated with {report.matching['alignment']}"
+        " sequences:"
+    )
+    for method, path in saved.items():
+        print(f"  {method}: {path}")
+    method, reason = recommend(report, list(saved))
+    print(f"Recommended: {method}, because {reason}. To localize with it:")
+    print(f"  {localize_command(args, saved[method], report)}")
 
 
 def run_demo(args):
@@ -219,6 +244,12 @@ def run_demo(args):
 
 
 def run_evaluate(args):
+    if args.save_models and args.similarity is not None:
+        raise CommandError(
+            "--save-models needs the descriptors the models will localize with: a model "
+            "calibrated on a precomputed --similarity cannot match new frames; give --query "
+            "and --reference instead"
+        )
     return _report_to_folder(
         args, lambda: {**_route(args, need_reference=True), "target_recall": args.target_recall}
     )
@@ -309,8 +340,9 @@ def run_sweep(args):
 
 
 def _localizer(args, reference, n_query):
-    from ..model import load_modulator
-    from ..online import OnlineLocalizer, load_localizer
+    """The localizer of ``--length`` or ``--model``, and for a model, a line saying what it
+    is and how it was calibrated (None for a fixed length)."""
+    from ..online import OnlineLocalizer
 
     if (args.model is None) == (args.length is None):
         raise CommandError("give --model DIR (a saved localizer or modulator) or --length L")
@@ -326,17 +358,70 @@ def _localizer(args, reference, n_query):
             raise CommandError(
                 f"--length {args.length} is longer than the query traverse ({n_query} frames)"
             )
-        return OnlineLocalizer(reference, length=args.length, **settings)
+        return OnlineLocalizer(reference, length=args.length, **settings), None
+    return _saved_localizer(args, reference, settings)
+
+
+def _not_a_model(folder):
+    """The error for a --model folder that holds no save, naming the saves inside it."""
+    inside = sorted(
+        manifest.parent
+        for pattern in ("*/localizer.json", f"{MODELS_FOLDER}/*/localizer.json")
+        for manifest in folder.glob(pattern)
+    )
+    if inside:
+        listed = ", ".join(str(path) for path in inside)
+        return CommandError(f"--model {folder} holds saved models, not one: give one of {listed}")
+    return CommandError(
+        f"--model {folder} is not a folder from save_localizer or save_modulator (evaluate "
+        f"--save-models writes them in its output folder's {MODELS_FOLDER}/)"
+    )
+
+
+def _calibration_line(folder, selector, alignment):
+    what = "a fixed length" if selector is None else type(selector).__name__
+    if alignment is None:
+        calibrated = "its calibration's sequence alignment is not recorded in the save"
+    elif alignment == "trailing":
+        calibrated = "calibrated with trailing sequences, as localize matches them"
+    else:
+        calibrated = (
+            f"calibrated with {alignment} sequences, which look at future frames: online its "
+            "lengths may fall short; calibrate with evaluate --alignment trailing to deploy"
+        )
+    return f"model {folder} ({what}): {calibrated}"
+
+
+def _modulator_localizer(args, reference, settings):
+    """The localizer of a save_modulator folder, with the command line's settings."""
+    from ..model import load_modulator
+    from ..online import OnlineLocalizer
+
+    try:
+        selector = load_modulator(args.model)
+    except FileNotFoundError:
+        raise _not_a_model(args.model) from None
+    # A modulator reads the windows' reference frames: their features must be its own.
+    expected = getattr(getattr(selector, "estimator_", None), "n_features_in_", None)
+    if expected is not None and expected != reference.shape[1]:
+        raise CommandError(
+            f"the reference has {reference.shape[1]} features but the model in {args.model} "
+            f"was fitted on {expected}"
+        )
+    localizer = OnlineLocalizer(reference, selector=selector, lengths=selector.lengths_, **settings)
+    return localizer, _calibration_line(args.model, selector, None)
+
+
+def _saved_localizer(args, reference, settings):
+    from ..online import load_localizer
+    from ..online._persistence import saved_alignment
+
+    if not args.model.is_dir():
+        raise CommandError(f"--model {args.model} is not a folder")
     try:
         localizer = load_localizer(args.model, reference)
     except FileNotFoundError:
-        try:
-            selector = load_modulator(args.model)
-        except FileNotFoundError:
-            raise CommandError(
-                f"--model {args.model} is not a folder from save_localizer or save_modulator"
-            ) from None
-        return OnlineLocalizer(reference, selector=selector, lengths=selector.lengths_, **settings)
+        return _modulator_localizer(args, reference, settings)
     # Options given on the command line must agree with what the localizer was saved with.
     given = {
         "metric": args.metric,
@@ -359,7 +444,8 @@ def _localizer(args, reference, n_query):
                 f"--{option} {args.enhance if option == 'enhance' else value} differs from the "
                 f"saved localizer's {saved[option]!r}; leave it out"
             )
-    return localizer
+    line = _calibration_line(args.model, localizer.selector, saved_alignment(args.model))
+    return localizer, line
 
 
 def _write_matches(path, result, correct):
@@ -403,7 +489,7 @@ def run_localize(args):
             query, reference = _inputs.thin(kept, query, reference)
             xy = _inputs.thin(kept, *xy)
             n_query, n_reference = len(query), len(reference)
-        localizer = _localizer(args, reference, n_query)
+        localizer, model = _localizer(args, reference, n_query)
         windows = _inputs.prior_windows(args, n_query, n_reference, xy)
         began = time.perf_counter()
         # The whole traverse in one call, as the Python API takes it: the localizer reads a
@@ -415,6 +501,8 @@ def run_localize(args):
             correct = np.asarray(truth[np.arange(n_query), result.reference]).ravel()
         _write_matches(out / "matches.csv", result, correct)
     recall = "n/a (no ground truth)" if correct is None else f"{correct.mean():.3f}"
+    if model is not None:
+        print(model)
     print(
         f"{n_query} frames: Recall@1 {recall}, median length {np.median(result.length):g}, "
         f"{n_query / max(elapsed, 1e-9):,.0f} frames/s"

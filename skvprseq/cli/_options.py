@@ -484,9 +484,9 @@ GROUPS = (
                 commands={"localize"},
                 type=Path,
                 metavar="DIR",
-                help="a folder from save_localizer (its selector and settings), or from "
-                "save_modulator (a SeqLengthModulator or FixedSeqLength, with --metric and "
-                "--exclusion)",
+                help="a folder from save_localizer (its selector and settings, e.g. "
+                "models/<method> of evaluate --save-models), or from save_modulator (a "
+                "SeqLengthModulator or FixedSeqLength, with --metric and --exclusion)",
             ),
             option(
                 "--length",
@@ -531,6 +531,16 @@ GROUPS = (
                 commands=PROTOCOL,
                 action="store_true",
                 help="skip Ours without feature selection",
+            ),
+            option(
+                "--save-models",
+                commands={"evaluate"},
+                action="store_true",
+                help="also save every method with a length rule fitted on the calibration "
+                "part (Fixed (Train Len), Ours, Adaptive (query) and, with --coverage, the "
+                "calibrated ones) in the output folder's models/<method>/, each for localize "
+                "--model, and print the localize command of the one the report recommends; "
+                "calibrate with --alignment trailing for online use",
             ),
             option(
                 "--coverage",

@@ -9,7 +9,7 @@ import numpy as np
 from .._validation import read_only
 from ..engine._grid import _curve_at, _required_columns
 from ._matching import describe
-from ._methods import ABLATION, FIXED_TRAIN_LEN, OURS
+from ._methods import ABLATION, FIXED_CALIBRATED, FIXED_TRAIN_LEN, OURS
 from ._vpr_metrics import DEFAULT_N_VALUES, vpr_metrics
 
 # Per-chunk arrays of a report, frozen read-only.
@@ -428,3 +428,57 @@ class ProtocolReport:
             with open(path, "w", encoding="utf-8") as file:
                 file.write(text + "\n")
         return text
+
+
+def recommend(report, methods):
+    """The one of ``methods`` to deploy, and why, in a sentence.
+
+    Where the report's coverage summary says per method whether its coverage was
+    ``promised`` (held on the calibration part), only the methods that promised it compete;
+    among the competitors, the largest margin above the fixed-length curve on the test part
+    (the report's "vs curve") wins, ties to the earlier of ``methods``. A fixed length's
+    margin is 0: a learned rule must beat the fixed lengths to be recommended.
+
+    Parameters
+    ----------
+    report : ProtocolReport
+    methods : sequence of str
+        Row names of ``report``, in order of preference on ties.
+
+    Returns
+    -------
+    method : str
+    reason : str
+    """
+    methods = list(methods)
+    if not methods:
+        raise ValueError("methods must name at least one row of the report")
+    coverage = report.coverage or {}
+    found = coverage.get("methods", {})
+    promised = [name for name in methods if found.get(name, {}).get("promised")]
+    judged = any("promised" in values for values in found.values())
+
+    def margin(name):
+        value = report.rows[name].margin
+        return -math.inf if math.isnan(value) else value
+
+    best = max(promised or methods, key=margin)
+    row = report.rows[best]
+    if promised:
+        return best, (
+            f"its coverage promise ({100 * coverage['asked']:g} % of chunks) held on the "
+            f"calibration part, and it has the largest margin above the fixed-length curve "
+            f"of the methods whose promise held ({row.margin:+.1f} points on the test part)"
+        )
+    prefix = "no method's coverage promise held on the calibration part; " if judged else ""
+    if best in (FIXED_TRAIN_LEN, FIXED_CALIBRATED):
+        return best, (
+            f"{prefix}no learned rule lies above the fixed-length curve on the test part, so "
+            f"the fixed length chosen on the calibration part ({row.median_length:g}) is "
+            "the simplest rule that does as well"
+        )
+    return best, (
+        f"{prefix}it has the largest margin above the fixed-length curve on the test part: "
+        f"{row.margin:+.1f} points ({row.sects:.1f} % of chunks at median length "
+        f"{row.median_length:g})"
+    )

@@ -1,6 +1,7 @@
 """Persistence of an online localizer's settings and length rule, without pickle: the folder of
 :func:`save_length_rule`, with the settings in its manifest."""
 
+import json
 from pathlib import Path
 
 from .._validation import check_int, check_lengths, check_numeric_array
@@ -16,9 +17,11 @@ _MANIFEST = "localizer.json"
 # SeqSLAM's sequences are tens to a few hundred frames long; a manifest that asks for more
 # was not written by a localizer anyone fitted.
 MAX_SEQUENCE_LENGTH = 10_000
+# How the selector's lengths were measured: trailing sequences are the ones a robot matches.
+ALIGNMENTS = ("centered", "trailing")
 
 
-def save_localizer(localizer, path, *, overwrite=False):
+def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     """Save a localizer's selector and settings to a directory, without pickle.
 
     The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
@@ -26,7 +29,9 @@ def save_localizer(localizer, path, *, overwrite=False):
     selector's description), ``state.npz``
     and, for a neural modulator, its weights as safetensors: the format of
     :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
-    stored; give them to :func:`load_localizer`.
+    stored; give them to :func:`load_localizer`. With ``alignment``, the manifest also
+    records how the selector was calibrated (``"calibration": {"alignment": ...}``), which
+    :func:`saved_alignment` reads back.
 
     Parameters
     ----------
@@ -38,6 +43,11 @@ def save_localizer(localizer, path, *, overwrite=False):
         Directory, created if needed. It must be empty, unless ``overwrite``.
     overwrite : bool, default=False
         Replace the files of an earlier save in ``path``.
+    alignment : {"centered", "trailing"} or None, default=None
+        The sequence alignment of the sweep the selector was calibrated on. The localizer
+        always matches trailing sequences; lengths measured with centred ones (which look
+        at future frames) may fall short online, and whoever deploys the save should be
+        told. None records nothing.
 
     Returns
     -------
@@ -59,6 +69,9 @@ def save_localizer(localizer, path, *, overwrite=False):
     """
     if not isinstance(localizer, OnlineLocalizer):
         raise TypeError(f"localizer must be an OnlineLocalizer, got {type(localizer).__name__}")
+    if alignment is not None and alignment not in ALIGNMENTS:
+        raise ValueError(f"alignment must be one of {ALIGNMENTS} or None, got {alignment!r}")
+    calibration = {} if alignment is None else {"calibration": {"alignment": alignment}}
     settings = {
         "length": localizer.length,
         "lengths": localizer.lengths.tolist(),
@@ -77,6 +90,7 @@ def save_localizer(localizer, path, *, overwrite=False):
         format=_FORMAT,
         key="selector",
         localizer=settings,
+        **calibration,
     )
 
 
@@ -108,6 +122,7 @@ def load_localizer(path, reference, *, device="cpu"):
     )
     if selector is not None:
         check_loaded_rule(selector, manifest_path)
+    _check_calibration(contents, manifest_path)
     settings = contents.get("localizer")
     required = {"length", "lengths", "metric", "exclusion", "n_features"}
     # Saves from before the real-routes settings straight sequences, without enhancement.
@@ -147,3 +162,40 @@ def load_localizer(path, reference, *, device="cpu"):
         )
     except (TypeError, ValueError) as error:
         raise ValueError(f"{manifest_path}: {error}") from None
+
+
+def _check_calibration(contents, manifest_path):
+    """The calibration alignment of a manifest, or None for saves that record none."""
+    if "calibration" not in contents:
+        return None
+    calibration = contents["calibration"]
+    if (
+        not isinstance(calibration, dict)
+        or set(calibration) != {"alignment"}
+        or calibration["alignment"] not in ALIGNMENTS
+    ):
+        raise ValueError(
+            f'{manifest_path}: the calibration must be {{"alignment": one of '
+            f"{list(ALIGNMENTS)}}}, got {calibration!r}"
+        )
+    return calibration["alignment"]
+
+
+def saved_alignment(path):
+    """The sequence alignment a saved localizer's selector was calibrated with.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A directory of :func:`save_localizer`, already loaded by :func:`load_localizer`
+        (which checked its manifest).
+
+    Returns
+    -------
+    alignment : {"centered", "trailing"} or None
+        None for saves made without ``alignment``, as every save before the calibration
+        was recorded: how their lengths were measured is not known.
+    """
+    manifest_path = Path(path) / _MANIFEST
+    contents = json.loads(manifest_path.read_text(encoding="utf-8"))
+    return _check_calibration(contents, manifest_path)

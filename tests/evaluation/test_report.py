@@ -7,7 +7,7 @@ import pytest
 
 from skvprseq import ProtocolReport, ReportRow, protocol_from_sweep
 from skvprseq.evaluation._methods import ABLATION, FIXED_MATCH_SECTS, OURS
-from skvprseq.evaluation._report import ReportRows
+from skvprseq.evaluation._report import ReportRows, recommend
 
 # The arrays a report is given, and those it derives from them.
 GIVEN = ("lengths", "operating_curve", "query_start", "test_recall")
@@ -109,3 +109,73 @@ def test_missing_numbers_are_null_in_json():
     assert json.loads(json.dumps(as_dict))["sects"] is None
     with pytest.raises(dataclasses.FrozenInstanceError):
         row.sects = 1.0
+
+
+# The recommendation of evaluate --save-models.
+
+DEPLOYABLE = [
+    "Fixed (Train Len)",
+    "Ours",
+    "Adaptive (query)",
+    "Fixed (calibrated)",
+    "Ours (calibrated)",
+    "Adaptive (calibrated)",
+]
+
+
+def with_margins(report, margins, coverage=None):
+    """``report`` with rows of the given margins (points above the fixed-length curve)."""
+    rows = [ReportRow("No Seq", 10.0, 1, margin=0.0)]
+    rows += [ReportRow(name, 50.0 + margin, 5, margin=margin) for name, margin in margins.items()]
+    return dataclasses.replace(report, rows=ReportRows(rows), coverage=coverage)
+
+
+MARGINS = dict(zip(DEPLOYABLE, [0.0, 4.0, 6.0, 0.0, 2.5, -1.0]))
+
+
+@pytest.mark.parametrize(
+    "coverage",
+    [None, {"asked": 0.8, "methods": {"Fixed (calibrated)": {"calibration": 85.0}}}],
+    ids=["no coverage", "coverage without promises"],
+)
+def test_the_largest_margin_above_the_fixed_lengths_is_recommended(report, coverage):
+    method, reason = recommend(with_margins(report, MARGINS, coverage), DEPLOYABLE)
+    assert method == "Adaptive (query)"
+    assert reason == (
+        "it has the largest margin above the fixed-length curve on the test part: +6.0 "
+        "points (56.0 % of chunks at median length 5)"
+    )
+
+
+def test_only_methods_whose_coverage_promise_held_compete(report):
+    promised = {"Fixed (calibrated)": True, "Ours (calibrated)": True}
+    coverage = {
+        "asked": 0.8,
+        "methods": {
+            name: {"calibration": 90.0, "promised": promised.get(name, False)}
+            for name in ("Fixed (calibrated)", "Ours (calibrated)", "Adaptive (calibrated)")
+        },
+    }
+    method, reason = recommend(with_margins(report, MARGINS, coverage), DEPLOYABLE)
+    # Adaptive (query) lies further above the curve, but promised nothing.
+    assert method == "Ours (calibrated)"
+    assert reason.startswith("its coverage promise (80 % of chunks) held on the calibration")
+    assert reason.endswith("whose promise held (+2.5 points on the test part)")
+    for found in coverage["methods"].values():
+        found["promised"] = False
+    method, reason = recommend(with_margins(report, MARGINS, coverage), DEPLOYABLE)
+    assert method == "Adaptive (query)"
+    assert reason.startswith("no method's coverage promise held on the calibration part; it has")
+
+
+def test_a_fixed_length_is_recommended_when_no_learned_rule_beats_it(report):
+    margins = dict(zip(DEPLOYABLE[:3], [0.0, -3.0, math.nan]))
+    method, reason = recommend(with_margins(report, margins), DEPLOYABLE[:3])
+    assert method == "Fixed (Train Len)"
+    assert "no learned rule lies above the fixed-length curve" in reason
+    assert "the fixed length chosen on the calibration part (5)" in reason
+    # Ties go to the earlier method: the simplest first.
+    tied = dict(zip(DEPLOYABLE[:2], [0.0, 0.0]))
+    assert recommend(with_margins(report, tied), DEPLOYABLE[:2])[0] == "Fixed (Train Len)"
+    with pytest.raises(ValueError, match="methods must name at least one row"):
+        recommend(report, [])
