@@ -227,7 +227,7 @@ def models(pair, tmp_path_factory):
         ),
         (
             lambda evaluated, _: evaluated / "report.json",
-            "--model {e}/report.json is not a folder",
+            "--model {e}/report.json is not a folder from save_localizer or save_modulator",
         ),
     ],
     ids=["output folder", "models folder", "localizer features", "modulator features", "file"],

@@ -207,6 +207,11 @@ def _print_models(args, report, saved):
     )
     for method, path in saved.items():
         print(f"  {method}: {path}")
+    if report.coverage is None:
+        print(
+            "(--coverage C also calibrates the rules to meet the target in a share C of the "
+            "chunks, for a promise rather than the best trade-off)"
+        )
     method, reason = recommend(report, list(saved))
     print(f"Recommended: {method}, because {reason}. To localize with it:")
     print(f"  {localize_command(args, saved[method], report)}")
@@ -416,8 +421,6 @@ def _saved_localizer(args, reference, settings):
     from ..online import load_localizer
     from ..online._persistence import saved_alignment
 
-    if not args.model.is_dir():
-        raise CommandError(f"--model {args.model} is not a folder")
     try:
         localizer = load_localizer(args.model, reference)
     except FileNotFoundError:

@@ -434,10 +434,12 @@ def recommend(report, methods):
     """The one of ``methods`` to deploy, and why, in a sentence.
 
     Where the report's coverage summary says per method whether its coverage was
-    ``promised`` (held on the calibration part), only the methods that promised it compete;
-    among the competitors, the largest margin above the fixed-length curve on the test part
-    (the report's "vs curve") wins, ties to the earlier of ``methods``. A fixed length's
-    margin is 0: a learned rule must beat the fixed lengths to be recommended.
+    ``promised`` (held on the calibration part), only the methods that promised it compete.
+    Among the competitors, the one furthest above the fixed-length curve on the test part
+    wins, ties to the earlier of ``methods``: its margin is the smaller of the report's
+    "vs curve" (at its median length) and "at mean" (at its mean length, the same cost),
+    since per-query lengths are skewed and their median alone flatters them. A fixed
+    length's margin is 0: a learned rule must beat the fixed lengths to be recommended.
 
     Parameters
     ----------
@@ -459,26 +461,30 @@ def recommend(report, methods):
     judged = any("promised" in values for values in found.values())
 
     def margin(name):
-        value = report.rows[name].margin
-        return -math.inf if math.isnan(value) else value
+        margins = (report.rows[name].margin, report.rows[name].mean_margin)
+        return -math.inf if any(map(math.isnan, margins)) else min(margins)
 
     best = max(promised or methods, key=margin)
     row = report.rows[best]
+    where = (
+        f"{margin(best):+.1f} points at least, at its median and at its mean length; "
+        f"{row.sects:.1f} % of test chunks meet the target"
+    )
     if promised:
         return best, (
             f"its coverage promise ({100 * coverage['asked']:g} % of chunks) held on the "
-            f"calibration part, and it has the largest margin above the fixed-length curve "
-            f"of the methods whose promise held ({row.margin:+.1f} points on the test part)"
+            "calibration part, and of the methods whose promise held it lies furthest above "
+            f"the fixed-length curve on the test part ({where})"
         )
     prefix = "no method's coverage promise held on the calibration part; " if judged else ""
     if best in (FIXED_TRAIN_LEN, FIXED_CALIBRATED):
         return best, (
             f"{prefix}no learned rule lies above the fixed-length curve on the test part, so "
             f"the fixed length chosen on the calibration part ({row.median_length:g}) is "
-            "the simplest rule that does as well"
+            f"the simplest rule that does as well ({row.sects:.1f} % of test chunks meet the "
+            "target)"
         )
     return best, (
-        f"{prefix}it has the largest margin above the fixed-length curve on the test part: "
-        f"{row.margin:+.1f} points ({row.sects:.1f} % of chunks at median length "
-        f"{row.median_length:g})"
+        f"{prefix}it lies furthest above the fixed-length curve on the test part ({where}, "
+        f"median length {row.median_length:g}, mean {row.mean_length:.1f})"
     )

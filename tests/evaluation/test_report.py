@@ -123,10 +123,22 @@ DEPLOYABLE = [
 ]
 
 
-def with_margins(report, margins, coverage=None):
-    """``report`` with rows of the given margins (points above the fixed-length curve)."""
+def with_margins(report, margins, coverage=None, mean_margins=None):
+    """``report`` with rows of the given margins (points above the fixed-length curve) at
+    their median length and, one point more unless given, at their mean length 6."""
+    mean_margins = mean_margins or {}
     rows = [ReportRow("No Seq", 10.0, 1, margin=0.0)]
-    rows += [ReportRow(name, 50.0 + margin, 5, margin=margin) for name, margin in margins.items()]
+    rows += [
+        ReportRow(
+            name,
+            50.0 + margin,
+            5,
+            mean_length=6.0,
+            margin=margin,
+            mean_margin=mean_margins.get(name, margin + 1),
+        )
+        for name, margin in margins.items()
+    ]
     return dataclasses.replace(report, rows=ReportRows(rows), coverage=coverage)
 
 
@@ -142,9 +154,17 @@ def test_the_largest_margin_above_the_fixed_lengths_is_recommended(report, cover
     method, reason = recommend(with_margins(report, MARGINS, coverage), DEPLOYABLE)
     assert method == "Adaptive (query)"
     assert reason == (
-        "it has the largest margin above the fixed-length curve on the test part: +6.0 "
-        "points (56.0 % of chunks at median length 5)"
+        "it lies furthest above the fixed-length curve on the test part (+6.0 points at "
+        "least, at its median and at its mean length; 56.0 % of test chunks meet the target, "
+        "median length 5, mean 6.0)"
     )
+
+
+def test_a_margin_counts_at_the_mean_length_too(report):
+    # Per-query lengths are skewed: far above the curve at the median, below it at the mean.
+    skewed = with_margins(report, MARGINS, mean_margins={"Adaptive (query)": -2.0})
+    method, reason = recommend(skewed, DEPLOYABLE)
+    assert method == "Ours" and "(+4.0 points at least" in reason
 
 
 def test_only_methods_whose_coverage_promise_held_compete(report):
@@ -160,12 +180,16 @@ def test_only_methods_whose_coverage_promise_held_compete(report):
     # Adaptive (query) lies further above the curve, but promised nothing.
     assert method == "Ours (calibrated)"
     assert reason.startswith("its coverage promise (80 % of chunks) held on the calibration")
-    assert reason.endswith("whose promise held (+2.5 points on the test part)")
+    assert "of the methods whose promise held it lies furthest above" in reason
+    assert reason.endswith(
+        "(+2.5 points at least, at its median and at its mean length; 52.5 % of test chunks "
+        "meet the target)"
+    )
     for found in coverage["methods"].values():
         found["promised"] = False
     method, reason = recommend(with_margins(report, MARGINS, coverage), DEPLOYABLE)
     assert method == "Adaptive (query)"
-    assert reason.startswith("no method's coverage promise held on the calibration part; it has")
+    assert reason.startswith("no method's coverage promise held on the calibration part; it lies")
 
 
 def test_a_fixed_length_is_recommended_when_no_learned_rule_beats_it(report):
