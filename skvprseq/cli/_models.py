@@ -77,14 +77,15 @@ def save_models(report, reference, folder):
 def _storable(rule):
     """``rule``, or a shallow copy without the splitter it was calibrated with.
 
-    The folds of "Ours (calibrated)" (a :class:`BlockedKFold` as its ``cv``) served its fit
-    only, and a save holds no such object: the copy has ``cv=None`` and predicts as ``rule``
-    does (the fitted state is shared, not refitted).
+    "Ours (calibrated)" has a :class:`BlockedKFold` as its ``cv``, which served its fit only
+    (the out-of-fold offset) and which a save cannot hold: the copy has that many plain
+    contiguous folds instead (what a refit of the loaded model would use, without the gap)
+    and predicts as ``rule`` does, sharing its fitted state.
     """
     if getattr(rule, "cv", None) is None or isinstance(rule.cv, int):
         return rule
     rule = copy.copy(rule)
-    rule.cv = None
+    rule.cv = rule.cv.get_n_splits()
     return rule
 
 
