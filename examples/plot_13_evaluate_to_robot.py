@@ -16,7 +16,7 @@ The two commands, as a user types them::
     skvprseq localize --model calibrated/models/adaptive-query \\
         --query query.npy --reference reference.npy --window 75 --tolerance 2 --out online
 
-Here both run through :func:`skvprseq.cli.main` on a synthetic pair, and the online run is
+Here both run through ``skvprseq.cli.main`` on a synthetic pair, and the online run is
 checked against what the protocol predicted for the test part.
 """
 

@@ -31,7 +31,7 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
     stored; give them to :func:`load_localizer`. With ``alignment``, the manifest also
     records how the selector was calibrated (``"calibration": {"alignment": ...}``), which
-    :func:`saved_alignment` reads back.
+    ``skvprseq localize`` prints when it loads the save.
 
     Parameters
     ----------
