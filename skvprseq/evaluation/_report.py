@@ -9,7 +9,7 @@ import numpy as np
 from .._validation import read_only
 from ..engine._grid import _curve_at, _required_columns
 from ._matching import describe
-from ._methods import ABLATION, FIXED_TRAIN_LEN, OURS
+from ._methods import ABLATION, FIXED_CALIBRATED, FIXED_TRAIN_LEN, OURS
 from ._vpr_metrics import DEFAULT_N_VALUES, vpr_metrics
 
 # Per-chunk arrays of a report, frozen read-only.
@@ -428,3 +428,63 @@ class ProtocolReport:
             with open(path, "w", encoding="utf-8") as file:
                 file.write(text + "\n")
         return text
+
+
+def recommend(report, methods):
+    """The one of ``methods`` to deploy, and why, in a sentence.
+
+    Where the report's coverage summary says per method whether its coverage was
+    ``promised`` (held on the calibration part), only the methods that promised it compete.
+    Among the competitors, the one furthest above the fixed-length curve on the test part
+    wins, ties to the earlier of ``methods``: its margin is the smaller of the report's
+    "vs curve" (at its median length) and "at mean" (at its mean length, the same cost),
+    since per-query lengths are skewed and their median alone flatters them. A fixed
+    length's margin is 0: a learned rule must beat the fixed lengths to be recommended.
+
+    Parameters
+    ----------
+    report : ProtocolReport
+    methods : sequence of str
+        Row names of ``report``, in order of preference on ties.
+
+    Returns
+    -------
+    method : str
+    reason : str
+    """
+    methods = list(methods)
+    if not methods:
+        raise ValueError("methods must name at least one row of the report")
+    coverage = report.coverage or {}
+    found = coverage.get("methods", {})
+    promised = [name for name in methods if found.get(name, {}).get("promised")]
+    judged = any("promised" in values for values in found.values())
+
+    def margin(name):
+        margins = (report.rows[name].margin, report.rows[name].mean_margin)
+        return -math.inf if any(map(math.isnan, margins)) else min(margins)
+
+    best = max(promised or methods, key=margin)
+    row = report.rows[best]
+    where = (
+        f"{margin(best):+.1f} points at least, at its median and at its mean length; "
+        f"{row.sects:.1f} % of test chunks meet the target"
+    )
+    if promised:
+        return best, (
+            f"its coverage promise ({100 * coverage['asked']:g} % of chunks) held on the "
+            "calibration part, and of the methods whose promise held it lies furthest above "
+            f"the fixed-length curve on the test part ({where})"
+        )
+    prefix = "no method's coverage promise held on the calibration part; " if judged else ""
+    if best in (FIXED_TRAIN_LEN, FIXED_CALIBRATED):
+        return best, (
+            f"{prefix}no learned rule lies above the fixed-length curve on the test part, so "
+            f"the fixed length chosen on the calibration part ({row.median_length:g}) is "
+            f"the simplest rule that does as well ({row.sects:.1f} % of test chunks meet the "
+            "target)"
+        )
+    return best, (
+        f"{prefix}it lies furthest above the fixed-length curve on the test part ({where}, "
+        f"median length {row.median_length:g}, mean {row.mean_length:.1f})"
+    )
