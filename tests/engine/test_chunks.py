@@ -326,3 +326,8 @@ def test_chunks_from_positions_follow_the_definition(
 def test_windows_where_the_route_is_check_their_arguments(call, error, match):
     with pytest.raises(error, match=match):
         call()
+
+
+def test_ground_truth_without_a_correct_pair_gives_no_route_to_centre_on():
+    with pytest.raises(ValueError, match="ground_truth holds no correct pair"):
+        chunks_from_ground_truth(np.zeros((40, 40), dtype=bool), size=10, step=5)

@@ -408,3 +408,92 @@ def test_fuzz_sequence_sweep_descriptors(oracle, case, data, n_features):
     similarity = oracle.cosine(query, reference)
     expected = oracle.sweep(similarity, sp.csr_array(truth), chunks, lengths, alignment)
     np.testing.assert_array_equal(result.recall, expected)
+
+
+@FUZZ
+@given(
+    case=sweep_cases(),
+    data=st.data(),
+    ref_scale=st.sampled_from([0.5, 1.0, 1.5, 2.0]),
+    velocities=st.sampled_from(
+        [(1.0,), (0.6, 1.0, 1.6), (0.8, 1.25), (), (1.0, 1.0), (0.0,), (-1.0, 1.0), (math.inf,)]
+    ),
+    enhance=st.sampled_from([None, None, 1, 2, 0, -1, 1.5, True, 10**6]),
+)
+def test_fuzz_sequence_sweep_velocities_and_enhancement(
+    oracle, case, data, ref_scale, velocities, enhance
+):
+    # Definitions: def-velocities, def-contrast-enhancement. Small integer similarities: the
+    # mean of a trajectory is exact enough that the sweep must make the oracle's decisions.
+    chunks, lengths, ground_truth, truth, alignment = case
+    chunks = along(chunks, ref_scale)
+    if chunks is None:
+        return
+    shape = (chunks.n_query, chunks.n_reference)
+    similarity = data.draw(hnp.arrays(np.int8, shape, elements=st.integers(-3, 3)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        result, error = outcome(
+            lambda: sequence_sweep(
+                None,
+                None,
+                ground_truth,
+                chunks,
+                lengths=lengths,
+                alignment=alignment,
+                similarity=similarity.astype(np.float32),
+                velocities=velocities,
+                enhance=enhance,
+                per_query=True,
+                progress=False,
+            )
+        )
+    problems = set()
+    if lengths[-1] > chunks.n_query + chunks.n_reference:
+        problems.add("lengths")
+    valid_velocities = (
+        len(velocities) > 0
+        and len(set(velocities)) == len(velocities)
+        and all(math.isfinite(v) and v > 0 for v in velocities)
+    )
+    if not valid_velocities:
+        problems.add("velocities")
+    if enhance is not None and (
+        isinstance(enhance, bool)
+        or not isinstance(enhance, int)
+        or not 1 <= enhance < chunks.n_reference
+    ):
+        problems.add("enhance")
+    if not expect(error, problems):
+        return
+    if enhance is not None:
+        # Enhanced values are not exact in float32: exact decisions are tested beside the
+        # definition (test_contrast_enhancement_matches_the_definition); here, the shape.
+        assert result.correct.shape == (len(chunks), chunks.query_size, len(lengths))
+        return
+    correct, confidence = oracle.route_per_query(
+        similarity.astype(np.float64),
+        sp.csr_array(truth),
+        chunks,
+        lengths,
+        alignment,
+        velocities=velocities,
+    )
+    np.testing.assert_array_equal(result.correct, correct)
+    np.testing.assert_allclose(result.confidence, confidence, rtol=1e-6, atol=1e-6)
+
+
+def along(chunks, ref_scale):
+    """The same query windows with reference windows along ``ref_scale``, or None when they
+    do not fit the reference traverse."""
+    step = int(np.diff(chunks.query_start)[0]) if len(chunks) > 1 else 1
+    try:
+        return make_chunks(
+            chunks.n_query,
+            size=chunks.query_size,
+            step=step,
+            n_reference=chunks.n_reference,
+            ref_scale=ref_scale,
+        )
+    except ValueError:
+        return None
