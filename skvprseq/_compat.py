@@ -11,6 +11,10 @@ from sklearn.utils._param_validation import (
     Interval,
     InvalidParameterError,
     StrOptions,
+    generate_invalid_param_val,
+    generate_valid_param,
+    make_constraint,
+    validate_params,
 )
 from sklearn.utils._plotting import _validate_style_kwargs
 
@@ -21,4 +25,8 @@ __all__ = [
     "StrOptions",
     "_fit_context",
     "_validate_style_kwargs",
+    "generate_invalid_param_val",
+    "generate_valid_param",
+    "make_constraint",
+    "validate_params",
 ]

@@ -1,0 +1,93 @@
+"""The rules of the public parameters, each written once, as scikit-learn constraints.
+
+Public functions declare them with ``@validate_params({...},
+prefer_skip_nested_validation=True)`` and estimators in ``_parameter_constraints``; both
+raise scikit-learn's ``InvalidParameterError`` (a ``ValueError`` and a ``TypeError``),
+which names the function or estimator, the parameter, the rule and the value::
+
+    The 'n_query' parameter of make_chunks must be an int in the range [1, inf). Got 0 instead.
+
+Checks that a constraint cannot express (shapes, dtypes, finiteness of arrays, the forms of
+a ground truth, the order of a grid of lengths, a parameter that depends on another) stay in
+:mod:`skvprseq._validation` and in the functions themselves.
+
+Never wrap one of these shared objects in scikit-learn's ``Hidden``: ``make_constraint``
+marks the wrapped object itself hidden, so it would vanish from every message that uses it.
+"""
+
+import math
+import os
+from numbers import Integral, Real
+
+import numpy as np
+
+from ._compat import Interval
+
+__all__ = [
+    "FRACTION",
+    "HOLDOUT_FRACTION",
+    "LENGTHS",
+    "NON_NEGATIVE_INT",
+    "NON_NEGATIVE_REAL",
+    "N_JOBS",
+    "PATH",
+    "POSITIVE_INT",
+    "POSITIVE_REAL",
+    "TARGET_RECALL",
+    "StrictInterval",
+]
+
+
+class StrictInterval(Interval):
+    """scikit-learn's ``Interval``, refusing the two values it lets through that this package
+    never means.
+
+    - A bool where an int is asked for: ``True`` is an ``Integral``, so
+      ``Interval(Integral, 1, None, closed="left")`` takes it for 1
+      (``FixedSeqLength(length=True)`` would be a length-1 baseline).
+    - An infinite real: an unbounded side takes ``inf`` (``Interval(Real, 0, None,
+      closed="neither")`` takes a radius of ``inf``). Every real here must be finite; NaN
+      is refused by ``Interval`` already.
+
+    Being an ``Interval``, it is accepted wherever scikit-learn takes constraints, and
+    scikit-learn's ``generate_invalid_param_val`` and ``generate_valid_param`` (the tests of
+    the public functions) treat it as the interval it is.
+
+    Examples
+    --------
+    >>> from numbers import Integral, Real
+    >>> from skvprseq._constraints import StrictInterval
+    >>> count = StrictInterval(Integral, 1, None, closed="left")
+    >>> count.is_satisfied_by(3), count.is_satisfied_by(True), str(count)
+    (True, False, 'an int in the range [1, inf)')
+    >>> StrictInterval(Real, 0, None, closed="neither").is_satisfied_by(float("inf"))
+    False
+    """
+
+    def is_satisfied_by(self, val):
+        if isinstance(val, (bool, np.bool_)) or not super().is_satisfied_by(val):
+            return False
+        # Integers are finite; math.isfinite would overflow on a huge Python int.
+        return isinstance(val, Integral) or math.isfinite(val)
+
+
+# Counts: frames, windows, layers, seeds.
+POSITIVE_INT = StrictInterval(Integral, 1, None, closed="left")
+NON_NEGATIVE_INT = StrictInterval(Integral, 0, None, closed="left")
+# Distances, scales, slopes of the loss.
+POSITIVE_REAL = StrictInterval(Real, 0, None, closed="neither")
+NON_NEGATIVE_REAL = StrictInterval(Real, 0, None, closed="left")
+# (0, 1]: a positive share of a whole. A target Recall@1 is the share of a window's queries
+# matched correctly; a coverage the share of windows that reach it.
+FRACTION = StrictInterval(Real, 0, 1, closed="right")
+TARGET_RECALL = FRACTION
+# [0, 1): the share of rows held out, which may be none and must leave some.
+HOLDOUT_FRACTION = StrictInterval(Real, 0, 1, closed="left")
+# The grid of sequence lengths, a whole parameter's constraints: a sequence (whose values
+# :func:`skvprseq._validation.check_lengths` checks: 1-D, integers, positive, strictly
+# increasing) or one length. Spread it to add more: ``[*LENGTHS, None]``.
+LENGTHS = ("array-like", POSITIVE_INT)
+# A file or folder.
+PATH = (str, os.PathLike)
+# joblib's number of workers: a positive count, or -1 for every core, -2 for all but one, ...
+N_JOBS = (StrictInterval(Integral, None, -1, closed="right"), POSITIVE_INT, None)
