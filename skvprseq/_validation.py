@@ -1,4 +1,12 @@
-"""Argument checks shared by the public entry points, with messages that name the argument."""
+"""Checks that scikit-learn's parameter constraints cannot express, with messages that name
+the argument.
+
+A parameter's type and range are constraints (:mod:`skvprseq._constraints`), checked by
+``validate_params`` and ``_parameter_constraints``. What stays here is what a constraint
+cannot say: the shape, dtype and finiteness of arrays, the forms of a recall table or of
+per-query outcomes, the order of a grid of lengths, and the values inside a sequence or a
+loaded file (each layer of ``hidden_layer_sizes``, a saved setting).
+"""
 
 import numbers
 
@@ -6,7 +14,10 @@ import numpy as np
 
 
 def check_int(value, name, *, minimum=None):
-    """Return ``value`` as a Python int, rejecting bools, floats and values below ``minimum``."""
+    """Return ``value`` as a Python int, rejecting bools, floats and values below ``minimum``.
+
+    For a value inside a sequence or a loaded file; a parameter has a constraint instead.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
     value = int(value)
@@ -16,7 +27,10 @@ def check_int(value, name, *, minimum=None):
 
 
 def check_real(value, name, *, low=None, high=None, low_open=False, high_open=False):
-    """Return ``value`` as a finite float inside the given interval."""
+    """Return ``value`` as a finite float inside the given interval.
+
+    For a value inside a sequence or a loaded file; a parameter has a constraint instead.
+    """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
     value = float(value)
@@ -35,7 +49,11 @@ def check_real(value, name, *, low=None, high=None, low_open=False, high_open=Fa
 
 
 def check_target_recall(target_recall):
-    """A target Recall@1 is a fraction in (0, 1]."""
+    """A target Recall@1 is a fraction in (0, 1].
+
+    For the functions not yet validated by ``validate_params``; the others declare
+    :data:`skvprseq._constraints.TARGET_RECALL`.
+    """
     return check_real(target_recall, "target_recall", low=0.0, high=1.0, low_open=True)
 
 
@@ -49,7 +67,11 @@ def shown(values):
 
 
 def check_lengths(lengths, name="lengths"):
-    """Return sequence lengths as a strictly increasing int64 array of positive integers."""
+    """Return sequence lengths as a strictly increasing int64 array of positive integers.
+
+    :data:`skvprseq._constraints.LENGTHS` admits a sequence or one length; this checks the
+    values of the sequence.
+    """
     if isinstance(lengths, numbers.Integral) and not isinstance(lengths, bool):
         lengths = [lengths]
     try:

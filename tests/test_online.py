@@ -683,7 +683,11 @@ def test_save_and_load_a_fixed_length_localizer(tmp_path, small):
         )
     with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
         load_modulator(directory)
-    with pytest.raises(TypeError, match="localizer must be an OnlineLocalizer"):
+    with pytest.raises(
+        TypeError,
+        match=r"The 'localizer' parameter of save_localizer must be an instance of "
+        r"'skvprseq\.online\._localizer\.OnlineLocalizer'\. Got FixedSeqLength\(\) instead\.",
+    ):
         save_localizer(FixedSeqLength(), tmp_path / "x")
 
 

@@ -11,6 +11,8 @@ import zlib
 import numpy as np
 from scipy.sparse import issparse
 
+from .._compat import validate_params
+from .._constraints import PATH
 from .._optional import import_optional
 from ._files import existing_file, extension
 
@@ -248,6 +250,10 @@ def read_array(path, suffix, *, key, allow_pickle, mmap, sparse=False):
     return _read_hdf5(path, key, mmap, matlab=False)
 
 
+@validate_params(
+    {"path": PATH, "key": [str, None], "allow_pickle": ["boolean"], "mmap": ["boolean"]},
+    prefer_skip_nested_validation=True,
+)
 def load_descriptors(path, *, key=None, allow_pickle=False, mmap=True):
     """Load a descriptor matrix ``(n_frames, n_features)`` from a file.
 

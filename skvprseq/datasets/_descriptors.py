@@ -10,8 +10,9 @@ import numbers
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 
+from .._compat import _fit_context
+from .._constraints import POSITIVE_INT
 from .._optional import import_optional
-from .._validation import check_int
 
 __all__ = ["HOGDescriptor", "PatchNormalizedThumbnail"]
 
@@ -20,6 +21,8 @@ LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
 
 
 def _check_shape(shape, name):
+    """``(height, width)`` of a shape parameter (a tuple or list, as validated): two positive
+    ints, which its constraint cannot say."""
     if (
         not isinstance(shape, (tuple, list))
         or len(shape) != 2
@@ -82,10 +85,12 @@ def _resize(image, shape):
 class _ImageDescriptor(TransformerMixin, BaseEstimator):
     """Shared machinery: accept image batches, convert to gray, resize, describe each image.
 
-    A subclass's ``_shapes()`` checks its parameters (the only check they get) and returns
-    the thumbnail shape; ``_describe(thumbnail)`` returns the descriptor of one image.
+    A subclass's ``_parameter_constraints`` validate its parameters, ``_shapes()`` checks what
+    they cannot say (pairs of positive ints, sizes that must fit together) and returns the
+    thumbnail shape; ``_describe(thumbnail)`` returns the descriptor of one image.
     """
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
         """Check the parameters and the images; the transformer learns nothing.
 
@@ -116,6 +121,7 @@ class _ImageDescriptor(TransformerMixin, BaseEstimator):
         -------
         descriptors : ndarray of float32, shape (n_images, n_features)
         """
+        self._validate_params()  # stateless: transform needs no fit
         shape = self._shapes()
         images = _images(X)
         return np.stack(
@@ -170,13 +176,18 @@ class PatchNormalizedThumbnail(_ImageDescriptor):
     True
     """
 
+    _parameter_constraints: dict = {
+        "thumbnail_shape": [tuple, list],
+        "patch_size": [POSITIVE_INT],
+    }
+
     def __init__(self, thumbnail_shape=(32, 64), *, patch_size=4):
         self.thumbnail_shape = thumbnail_shape
         self.patch_size = patch_size
 
     def _shapes(self):
         shape = _check_shape(self.thumbnail_shape, "thumbnail_shape")
-        patch = check_int(self.patch_size, "patch_size", minimum=1)
+        patch = int(self.patch_size)
         if shape[0] % patch or shape[1] % patch:
             raise ValueError(
                 f"thumbnail_shape {shape} must be a multiple of patch_size={patch} on both sides"
@@ -194,6 +205,7 @@ class PatchNormalizedThumbnail(_ImageDescriptor):
 
     def get_feature_names_out(self, input_features=None):
         """Feature names ``pixel_<row>_<column>`` of the thumbnail, in row-major order."""
+        self._validate_params()
         rows, cols = self._shapes()
         return np.asarray(
             [f"pixel_{r}_{c}" for r in range(rows) for c in range(cols)], dtype=object
@@ -232,6 +244,13 @@ class HOGDescriptor(_ImageDescriptor):
     (2, 756)
     """
 
+    _parameter_constraints: dict = {
+        "thumbnail_shape": [tuple, list],
+        "orientations": [POSITIVE_INT],
+        "pixels_per_cell": [tuple, list],
+        "cells_per_block": [tuple, list],
+    }
+
     def __init__(
         self,
         thumbnail_shape=(64, 128),
@@ -247,7 +266,6 @@ class HOGDescriptor(_ImageDescriptor):
 
     def _shapes(self):
         shape = _check_shape(self.thumbnail_shape, "thumbnail_shape")
-        check_int(self.orientations, "orientations", minimum=1)
         cell = _check_shape(self.pixels_per_cell, "pixels_per_cell")
         block = _check_shape(self.cells_per_block, "cells_per_block")
         if shape[0] < cell[0] * block[0] or shape[1] < cell[1] * block[1]:

@@ -6,10 +6,13 @@ Every error names the file and says what was expected, in one line.
 import os
 import re
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
+from .._compat import validate_params
+from .._constraints import PATH
 from .._optional import import_optional
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".ppm", ".pgm")
@@ -44,10 +47,9 @@ def _is_frame(item):
 
 
 def _check_extensions(extensions):
+    """The extensions (a string or an iterable, as validated) as a set of ``.lower`` ones."""
     if isinstance(extensions, str):
         extensions = (extensions,)
-    if not hasattr(extensions, "__iter__"):
-        raise TypeError(f"extensions must be a string or a sequence of strings, got {extensions!r}")
     extensions = tuple(extensions)
     if not extensions or not all(isinstance(extension, str) for extension in extensions):
         raise TypeError(
@@ -134,6 +136,10 @@ def _pixels(image, file, gray):
         raise ValueError(f"cannot convert image {file} of mode {mode} to RGB: {error}") from error
 
 
+@validate_params(
+    {"path": PATH, "extensions": [str, Iterable]},
+    prefer_skip_nested_validation=True,
+)
 def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
     """Load every image of a folder, in traverse order, as one uint8 array.
 

@@ -5,6 +5,8 @@ Every error names the file and says what was expected, in one line.
 
 import numpy as np
 
+from .._compat import validate_params
+from .._constraints import PATH, POSITIVE_REAL
 from .._validation import check_finite, check_int
 from ..engine._ground_truth import ground_truth_from_positions
 from ._files import existing_file, extension
@@ -28,6 +30,10 @@ def _geodetic_to_ecef(latitude, longitude):
     )
 
 
+@validate_params(
+    {"path": PATH, "columns": ["array-like", None]},
+    prefer_skip_nested_validation=True,
+)
 def load_positions(path, *, columns=None):
     """Load frame positions from a CSV or text file, in metres.
 
@@ -129,6 +135,10 @@ def _positions(path, header, table, columns):
     )
 
 
+@validate_params(
+    {"query_csv": PATH, "reference_csv": PATH, "radius": [POSITIVE_REAL]},
+    prefer_skip_nested_validation=True,
+)
 def ground_truth_from_position_files(query_csv, reference_csv, *, radius):
     """Ground truth from two position files: references within ``radius`` metres of each query.
 

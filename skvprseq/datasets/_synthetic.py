@@ -3,12 +3,14 @@
 import math
 import os
 from dataclasses import dataclass
+from numbers import Integral, Real
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 from sklearn.utils import check_random_state
 
-from .._validation import check_int, check_real
+from .._compat import StrOptions, validate_params
+from .._constraints import FRACTION, NON_NEGATIVE_INT, StrictInterval
 from ..engine._ground_truth import ground_truth_from_tolerance
 
 # The descriptor is a flattened ``channels x rows x columns`` feature map, as a CNN layer's.
@@ -326,6 +328,18 @@ def _seed_sequence(random_state):
     return np.random.SeedSequence([int(value) for value in entropy])
 
 
+@validate_params(
+    {
+        "n_frames": [StrictInterval(Integral, 2, None, closed="left")],
+        "n_features": [StrictInterval(Integral, 2 * N_CELLS, None, closed="left")],
+        "difficulty": [StrOptions(set(DIFFICULTIES))],
+        "place_fraction": [FRACTION],
+        "mean_segment_length": [StrictInterval(Real, MIN_SEGMENT_LENGTH, None, closed="left")],
+        "tolerance": [NON_NEGATIVE_INT],
+        "random_state": ["random_state"],
+    },
+    prefer_skip_nested_validation=True,
+)
 def make_traverse_pair(
     n_frames=3000,
     n_features=1024,
@@ -432,16 +446,9 @@ def make_traverse_pair(
     >>> int(pair.place_features.sum()), pair.recommended_target_recall
     (64, 0.7)
     """
-    n_frames = check_int(n_frames, "n_frames", minimum=2)
-    n_features = check_int(n_features, "n_features", minimum=2 * N_CELLS)
+    n_frames, n_features, tolerance = int(n_frames), int(n_features), int(tolerance)
+    place_fraction, mean_segment_length = float(place_fraction), float(mean_segment_length)
     _check_fits_in_memory(n_frames, n_features)
-    if not isinstance(difficulty, str) or difficulty not in DIFFICULTIES:
-        raise ValueError(f"difficulty must be one of {sorted(DIFFICULTIES)}, got {difficulty!r}")
-    place_fraction = check_real(place_fraction, "place_fraction", low=0.0, high=1.0, low_open=True)
-    mean_segment_length = check_real(
-        mean_segment_length, "mean_segment_length", low=MIN_SEGMENT_LENGTH
-    )
-    tolerance = check_int(tolerance, "tolerance", minimum=0)
     setting = DIFFICULTIES[difficulty]
 
     route_seed, reference_seed, query_seed = _seed_sequence(random_state).spawn(3)

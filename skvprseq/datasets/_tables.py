@@ -8,6 +8,8 @@ import csv
 import numpy as np
 from scipy.sparse import issparse
 
+from .._compat import validate_params
+from .._constraints import PATH, POSITIVE_INT
 from ..engine._ground_truth import as_ground_truth
 from ._arrays import read_array
 from ._files import existing_file, extension
@@ -100,6 +102,16 @@ def _ground_truth_array(array, n_query, n_reference):
     return array
 
 
+@validate_params(
+    {
+        "path": PATH,
+        "n_query": [POSITIVE_INT],
+        "n_reference": [POSITIVE_INT],
+        "allow_pickle": ["boolean"],
+        "key": [str, None],
+    },
+    prefer_skip_nested_validation=True,
+)
 def load_ground_truth(path, n_query, n_reference, *, allow_pickle=False, key=None):
     """Load ground truth from a file as a boolean ``(n_query, n_reference)`` sparse matrix.
 
@@ -150,6 +162,7 @@ def load_ground_truth(path, n_query, n_reference, *, allow_pickle=False, key=Non
     array([[1, 0, 0],
            [0, 1, 1]])
     """
+    n_query, n_reference = int(n_query), int(n_reference)
     path = existing_file(path)
     suffix = extension(path, GROUND_TRUTH_EXTENSIONS, "ground truth")
     if suffix in (".csv", ".txt"):

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
+from .._compat import validate_params
+from .._constraints import POSITIVE_INT, POSITIVE_REAL
 from .._validation import check_int, check_numeric_array, check_real, read_only
 from ._ground_truth import as_ground_truth, check_positions
 
@@ -167,6 +169,14 @@ class Chunks:
         )
 
 
+# The window geometry shared by the functions that cut a traverse into chunks.
+_GEOMETRY = {"size": [POSITIVE_INT], "step": [POSITIVE_INT], "ref_scale": [POSITIVE_REAL]}
+
+
+@validate_params(
+    {"n_query": [POSITIVE_INT], "n_reference": [POSITIVE_INT, None], **_GEOMETRY},
+    prefer_skip_nested_validation=True,
+)
 def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     """Cut a traverse pair into overlapping windows (the paper's "chunks").
 
@@ -202,13 +212,9 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     >>> make_chunks(10, size=4, step=3, n_reference=20, ref_scale=2.0).reference_start.tolist()
     [0, 6, 12]
     """
-    n_query = check_int(n_query, "n_query", minimum=1)
-    size = check_int(size, "size", minimum=1)
-    step = check_int(step, "step", minimum=1)
-    n_reference = (
-        n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
-    )
-    ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
+    # Python numbers: numpy's would overflow or round differently in the products below.
+    n_query, size, step, ref_scale = int(n_query), int(size), int(step), float(ref_scale)
+    n_reference = n_query if n_reference is None else int(n_reference)
     if size > n_query:
         raise ValueError(f"size={size} is larger than the query traverse (n_query={n_query})")
     scaled_size = size * ref_scale
@@ -238,9 +244,7 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
 
 
 def _query_starts(n_query, size, step):
-    n_query = check_int(n_query, "n_query", minimum=1)
-    size = check_int(size, "size", minimum=1)
-    step = check_int(step, "step", minimum=1)
+    size, step = int(size), int(step)
     if size > n_query:
         raise ValueError(f"size={size} is larger than the query traverse (n_query={n_query})")
     return np.arange(0, n_query - size + 1, step, dtype=np.int64), size
@@ -249,14 +253,12 @@ def _query_starts(n_query, size, step):
 def _centred_windows(query_start, size, centres, n_query, n_reference, reference_size, ref_scale):
     """Chunks whose reference windows of ``reference_size`` frames are centred on ``centres``
     (one per chunk), clipped inside the reference traverse."""
-    reference_size = size if reference_size is None else reference_size
-    reference_size = check_int(reference_size, "reference_size", minimum=1)
+    reference_size = size if reference_size is None else int(reference_size)
     if reference_size > n_reference:
         raise ValueError(
             f"reference_size={reference_size} is larger than the reference traverse "
             f"(n_reference={n_reference})"
         )
-    ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
     reference_start = np.clip(centres - reference_size // 2, 0, n_reference - reference_size)
     return Chunks(
         query_start,
@@ -265,10 +267,18 @@ def _centred_windows(query_start, size, centres, n_query, n_reference, reference
         reference_size,
         n_query,
         n_reference,
-        ref_scale,
+        float(ref_scale),
     )
 
 
+@validate_params(
+    {
+        "ground_truth": ["array-like", "sparse matrix"],
+        "reference_size": [POSITIVE_INT, None],
+        **_GEOMETRY,
+    },
+    prefer_skip_nested_validation=True,
+)
 def chunks_from_ground_truth(ground_truth, *, size=75, step=5, reference_size=None, ref_scale=1.0):
     """Windows where the route is, by the ground truth: for traverses that are not aligned.
 
@@ -349,6 +359,15 @@ def chunks_from_ground_truth(ground_truth, *, size=75, step=5, reference_size=No
     )
 
 
+@validate_params(
+    {
+        "query_xy": ["array-like"],
+        "reference_xy": ["array-like"],
+        "reference_size": [POSITIVE_INT, None],
+        **_GEOMETRY,
+    },
+    prefer_skip_nested_validation=True,
+)
 def chunks_from_positions(
     query_xy, reference_xy, *, size=75, step=5, reference_size=None, ref_scale=1.0
 ):

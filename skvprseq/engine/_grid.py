@@ -14,7 +14,9 @@ kernels, for callers that have validated theirs.
 
 import numpy as np
 
-from .._validation import check_lengths, check_outcomes, check_recall_table, check_target_recall
+from .._compat import validate_params
+from .._constraints import LENGTHS, TARGET_RECALL
+from .._validation import check_lengths, check_outcomes, check_recall_table
 
 DEFAULT_LENGTHS = tuple(range(1, 22, 2))
 
@@ -27,6 +29,10 @@ def _required_columns(recall, target_recall):
     return np.where(meets.any(axis=-1), meets.argmax(axis=-1), recall.argmax(axis=-1))
 
 
+@validate_params(
+    {"recall": ["array-like"], "lengths": LENGTHS, "target_recall": [TARGET_RECALL]},
+    prefer_skip_nested_validation=True,
+)
 def required_lengths(recall, lengths, *, target_recall):
     """The sequence length each chunk needs to reach ``target_recall``.
 
@@ -57,7 +63,7 @@ def required_lengths(recall, lengths, *, target_recall):
     """
     lengths = check_lengths(lengths)
     recall = check_recall_table(recall, lengths, name="recall")
-    return lengths[_required_columns(recall, check_target_recall(target_recall))]
+    return lengths[_required_columns(recall, float(target_recall))]
 
 
 def _snap(raw, lengths):
@@ -69,6 +75,10 @@ def _snap(raw, lengths):
     return np.where(raw - shorter < longer - raw, shorter, longer)
 
 
+@validate_params(
+    {"raw_lengths": ["array-like"], "lengths": LENGTHS},
+    prefer_skip_nested_validation=True,
+)
 def snap_to_grid(raw_lengths, lengths):
     """Map raw lengths to the nearest length of the grid, ties to the longer one.
 
@@ -145,14 +155,15 @@ def _sects(outcomes, columns, target_recall):
 
 
 def check_predictions(Y, predicted_lengths, lengths, target_recall):
-    """The validated ``(Y, columns of the predicted lengths, lengths, target_recall)``.
+    """The checked ``(Y, columns of the predicted lengths, lengths, target_recall)``.
 
     ``Y`` is a recall table or per-query outcomes; ``predicted_lengths`` holds one grid
-    length per chunk of ``Y``, or (with per-query outcomes) one per query.
+    length per chunk of ``Y``, or (with per-query outcomes) one per query. ``target_recall``
+    must be validated (:data:`~skvprseq._constraints.TARGET_RECALL`).
     """
     lengths = check_lengths(lengths)
     Y = check_outcomes(Y, lengths, name="Y")
-    target_recall = check_target_recall(target_recall)
+    target_recall = float(target_recall)
     if Y.shape[0] == 0:
         raise ValueError("Y must hold at least one chunk, got 0 rows")
     predicted = np.asarray(predicted_lengths)
@@ -166,6 +177,15 @@ def check_predictions(Y, predicted_lengths, lengths, target_recall):
     return Y, grid_columns(predicted, lengths), lengths, target_recall
 
 
+@validate_params(
+    {
+        "Y": ["array-like"],
+        "predicted_lengths": ["array-like"],
+        "lengths": LENGTHS,
+        "target_recall": [TARGET_RECALL],
+    },
+    prefer_skip_nested_validation=True,
+)
 def sects_score(Y, predicted_lengths, *, lengths, target_recall):
     """Percentage of chunks whose Recall@1 at the predicted length meets the target (Sects%).
 

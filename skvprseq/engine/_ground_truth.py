@@ -9,7 +9,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import KDTree
 
-from .._validation import check_int, check_numeric_array, check_real
+from .._compat import validate_params
+from .._constraints import NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL
+from .._validation import check_numeric_array
 
 
 def _csr(rows, cols, n_query, n_reference):
@@ -193,10 +195,18 @@ def _warn_uncovered(matrix):
             "most queries have none, and count as misses in every chunk. Check that the "
             "indices are 0-based and cover the query traverse.",
             UserWarning,
-            stacklevel=3,
+            stacklevel=4,  # past as_ground_truth and its validate_params wrapper
         )
 
 
+@validate_params(
+    {
+        "gt": ["array-like", "sparse matrix"],
+        "n_query": [POSITIVE_INT],
+        "n_reference": [POSITIVE_INT],
+    },
+    prefer_skip_nested_validation=True,
+)
 def as_ground_truth(gt, n_query, n_reference):
     """Convert any common ground-truth form to a boolean sparse matrix.
 
@@ -257,9 +267,7 @@ def as_ground_truth(gt, n_query, n_reference):
     >>> as_ground_truth([{0, 1}, {1, 2}, {2, 0}], 3, 3).nnz  # sets: never pairs nor rows
     6
     """
-    n_query = check_int(n_query, "n_query", minimum=1)
-    n_reference = check_int(n_reference, "n_reference", minimum=1)
-    matrix = _convert(gt, n_query, n_reference)
+    matrix = _convert(gt, int(n_query), int(n_reference))
     _warn_uncovered(matrix)
     return matrix
 
@@ -296,6 +304,14 @@ def _convert(gt, n_query, n_reference):
     )
 
 
+@validate_params(
+    {
+        "n_query": [POSITIVE_INT],
+        "n_reference": [POSITIVE_INT, None],
+        "tolerance": [NON_NEGATIVE_INT],
+    },
+    prefer_skip_nested_validation=True,
+)
 def ground_truth_from_tolerance(n_query, n_reference=None, *, tolerance=2):
     """Ground truth for index-aligned traverses: query ``i`` matches ``|i - j| <= tolerance``.
 
@@ -321,18 +337,16 @@ def ground_truth_from_tolerance(n_query, n_reference=None, *, tolerance=2):
            [0, 1, 1, 1],
            [0, 0, 1, 1]])
     """
-    n_query = check_int(n_query, "n_query", minimum=1)
-    n_reference = (
-        n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
-    )
-    tolerance = check_int(tolerance, "tolerance", minimum=0)
+    # Python ints: numpy's would overflow in the products below.
+    n_query, tolerance = int(n_query), int(tolerance)
+    n_reference = n_query if n_reference is None else int(n_reference)
     if tolerance >= max(n_query, n_reference) and n_query * n_reference > 1:
         warnings.warn(
             f"tolerance={tolerance} reaches past both traverses ({n_query} query and "
             f"{n_reference} reference frames): every reference is a correct match for every "
             "query",
             UserWarning,
-            stacklevel=2,
+            stacklevel=3,  # past the validate_params wrapper, to the caller
         )
     # Row i holds the columns [max(0, i - tolerance), min(n_reference, i + tolerance + 1)):
     # built from the row bounds, the work is the number of matches, whatever the tolerance.
@@ -366,6 +380,10 @@ def check_positions(query_xy, reference_xy):
     return query_xy, reference_xy
 
 
+@validate_params(
+    {"query_xy": ["array-like"], "reference_xy": ["array-like"], "radius": [POSITIVE_REAL]},
+    prefer_skip_nested_validation=True,
+)
 def ground_truth_from_positions(query_xy, reference_xy, *, radius):
     """Ground truth from metric positions: references within ``radius`` of each query.
 
@@ -391,7 +409,7 @@ def ground_truth_from_positions(query_xy, reference_xy, *, radius):
     [2, 3, 3, 2]
     """
     query_xy, reference_xy = check_positions(query_xy, reference_xy)
-    radius = check_real(radius, "radius", low=0.0, low_open=True)
+    radius = float(radius)
     # Distances square the coordinates: scaled by a power of two (exactly, and the same for
     # every distance) so that the largest coordinate or the radius is about 1, positions
     # around 1e300 do not overflow nor positions around 1e-300 underflow.

@@ -5,12 +5,23 @@ the thinning of a traverse to one frame per distance travelled."""
 import numpy as np
 from scipy.spatial import KDTree
 
-from .._validation import check_int, check_numeric_array, check_real
+from .._compat import StrOptions, validate_params
+from .._constraints import POSITIVE_INT, POSITIVE_REAL
+from .._validation import check_numeric_array
 from ._ground_truth import check_positions
 
 __all__ = ["aligned_windows", "resample_by_distance", "windows_from_positions"]
 
 
+@validate_params(
+    {
+        "n_query": [POSITIVE_INT],
+        "n_reference": [POSITIVE_INT, None],
+        "size": [POSITIVE_INT],
+        "ref_scale": [POSITIVE_REAL],
+    },
+    prefer_skip_nested_validation=True,
+)
 def aligned_windows(n_query, n_reference=None, *, size=75, ref_scale=1.0):
     """Windows of ``size`` reference frames centred on each query's index-aligned frame.
 
@@ -41,12 +52,8 @@ def aligned_windows(n_query, n_reference=None, *, size=75, ref_scale=1.0):
     >>> aligned_windows(6, size=3).tolist()
     [[0, 3], [0, 3], [1, 4], [2, 5], [3, 6], [3, 6]]
     """
-    n_query = check_int(n_query, "n_query", minimum=1)
-    n_reference = (
-        n_query if n_reference is None else check_int(n_reference, "n_reference", minimum=1)
-    )
-    size = check_int(size, "size", minimum=1)
-    ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
+    n_query, size, ref_scale = int(n_query), int(size), float(ref_scale)
+    n_reference = n_query if n_reference is None else int(n_reference)
     if size > n_reference:
         raise ValueError(
             f"size={size} is larger than the reference traverse ({n_reference} frames)"
@@ -173,6 +180,15 @@ def _runs_around_nearest(points, reference_xy, nearest, radius):
     return windows
 
 
+@validate_params(
+    {
+        "query_xy": ["array-like"],
+        "reference_xy": ["array-like"],
+        "radius": [POSITIVE_REAL],
+        "outside": [StrOptions({"raise", "nearest"})],
+    },
+    prefer_skip_nested_validation=True,
+)
 def windows_from_positions(query_xy, reference_xy, *, radius, outside="raise"):
     """Prior windows from noisy positions: the reference frames within ``radius`` of each query.
 
@@ -212,9 +228,7 @@ def windows_from_positions(query_xy, reference_xy, *, radius, outside="raise"):
     [[1, 5], [6, 10]]
     """
     query_xy, reference_xy = check_positions(query_xy, reference_xy)
-    radius = check_real(radius, "radius", low=0.0, low_open=True)
-    if outside not in ("raise", "nearest"):
-        raise ValueError(f"outside must be 'raise' or 'nearest', got {outside!r}")
+    radius = float(radius)
     nearest, distance = nearest_references(query_xy, reference_xy)
     lost = np.flatnonzero(distance > radius)
     if lost.size and outside == "raise":
@@ -231,6 +245,10 @@ def windows_from_positions(query_xy, reference_xy, *, radius, outside="raise"):
     return _runs_around_nearest(points, reference_xy, nearest, radius)
 
 
+@validate_params(
+    {"positions": ["array-like"], "spacing": [POSITIVE_REAL]},
+    prefer_skip_nested_validation=True,
+)
 def resample_by_distance(positions, spacing):
     """The frames kept when a traverse is thinned to one frame per ``spacing`` of path length.
 
@@ -265,7 +283,7 @@ def resample_by_distance(positions, spacing):
             f"positions must hold at least one position of at least one coordinate, got shape "
             f"{positions.shape}"
         )
-    spacing = check_real(spacing, "spacing", low=0.0, low_open=True)
+    spacing = float(spacing)
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(positions, axis=0), axis=1))])
     kept = [0]
     # Each next frame kept is the first at least `spacing` further along: a binary search.

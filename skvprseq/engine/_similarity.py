@@ -276,7 +276,8 @@ class DescriptorSimilarity:
         """Warn, once, of the degenerate frames met."""
         found = {name: sorted(frames) for name, frames in self.degenerate.items() if frames}
         if found:
-            warn_degenerate(found, self.metric)
+            # Past this method, sequence_sweep and its validate_params wrapper.
+            warn_degenerate(found, self.metric, stacklevel=5)
 
     def band(self, lo, hi, d0, width, skew=1):
         """The band ``B[a, t] = S[lo + a, skew * (lo + a) + d0 + t]`` (0 outside the reference
@@ -367,9 +368,10 @@ def degenerate_rows(rows):
     return rows.max(axis=1, initial=-np.inf) == rows.min(axis=1, initial=np.inf)
 
 
-def warn_degenerate(frames, metric, *, streaming=False):
+def warn_degenerate(frames, metric, *, streaming=False, stacklevel=4):
     """Warn that traverses hold degenerate (constant) frames: ``frames`` maps a traverse's
-    name to the frames' indices (sorted)."""
+    name to the frames' indices (sorted); ``stacklevel`` counts from this function to the
+    user's call."""
     parts = []
     for name, indices in frames.items():
         first = ", ".join(str(int(i)) for i in indices[:5]) + (", ..." if len(indices) > 5 else "")
@@ -385,7 +387,7 @@ def warn_degenerate(frames, metric, *, streaming=False):
     warnings.warn(
         f"{'; '.join(parts)}: {effect}; drop them or describe them differently",
         UserWarning,
-        stacklevel=4,
+        stacklevel=stacklevel,
     )
 
 

@@ -8,7 +8,9 @@ from joblib import Parallel, cpu_count, delayed
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
-from .._validation import check_int, check_lengths, check_numeric_array, read_only
+from .._compat import StrOptions, validate_params
+from .._constraints import LENGTHS, N_JOBS, NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL
+from .._validation import check_lengths, check_numeric_array, read_only
 from ._chunks import Chunks
 from ._contrast import check_enhance, enhance_rows
 from ._grid import DEFAULT_LENGTHS, required_lengths
@@ -87,13 +89,13 @@ class SweepResult:
         """Whether the per-query outcomes ``correct``, ``confidence`` and ``rank`` are there."""
         return self.correct is not None
 
+    @validate_params({"n": [POSITIVE_INT]}, prefer_skip_nested_validation=True)
     def recall_at(self, n):
         """Recall@N of each chunk at each length, shape (n_chunks, n_lengths): the share of
         its queries whose best correct candidate ranks ``n`` or better (needs
         ``per_query=True``)."""
         if self.rank is None:
             raise ValueError("recall_at needs the per-query ranks: sweep with per_query=True")
-        n = check_int(n, "n", minimum=1)
         return ((self.rank >= 1) & (self.rank <= n)).mean(axis=1)
 
     def required_lengths(self, target_recall):
@@ -134,8 +136,6 @@ def _similarity_source(query, reference, similarity, chunks, metric):
         return PrecomputedSimilarity(similarity)
     if query is None or reference is None:
         raise TypeError("pass query and reference descriptors, or a precomputed similarity=")
-    if metric not in METRICS:
-        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
     query = check_numeric_array(query, "query", ndim=2, finite=False)
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     if query.shape[1] != reference.shape[1]:
@@ -198,14 +198,6 @@ def _sliding_best(
     return best, strength, rank
 
 
-def _check_chunks(chunks):
-    if not isinstance(chunks, Chunks):
-        raise TypeError(f"chunks must be a Chunks from make_chunks, got {type(chunks).__name__}")
-    if len(chunks) == 0:
-        raise ValueError("chunks must hold at least one chunk")
-    # Chunks checks at construction that its windows lie inside the traverses.
-
-
 def _check_sweep_lengths(lengths, chunks):
     """Lengths of the grid, at most ``n_query + n_reference``.
 
@@ -223,6 +215,26 @@ def _check_sweep_lengths(lengths, chunks):
     return lengths
 
 
+@validate_params(
+    {
+        "query": ["array-like", None],
+        "reference": ["array-like", None],
+        "ground_truth": ["array-like", "sparse matrix"],
+        "chunks": [Chunks],
+        "lengths": LENGTHS,
+        "metric": [StrOptions(set(METRICS))],
+        "alignment": [StrOptions(set(ALIGNMENTS))],
+        "similarity": ["array-like", None],
+        "velocities": ["array-like", POSITIVE_REAL],
+        "enhance": [POSITIVE_INT, None],
+        "block_size": [POSITIVE_INT, None],
+        "per_query": ["boolean"],
+        "exclusion": [NON_NEGATIVE_INT],
+        "n_jobs": N_JOBS,
+        "progress": ["boolean", None],
+    },
+    prefer_skip_nested_validation=True,
+)
 def sequence_sweep(
     query,
     reference,
@@ -333,21 +345,16 @@ def sequence_sweep(
     >>> bool(sweep.mean_recall()[2] > sweep.mean_recall()[0])
     True
     """
-    _check_chunks(chunks)
+    if len(chunks) == 0:
+        raise ValueError("chunks must hold at least one chunk")
+    # Chunks checks at construction that its windows lie inside the traverses.
     lengths = _check_sweep_lengths(lengths, chunks)
-    if alignment not in ALIGNMENTS:
-        raise ValueError(f"alignment must be one of {ALIGNMENTS}, got {alignment!r}")
+    # The values of a sequence of velocities, and a radius against the traverse.
     velocities = check_velocities(velocities)
     enhance = check_enhance(enhance, chunks.n_reference)
-    if block_size is not None:
-        block_size = check_int(block_size, "block_size", minimum=1)
-    if not isinstance(per_query, (bool, np.bool_)):
-        raise TypeError(f"per_query must be True or False, got {per_query!r}")
-    exclusion = check_int(exclusion, "exclusion", minimum=0) if per_query else None
-    if n_jobs is not None and check_int(n_jobs, "n_jobs") == 0:
-        raise ValueError("n_jobs must be a non-zero integer or None (-1: every core), got 0")
-    if progress is not None and not isinstance(progress, (bool, np.bool_)):
-        raise TypeError(f"progress must be True, False or None, got {progress!r}")
+    block_size = None if block_size is None else int(block_size)
+    exclusion = int(exclusion) if per_query else None
+    n_jobs = None if n_jobs is None else int(n_jobs)
     source = _similarity_source(query, reference, similarity, chunks, metric)
     ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
 

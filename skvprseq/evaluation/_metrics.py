@@ -4,8 +4,12 @@
 re-exported here, beside its scorers.
 """
 
+from collections.abc import Mapping
+
 import numpy as np
 
+from .._compat import HasMethods, validate_params
+from .._constraints import LENGTHS, TARGET_RECALL
 from .._validation import check_lengths
 from ..engine._grid import (
     _margin,
@@ -17,7 +21,21 @@ from ..engine._grid import (
 )
 from ..model._tree import grid_settings
 
+# A scorer's arguments. X is whatever the estimator's predict takes, so only the estimator
+# checks it. The scorers validate without skipping the checks of what they call: the
+# target_recall and lengths they pass on are read from the estimator, not validated here.
+_SCORER = {"estimator": [HasMethods("predict")], "X": "no_validation", "Y": ["array-like"]}
 
+
+@validate_params(
+    {
+        "Y": ["array-like"],
+        "predicted_lengths": ["array-like"],
+        "lengths": LENGTHS,
+        "target_recall": [TARGET_RECALL],
+    },
+    prefer_skip_nested_validation=True,
+)
 def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
     """How far the predicted lengths lie above the operating curve of fixed lengths, in points.
 
@@ -62,6 +80,7 @@ def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
     return _margin(_sects(Y, columns, target_recall), curve, lengths, median)
 
 
+@validate_params(_SCORER, prefer_skip_nested_validation=False)
 def sects_scorer(estimator, X, Y):
     """Scorer: Sects% of ``estimator.predict(X)`` on the recall table ``Y``.
 
@@ -87,6 +106,7 @@ def sects_scorer(estimator, X, Y):
     return sects_score(Y, estimator.predict(X), lengths=lengths, target_recall=target_recall)
 
 
+@validate_params({**_SCORER, "Y": "no_validation"}, prefer_skip_nested_validation=False)
 def neg_median_length_scorer(estimator, X, Y):
     """Scorer: minus the median sequence length ``estimator`` predicts for ``X`` (the paper's Len).
 
@@ -111,6 +131,7 @@ def neg_median_length_scorer(estimator, X, Y):
     return -float(np.median(predicted))
 
 
+@validate_params(_SCORER, prefer_skip_nested_validation=False)
 def operating_margin_scorer(estimator, X, Y):
     """Scorer: :func:`operating_margin_score` of ``estimator.predict(X)`` on ``Y``.
 
@@ -134,6 +155,7 @@ def operating_margin_scorer(estimator, X, Y):
     )
 
 
+@validate_params({"cv_results": [Mapping]}, prefer_skip_nested_validation=True)
 def most_sects_then_shortest(cv_results):
     """Refit rule: the candidate with the highest mean Sects%, ties to the shortest median length.
 

@@ -2,7 +2,7 @@
 selector that keeps the features above a threshold (section III-B of the paper)."""
 
 import warnings
-from numbers import Integral, Real
+from numbers import Integral
 
 import numpy as np
 from scipy.special import gammaln
@@ -11,8 +11,11 @@ from sklearn.feature_selection import SelectorMixin
 from sklearn.utils import check_X_y
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from .._compat import Interval, _fit_context
-from .._validation import check_int
+from .._compat import _fit_context, validate_params
+from .._constraints import NON_NEGATIVE_REAL, StrictInterval
+
+# At least two bins: one bin says nothing about any feature.
+_N_BINS = [StrictInterval(Integral, 2, None, closed="left"), None]
 
 # Cap on the elements of one batched temporary (contingency tables, EMI terms): 32 MiB of float64.
 _BLOCK_ELEMENTS = 1 << 22
@@ -97,8 +100,8 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
     """
 
     _parameter_constraints: dict = {
-        "alpha": [Interval(Real, 0, None, closed="left")],
-        "n_bins": [Interval(Integral, 2, None, closed="left"), None],
+        "alpha": [NON_NEGATIVE_REAL],
+        "n_bins": _N_BINS,
     }
 
     def __init__(self, alpha=0.125, *, n_bins=10):
@@ -148,6 +151,10 @@ class AMIFeatureSelector(SelectorMixin, BaseEstimator):
         return tags
 
 
+@validate_params(
+    {"X": ["array-like"], "y": ["array-like"], "n_bins": _N_BINS},
+    prefer_skip_nested_validation=True,
+)
 def feature_ami_scores(X, y, *, n_bins=10):
     """Adjusted mutual information between each quantile-binned feature and ``y``.
 
@@ -182,8 +189,7 @@ def feature_ami_scores(X, y, *, n_bins=10):
     >>> feature_ami_scores(X, y, n_bins=3).round(2)
     array([0.94, 0.04])
     """
-    if n_bins is not None:
-        n_bins = check_int(n_bins, "n_bins", minimum=2)
+    n_bins = None if n_bins is None else int(n_bins)
     X, y = check_X_y(X, y, dtype=(np.float64, np.float32))
     return _feature_ami_scores(X, y, n_bins)
 

@@ -5,7 +5,7 @@ import math
 import signal
 import threading
 from contextlib import contextmanager
-from numbers import Integral, Real
+from numbers import Integral
 
 import numpy as np
 import torch
@@ -18,7 +18,14 @@ from skorch.dataset import ValidSplit
 from skorch.utils import noop
 from tqdm.auto import tqdm
 
-from .._compat import Interval, _fit_context
+from .._compat import _fit_context, validate_params
+from .._constraints import (
+    HOLDOUT_FRACTION,
+    NON_NEGATIVE_INT,
+    NON_NEGATIVE_REAL,
+    POSITIVE_INT,
+    POSITIVE_REAL,
+)
 from .._validation import check_int, check_real
 
 # The largest training history a load reads (JSON; a few kilobytes per hundred epochs).
@@ -134,10 +141,14 @@ class LeakyReLUMSELoss(torch.nn.Module):
     4.0
     """
 
+    @validate_params(
+        {"beta": [NON_NEGATIVE_REAL], "gamma": [NON_NEGATIVE_REAL]},
+        prefer_skip_nested_validation=True,
+    )
     def __init__(self, beta=1.0, gamma=0.01):
         super().__init__()
-        self.beta = check_real(beta, "beta", low=0.0)
-        self.gamma = check_real(gamma, "gamma", low=0.0)
+        self.beta = float(beta)
+        self.gamma = float(gamma)
 
     def forward(self, pred, target):
         """Mean squared leaky error over all elements."""
@@ -147,6 +158,12 @@ class LeakyReLUMSELoss(torch.nn.Module):
 
     def extra_repr(self):
         return f"beta={self.beta}, gamma={self.gamma}"
+
+
+def _layer_sizes(hidden_layer_sizes):
+    """The widths of the hidden layers as a tuple of positive ints: a check of each value of a
+    sequence, which a parameter constraint cannot make."""
+    return tuple(check_int(h, "hidden_layer_sizes", minimum=1) for h in hidden_layer_sizes)
 
 
 class SeqLengthMLP(torch.nn.Module):
@@ -174,11 +191,18 @@ class SeqLengthMLP(torch.nn.Module):
     torch.Size([2, 1])
     """
 
+    @validate_params(
+        {
+            "n_features": [POSITIVE_INT],
+            "hidden_layer_sizes": ["array-like"],
+            "seed": [NON_NEGATIVE_INT],
+        },
+        prefer_skip_nested_validation=True,
+    )
     def __init__(self, n_features, hidden_layer_sizes=(128, 128, 128), seed=0):
         super().__init__()
-        sizes = [check_int(n_features, "n_features", minimum=1)]
-        sizes += [check_int(h, "hidden_layer_sizes", minimum=1) for h in hidden_layer_sizes]
-        generator = torch.Generator().manual_seed(check_int(seed, "seed", minimum=0))
+        sizes = [int(n_features), *_layer_sizes(hidden_layer_sizes)]
+        generator = torch.Generator().manual_seed(int(seed))
         layers = []
         for fan_in, fan_out in zip(sizes, [*sizes[1:], 1]):
             # skip_init: no draw from the global generator, the private one fills the layer.
@@ -346,20 +370,22 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
     True
     """
 
-    # hidden_layer_sizes is checked layer by layer in _hidden_sizes.
+    # The layers of hidden_layer_sizes are checked one by one in _layer_sizes, and whether
+    # torch can use the device in fit.
     _parameter_constraints = {
-        "beta": [Interval(Real, 0, None, closed="left")],
-        "gamma": [Interval(Real, 0, None, closed="left")],
-        "lr": [Interval(Real, 0, None, closed="neither")],
-        "batch_size": [Interval(Integral, 1, None, closed="left")],
-        "max_epochs": [Interval(Integral, 1, None, closed="left")],
-        "n_networks": [Interval(Integral, 1, None, closed="left")],
-        "patience": [Interval(Integral, 1, None, closed="left"), None],
-        "validation_fraction": [Interval(Real, 0, 1, closed="left")],
-        "validation_gap": [Interval(Integral, 0, None, closed="left")],
+        "hidden_layer_sizes": ["array-like", POSITIVE_INT],
+        "beta": [NON_NEGATIVE_REAL],
+        "gamma": [NON_NEGATIVE_REAL],
+        "lr": [POSITIVE_REAL],
+        "batch_size": [POSITIVE_INT],
+        "max_epochs": [POSITIVE_INT],
+        "n_networks": [POSITIVE_INT],
+        "patience": [POSITIVE_INT, None],
+        "validation_fraction": [HOLDOUT_FRACTION],
+        "validation_gap": [NON_NEGATIVE_INT],
         "standardize_target": ["boolean"],
         "device": [str],
-        "n_threads": [Interval(Integral, 1, None, closed="left"), None],
+        "n_threads": [POSITIVE_INT, None],
         "random_state": ["random_state"],
         "progress": ["boolean"],
     }
@@ -401,8 +427,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
 
     def _hidden_sizes(self):
         hidden = self.hidden_layer_sizes
-        hidden = [hidden] if isinstance(hidden, Integral) else list(hidden)
-        return tuple(check_int(h, "hidden_layer_sizes", minimum=1) for h in hidden)
+        return _layer_sizes([hidden] if isinstance(hidden, Integral) else hidden)
 
     def _split_rows(self, n_samples):
         """``(train, valid)`` row indices: the head, and the tail after the gap."""

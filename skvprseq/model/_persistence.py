@@ -23,6 +23,8 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from .._compat import validate_params
+from .._constraints import PATH
 from ..datasets._arrays import NpzArchive
 from ._adaptive import QueryAdaptiveLength
 from ._ami import AMIFeatureSelector
@@ -334,14 +336,10 @@ def _regular_file(directory, name, what):
     return path
 
 
-def _check_rule(rule, what):
-    if not isinstance(rule, LENGTH_RULES):
-        raise TypeError(
-            f"{what} must be a SeqLengthModulator, a FixedSeqLength or a QueryAdaptiveLength, "
-            f"got {type(rule).__name__}"
-        )
-
-
+@validate_params(
+    {"rule": list(LENGTH_RULES), "path": PATH, "overwrite": ["boolean"]},
+    prefer_skip_nested_validation=True,
+)
 def save_length_rule(rule, path, *, overwrite=False):
     """Save a fitted length rule to a directory, without pickle.
 
@@ -402,7 +400,6 @@ def save_length_rule(rule, path, *, overwrite=False):
     ...         f"{directory}/adaptive").predict(confidence)
     (1, array([[3, 1]]))
     """
-    _check_rule(rule, "rule")
     check_is_fitted(rule)
     if Path(path).exists() and not Path(path).is_dir():
         raise FileExistsError(
@@ -534,6 +531,7 @@ def _move_into_place(staging, directory):
     shutil.rmtree(old, ignore_errors=True)
 
 
+@validate_params({"path": PATH, "device": [str]}, prefer_skip_nested_validation=True)
 def load_length_rule(path, *, device="cpu"):
     """Load a length rule saved by :func:`save_length_rule`.
 
@@ -586,6 +584,10 @@ def check_loaded_rule(rule, manifest_path):
         )
 
 
+@validate_params(
+    {"modulator": list(LENGTH_RULES), "path": PATH, "overwrite": ["boolean"]},
+    prefer_skip_nested_validation=True,
+)
 def save_modulator(modulator, path, *, overwrite=False):
     """Save a fitted length rule: :func:`save_length_rule` under its former name.
 
@@ -606,6 +608,7 @@ def save_modulator(modulator, path, *, overwrite=False):
     return save_length_rule(modulator, path, overwrite=overwrite)
 
 
+@validate_params({"path": PATH, "device": [str]}, prefer_skip_nested_validation=True)
 def load_modulator(path, *, device="cpu"):
     """Load a length rule: :func:`load_length_rule` under its former name.
 

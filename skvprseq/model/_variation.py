@@ -1,11 +1,10 @@
 """AppearanceVariation: the paper's appearance-variation descriptor (eq. 1-2) of each window."""
 
-from numbers import Integral
-
 import numpy as np
 from sklearn.base import BaseEstimator, OneToOneFeatureMixin, TransformerMixin
 
-from .._compat import Interval, _fit_context
+from .._compat import _fit_context
+from .._constraints import NON_NEGATIVE_INT
 from .._validation import check_finite, check_numeric_array
 
 # Frames converted to float64 at a time: bounds the working memory (32 MiB) whatever the
@@ -78,7 +77,7 @@ class AppearanceVariation(OneToOneFeatureMixin, TransformerMixin, BaseEstimator)
     True
     """
 
-    _parameter_constraints: dict = {"ddof": [Interval(Integral, 0, None, closed="left")]}
+    _parameter_constraints: dict = {"ddof": [NON_NEGATIVE_INT]}
 
     def __init__(self, ddof=1):
         self.ddof = ddof

@@ -3,6 +3,8 @@
 
 from pathlib import Path
 
+from .._compat import validate_params
+from .._constraints import PATH
 from .._validation import check_int, check_lengths, check_numeric_array
 from ..model._persistence import check_loaded_rule, read_save, write_save
 from ._localizer import OnlineLocalizer
@@ -18,6 +20,10 @@ _MANIFEST = "localizer.json"
 MAX_SEQUENCE_LENGTH = 10_000
 
 
+@validate_params(
+    {"localizer": [OnlineLocalizer], "path": PATH, "overwrite": ["boolean"]},
+    prefer_skip_nested_validation=True,
+)
 def save_localizer(localizer, path, *, overwrite=False):
     """Save a localizer's selector and settings to a directory, without pickle.
 
@@ -57,8 +63,6 @@ def save_localizer(localizer, path, *, overwrite=False):
     ...     load_localizer(directory, reference)
     OnlineLocalizer(n_reference=50, selector=QueryAdaptiveLength, metric='euclidean', exclusion=2)
     """
-    if not isinstance(localizer, OnlineLocalizer):
-        raise TypeError(f"localizer must be an OnlineLocalizer, got {type(localizer).__name__}")
     settings = {
         "length": localizer.length,
         "lengths": localizer.lengths.tolist(),
@@ -80,6 +84,10 @@ def save_localizer(localizer, path, *, overwrite=False):
     )
 
 
+@validate_params(
+    {"path": PATH, "reference": ["array-like"], "device": [str]},
+    prefer_skip_nested_validation=True,
+)
 def load_localizer(path, reference, *, device="cpu"):
     """Load a localizer saved by :func:`save_localizer`, for these reference descriptors.
 

@@ -126,14 +126,21 @@ def test_scikit_learn_conventions(images):
     )
 
 
+PATCH_SIZE = (
+    r"The 'patch_size' parameter of PatchNormalizedThumbnail must be an int in the range "
+    r"\[1, inf\)\. Got {} instead\."
+)
+
+
 @pytest.mark.parametrize(
     ("params", "X", "error", "match"),
     [
         ({"thumbnail_shape": (30, 64)}, None, ValueError, r"must be a multiple of patch_size=4"),
         ({"thumbnail_shape": (32,)}, None, ValueError, "thumbnail_shape must be a pair"),
         ({"thumbnail_shape": (0, 8)}, None, ValueError, "thumbnail_shape must be a pair"),
-        ({"patch_size": 0}, None, ValueError, "patch_size must be >= 1"),
-        ({"patch_size": 2.0}, None, TypeError, "patch_size must be an integer"),
+        ({"patch_size": 0}, None, ValueError, PATCH_SIZE.format("0")),
+        ({"patch_size": 2.0}, None, TypeError, PATCH_SIZE.format("2.0")),
+        ({"patch_size": True}, None, TypeError, PATCH_SIZE.format("True")),
         ({}, np.zeros((4, 4)), ValueError, r"shape \(n_images, H, W\).* got shape \(4, 4\)"),
         ({}, np.zeros((2, 4, 4, 2)), ValueError, r"got an image of shape \(4, 4, 2\)"),
         ({}, [], ValueError, "X holds no images"),

@@ -85,7 +85,11 @@ def test_issue11_nan_positions_name_the_file(tmp_path):
         ((1.7, 0), TypeError, "columns must be an integer, got 1.7"),
         ((True, 0), TypeError, "columns must be an integer, got True"),
         ((-1, 0), ValueError, "columns must be >= 0"),
-        ("xy", ValueError, r"columns must be a pair \(x column, y column\)"),
+        (
+            "xy",
+            ValueError,
+            r"The 'columns' parameter of load_positions must be an array-like or None\. Got 'xy'",
+        ),
         ((0,), ValueError, "columns must be a pair"),
     ],
 )

@@ -214,20 +214,55 @@ def test_any_valid_size_generates(n_frames, n_features, place_fraction, seed):
     assert len(pair.segment) == n_frames and pair.segment[0] == 0
 
 
+def invalid(name, rule, got):
+    """The message (a regex) of scikit-learn's ``validate_params`` when make_traverse_pair's
+    parameter ``name`` is refused: it must be ``rule`` and got ``got``."""
+    return rf"The '{name}' parameter of make_traverse_pair must be {rule}\. Got {got} instead\."
+
+
+FRACTION = r"a float in the range \(0\.0, 1\.0\]"
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "match"),
     [
-        ({"n_frames": 1}, ValueError, "n_frames must be >= 2"),
-        ({"n_frames": 100.0}, TypeError, "n_frames must be an integer"),
-        ({"n_features": 63}, ValueError, "n_features must be >= 64"),
-        ({"difficulty": "extreme"}, ValueError, r"difficulty must be one of \['easy'"),
-        ({"difficulty": 0.5}, ValueError, "difficulty must be one of"),
-        ({"place_fraction": 0.0}, ValueError, r"place_fraction must be in \(0, 1\]"),
-        ({"place_fraction": 1.5}, ValueError, "place_fraction must be in"),
-        ({"place_fraction": np.nan}, ValueError, "place_fraction must be in"),
-        ({"mean_segment_length": 10}, ValueError, r"mean_segment_length must be in \[30"),
-        ({"tolerance": -1}, ValueError, "tolerance must be >= 0"),
-        ({"random_state": "seed"}, ValueError, "cannot be used to seed"),
+        ({"n_frames": 1}, ValueError, invalid("n_frames", r"an int in the range \[2, inf\)", "1")),
+        ({"n_frames": 100.0}, TypeError, invalid("n_frames", r"an int in .*", "100.0")),
+        ({"n_frames": True}, TypeError, invalid("n_frames", r"an int in .*", "True")),
+        (
+            {"n_features": 63},
+            ValueError,
+            invalid("n_features", r"an int in the range \[64, inf\)", "63"),
+        ),
+        (
+            {"difficulty": "extreme"},
+            ValueError,
+            invalid("difficulty", "a str among .*", "'extreme'"),
+        ),
+        ({"difficulty": 0.5}, ValueError, invalid("difficulty", "a str among .*'easy'.*", "0.5")),
+        ({"place_fraction": 0.0}, ValueError, invalid("place_fraction", FRACTION, "0.0")),
+        ({"place_fraction": 1.5}, ValueError, invalid("place_fraction", FRACTION, "1.5")),
+        ({"place_fraction": np.nan}, ValueError, invalid("place_fraction", FRACTION, "nan")),
+        (
+            {"mean_segment_length": 10},
+            ValueError,
+            invalid("mean_segment_length", r"a float in the range \[30\.0, inf\)", "10"),
+        ),
+        (
+            {"mean_segment_length": np.inf},
+            ValueError,
+            invalid("mean_segment_length", r"a float in the range \[30\.0, inf\)", "inf"),
+        ),
+        (
+            {"tolerance": -1},
+            ValueError,
+            invalid("tolerance", r"an int in the range \[0, inf\)", "-1"),
+        ),
+        (
+            {"random_state": "seed"},
+            ValueError,
+            invalid("random_state", ".*RandomState.*", "'seed'"),
+        ),
     ],
 )
 def test_bad_parameters(kwargs, error, match):

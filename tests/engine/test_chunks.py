@@ -109,18 +109,25 @@ def test_starts_cannot_be_changed():
     assert not copied.reference_start.flags.writeable
 
 
+# scikit-learn's InvalidParameterError messages, for make_chunks's parameters.
+INT_AT_LEAST_1 = r"The '{}' parameter of make_chunks must be an int in the range \[1, inf\)\."
+POSITIVE_REAL = r"The '{}' parameter of make_chunks must be a float in the range \(0\.0, inf\)\."
+
+
 @pytest.mark.parametrize(
     "kwargs, error, message",
     [
         (dict(n_query=10, size=11), ValueError, "size=11 is larger than the query traverse"),
-        (dict(n_query=10, size=0), ValueError, "size must be >= 1"),
-        (dict(n_query=10, step=0, size=5), ValueError, "step must be >= 1"),
-        (dict(n_query=10, size=5, step=2.5), TypeError, "step must be an integer"),
-        (dict(n_query=10, size=5, ref_scale=0), ValueError, "ref_scale must be in"),
-        (dict(n_query=10, size=5, ref_scale=float("nan")), ValueError, "ref_scale must be in"),
+        (dict(n_query=10, size=0), ValueError, INT_AT_LEAST_1.format("size")),
+        (dict(n_query=10, step=0, size=5), ValueError, INT_AT_LEAST_1.format("step")),
+        (dict(n_query=10, size=5, step=2.5), TypeError, INT_AT_LEAST_1.format("step")),
+        (dict(n_query=10, size=5, ref_scale=0), ValueError, POSITIVE_REAL.format("ref_scale")),
+        (dict(n_query=10, size=5, ref_scale=np.nan), ValueError, POSITIVE_REAL.format("ref_scale")),
         (dict(n_query=10, size=5, n_reference=8), ValueError, "outside the reference traverse"),
         (dict(n_query=10, size=5, ref_scale=0.05), ValueError, "at least one reference frame"),
-        (dict(n_query="10"), TypeError, "n_query must be an integer"),
+        (dict(n_query="10"), TypeError, INT_AT_LEAST_1.format("n_query")),
+        (dict(n_query=True), TypeError, INT_AT_LEAST_1.format("n_query")),
+        (dict(n_query=10, size=5, ref_scale=np.inf), ValueError, POSITIVE_REAL.format("ref_scale")),
     ],
 )
 def test_bad_parameters(kwargs, error, message):
@@ -309,7 +316,8 @@ def test_chunks_from_positions_follow_the_definition(
         (
             lambda: chunks_from_ground_truth(np.eye(5, dtype=bool), size=2, ref_scale=0),
             ValueError,
-            "ref_scale must be in",
+            r"The 'ref_scale' parameter of chunks_from_ground_truth must be a float in the range "
+            r"\(0\.0, inf\)\. Got 0 instead\.",
         ),
         (
             lambda: chunks_from_positions(np.zeros((4, 2)), np.zeros((4, 3)), size=2),
@@ -319,7 +327,7 @@ def test_chunks_from_positions_follow_the_definition(
         (
             lambda: chunks_from_positions(np.zeros((4, 2)), np.zeros((4, 2)), size=2, step=0),
             ValueError,
-            "step must be >= 1",
+            r"The 'step' parameter of chunks_from_positions must be an int in the range \[1, inf\)",
         ),
     ],
 )

@@ -53,12 +53,19 @@ def test_required_lengths_rule(oracle, recall, target):
     )
 
 
+TARGET_RECALL = (
+    r"The 'target_recall' parameter of required_lengths must be a float in the range "
+    r"\(0\.0, 1\.0\]\. "
+)
+
+
 @pytest.mark.parametrize(
     "kwargs, error, message",
     [
-        (dict(target_recall=0), ValueError, r"target_recall must be in \(0, 1\]"),
-        (dict(target_recall=1.5), ValueError, r"target_recall must be in \(0, 1\]"),
-        (dict(target_recall="0.5"), TypeError, "target_recall must be a real number"),
+        (dict(target_recall=0), ValueError, TARGET_RECALL + "Got 0 instead"),
+        (dict(target_recall=1.5), ValueError, TARGET_RECALL + "Got 1.5 instead"),
+        (dict(target_recall="0.5"), TypeError, TARGET_RECALL + "Got '0.5' instead"),
+        (dict(target_recall=np.nan), ValueError, TARGET_RECALL + "Got nan instead"),
         (dict(target_recall=0.5, lengths=[1, 3]), ValueError, r"shape \(n_chunks, 2\)"),
         (dict(target_recall=0.5, lengths=[3, 1, 5]), ValueError, "strictly increasing"),
         (dict(target_recall=0.5, recall=[[0.1, 1.2, 0.3]]), ValueError, r"values in \[0, 1\]"),

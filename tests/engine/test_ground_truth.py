@@ -95,6 +95,14 @@ def test_input_is_not_modified():
     assert dense.trace() == 4
 
 
+# What scikit-learn's validate_params says of a ground truth that is not even array-like
+# (older versions of scikit-learn say "a sparse matrix").
+GT_FORM = (
+    r"The 'gt' parameter of as_ground_truth must be an array-like or a sparse "
+    r"(array or )?matrix\."
+)
+
+
 @pytest.mark.parametrize(
     "form, message",
     [
@@ -105,8 +113,9 @@ def test_input_is_not_modified():
         ([[0], [1]], "one entry per query: expected 4, got 2"),
         ([[0], [1], [7], []], r"reference indices must lie in \[0, 3\)"),
         (np.eye(4, 3), "a matrix must have dtype bool"),
-        ("pairs.npy", "ground_truth must be a matrix"),
-        (3, "ground_truth must be a matrix"),
+        ({0, 1}, "ground_truth must be a matrix, a sequence of per-query reference lists"),
+        ("pairs.npy", GT_FORM),
+        (3, GT_FORM),
     ],
 )
 def test_bad_ground_truth(form, message):
@@ -115,10 +124,13 @@ def test_bad_ground_truth(form, message):
 
 
 def test_bad_sizes():
-    with pytest.raises(ValueError, match="n_query must be >= 1"):
+    count = r"The '{}' parameter of as_ground_truth must be an int in the range \[1, inf\)\."
+    with pytest.raises(ValueError, match=count.format("n_query") + " Got 0 instead"):
         as_ground_truth([], 0, 3)
-    with pytest.raises(TypeError, match="n_reference must be an integer"):
+    with pytest.raises(TypeError, match=count.format("n_reference") + " Got 2.0 instead"):
         as_ground_truth([[0]], 1, 2.0)
+    with pytest.raises(TypeError, match=count.format("n_reference") + " Got True instead"):
+        as_ground_truth([[0]], 1, True)
 
 
 @pytest.mark.filterwarnings("ignore:tolerance=.* reaches past both traverses:UserWarning")
@@ -132,9 +144,13 @@ def test_tolerance_matches_definition(oracle, n_query, n_reference, tolerance):
 
 def test_tolerance_defaults_to_square():
     assert ground_truth_from_tolerance(5).shape == (5, 5)
-    with pytest.raises(ValueError, match="tolerance must be >= 0"):
+    tolerance = (
+        r"The 'tolerance' parameter of ground_truth_from_tolerance must be an int in the range "
+        r"\[0, inf\)\. Got {} instead"
+    )
+    with pytest.raises(ValueError, match=tolerance.format("-1")):
         ground_truth_from_tolerance(5, tolerance=-1)
-    with pytest.raises(TypeError, match="tolerance must be an integer"):
+    with pytest.raises(TypeError, match=tolerance.format("1.5")):
         ground_truth_from_tolerance(5, tolerance=1.5)
 
 
@@ -163,13 +179,20 @@ def test_positions_utm_scale():
     assert matrix.sum(axis=1).tolist() == [1] + [2] * 99
 
 
+POSITIVE_RADIUS = (
+    r"The 'radius' parameter of ground_truth_from_positions must be a float in the range "
+    r"\(0\.0, inf\)\."
+)
+
+
 @pytest.mark.parametrize(
     "query_xy, reference_xy, radius, error, message",
     [
         (np.zeros((3, 2)), np.zeros((3, 3)), 1.0, ValueError, "same number of coordinates"),
         (np.zeros(3), np.zeros((3, 2)), 1.0, ValueError, "query_xy must be a 2-D array"),
         (np.full((3, 2), np.nan), np.zeros((3, 2)), 1.0, ValueError, "query_xy must be finite"),
-        (np.zeros((3, 2)), np.zeros((3, 2)), 0.0, ValueError, r"radius must be in \(0, inf\]"),
+        (np.zeros((3, 2)), np.zeros((3, 2)), 0.0, ValueError, POSITIVE_RADIUS),
+        (np.zeros((3, 2)), np.zeros((3, 2)), np.inf, ValueError, POSITIVE_RADIUS),
         (np.zeros((3, 2)), np.array([["a", "b"]]), 1.0, TypeError, "reference_xy must hold real"),
     ],
 )
@@ -311,3 +334,12 @@ def test_issue18_a_dataframe_is_refused_not_read_as_its_column_labels():
         as_ground_truth(frame, 120, 120)
     # What the message suggests reads the pairs.
     assert as_ground_truth(frame[["query", "reference"]].to_numpy(), 120, 120).nnz == 120
+
+
+def test_warnings_point_at_the_callers_line():
+    # Through validate_params's wrapper: the warning names this file, not scikit-learn's.
+    with pytest.warns(UserWarning, match="only 1 of 40 queries") as record:
+        as_ground_truth(np.array([[0, 3]]), 40, 40)
+    with pytest.warns(UserWarning, match="reaches past both traverses") as more:
+        ground_truth_from_tolerance(7, tolerance=30)
+    assert [warning.filename for warning in [*record, *more]] == [__file__, __file__]

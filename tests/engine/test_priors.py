@@ -57,13 +57,23 @@ def test_a_query_with_no_reference_in_range():
 
 def test_windows_from_positions_checks_its_arguments():
     xy = np.zeros((4, 2))
-    with pytest.raises(ValueError, match="radius must be in"):
+    radius = (
+        r"The 'radius' parameter of windows_from_positions must be a float in the range "
+        r"\(0\.0, inf\)\. Got {} instead"
+    )
+    with pytest.raises(ValueError, match=radius.format("0.0")):
         windows_from_positions(xy, xy, radius=0.0)
+    with pytest.raises(ValueError, match=radius.format("inf")):
+        windows_from_positions(xy, xy, radius=np.inf)
     with pytest.raises(ValueError, match="the same number of coordinates"):
         windows_from_positions(xy, np.zeros((4, 3)), radius=1.0)
     with pytest.raises(ValueError, match="query_xy must be finite"):
         windows_from_positions(np.full((2, 2), np.nan), xy, radius=1.0)
-    with pytest.raises(ValueError, match="outside must be 'raise' or 'nearest'"):
+    with pytest.raises(
+        ValueError,
+        match=r"The 'outside' parameter of windows_from_positions must be a str among "
+        r"\{('raise', 'nearest'|'nearest', 'raise')\}\. Got 'skip' instead",
+    ):
         windows_from_positions(xy, xy, radius=1.0, outside="skip")
 
 
@@ -140,7 +150,11 @@ def test_resample_by_distance_matches_the_loop(steps, spacing):
 
 
 def test_resample_by_distance_checks_its_arguments():
-    with pytest.raises(ValueError, match="spacing must be in"):
+    with pytest.raises(
+        ValueError,
+        match=r"The 'spacing' parameter of resample_by_distance must be a float in the range "
+        r"\(0\.0, inf\)\. Got 0\.0 instead",
+    ):
         resample_by_distance(np.zeros((3, 2)), 0.0)
     with pytest.raises(ValueError, match="positions must be finite"):
         resample_by_distance(np.array([[0.0, 0.0], [np.nan, 1.0]]), 1.0)

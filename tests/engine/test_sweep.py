@@ -292,9 +292,10 @@ def test_parallel_blocks_give_the_same_recall():
             query, reference, ground_truth, chunks, block_size=7, n_jobs=n_jobs
         )
         np.testing.assert_array_equal(parallel.recall, serial.recall)
-    with pytest.raises(ValueError, match="n_jobs must be a non-zero integer"):
+    n_jobs = r"an int in the range \(-inf, -1\], an int in the range \[1, inf\) or None"
+    with pytest.raises(ValueError, match=invalid("n_jobs", n_jobs, "0")):
         sequence_sweep(query, reference, ground_truth, chunks, n_jobs=0)
-    with pytest.raises(TypeError, match="n_jobs must be an integer"):
+    with pytest.raises(TypeError, match=invalid("n_jobs", n_jobs, "1.5")):
         sequence_sweep(query, reference, ground_truth, chunks, n_jobs=1.5)
 
 
@@ -350,6 +351,18 @@ def small_case():
     return query, reference, ground_truth_from_tolerance(60), make_chunks(60, size=10, step=5)
 
 
+def invalid(name, rule, got):
+    """The message (a regex) of scikit-learn's ``validate_params`` when sequence_sweep's
+    parameter ``name`` is refused: it must be ``rule`` and got ``got``."""
+    return rf"The '{name}' parameter of sequence_sweep must be {rule}\. Got {got} instead\."
+
+
+COUNT = r"an int in the range \[1, inf\)"
+NON_NEGATIVE = r"an int in the range \[0, inf\)"
+BOOLEAN = r"an instance of 'bool' or an instance of 'numpy.bool_?'"
+VELOCITIES = r"an array-like or a float in the range \(0\.0, inf\)"
+
+
 @pytest.mark.parametrize(
     "change, error, message",
     [
@@ -357,10 +370,14 @@ def small_case():
         (dict(lengths=[3, 3]), ValueError, "strictly increasing positive integers"),
         (dict(lengths=[1.5]), TypeError, "lengths must hold integers"),
         (dict(lengths=[]), ValueError, "non-empty"),
-        (dict(metric="manhattan"), ValueError, "metric must be one of"),
-        (dict(alignment="leading"), ValueError, "alignment must be one of"),
-        (dict(block_size=0), ValueError, "block_size must be >= 1"),
-        (dict(progress="yes"), TypeError, "progress must be True, False or None"),
+        (dict(metric="manhattan"), ValueError, invalid("metric", "a str among .*", "'manhattan'")),
+        (
+            dict(alignment="leading"),
+            ValueError,
+            invalid("alignment", "a str among .*", "'leading'"),
+        ),
+        (dict(block_size=0), ValueError, invalid("block_size", rf"{COUNT} or None", "0")),
+        (dict(progress="yes"), TypeError, invalid("progress", rf"{BOOLEAN} or None", "'yes'")),
         (dict(query=np.zeros(60)), ValueError, "query must be a 2-D array"),
         (dict(reference=np.zeros((60, 5))), ValueError, "same number of features"),
         (dict(query=np.zeros((61, 4))), ValueError, "query has 61 frames"),
@@ -369,7 +386,7 @@ def small_case():
         (dict(query=None), TypeError, "pass query and reference descriptors"),
         (dict(ground_truth=np.eye(59, dtype=bool)), ValueError, "ground_truth must have shape"),
         (dict(ground_truth=np.array([[0, 60]])), ValueError, "reference indices must lie in"),
-        (dict(chunks=[(0, 10)]), TypeError, "chunks must be a Chunks"),
+        (dict(chunks=[(0, 10)]), TypeError, invalid("chunks", ".*'skvprseq.*Chunks'", ".*")),
         (dict(similarity=np.zeros((60, 59))), ValueError, r"similarity must have shape"),
         (dict(similarity=np.zeros((60, 60, 1))), ValueError, "similarity must be a 2-D array"),
         (dict(velocities=[1.0, 0.0]), ValueError, r"velocities must be in \(0, inf\]"),
@@ -378,11 +395,13 @@ def small_case():
         (dict(velocities=[1.0, np.nan]), ValueError, r"velocities must be in \(0, inf\]"),
         (dict(velocities=[0.8, 1.0, 0.8]), ValueError, "velocities must not repeat a value"),
         (dict(velocities=[]), ValueError, "velocities must hold at least one velocity"),
-        (dict(velocities="fast"), TypeError, "velocities must be a sequence of positive"),
+        (dict(velocities="fast"), TypeError, invalid("velocities", VELOCITIES, "'fast'")),
+        (dict(velocities=np.inf), TypeError, invalid("velocities", VELOCITIES, "inf")),
         (dict(velocities=[1.0, "2"]), TypeError, "velocities must be a real number"),
-        (dict(velocities=None), TypeError, "velocities must be a sequence of positive numbers"),
-        (dict(enhance=0), ValueError, "enhance must be >= 1"),
-        (dict(enhance=2.5), TypeError, "enhance must be an integer"),
+        (dict(velocities=None), TypeError, invalid("velocities", VELOCITIES, "None")),
+        (dict(enhance=0), ValueError, invalid("enhance", rf"{COUNT} or None", "0")),
+        (dict(enhance=2.5), TypeError, invalid("enhance", rf"{COUNT} or None", "2.5")),
+        (dict(enhance=True), TypeError, invalid("enhance", rf"{COUNT} or None", "True")),
         (dict(enhance=60), ValueError, "enhance must be shorter than the reference traverse"),
     ],
 )
@@ -547,9 +566,17 @@ def test_per_query_outcomes_do_not_change_the_recall_and_keep_chunk_order():
 @pytest.mark.parametrize(
     ("options", "error", "match"),
     [
-        ({"per_query": 1}, TypeError, "per_query must be True or False"),
-        ({"per_query": True, "exclusion": -1}, ValueError, "exclusion must be >= 0"),
-        ({"per_query": True, "exclusion": 1.5}, TypeError, "exclusion must be an integer"),
+        ({"per_query": 1}, TypeError, invalid("per_query", BOOLEAN, "1")),
+        (
+            {"per_query": True, "exclusion": -1},
+            ValueError,
+            invalid("exclusion", NON_NEGATIVE, "-1"),
+        ),
+        (
+            {"per_query": True, "exclusion": 1.5},
+            TypeError,
+            invalid("exclusion", NON_NEGATIVE, "1.5"),
+        ),
     ],
 )
 def test_per_query_options_are_checked(options, error, match):
@@ -726,7 +753,10 @@ def test_recall_at_needs_the_ranks(small_case):
     with pytest.raises(ValueError, match="recall_at needs the per-query ranks"):
         sweep.recall_at(5)
     sweep = sequence_sweep(query, reference, ground_truth, chunks, lengths=[1, 3], per_query=True)
-    with pytest.raises(ValueError, match="n must be >= 1"):
+    with pytest.raises(
+        ValueError,
+        match=r"The 'n' parameter of SweepResult.recall_at must be an int in the range \[1, inf\)",
+    ):
         sweep.recall_at(0)
 
 
@@ -753,3 +783,11 @@ def test_a_global_search_is_cut_into_blocks_of_queries(oracle, alignment, monkey
     similarity = oracle.cosine(query, reference)
     correct, _ = oracle.route_per_query(similarity, truth, chunks, lengths, alignment)
     np.testing.assert_array_equal(cut.correct, correct)
+
+
+def test_the_degenerate_frames_warning_points_at_the_callers_line():
+    query, reference = noisy_route(40, 40, 4, seed=0)
+    query[:3] = 1.0  # constant frames
+    with pytest.warns(UserWarning, match=r"3 query frames are constant \(blank\)") as record:
+        sequence_sweep(query, reference, ground_truth_from_tolerance(40), make_chunks(40, size=10))
+    assert [warning.filename for warning in record] == [__file__]

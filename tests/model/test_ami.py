@@ -83,11 +83,18 @@ def test_feature_ami_scores_equal_sklearn_per_feature(n_bins):
     np.testing.assert_array_equal(selector.scores_, scores)
 
 
+N_BINS = (
+    r"The 'n_bins' parameter of feature_ami_scores must be an int in the range \[2, inf\) or "
+    r"None\. Got {} instead\."
+)
+
+
 @pytest.mark.parametrize(
     ("args", "kwargs", "error", "match"),
     [
-        ((np.zeros((4, 2)), np.arange(4)), {"n_bins": 1}, ValueError, "n_bins must be >= 2"),
-        ((np.zeros((4, 2)), np.arange(4)), {"n_bins": 2.5}, TypeError, "n_bins must be an integer"),
+        ((np.zeros((4, 2)), np.arange(4)), {"n_bins": 1}, ValueError, N_BINS.format("1")),
+        ((np.zeros((4, 2)), np.arange(4)), {"n_bins": 2.5}, TypeError, N_BINS.format("2.5")),
+        ((np.zeros((4, 2)), np.arange(4)), {"n_bins": True}, TypeError, N_BINS.format("True")),
         ((np.zeros((4, 2)), np.arange(5)), {}, ValueError, "inconsistent numbers of samples"),
         ((np.full((4, 2), np.nan), np.arange(4)), {}, ValueError, "Input X contains NaN"),
     ],

@@ -67,8 +67,11 @@ def test_loss_refuses_to_broadcast(pred, target):
 
 @pytest.mark.parametrize("name", ["beta", "gamma"])
 def test_loss_rejects_negative_slopes(name):
-    with pytest.raises(ValueError, match=rf"{name} must be in \[0, inf\], got -0.1"):
+    rule = rf"The '{name}' parameter of LeakyReLUMSELoss.__init__ must be a float in the range"
+    with pytest.raises(ValueError, match=rf"{rule} \[0\.0, inf\)\. Got -0\.1 instead\."):
         LeakyReLUMSELoss(**{name: -0.1})
+    with pytest.raises(ValueError, match=rf"{rule} \[0\.0, inf\)\. Got inf instead\."):
+        LeakyReLUMSELoss(**{name: float("inf")})
 
 
 def test_mlp_architecture_and_private_seed():

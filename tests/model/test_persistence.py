@@ -131,7 +131,11 @@ def test_unsupported_and_unfitted_models(tmp_path):
     with pytest.raises(NotFittedError):
         save_modulator(SeqLengthModulator(), tmp_path / "unfitted")
     with pytest.raises(
-        TypeError, match="must be a SeqLengthModulator, a FixedSeqLength or a Query"
+        TypeError,
+        match=r"The 'modulator' parameter of save_modulator must be an instance of "
+        r"'skvprseq\.model\._modulation\.SeqLengthModulator', an instance of "
+        r"'skvprseq\.model\._modulation\.FixedSeqLength' or an instance of "
+        r"'skvprseq\.model\._adaptive\.QueryAdaptiveLength'\. Got Pipeline",
     ):
         save_modulator(paper_pipeline(), tmp_path / "pipeline")
 
