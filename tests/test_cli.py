@@ -124,6 +124,11 @@ def test_sweep_prints_the_table_and_writes_its_figures(pair_files, tmp_path, cap
         (["--lengths", "3,5"], "must start at 1"),
         (["--chunk-size", "5000"], "larger than the query traverse"),
         (["--tolerance", "2"], "exactly one ground truth"),
+        # Raised by scikit-learn's validate_params on the library's behalf: an input error.
+        (
+            ["--windows", "ground-truth", "--chunk-size", "2", "--ref-scale", "0.1"],
+            "The 'reference_size' parameter of chunks_from_ground_truth",
+        ),
     ],
 )
 def test_errors_are_one_line(pair_files, tmp_path, capsys, change, message):

@@ -748,7 +748,11 @@ def test_save_and_load_a_fixed_length_localizer(tmp_path, small):
         )
     with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
         load_modulator(directory)
-    with pytest.raises(TypeError, match="localizer must be an OnlineLocalizer"):
+    with pytest.raises(
+        TypeError,
+        match=r"The 'localizer' parameter of save_localizer must be an instance of "
+        r"'skvprseq\.online\._localizer\.OnlineLocalizer'\. Got FixedSeqLength\(\) instead\.",
+    ):
         save_localizer(FixedSeqLength(), tmp_path / "x")
 
 
@@ -764,7 +768,10 @@ def test_a_save_records_the_alignment_its_rule_was_calibrated_with(tmp_path, sma
     plain = save_localizer(localizer, tmp_path / "plain")
     assert "calibration" not in json.loads((plain / "localizer.json").read_text())
     assert load_localizer(plain, small).length == 5 and saved_alignment(plain) is None
-    with pytest.raises(ValueError, match=r"alignment must be one of .*, got 'causal'"):
+    with pytest.raises(
+        ValueError,
+        match=r"The 'alignment' parameter of save_localizer must be a str among .* Got 'causal'",
+    ):
         save_localizer(localizer, tmp_path / "bad", alignment="causal")
     manifest_path = tmp_path / "trailing" / "localizer.json"
     manifest = json.loads(manifest_path.read_text())

@@ -18,6 +18,9 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+import sklearn
+
+from .._compat import InvalidParameterError
 from ._commands import RUNS
 from ._errors import CommandError
 from ._options import build_parser
@@ -25,6 +28,7 @@ from ._options import build_parser
 # The package's own source: a ValueError, TypeError or KeyError raised there is one of its
 # checks, written for the user; the same types raised inside numpy or Python are bugs.
 _PACKAGE = Path(__file__).resolve().parent.parent
+_SKLEARN = Path(sklearn.__file__).resolve().parent
 _DEBUG_HINT = "--debug or SKVPRSEQ_DEBUG=1 shows the traceback"
 # What an interrupted command leaves: nothing, except the finished pairs of a benchmark.
 _LEFT_BEHIND = {"benchmark": "finished pairs kept: run it again with --resume --out DIR"}
@@ -70,6 +74,11 @@ def debugging(args=None):
 
 def _raised_by_the_package(error):
     frames = traceback.extract_tb(error.__traceback__)
+    if isinstance(error, InvalidParameterError):
+        # scikit-learn's validate_params raises it from its own frames, on behalf of the
+        # function it guards: the caller is the last frame outside scikit-learn.
+        while frames and Path(frames[-1].filename).resolve().is_relative_to(_SKLEARN):
+            frames.pop()
     return bool(frames) and Path(frames[-1].filename).resolve().is_relative_to(_PACKAGE)
 
 

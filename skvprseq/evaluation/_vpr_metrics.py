@@ -18,6 +18,8 @@ import numpy as np
 from sklearn.exceptions import UndefinedMetricWarning
 from sklearn.metrics import auc, precision_recall_curve
 
+from .._compat import StrOptions, validate_params
+from .._constraints import LENGTHS
 from .._validation import check_lengths, read_only
 from ..engine._sweep import SweepResult
 
@@ -224,6 +226,15 @@ class VPRMetrics:
         )
 
 
+@validate_params(
+    {
+        "sweep": [SweepResult],
+        "n_values": LENGTHS,
+        "queries": [StrOptions(set(QUERY_RULES))],
+        "chunks": ["array-like", None],
+    },
+    prefer_skip_nested_validation=True,
+)
 def vpr_metrics(sweep, *, n_values=DEFAULT_N_VALUES, queries="centred", chunks=None):
     """Recall@N, the precision-recall curve, AUC-PR and recall at 100 % precision of a sweep,
     at every sequence length.
@@ -278,8 +289,6 @@ def vpr_metrics(sweep, *, n_values=DEFAULT_N_VALUES, queries="centred", chunks=N
     """
     chunks = _check_sweep(sweep, chunks)
     n_values = check_lengths(n_values, name="n_values")
-    if queries not in QUERY_RULES:
-        raise ValueError(f"queries must be one of {QUERY_RULES}, got {queries!r}")
     if queries == "centred":
         window, position = centred_windows(
             sweep.chunks.query_start[chunks], sweep.chunks.query_size

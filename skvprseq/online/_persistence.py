@@ -4,7 +4,10 @@
 import json
 from pathlib import Path
 
+from .._compat import StrOptions, validate_params
+from .._constraints import PATH
 from .._validation import check_int, check_lengths, check_numeric_array
+from ..engine._sequences import ALIGNMENTS
 from ..model._persistence import check_loaded_rule, read_save, write_save
 from ._localizer import OnlineLocalizer
 
@@ -17,10 +20,17 @@ _MANIFEST = "localizer.json"
 # SeqSLAM's sequences are tens to a few hundred frames long; a manifest that asks for more
 # was not written by a localizer anyone fitted.
 MAX_SEQUENCE_LENGTH = 10_000
-# How the selector's lengths were measured: trailing sequences are the ones a robot matches.
-ALIGNMENTS = ("centered", "trailing")
 
 
+@validate_params(
+    {
+        "localizer": [OnlineLocalizer],
+        "path": PATH,
+        "overwrite": ["boolean"],
+        "alignment": [StrOptions(set(ALIGNMENTS)), None],
+    },
+    prefer_skip_nested_validation=True,
+)
 def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     """Save a localizer's selector and settings to a directory, without pickle.
 
@@ -67,10 +77,6 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     ...     load_localizer(directory, reference)
     OnlineLocalizer(n_reference=50, selector=QueryAdaptiveLength, metric='euclidean', exclusion=2)
     """
-    if not isinstance(localizer, OnlineLocalizer):
-        raise TypeError(f"localizer must be an OnlineLocalizer, got {type(localizer).__name__}")
-    if alignment is not None and alignment not in ALIGNMENTS:
-        raise ValueError(f"alignment must be one of {ALIGNMENTS} or None, got {alignment!r}")
     calibration = {} if alignment is None else {"calibration": {"alignment": alignment}}
     settings = {
         "length": localizer.length,
@@ -94,6 +100,10 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     )
 
 
+@validate_params(
+    {"path": PATH, "reference": ["array-like"], "device": [str]},
+    prefer_skip_nested_validation=True,
+)
 def load_localizer(path, reference, *, device="cpu"):
     """Load a localizer saved by :func:`save_localizer`, for these reference descriptors.
 

@@ -328,7 +328,9 @@ def test_bad_arguments_are_named(quick):
         paper_benchmark([])
     with pytest.raises(TypeError, match=r"client must be a dask\.distributed Client or None"):
         paper_benchmark([good], client="tcp://127.0.0.1:8786")
-    with pytest.raises(ValueError, match="n_jobs must be a non-zero integer"):
+    with pytest.raises(
+        ValueError, match=r"The 'n_jobs' parameter of paper_benchmark must be .* Got 0 instead"
+    ):
         paper_benchmark([good], n_jobs=0)
     with pytest.raises(ValueError, match="pair 'a', colour: unknown option"):
         synthetic("a", 0, {"colour": "red"}).check()

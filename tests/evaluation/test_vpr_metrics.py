@@ -176,10 +176,18 @@ def test_metrics_render_as_a_table_and_plain_data(similarity_case):
 @pytest.mark.parametrize(
     ("change", "error", "match"),
     [
-        ({"sweep": "not a sweep"}, TypeError, "sweep must be a SweepResult, got str"),
+        (
+            {"sweep": "not a sweep"},
+            TypeError,
+            r"The 'sweep' parameter of vpr_metrics must be an instance of .*SweepResult",
+        ),
         ({"n_values": [5, 1]}, ValueError, "n_values must be strictly increasing"),
         ({"n_values": [0]}, ValueError, "n_values must be strictly increasing"),
-        ({"queries": "all"}, ValueError, r"queries must be one of \('centred', 'window'\)"),
+        (
+            {"queries": "all"},
+            ValueError,
+            r"The 'queries' parameter of vpr_metrics must be a str among .* Got 'all'",
+        ),
         ({"chunks": [0, 0]}, ValueError, "chunks must be distinct chunk indices"),
         ({"chunks": [99]}, ValueError, r"chunks must be distinct chunk indices in \[0, 18\)"),
         ({"chunks": []}, ValueError, "chunks must be a non-empty 1-D array"),

@@ -28,6 +28,8 @@ contrast enhancement off, and ``tune = false`` keeps the model's own hyperparame
 import tomllib
 from pathlib import Path
 
+from ..._compat import validate_params
+from ..._constraints import PATH
 from ._pairs import BenchmarkPair, check_pairs
 
 # The keys of a pair that say where its data are (paths among them are resolved against the
@@ -111,6 +113,7 @@ def _pair(index, table, defaults, folder):
     return BenchmarkPair(**data, options=_options(where, merged))
 
 
+@validate_params({"path": PATH}, prefer_skip_nested_validation=True)
 def load_benchmark_config(path):
     """Read a benchmark's traverse pairs from a TOML file, and check them before any work.
 

@@ -16,7 +16,8 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from ... import __version__
-from ..._validation import check_int
+from ..._compat import validate_params
+from ..._constraints import N_JOBS, PATH
 from .._protocol import paper_protocol
 from ._pairs import check_pairs
 from ._table import BenchmarkResult, PairFailure, PairResult
@@ -209,6 +210,16 @@ def _check_client(client):
         )
 
 
+@validate_params(
+    {
+        "pairs": "no_validation",  # a sequence of BenchmarkPair: checked by check_pairs
+        "client": "no_validation",  # a dask.distributed Client: checked by _check_client
+        "out": [*PATH, None],
+        "n_jobs": N_JOBS,
+        "progress": ["boolean", None],
+    },
+    prefer_skip_nested_validation=True,
+)
 def paper_benchmark(pairs, *, client=None, out=None, n_jobs=None, progress=None):
     """The paper's protocol on every traverse pair, and the table over them (Table II).
 
@@ -257,8 +268,6 @@ def paper_benchmark(pairs, *, client=None, out=None, n_jobs=None, progress=None)
     """
     pairs = check_pairs(pairs)
     _check_client(client)
-    if n_jobs is not None and check_int(n_jobs, "n_jobs") == 0:
-        raise ValueError("n_jobs must be a non-zero integer or None (-1: every core), got 0")
     fingerprints = {pair.name: fingerprint(pair) for pair in pairs}
     store = None if out is None else ResultFolder(out)
     results, failures = {}, {}
