@@ -11,9 +11,12 @@
    on the calibration chunks, scored on the test chunks), under both evidence rules of
    ``QueryAdaptiveLength``: Sects %, median and mean length, and the margins above the test
    part's operating curve at its median and at its mean length. No network is fitted here.
-3. Coverage: the same worlds through ``paper_protocol(..., coverage=0.8)``: each calibrated
-   method's Sects % on the calibration and on the test chunks, and the ceilings (the best
-   fixed length's Sects % on each part).
+3. Coverage: the same worlds through ``paper_protocol(..., coverage=0.8,
+   confidence_level=0.9)``, calibrated on the first half of each route and tested on the
+   second (held-out stretches): each calibrated method's test Sects % and median length under
+   the rule before (the cheapest setting whose calibration Sects % reaches 100 c) and after
+   (whose lower bound does), its bound and forward check, and the per-query probability rule
+   (isotonic P(correct) per length) against the threshold rule.
 4. Time: the whole protocol (generation excluded: sweep, tuning, fits, report) on an
    11923 x 4096 pair.
 
@@ -22,14 +25,18 @@ Nordland run; ``--n-jobs -1`` for parallel fits; ``--parts adaptive`` for part 2
 """
 
 import argparse
+import copy
 import time
 import warnings
 
 import numpy as np
 from _pairs import nordland_pair
+from scipy.stats import beta
+from sklearn.isotonic import IsotonicRegression
 
 import skvprseq as sv
 from skvprseq.datasets import make_traverse_pair
+from skvprseq.model._coverage import choose_by_bound, choose_setting
 
 
 def timed_protocol(pair, n_jobs, **options):
@@ -96,48 +103,175 @@ def worlds(n_frames, n_features, seeds, n_jobs):
 
 
 CALIBRATED = ("Fixed (calibrated)", "Ours (calibrated)", "Adaptive (calibrated)")
+# The knob each calibrated method's coverage_ chooses.
+SETTING = {"Fixed (calibrated)": "length_", "Ours (calibrated)": "offset_"}
 
 
-def coverage(n_frames, n_features, seeds, n_jobs, asked=0.8):
-    print(
-        f"\nCoverage {asked:g} on the same worlds (no ablation): per calibrated method, Sects % "
-        "on the calibration chunks / on the test chunks and the median length; the ceiling is "
-        "the best fixed length's Sects % on each part"
+def _test_sects(report, model, test_windows):
+    """``(Sects %, median length)`` of a length rule on the report's test chunks."""
+    score = {"lengths": report.lengths, "target_recall": report.target_recall}
+    if isinstance(model, sv.QueryAdaptiveLength):
+        lengths = model.predict(report.sweep.confidence[-len(report.test_recall) :])
+        return sv.sects_score(report.test_correct, lengths, **score), float(np.median(lengths))
+    lengths = model.predict(test_windows)
+    return sv.sects_score(report.test_recall, lengths, **score), float(np.median(lengths))
+
+
+def binomial_bound(met, block_size, confidence_level):
+    """The other candidate bound: Clopper-Pearson on the effective number of independent
+    windows, ``n_chunks / block_size``, with the share of them meeting the target."""
+    n_windows = met.shape[1] / block_size
+    hits = met.mean(axis=1) * n_windows
+    lower = beta.ppf(1 - confidence_level, np.maximum(hits, 1e-12), n_windows - hits + 1)
+    return 100.0 * np.where(hits > 0, lower, 0.0)
+
+
+def rule_on_test(report, name, test_windows, rule):
+    """Choose the setting of ``name`` with ``rule`` ("point": calibration Sects % >= 100 c,
+    the rule before; "bootstrap": the package's bound; "binomial": :func:`binomial_bound`) on
+    the method's own calibration table, and score it on the test part."""
+    model = report.models[name]
+    record, asked = model.coverage_, report.coverage["asked"]
+    met, cost, block = record["met"], record["chunk_length"], record["block_size"]
+    level = report.coverage["confidence_level"]
+    if rule == "point":
+        best, _, _ = choose_setting(met, cost, asked, block_size=block, confidence_level=None)
+    elif rule == "bootstrap":
+        best, _, _ = choose_setting(met, cost, asked, block_size=block, confidence_level=level)
+    else:
+        best, _ = choose_by_bound(binomial_bound(met, block, level), met, cost, asked)
+    chosen = copy.copy(model)
+    setattr(chosen, SETTING.get(name, "threshold_"), record["settings"][best].item())
+    return _test_sects(report, chosen, test_windows)
+
+
+def probability_rule(report):
+    """The per-query probability of being right: per length, isotonic regression of
+    ``correct`` on the summed evidence of the calibration chunks; each query stops at the
+    shortest length whose probability reaches a level, chosen as the threshold is (the
+    cheapest level whose lower bound reaches the coverage). ``(Sects %, median length)``."""
+    sweep, lengths = report.sweep, report.lengths
+    n_test = len(report.test_recall)
+    evidence = np.nan_to_num(
+        sweep.confidence * lengths, posinf=np.finfo(np.float32).max, neginf=0.0
     )
-    header = f"{'world':<14}{'ceiling':>13}" + "".join(f"{name:>24}" for name in CALIBRATED)
+    calibration = slice(0, len(sweep.recall) - n_test)
+    probability = np.empty(evidence.shape)
+    for column in range(len(lengths)):
+        isotonic = IsotonicRegression(y_min=0.0, y_max=1.0, out_of_bounds="clip")
+        isotonic.fit(
+            evidence[calibration, :, column].ravel(),
+            sweep.correct[calibration, :, column].ravel(),
+        )
+        probability[..., column] = isotonic.predict(evidence[..., column].ravel()).reshape(
+            evidence.shape[:2]
+        )
+    promise = report.coverage
+    rule = sv.QueryAdaptiveLength(
+        target_recall=report.target_recall,
+        lengths=lengths,
+        coverage=promise["asked"],
+        confidence_level=promise["confidence_level"],
+        block_size=promise["block_size"],
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        rule.fit(probability[calibration], sweep.correct[calibration])
+    chosen = rule.predict(probability[-n_test:])
+    score = {"lengths": lengths, "target_recall": report.target_recall}
+    return sv.sects_score(report.test_correct, chosen, **score), float(np.median(chosen))
+
+
+RULES = ("point", "bootstrap", "binomial")
+
+
+def held_out_header():
+    cell = " ".join(f"{rule[:5]:>10}" for rule in RULES) + f" {'bound':>5} {'fwd':>4}"
+    header = f"{'route':<16}{'target':>6}  " + "  ".join(
+        f"{name.split()[0] + ':':<9}{cell}" for name in CALIBRATED
+    )
+    header += f"  {'P(correct)':>10}"
     print(header)
     print("-" * len(header))
-    kept = total = 0
+
+
+def held_out_line(label, report, test_windows, tally):
+    """One route's line: per calibrated method, the test Sects % @ median length of each rule,
+    the package's calibration bound and forward check (``*``: the report says beforehand that
+    the coverage is not promised), then the probability rule; ``tally`` collects the counts."""
+    promise = report.coverage
+    asked = 100 * promise["asked"]
+    cells = []
+    for name in CALIBRATED:
+        if name not in promise["methods"]:
+            cells.append(f"{name.split()[0] + ':':<9}{'(not fitted)':>49}")
+            continue
+        found = promise["methods"][name]
+        forward = found["forward"]
+        steps = "-" if forward is None else f"{forward['kept']}/{forward['n_steps']}"
+        results = {rule: rule_on_test(report, name, test_windows, rule) for rule in RULES}
+        cells.append(
+            f"{name.split()[0] + ':':<9}"
+            + " ".join(f"{sects:5.1f} @{length:<3g}" for sects, length in results.values())
+            + f" {found['bound']:5.1f} {steps:>4}{'' if found['promised'] else '*':1}"
+        )
+        for rule, (sects, _) in results.items():
+            tally[rule].append(sects >= asked - 5)
+        tally["declared"].append(results["bootstrap"][0] >= asked - 5 or not found["promised"])
+    fixed, adaptive = report.row("Fixed (calibrated)"), report.row("Adaptive (calibrated)")
+    tally["adaptive"].append(
+        adaptive.sects >= fixed.sects - 3 and adaptive.median_length <= fixed.median_length
+    )
+    probability = probability_rule(report)
+    tally["probability"].append(probability[0] - adaptive.sects)
+    print(
+        f"{label:<16}{report.target_recall:>6g}  "
+        + "  ".join(cells)
+        + f"  {probability[0]:5.1f} @{probability[1]:<3g}",
+        flush=True,
+    )
+
+
+def new_tally():
+    return {key: [] for key in (*RULES, "declared", "adaptive", "probability")}
+
+
+def held_out_summary(tally):
+    n = len(tally["point"])
+    met = ", ".join(f"{rule} {sum(tally[rule])}" for rule in RULES)
+    print(
+        f"\nCalibrated methods meeting the target on at least 100 c - 5 % of the test chunks, "
+        f"of {n}: {met}; with the bootstrap, met or declined beforehand (*): "
+        f"{sum(tally['declared'])}. Adaptive (calibrated) within 3 points of Fixed "
+        f"(calibrated) at a median length no longer: {sum(tally['adaptive'])} of "
+        f"{len(tally['adaptive'])}. P(correct) rule minus Adaptive (calibrated), Sects %: "
+        f"mean {np.mean(tally['probability']):+.1f} "
+        f"({', '.join(f'{d:+.1f}' for d in tally['probability'])})."
+    )
+
+
+def coverage(n_frames, n_features, seeds, n_jobs, asked=0.8, confidence_level=0.9):
+    print(
+        f"\nCoverage {asked:g} at confidence {confidence_level:g} on the same worlds, calibrated "
+        "on the first half of each route, tested on the second: per calibrated method, the test "
+        "Sects % @ median length with the rule before (calibration Sects % >= 100 c) and after "
+        "(its lower bound >= 100 c), the calibration bound and the forward steps kept; last, "
+        "the per-query probability rule (isotonic P(correct) per length, chosen by the bound)"
+    )
+    held_out_header()
+    tally = new_tally()
     for difficulty in ("medium", "hard"):
         for seed in seeds:
             pair = make_traverse_pair(
                 n_frames=n_frames, n_features=n_features, difficulty=difficulty, random_state=seed
             )
-            report, _ = timed_protocol(pair, n_jobs, coverage=asked, ablation=False)
-            route = report.sweep.recall
-            n_calibration = sum(report.split_sizes[part] for part in ("train", "valid"))
-            target = report.target_recall
-            ceilings = [
-                100 * (part >= target).mean(axis=0).max()
-                for part in (route[:n_calibration], route[n_calibration:])
-            ]
-            cells = []
-            for name in CALIBRATED:
-                found = report.coverage["methods"][name]
-                cells.append(
-                    f"{found['calibration']:5.1f} / {found['test']:5.1f} "
-                    f"{report.row(name).median_length:>4g}"
-                )
-                total += 1
-                kept += found["test"] >= 75 or ceilings[1] < 75
-            print(
-                f"{difficulty + ' s' + str(seed):<14}{ceilings[0]:6.1f}/{ceilings[1]:5.1f}"
-                + "".join(f"{cell:>24}" for cell in cells)
+            report, _ = timed_protocol(
+                pair, n_jobs, coverage=asked, confidence_level=confidence_level, ablation=False
             )
-    print(
-        f"\nAt least 75 % on the test chunks (or no fixed length can): {kept} of {total} "
-        "calibrated methods."
-    )
+            windows = report.sweep.chunks.reference_windows(pair.reference)
+            test_windows = windows[-len(report.test_recall) :]
+            held_out_line(f"{difficulty} s{seed}", report, test_windows, tally)
+    held_out_summary(tally)
 
 
 def adaptive_rows(name, sweep, targets):

@@ -8,6 +8,13 @@ length and margin above the fixed-length operating curve at its median, over the
 calibrated method kept the coverage promise on the test part. Every number of the README's
 real-data table comes from this script.
 
+``--parts held-out`` checks the coverage promise on held-out stretches instead: on the
+Nordland half and on its speed-varied route (speed 0.6..1.6, windows from noisy positions),
+calibrated on the first half of the route and tested on the second, at each target (seed
+0): per calibrated method, the test Sects % with the rule before (calibration Sects % >=
+100 c) and after (lower bound at ``--confidence`` >= 100 c), the bound and the forward check,
+and the per-query probability rule (``bench_protocol.py`` has the columns).
+
 Run: ``python benchmarks/bench_real.py`` (``--seeds 0`` for one seed; ``--data DIR`` for
 another copy of the Nordland folders, with ``summer/`` and ``winter/`` image folders).
 """
@@ -19,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 from _pairs import NORDLAND, nordland_pair
+from _routes import make_routes
+from bench_protocol import held_out_header, held_out_line, held_out_summary, new_tally
 
 import skvprseq as sv
 
@@ -81,13 +90,63 @@ def table(reports, target):
         print(f"note: {note}")
 
 
+def held_out(query, reference, targets, asked, confidence_level, n_jobs):
+    print(
+        f"\nCoverage {asked:g} at confidence {confidence_level:g} on held-out stretches "
+        "(calibrated on the first half, tested on the second); before: calibration Sects % "
+        ">= 100 c, after: its lower bound >= 100 c; *: the report says beforehand that c "
+        "is not promised"
+    )
+    speed = next(route for route in make_routes(query, reference) if "speed" in route.name)
+    routes = [
+        ("Nordland half", query, reference, sv.ground_truth_from_tolerance(len(query)), {}),
+        (
+            "speed 0.6..1.6",
+            speed.query,
+            speed.reference,
+            speed.ground_truth,
+            {
+                "windows": "positions",
+                "query_xy": speed.query_xy,
+                "reference_xy": speed.reference_xy,
+                "ref_scale": speed.ref_scale,
+            },
+        ),
+    ]
+    held_out_header()
+    tally = new_tally()
+    for label, route_query, route_reference, truth, options in routes:
+        for target in targets:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                report = sv.paper_protocol(
+                    route_query,
+                    route_reference,
+                    truth,
+                    target_recall=target,
+                    coverage=asked,
+                    confidence_level=confidence_level,
+                    ablation=False,
+                    n_jobs=n_jobs,
+                    progress=False,
+                    **options,
+                )
+            windows = report.sweep.chunks.reference_windows(route_reference)
+            test_windows = windows[-len(report.test_recall) :]
+            held_out_line(label, report, test_windows, tally)
+    held_out_summary(tally)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=NORDLAND, help="the Nordland folder")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--targets", type=float, nargs="+", default=[0.6, 0.7, 0.8])
     parser.add_argument("--coverage", type=float, default=0.8)
+    parser.add_argument("--confidence", type=float, default=0.9)
     parser.add_argument("--n-jobs", type=int, default=None)
+    parts = ("table", "held-out")
+    parser.add_argument("--parts", nargs="+", choices=parts, default=["table"])
     args = parser.parse_args()
     pair = nordland_pair(args.data)
     if pair is None:
@@ -98,6 +157,10 @@ def main():
         f"Nordland half: {len(query)} winter queries, {len(reference)} summer references, "
         f"{query.shape[1]} features (PatchNormalizedThumbnail), chunks of 75, step 5"
     )
+    if "held-out" in args.parts:
+        held_out(query, reference, args.targets, args.coverage, args.confidence, args.n_jobs)
+    if "table" not in args.parts:
+        return
     for target in args.targets:
         reports, elapsed = [], []
         for seed in args.seeds:

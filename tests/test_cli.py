@@ -585,3 +585,71 @@ def test_issue18_out_naming_a_file_says_so(pair_files, tmp_path, capsys):
     assert status == 1 and err.count("\n") == 1
     assert f"--out {file} is a file, not a folder; choose another --out" in err
     assert file.read_text() == "mine"
+
+
+# Short routes and the coverage promise (issue 16, items 4 and 5).
+
+
+@pytest.fixture(scope="module")
+def short_pair(tmp_path_factory):
+    """A 200-frame pair: 26 chunks of 75 frames, 13 of them to calibrate on."""
+    folder = tmp_path_factory.mktemp("short")
+    pair = make_traverse_pair(n_frames=200, n_features=64, random_state=0)
+    np.save(folder / "query.npy", pair.query)
+    np.save(folder / "reference.npy", pair.reference)
+    return folder
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["--coverage", "0.8", "--confidence", "0.9"],
+        ["--coverage", "0.7", "--confidence", "0.5", "--windows", "ground-truth"],
+    ],
+)
+def test_a_200_frame_route_runs_with_notes_instead_of_errors(short_pair, tmp_path, capsys, extra):
+    out = tmp_path / "out"
+    args = [
+        "evaluate",
+        "--query",
+        short_pair / "query.npy",
+        "--reference",
+        short_pair / "reference.npy",
+        "--tolerance",
+        "2",
+        "--target-recall",
+        "0.8",
+        "--out",
+        out,
+        "--no-progress",
+        *extra,
+    ]
+    status, text, err = run(args, capsys)
+    assert status == 0, err
+    coverage, level = extra[1], extra[3]
+    assert "Not tuned: 13 calibration chunks leave fewer than 20 training chunks" in text
+    assert "tuning needs at least 60 calibration chunks" in text
+    assert "Ours (calibrated) not fitted: 13 calibration chunks" in text
+    assert (
+        f"Fixed (calibrated): coverage {coverage} cannot be promised at confidence {level}: "
+        "its best lower bound on the calibration chunks is 0.0 % (about 0.9 independent "
+        "windows)"
+    ) in text
+    report = json.loads((out / "report.json").read_text())
+    assert report["split_sizes"] == {"train": 7, "valid": 6, "test": 13}
+    names = [row["name"] for row in report["rows"]]
+    assert names[-2:] == ["Fixed (calibrated)", "Adaptive (calibrated)"]
+    summary = report["coverage"]
+    assert (summary["asked"], summary["confidence_level"]) == (float(coverage), float(level))
+    assert summary["block_size"] == 15 and summary["calibration_chunks"] == 13
+    for found in summary["methods"].values():
+        assert found["forward"] is None and not found["promised"]
+    assert set(FIGURES) <= {p.name for p in out.iterdir()}
+
+
+@pytest.mark.parametrize("value", ["1", "0", "high"])
+def test_confidence_is_a_level_in_the_open_unit_interval(pair_files, tmp_path, capsys, value):
+    args = evaluate_args(pair_files, tmp_path / "out", "--coverage", "0.8", "--confidence", value)
+    status, _, err = run(args, capsys)
+    assert status == 2 and err.count("\n") == 1
+    assert f"argument --confidence: expected a number in (0, 1), got '{value}'" in err

@@ -84,6 +84,7 @@ def _protocol(
         similarity=similarity,
         ablation=not args.no_ablation,
         coverage=args.coverage,
+        confidence_level=args.confidence,
         random_state=args.seed,
         name=name,
         **_sweep_options(args),

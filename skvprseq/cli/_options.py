@@ -88,6 +88,17 @@ def _fraction(text):
     return value
 
 
+def _open_fraction(text):
+    """An argparse type: a number in (0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {text!r}")
+    return value
+
+
 def _lengths(text):
     """An argparse type: comma-separated sequence lengths."""
     parse = _integer(1)
@@ -498,8 +509,18 @@ GROUPS = (
                 type=_fraction,
                 metavar="C",
                 help="also calibrate Fixed, Ours and Adaptive on the calibration chunks so that "
-                "a share C of the chunks meets the target, and report what the test part "
-                "achieved",
+                "a share C of the chunks meets the target, with confidence --confidence, and "
+                "report what was promised, a forward check and what the test part achieved",
+            ),
+            option(
+                "--confidence",
+                commands=PROTOCOL,
+                type=_open_fraction,
+                default=0.9,
+                metavar="P",
+                help="confidence level of the --coverage promise: its lower bound on the "
+                "calibration chunks, a bootstrap over blocks of overlapping chunks, must reach "
+                "C at this level, in (0, 1) (default: 0.9)",
             ),
         ),
     ),

@@ -6,7 +6,8 @@ lengths or percentages lives here: the length a chunk requires, snapping a raw l
 grid, the column of a grid length, a chunk's recall under per-chunk or per-query lengths, the
 share of chunks meeting the target (Sects %), the operating curve of fixed lengths with its
 interpolation at a median length and a method's margin above it, the trade-off of a grid offset
-added to per-chunk lengths, and the cheapest setting that reaches a coverage.
+added to per-chunk lengths, and the cheapest setting whose Sects % (or its lower bound, see
+``model/_coverage.py``) reaches a coverage.
 
 The public functions validate their arguments; the ones starting with an underscore are the
 kernels, for callers that have validated theirs.
@@ -234,19 +235,26 @@ def _shifted(columns, offset, n_lengths):
     return np.clip(columns + offset, 0, n_lengths - 1)
 
 
-def _offset_trade_off(outcomes, columns, lengths, target_recall):
-    """Every grid offset added to per-chunk columns, and what each one gives.
+def _offset_outcomes(outcomes, columns, lengths, target_recall):
+    """Every grid offset added to per-chunk columns, and what it gives each chunk.
 
     The offsets run from ``-(n_lengths - 1)`` (every chunk at the shortest length) to
-    ``n_lengths - 1`` (every chunk at the longest). Returns ``(offsets, sects, median,
-    mean)``: per offset, the Sects % and the median and mean length of the shifted lengths.
+    ``n_lengths - 1`` (every chunk at the longest). Returns ``(offsets, met, chosen)``:
+    per offset (rows) and chunk (columns), whether the chunk meets the target and the
+    length it uses.
     """
     n_lengths = len(lengths)
     offsets = np.arange(-(n_lengths - 1), n_lengths)
     shifted = _shifted(columns[None], offsets[:, None], n_lengths)
-    chosen = lengths[shifted]
-    sects = np.array([_sects(outcomes, part, target_recall) for part in shifted])
-    return offsets, sects, np.median(chosen, axis=1), chosen.mean(axis=1)
+    met = np.array([_recall_at(outcomes, part) >= target_recall for part in shifted])
+    return offsets, met, lengths[shifted]
+
+
+def _offset_trade_off(outcomes, columns, lengths, target_recall):
+    """Every grid offset added to per-chunk columns (see :func:`_offset_outcomes`), and its
+    ``(offsets, sects, median, mean)``: the Sects % and the median and mean length."""
+    offsets, met, chosen = _offset_outcomes(outcomes, columns, lengths, target_recall)
+    return offsets, 100.0 * met.mean(axis=1), np.median(chosen, axis=1), chosen.mean(axis=1)
 
 
 def _per_query_recall(correct, columns):
@@ -261,10 +269,10 @@ def _per_query_recall(correct, columns):
 def _cheapest_reaching(sects, cost, coverage):
     """Index of the cheapest setting whose Sects % reaches ``100 * coverage``.
 
-    ``sects`` and ``cost`` hold one value per candidate setting (the cost is the mean
-    length it uses). Ties in cost go to the higher Sects %, then to the first. Where no
-    setting reaches the coverage, the one with the highest Sects % (ties: the cheapest) and
-    ``False`` are returned; otherwise ``True``.
+    ``sects`` (a Sects % or a lower bound of it) and ``cost`` hold one value per candidate
+    setting (the cost is the mean length it uses). Ties in cost go to the higher Sects %,
+    then to the first. Where no setting reaches the coverage, the one with the highest
+    Sects % (ties: the cheapest) and ``False`` are returned; otherwise ``True``.
     """
     sects, cost = np.asarray(sects, dtype=np.float64), np.asarray(cost, dtype=np.float64)
     # A float32 mean can land a hair below a share it equals exactly (e.g. 80 % of 5 chunks).

@@ -176,9 +176,15 @@ class ProtocolReport:
         Sects %): "Ours (offset)" over a grid offset added to Ours' lengths, "Adaptive
         (threshold)" over the query-adaptive threshold.
     coverage : dict or None
-        With a requested coverage: ``asked`` (the fraction) and, per calibrated method, the
-        Sects % it reached on the ``calibration`` chunks (out of fold for Ours) and on the
-        ``test`` chunks.
+        With a requested coverage: ``asked`` (the fraction), ``confidence_level``, the
+        ``rule`` of the bound, the number of ``calibration_chunks``, the bootstrap's
+        ``block_size`` and ``n_windows`` (about as many independent windows), and per
+        calibrated method (``methods``): the Sects % it reached on the ``calibration``
+        chunks (out of fold for Ours), its lower ``bound`` there, whether the bound
+        ``supported`` the coverage, the ``forward`` check (steps calibrated on the
+        stretches so far and checked on the next; None on a short calibration part),
+        whether it ``promised`` the coverage (supported and kept on every forward step) and
+        its Sects % on the ``test`` chunks.
     matching : dict
         How the sweep matched: ``metric``, ``alignment``, ``ref_scale``, ``velocities`` and
         ``enhance``; from :func:`paper_protocol`, also ``windows`` (how the reference
@@ -309,13 +315,34 @@ class ProtocolReport:
         )
 
     def _coverage(self):
-        if self.coverage is None:
+        """What was promised, at which level, on how many windows, and what the test got."""
+        coverage = self.coverage
+        if coverage is None:
             return ()
-        achieved = "; ".join(
-            f"{name} {values['calibration']:.1f} % on calibration, {values['test']:.1f} % on test"
-            for name, values in self.coverage["methods"].items()
+        level = coverage["confidence_level"]
+        how = (
+            "the calibration Sects % itself (no confidence level)"
+            if level is None
+            else f"a {coverage['rule']} at confidence {level:g}"
         )
-        return (f"Coverage asked: {100 * self.coverage['asked']:g} % of chunks. {achieved}.",)
+        lines = [
+            f"Coverage asked: {100 * coverage['asked']:g} % of chunks, judged by {how} on "
+            f"{coverage['calibration_chunks']} calibration chunks (blocks of "
+            f"{coverage['block_size']}: about {coverage['n_windows']:.1f} independent windows)."
+        ]
+        for name, found in coverage["methods"].items():
+            forward = found["forward"]
+            steps = (
+                "too few chunks for a forward check"
+                if forward is None
+                else f"kept on {forward['kept']} of {forward['n_steps']} forward steps"
+            )
+            verdict = "promised" if found["promised"] else "not promised"
+            lines.append(
+                f"  {name}: {verdict}; bound {found['bound']:.1f} % (calibration "
+                f"{found['calibration']:.1f} %), {steps}; test {found['test']:.1f} %."
+            )
+        return tuple(lines)
 
     def _matching(self):
         matching = self.matching

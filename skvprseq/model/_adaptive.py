@@ -1,7 +1,6 @@
 """QueryAdaptiveLength: per query, the shortest sequence length whose match is confident enough."""
 
 import copy
-import warnings
 from numbers import Real
 
 import numpy as np
@@ -18,11 +17,12 @@ from .._validation import (
 )
 from ..engine._grid import (
     DEFAULT_LENGTHS,
-    _cheapest_reaching,
     _margin,
     _operating_curve,
+    _per_query_recall,
     _sects,
 )
+from ._coverage import COVERAGE_CONSTRAINTS, calibrate
 
 # Candidate thresholds tried by fit: quantiles of the calibration confidences.
 N_CANDIDATES = 256
@@ -66,19 +66,34 @@ def _columns(running_max, thresholds):
     return np.minimum(below.sum(axis=-1), n_lengths - 1)
 
 
-def threshold_trade_off(evidence, correct, thresholds, lengths, target_recall):
-    """Sects %, median and mean per-query length under each threshold (validated inputs;
-    ``evidence`` as :func:`evidence_of` gives it)."""
+def threshold_outcomes(evidence, correct, thresholds, lengths, target_recall):
+    """Per threshold and chunk: whether the chunk meets the target and its mean per-query
+    length; per threshold, the median per-query length. ``(met, chunk_length, median)``,
+    the first two of shape ``(n_thresholds, n_chunks)`` (validated inputs; ``evidence`` as
+    :func:`evidence_of` gives it)."""
     running_max = np.maximum.accumulate(evidence, axis=-1)
     per_block = max(1, _BLOCK_ELEMENTS // running_max.size)
-    sects, median, mean = (np.empty(len(thresholds)) for _ in range(3))
-    for start in range(0, len(thresholds), per_block):
+    n_thresholds, n_chunks = len(thresholds), len(correct)
+    met = np.empty((n_thresholds, n_chunks), dtype=bool)
+    chunk_length, median = np.empty((n_thresholds, n_chunks)), np.empty(n_thresholds)
+    for start in range(0, n_thresholds, per_block):
         part = slice(start, start + per_block)
         columns = _columns(running_max, thresholds[part])
-        chosen = lengths[columns].reshape(len(columns), -1)
-        median[part], mean[part] = np.median(chosen, axis=1), chosen.mean(axis=1)
-        sects[part] = [_sects(correct, block, target_recall) for block in columns]
-    return sects, median, mean
+        chosen = lengths[columns]
+        median[part] = np.median(chosen.reshape(len(columns), -1), axis=1)
+        chunk_length[part] = chosen.mean(axis=2)
+        met[part] = [_per_query_recall(correct, block) >= target_recall for block in columns]
+    return met, chunk_length, median
+
+
+def threshold_trade_off(evidence, correct, thresholds, lengths, target_recall):
+    """Sects %, median and mean per-query length under each threshold (see
+    :func:`threshold_outcomes`)."""
+    met, chunk_length, median = threshold_outcomes(
+        evidence, correct, thresholds, lengths, target_recall
+    )
+    # Every chunk holds query_size queries: the mean of the chunks' means is the mean.
+    return 100.0 * met.mean(axis=1), median, chunk_length.mean(axis=1)
 
 
 class QueryAdaptiveLength(BaseEstimator):
@@ -110,8 +125,9 @@ class QueryAdaptiveLength(BaseEstimator):
     largest, the cheapest). Per-query lengths are skewed (many short, a few long), so the
     median alone would favour thresholds that keep most queries at the shortest length
     whatever the recall, and the mean alone sees only the cost. With
-    ``coverage``, the cheapest threshold (the lowest mean length) whose Sects % reaches
-    ``100 * coverage``.
+    ``coverage``, the cheapest threshold (the lowest mean length) whose lower confidence
+    bound of Sects % (at ``confidence_level``, a moving-block bootstrap over blocks of
+    ``block_size`` chunks) reaches ``100 * coverage``.
 
     Parameters
     ----------
@@ -123,10 +139,17 @@ class QueryAdaptiveLength(BaseEstimator):
     lengths : sequence of int, default=(1, 3, ..., 21)
         The lengths of the last axis of ``confidence`` and ``correct``, increasing.
     coverage : float or None, default=None
-        Choose the cheapest threshold whose Sects % on the calibration chunks is at least
-        ``100 * coverage`` (the "minimum acceptable performance" promise), instead of the
-        largest margin. Where no threshold reaches it, fitting warns and keeps the threshold
-        of the highest Sects %.
+        Choose the cheapest threshold whose lower bound of Sects % on the calibration
+        chunks is at least ``100 * coverage`` (the "minimum acceptable performance"
+        promise), instead of the largest margin. Where no threshold's bound reaches it,
+        fitting warns that the coverage cannot be promised and keeps the safest threshold
+        (the highest bound).
+    confidence_level : float or None, default=0.9
+        The level of the lower bound, in (0, 1); None compares the Sects % itself with the
+        coverage (no promise).
+    block_size : int, default=1
+        Consecutive chunks per block of the bootstrap: ``chunk_gap(chunks) + 1`` for
+        overlapping windows; 1 treats the chunks as independent.
     evidence : {"mean", "sum"}, default="mean"
         Compare the threshold with the confidence (``"mean"``) or with the confidence times
         the length (``"sum"``); see above.
@@ -141,6 +164,9 @@ class QueryAdaptiveLength(BaseEstimator):
         What the choice saw on the calibration chunks: the candidate ``thresholds`` and
         their ``sects``, ``median_length`` and ``mean_length`` (arrays), and whether the
         coverage was ``reached``. Empty when ``threshold`` was given.
+    coverage_ : dict or None
+        With ``coverage``: what the choice saw, as :attr:`SeqLengthModulator.coverage_`
+        (the candidate ``settings`` are the thresholds).
 
     See Also
     --------
@@ -177,7 +203,7 @@ class QueryAdaptiveLength(BaseEstimator):
     _parameter_constraints = {
         "threshold": [Interval(Real, 0, None, closed="left"), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
-        "coverage": [Interval(Real, 0, 1, closed="right"), None],
+        **COVERAGE_CONSTRAINTS,
         "evidence": [StrOptions({"mean", "sum"})],
     }
 
@@ -188,12 +214,16 @@ class QueryAdaptiveLength(BaseEstimator):
         target_recall=0.5,
         lengths=DEFAULT_LENGTHS,
         coverage=None,
+        confidence_level=0.9,
+        block_size=1,
         evidence="mean",
     ):
         self.threshold = threshold
         self.target_recall = target_recall
         self.lengths = lengths
         self.coverage = coverage
+        self.confidence_level = confidence_level
+        self.block_size = block_size
         self.evidence = evidence
 
     @_fit_context(prefer_skip_nested_validation=True)
@@ -222,16 +252,17 @@ class QueryAdaptiveLength(BaseEstimator):
             )
         if self.threshold is not None and self.coverage is not None:
             raise ValueError("give threshold or coverage, not both: coverage chooses threshold")
-        self.lengths_ = lengths
+        self.lengths_, self.coverage_ = lengths, None
         if self.threshold is not None:
             self.threshold_ = float(self.threshold)
             self.calibration_ = {}
             return self
         evidence = evidence_of(confidence, lengths, self.evidence)
         thresholds = self._candidates(evidence)
-        sects, median, mean = threshold_trade_off(
+        met, chunk_length, median = threshold_outcomes(
             evidence, correct, thresholds, lengths, self.target_recall
         )
+        sects, mean = 100.0 * met.mean(axis=1), chunk_length.mean(axis=1)
         reached = True
         if self.coverage is None:
             curve = _operating_curve(correct, self.target_recall)
@@ -243,15 +274,9 @@ class QueryAdaptiveLength(BaseEstimator):
             close = np.flatnonzero(margin >= margin.max() - MARGIN_TOLERANCE)
             best = int(close[np.argmin(mean[close])])
         else:
-            best, reached = _cheapest_reaching(sects, mean, self.coverage)
-            if not reached:
-                warnings.warn(
-                    f"no threshold reaches coverage={self.coverage:g} on the calibration "
-                    f"chunks (at most {sects[best]:.1f} % of them meet the target); keeping "
-                    "the threshold of the highest Sects %",
-                    UserWarning,
-                    stacklevel=3,
-                )
+            # Above: calibrate, fit, its validation wrapper, then the caller.
+            best, self.coverage_ = calibrate(self, thresholds, met, chunk_length, "threshold", 3)
+            reached = self.coverage_["reached"]
         self.threshold_ = float(thresholds[best])
         self.calibration_ = {
             "thresholds": thresholds,
@@ -319,13 +344,16 @@ class QueryAdaptiveLength(BaseEstimator):
             "threshold_": self.threshold_,
             "lengths_": self.lengths_,
             "calibration_": self.calibration_,
+            "coverage_": self.coverage_,
         }
 
     def _load_state(self, state, storage):
         """Restore what :meth:`_save_state` exported: a threshold that is a number >= 0
-        (``threshold`` if given), on the grid of ``lengths``."""
+        (``threshold`` if given), on the grid of ``lengths``; saves made before ``coverage_``
+        have none."""
         lengths = check_saved_grid(state["lengths_"], self.lengths)
         threshold, calibration = state["threshold_"], state["calibration_"]
+        coverage = state.get("coverage_")
         # NaN fails the comparison: it would mean the shortest length offline and the
         # longest online.
         if isinstance(threshold, bool) or not isinstance(threshold, Real) or not threshold >= 0:
@@ -334,9 +362,14 @@ class QueryAdaptiveLength(BaseEstimator):
             )
         if self.threshold is not None and threshold != self.threshold:
             raise ValueError(f"threshold_={threshold!r} differs from threshold={self.threshold!r}")
-        if not isinstance(calibration, dict):
-            raise ValueError(f"calibration_ must be a dict, got {type(calibration).__name__}")
+        for name, value, kinds in (
+            ("calibration_", calibration, dict),
+            ("coverage_", coverage, (dict, type(None))),
+        ):
+            if not isinstance(value, kinds):
+                raise ValueError(f"{name} must be a dict, got {type(value).__name__}")
         self.threshold_, self.lengths_, self.calibration_ = float(threshold), lengths, calibration
+        self.coverage_ = coverage
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -2,7 +2,6 @@
 fixed-length baseline it is compared with."""
 
 import copy
-import warnings
 from numbers import Integral, Real
 
 import numpy as np
@@ -23,9 +22,7 @@ from .._validation import (
 )
 from ..engine._grid import (
     DEFAULT_LENGTHS,
-    _cheapest_reaching,
-    _offset_trade_off,
-    _operating_curve,
+    _offset_outcomes,
     _required_columns,
     _shifted,
     grid_columns,
@@ -33,6 +30,7 @@ from ..engine._grid import (
     snap_to_grid,
 )
 from ._ami import AMIFeatureSelector
+from ._coverage import COVERAGE_CONSTRAINTS, calibrate
 from ._tree import find_estimator
 from ._variation import AppearanceVariation
 
@@ -93,16 +91,6 @@ def precomputed_head(estimator, X):
         X = estimator.steps[0][1].transform(X)
         estimator = estimator[1:]
     return estimator, X
-
-
-def _warn_unreached(coverage, best_sects, what, stacklevel):
-    warnings.warn(
-        f"no {what} reaches coverage={coverage:g} on the training chunks (at most "
-        f"{best_sects:.1f} % of them meet the target); keeping the {what} of the highest "
-        "Sects %",
-        UserWarning,
-        stacklevel=stacklevel + 1,
-    )
 
 
 class _GridLengthMixin:
@@ -166,11 +154,13 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     Sects%.
 
     With ``coverage=c``, ``fit`` also calibrates a grid offset added to every prediction:
-    the cheapest (lowest mean length) offset whose Sects % on out-of-fold predictions of the
-    training chunks reaches ``100 c``, the "minimum acceptable performance" promise. The
-    folds come from ``cv``; give blocked folds with a gap
-    (``BlockedKFold(5, gap=chunk_gap(chunks))``) so that overlapping windows do not leak
-    into the out-of-fold predictions.
+    the cheapest (lowest mean length) offset whose *lower confidence bound* of Sects %, at
+    ``confidence_level``, on out-of-fold predictions of the training chunks reaches
+    ``100 c``: the "minimum acceptable performance" promise. The bound is a moving-block
+    bootstrap over blocks of ``block_size`` consecutive chunks (overlapping chunks are not
+    independent; give ``block_size=chunk_gap(chunks) + 1``). The folds come from ``cv``;
+    give blocked folds with a gap (``BlockedKFold(5, gap=chunk_gap(chunks))``) so that
+    overlapping windows do not leak into the out-of-fold predictions.
 
     Parameters
     ----------
@@ -184,9 +174,17 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     lengths : sequence of int, default=(1, 3, ..., 21)
         The sequence lengths of the columns of ``Y``, strictly increasing.
     coverage : float or None, default=None
-        Calibrate ``offset_`` so that at least this fraction of the (out-of-fold) training
-        chunks meets the target; None adds no offset. Where no offset reaches it, fitting
-        warns and keeps the offset of the highest Sects %.
+        Calibrate ``offset_`` so that, at ``confidence_level``, at least this fraction of
+        the chunks meets the target (judged on the out-of-fold training chunks); None adds
+        no offset. Where no offset's bound reaches it, fitting warns that the coverage
+        cannot be promised and keeps the safest offset (the highest bound).
+    confidence_level : float or None, default=0.9
+        The level of the lower bound, in (0, 1); None compares the Sects % itself with the
+        coverage (a point estimate on the calibration chunks: no promise).
+    block_size : int, default=1
+        Consecutive chunks per block of the bootstrap: ``chunk_gap(chunks) + 1`` for
+        overlapping windows (15 for 75 frames every 5); 1 treats the chunks as independent,
+        which overstates the bound when they overlap.
     cv : int or cross-validation generator, default=5
         The folds of the out-of-fold predictions for ``coverage``: an int is that many
         contiguous, unshuffled folds (no gap); pass :class:`BlockedKFold` with a gap for
@@ -202,8 +200,11 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         Grid steps added to every prediction (clipped to the grid); 0 without ``coverage``.
         May be negative when the model predicts longer than the coverage needs.
     coverage_ : dict or None
-        With ``coverage``: the candidate ``offsets`` and their out-of-fold ``sects`` and
-        ``mean_length``, and whether the coverage was ``reached``.
+        With ``coverage``: the candidate offsets (``settings``), their out-of-fold
+        ``sects``, lower ``bound`` and ``mean_length``, the per-chunk tables ``met`` and
+        ``chunk_length`` (settings x chunks), ``confidence_level``, ``block_size``,
+        ``n_windows`` (about as many independent windows) and whether the coverage is
+        ``supported`` by the bound and ``reached`` by the point estimate.
 
     See Also
     --------
@@ -248,7 +249,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     _parameter_constraints = {
         "estimator": [HasMethods(["fit", "predict"]), None],
         "target_recall": [Interval(Real, 0, 1, closed="right")],
-        "coverage": [Interval(Real, 0, 1, closed="right"), None],
+        **COVERAGE_CONSTRAINTS,
         "cv": ["cv_object"],
     }
 
@@ -259,12 +260,16 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         target_recall=0.5,
         lengths=DEFAULT_LENGTHS,
         coverage=None,
+        confidence_level=0.9,
+        block_size=1,
         cv=5,
     ):
         self.estimator = estimator
         self.target_recall = target_recall
         self.lengths = lengths
         self.coverage = coverage
+        self.confidence_level = confidence_level
+        self.block_size = block_size
         self.cv = cv
 
     def _estimator(self):
@@ -315,21 +320,14 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         return self
 
     def _calibrate_offset(self, X, Y, required):
-        """The cheapest grid offset whose out-of-fold Sects % reaches the coverage."""
+        """The cheapest grid offset whose out-of-fold lower bound reaches the coverage."""
         estimator, X = precomputed_head(self._estimator(), X)
         raw = cross_val_predict(clone(estimator), X, required, cv=check_cv(self.cv))
         columns = grid_columns(snap_to_grid(raw, self.lengths_), self.lengths_)
-        offsets, sects, _, mean = _offset_trade_off(Y, columns, self.lengths_, self.target_recall)
-        best, reached = _cheapest_reaching(sects, mean, self.coverage)
-        if not reached:
-            # Above: _calibrate_offset, fit, its validation wrapper, then the caller.
-            _warn_unreached(self.coverage, sects[best], "offset", stacklevel=4)
-        return int(offsets[best]), {
-            "offsets": offsets,
-            "sects": sects,
-            "mean_length": mean,
-            "reached": reached,
-        }
+        offsets, met, chosen = _offset_outcomes(Y, columns, self.lengths_, self.target_recall)
+        # Above: calibrate, _calibrate_offset, fit, its validation wrapper, then the caller.
+        best, record = calibrate(self, offsets, met, chosen.astype(float), "offset", 4)
+        return int(offsets[best]), record
 
     def predict(self, X):
         """The grid length each chunk needs, as predicted.
@@ -402,8 +400,9 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     With ``length=None`` it learns the paper's "Fixed (Train Len)": the smallest length
     whose *mean* recall over the training chunks meets ``target_recall``, or, when none
     does, the length with the best mean recall (ties to the shorter). With ``coverage=c``
-    it learns instead the shortest length at which at least ``100 c`` % of the training
-    chunks meet the target.
+    it learns instead the shortest length whose lower confidence bound (at
+    ``confidence_level``, a moving-block bootstrap over blocks of ``block_size`` chunks) of
+    the share of training chunks meeting the target reaches ``c``.
 
     Parameters
     ----------
@@ -414,9 +413,16 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     lengths : sequence of int, default=(1, 3, ..., 21)
         The sequence lengths of the columns of ``Y``, strictly increasing.
     coverage : float or None, default=None
-        Learn the shortest length that meets the target in this fraction of the training
-        chunks (with ``length=None`` only). Where no length reaches it, fitting warns and
-        keeps the length with the highest Sects %.
+        Learn the shortest length that, at ``confidence_level``, meets the target in this
+        fraction of the chunks (with ``length=None`` only). Where no length's bound reaches
+        it, fitting warns that the coverage cannot be promised and keeps the safest length
+        (the highest bound).
+    confidence_level : float or None, default=0.9
+        The level of the lower bound, in (0, 1); None compares the Sects % itself with the
+        coverage (no promise).
+    block_size : int, default=1
+        Consecutive chunks per block of the bootstrap: ``chunk_gap(chunks) + 1`` for
+        overlapping windows; 1 treats the chunks as independent.
 
     Attributes
     ----------
@@ -424,6 +430,9 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         The length predicted for every chunk.
     lengths_ : ndarray of int64
         The validated ``lengths``.
+    coverage_ : dict or None
+        With ``coverage``: what the choice saw, as :attr:`SeqLengthModulator.coverage_`
+        (the candidate ``settings`` are the lengths).
 
     See Also
     --------
@@ -448,14 +457,25 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     # ``length`` is checked by check_int in fit (an Integral interval would take True for 1).
     _parameter_constraints = {
         "target_recall": [Interval(Real, 0, 1, closed="right")],
-        "coverage": [Interval(Real, 0, 1, closed="right"), None],
+        **COVERAGE_CONSTRAINTS,
     }
 
-    def __init__(self, length=None, *, target_recall=0.5, lengths=DEFAULT_LENGTHS, coverage=None):
+    def __init__(
+        self,
+        length=None,
+        *,
+        target_recall=0.5,
+        lengths=DEFAULT_LENGTHS,
+        coverage=None,
+        confidence_level=0.9,
+        block_size=1,
+    ):
         self.length = length
         self.target_recall = target_recall
         self.lengths = lengths
         self.coverage = coverage
+        self.confidence_level = confidence_level
+        self.block_size = block_size
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, Y):
@@ -476,11 +496,12 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         length = None if self.length is None else check_int(self.length, "length", minimum=1)
         if length is not None and self.coverage is not None:
             raise ValueError("give length or coverage, not both: coverage chooses the length")
+        self.coverage_ = None
         if self.coverage is not None:
-            curve = _operating_curve(Y, self.target_recall)
-            best, reached = _cheapest_reaching(curve, lengths, self.coverage)
-            if not reached:
-                _warn_unreached(self.coverage, curve[best], "fixed length", stacklevel=3)
+            met = (Y >= self.target_recall).T
+            cost = np.broadcast_to(lengths[:, None], met.shape).astype(float)
+            # Above: calibrate, fit, its validation wrapper, then the caller.
+            best, self.coverage_ = calibrate(self, lengths, met, cost, "fixed length", 3)
             self.length_ = int(lengths[best])
         elif length is None:
             # The required length of the route's mean recall.
@@ -508,19 +529,21 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
 
     def _save_state(self, storage):
         """The fitted state, for :func:`save_length_rule`."""
-        return {"length_": self.length_, "lengths_": self.lengths_}
+        return {"length_": self.length_, "lengths_": self.lengths_, "coverage_": self.coverage_}
 
     def _load_state(self, state, storage):
         """Restore what :meth:`_save_state` exported: a length of the grid (``length`` if
-        given), on the grid of ``lengths``."""
+        given), on the grid of ``lengths``; saves made before ``coverage_`` have none."""
         lengths = check_saved_grid(state["lengths_"], self.lengths)
-        length = state["length_"]
+        length, coverage = state["length_"], state.get("coverage_")
+        if coverage is not None and not isinstance(coverage, dict):
+            raise ValueError(f"coverage_ must be a dict or None, got {type(coverage).__name__}")
         integral = isinstance(length, Integral) and not isinstance(length, bool)
         if not integral or int(length) not in lengths.tolist():
             raise ValueError(f"length_={length!r} is not one of lengths_ {lengths.tolist()}")
         if self.length is not None and length != self.length:
             raise ValueError(f"length_={length} differs from length={self.length}")
-        self.length_, self.lengths_ = int(length), lengths
+        self.length_, self.lengths_, self.coverage_ = int(length), lengths, coverage
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

@@ -22,6 +22,7 @@ from skvprseq import (
     transfer_protocol,
 )
 from skvprseq.evaluation._matching import CONTRAST_RADIUS, MIN_GAIN, VELOCITY_SEARCH
+from skvprseq.model._coverage import coverage_bound
 
 
 def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
@@ -347,30 +348,45 @@ def test_adaptive_and_calibrated_rows_follow_the_definitions(
         assert (row.median_length, row.mean_length) == pytest.approx((median, mean))
         assert row.margin == pytest.approx(expected - oracle.curve_at(curve, lengths, median))
         assert row.mean_margin == pytest.approx(expected - oracle.curve_at(curve, lengths, mean))
-    # Fixed (calibrated): the shortest length meeting the target in 70 % of the calibration
-    # chunks (or the best one).
-    calibration_curve = oracle.operating_curve(sweep.recall[calibration], lengths, target)
-    reaching = [n for n, s in zip(lengths, calibration_curve) if s >= 100 * coverage]
-    best = lengths[int(np.argmax(calibration_curve))]
-    assert report.models["Fixed (calibrated)"].length_ == (reaching[0] if reaching else best)
+    # Fixed (calibrated): the shortest length whose lower bound (at confidence 0.9, blocks
+    # of one window's chunks) reaches 70 % of the calibration chunks.
+    block_size = chunk_gap(sweep.chunks) + 1
+    met = [[row[column] >= target for row in sweep.recall[calibration]] for column in range(11)]
+    bound = coverage_bound(np.array(met), block_size=block_size, confidence_level=0.9)
+    reaching = [n for n, b in zip(lengths, bound) if b >= 100 * coverage]
+    assert reaching, "the case should support the coverage"
+    assert report.models["Fixed (calibrated)"].length_ == reaching[0]
     fixed = report.row("Fixed (calibrated)")
     assert fixed.sects == pytest.approx(curve[lengths.index(fixed.median_length)])
     # Ours (calibrated): the same model, moved by its offset, chosen on blocked folds.
     calibrated = report.models["Ours (calibrated)"]
     assert calibrated.coverage == coverage and isinstance(calibrated.cv, BlockedKFold)
     assert calibrated.cv.gap == chunk_gap(sweep.chunks[calibration])
+    assert (calibrated.confidence_level, calibrated.block_size) == (0.9, block_size)
     ours = oracle.snap(calibrated.estimator_.predict(windows[test]), lengths)
     moved = [lengths[min(max(lengths.index(o) + calibrated.offset_, 0), 10)] for o in ours]
     np.testing.assert_array_equal(report.test_lengths["Ours (calibrated)"], moved)
     # What the coverage summary says, per calibrated method.
     summary = report.coverage
-    assert summary["asked"] == coverage
-    assert summary["methods"]["Fixed (calibrated)"]["calibration"] == pytest.approx(
-        calibration_curve[lengths.index(fixed.median_length)]
-    )
+    n_calibration = n_first_two
+    assert (summary["asked"], summary["confidence_level"]) == (coverage, 0.9)
+    assert (summary["calibration_chunks"], summary["block_size"]) == (n_calibration, block_size)
+    assert summary["n_windows"] == pytest.approx(n_calibration / block_size)
+    calibration_curve = oracle.operating_curve(sweep.recall[calibration], lengths, target)
+    found = summary["methods"]["Fixed (calibrated)"]
+    column = lengths.index(fixed.median_length)
+    assert found["calibration"] == pytest.approx(calibration_curve[column])
+    assert found["bound"] == pytest.approx(bound[column]) and found["supported"]
     for name, values in summary["methods"].items():
         assert values["test"] == report.row(name).sects
-    assert "Coverage asked: 70 % of chunks" in str(report)
+        forward = values["forward"]
+        assert forward["n_steps"] == 3
+        assert forward["kept"] == sum(step["kept"] for step in forward["steps"])
+        kept_everywhere = forward["kept"] == forward["n_steps"]
+        assert values["promised"] == (values["supported"] and kept_everywhere)
+    text = str(report)
+    assert "Coverage asked: 70 % of chunks, judged by a moving-block bootstrap lower bound" in text
+    assert f"0.9 on {n_calibration} calibration chunks (blocks of {block_size}:" in text
 
 
 def test_method_curves_pass_through_the_methods_rows(per_query_case, ridge_pipeline):
@@ -408,3 +424,9 @@ def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
     _, _, _, sweep, windows = case
     with pytest.raises(ValueError, match=r"coverage must be in \(0, 1\]"):
         protocol_from_sweep(sweep, windows, target_recall=0.5, coverage=1.5)
+    with pytest.raises(ValueError, match=r"confidence_level must be in \(0, 1\), got 1.0"):
+        protocol_from_sweep(sweep, windows, target_recall=0.5, coverage=0.8, confidence_level=1)
+    with pytest.raises(TypeError, match="confidence_level must be a real number"):
+        protocol_from_sweep(
+            sweep, windows, target_recall=0.5, coverage=0.8, confidence_level="high"
+        )

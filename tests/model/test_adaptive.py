@@ -16,6 +16,7 @@ from skvprseq import (
 )
 from skvprseq._compat import InvalidParameterError
 from skvprseq.datasets import load_image_folder
+from skvprseq.model._coverage import coverage_bound
 
 LENGTHS = [1, 3, 5, 9]
 
@@ -100,25 +101,55 @@ def test_default_threshold_beats_the_curve_at_median_and_mean(oracle, case, targ
     assert chosen in close and costs[chosen] == pytest.approx(cheapest)
 
 
-@given(case=outcomes(), target=st.floats(0.1, 1.0), coverage=st.floats(0.05, 1.0))
-def test_coverage_threshold_is_the_cheapest_reaching_it(oracle, case, target, coverage):
+def plain_chunk_outcomes(oracle, confidence, correct, threshold, target):
+    """Per chunk of one threshold: whether it meets the target, and its mean length."""
+    chosen = oracle.adaptive_lengths(confidence, threshold, LENGTHS)
+    recall = oracle.per_query_recall(correct, chosen, LENGTHS)
+    return [r >= target for r in recall], [float(np.mean(row)) for row in chosen]
+
+
+@pytest.mark.parametrize("level", [None, 0.9])
+@given(
+    case=outcomes(max_chunks=8),
+    target=st.floats(0.1, 1.0),
+    coverage=st.floats(0.05, 1.0),
+    block_size=st.integers(1, 3),
+)
+def test_coverage_threshold_is_the_cheapest_whose_bound_reaches_it(
+    oracle, case, target, coverage, block_size, level
+):
     confidence, correct = case
-    adaptive = QueryAdaptiveLength(target_recall=target, lengths=LENGTHS, coverage=coverage)
+    adaptive = QueryAdaptiveLength(
+        target_recall=target,
+        lengths=LENGTHS,
+        coverage=coverage,
+        confidence_level=level,
+        block_size=block_size,
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         adaptive.fit(confidence, correct)
     thresholds = adaptive.calibration_["thresholds"]
-    trade = [plain_trade_off(oracle, confidence, correct, t, target) for t in thresholds]
-    reaching = [i for i, (sects, _, _) in enumerate(trade) if sects >= 100 * coverage - 1e-9]
+    tables = [plain_chunk_outcomes(oracle, confidence, correct, t, target) for t in thresholds]
+    met = np.array([m for m, _ in tables])
+    costs = [float(np.mean(c)) for _, c in tables]
+    sects = [100.0 * float(np.mean(m)) for m in met]
+    # The bound itself is tested against a plain bootstrap loop in test_coverage.py.
+    bound = coverage_bound(met, block_size=block_size, confidence_level=level)
+    reaching = [i for i in range(len(thresholds)) if bound[i] >= 100 * coverage - 1e-9]
     chosen = list(thresholds).index(adaptive.threshold_)
     if reaching:
         assert chosen in reaching
-        assert trade[chosen][2] == pytest.approx(min(trade[i][2] for i in reaching))
+        assert costs[chosen] == pytest.approx(min(costs[i] for i in reaching))
         assert not caught
     else:
-        assert trade[chosen][0] == max(sects for sects, _, _ in trade)
-        assert "no threshold reaches coverage" in str(caught[0].message)
-    assert adaptive.calibration_["reached"] == bool(reaching)
+        # The safest: the highest bound, then the highest Sects %, then the cheapest.
+        key = [(-bound[i], -sects[i], costs[i]) for i in range(len(thresholds))]
+        assert key[chosen] == pytest.approx(min(key))
+        assert "cannot be promised" in str(caught[0].message)
+    assert adaptive.coverage_["supported"] == bool(reaching)
+    np.testing.assert_array_equal(adaptive.coverage_["met"], met)
+    np.testing.assert_allclose(adaptive.coverage_["bound"], bound)
 
 
 def test_candidates_span_always_shortest_to_always_longest():

@@ -31,6 +31,7 @@ from skvprseq import (
     sects_scorer,
     sequence_sweep,
 )
+from skvprseq.model._coverage import coverage_bound
 
 SMALL = {"regress__hidden_layer_sizes": (16,), "regress__max_epochs": 15}
 
@@ -287,46 +288,63 @@ def test_pipeline_memory_computes_the_variation_once_per_fold(route, tmp_path, m
     np.testing.assert_array_equal(results[None][1], results[str(tmp_path)][1])
 
 
-# Coverage (DESIGN section 9): the cheapest setting whose Sects % reaches 100 c.
+# Coverage (DESIGN sections 9 and 12): the cheapest setting whose lower bound of Sects %
+# reaches 100 c; the bound itself is tested against a plain bootstrap loop in test_coverage.py.
 
 
-def plain_cheapest(sects, costs, coverage):
-    """The cheapest setting reaching the coverage (ties: more Sects %, then the first), else
-    the highest Sects % (ties: the cheapest); and whether it was reached."""
-    settings = list(range(len(sects)))
-    reaching = [i for i in settings if sects[i] >= 100 * coverage - 1e-9]
+def plain_cheapest(met, costs, coverage, block_size, level):
+    """The cheapest setting whose bound reaches the coverage (ties: the higher bound, then
+    the first), else the safest: the highest bound, then the highest Sects %, then the
+    cheapest; and whether the coverage is supported."""
+    bound = coverage_bound(np.array(met), block_size=block_size, confidence_level=level)
+    sects = [np.mean(row) for row in met]
+    settings = list(range(len(met)))
+    reaching = [i for i in settings if bound[i] >= 100 * coverage - 1e-9]
     if reaching:
-        return min(reaching, key=lambda i: (costs[i], -sects[i], i)), True
-    return min(settings, key=lambda i: (-sects[i], costs[i], i)), False
+        return min(reaching, key=lambda i: (costs[i], -bound[i], i)), True
+    return min(settings, key=lambda i: (-bound[i], -sects[i], costs[i], i)), False
 
 
+@pytest.mark.parametrize("level", [None, 0.9])
 @given(
     Y=arrays(np.float64, st.tuples(st.integers(2, 25), st.just(11)), elements=st.floats(0, 1)),
     target=st.floats(0.05, 1.0),
     coverage=st.floats(0.05, 1.0),
+    block_size=st.integers(1, 4),
 )
-def test_fixed_coverage_is_the_shortest_length_reaching_it(
-    oracle, paper_lengths, Y, target, coverage
+def test_fixed_coverage_is_the_shortest_length_whose_bound_reaches_it(
+    paper_lengths, Y, target, coverage, block_size, level
 ):
-    curve = oracle.operating_curve(Y, list(paper_lengths), target)
-    column, reached = plain_cheapest(curve, list(paper_lengths), coverage)
-    fixed = FixedSeqLength(target_recall=target, coverage=coverage)
+    met = [[row[column] >= target for row in Y] for column in range(len(paper_lengths))]
+    column, supported = plain_cheapest(met, list(paper_lengths), coverage, block_size, level)
+    fixed = FixedSeqLength(
+        target_recall=target, coverage=coverage, confidence_level=level, block_size=block_size
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         fixed.fit(np.zeros((len(Y), 1)), Y)
     assert fixed.length_ == paper_lengths[column]
-    assert any("coverage" in str(w.message) for w in caught) == (not reached)
+    assert fixed.coverage_["supported"] == supported
+    assert any("cannot be promised" in str(w.message) for w in caught) == (not supported)
 
 
-def test_modulator_coverage_offset_is_the_cheapest_out_of_fold(oracle, paper_lengths, route):
+@pytest.mark.parametrize("level", [None, 0.9])
+def test_modulator_coverage_offset_is_the_cheapest_out_of_fold(oracle, paper_lengths, route, level):
     chunks, windows, recall = route
     variation = AppearanceVariation().fit_transform(windows)
     estimator = Pipeline([("scale", StandardScaler()), ("knn", KNeighborsRegressor(5))])
     folds = BlockedKFold(4, gap=chunk_gap(chunks))
-    target, coverage = 0.6, 0.5
-    modulator = SeqLengthModulator(estimator, target_recall=target, coverage=coverage, cv=folds)
+    target, coverage, block_size = 0.6, 0.5, chunk_gap(chunks) + 1
+    modulator = SeqLengthModulator(
+        estimator,
+        target_recall=target,
+        coverage=coverage,
+        confidence_level=level,
+        block_size=block_size,
+        cv=folds,
+    )
     modulator.fit(variation, recall)
-    # Out-of-fold predictions by hand, then every offset's Sects %.
+    # Out-of-fold predictions by hand, then every offset's chunks.
     required = oracle.required_lengths(recall, list(paper_lengths), target)
     raw = np.empty(len(recall))
     for train, test in folds.split(variation):
@@ -337,11 +355,15 @@ def test_modulator_coverage_offset_is_the_cheapest_out_of_fold(oracle, paper_len
     offsets = range(-10, 11)
     shifted = [[min(max(c + k, 0), 10) for c in columns] for k in offsets]
     predicted = [[paper_lengths[c] for c in cols] for cols in shifted]
-    sects = [oracle.sects(recall, p, list(paper_lengths), target) for p in predicted]
+    met = [
+        [recall[i][list(paper_lengths).index(p[i])] >= target for i in range(len(p))]
+        for p in predicted
+    ]
     costs = [np.mean(p) for p in predicted]
-    best, reached = plain_cheapest(sects, costs, coverage)
+    best, supported = plain_cheapest(met, costs, coverage, block_size, level)
     assert modulator.offset_ == offsets[best]
-    assert modulator.coverage_["reached"] == reached
+    assert modulator.coverage_["supported"] == supported
+    assert modulator.coverage_["n_windows"] == pytest.approx(len(recall) / block_size)
     # Predictions are the fitted estimator's, snapped, then moved by the offset.
     base = oracle.snap(modulator.estimator_.predict(variation), list(paper_lengths))
     moved = [
@@ -359,6 +381,14 @@ def test_coverage_is_checked():
     for model in (FixedSeqLength(coverage=1.5), SeqLengthModulator(coverage=0.0)):
         with pytest.raises(InvalidParameterError, match="'coverage' parameter"):
             model.fit(X, Y)
+    for model in (
+        FixedSeqLength(coverage=0.5, confidence_level=1.0),
+        SeqLengthModulator(coverage=0.5, confidence_level=0),
+    ):
+        with pytest.raises(InvalidParameterError, match="'confidence_level' parameter"):
+            model.fit(X, Y)
+    with pytest.raises(InvalidParameterError, match="'block_size' parameter"):
+        FixedSeqLength(coverage=0.5, block_size=0).fit(X, Y)
     modulator = SeqLengthModulator(KNeighborsRegressor(1), coverage=0.5, cv="folds")
     with pytest.raises(InvalidParameterError, match="'cv' parameter"):
         modulator.fit(X, Y)

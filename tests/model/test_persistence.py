@@ -361,6 +361,10 @@ def _rules():
             QueryAdaptiveLength(target_recall=0.5).fit(confidence, confidence > 0.5),
             confidence,
         ),
+        "adaptive, coverage": (
+            QueryAdaptiveLength(coverage=0.6, block_size=2).fit(confidence, confidence > 0.3),
+            confidence,
+        ),
         "adaptive, given": (
             QueryAdaptiveLength(0.3, evidence="sum").fit(confidence, confidence > 0.5),
             confidence,
@@ -375,9 +379,20 @@ def test_every_length_rule_round_trips_through_one_pair(tmp_path, name):
     assert type(loaded) is type(rule) and repr(loaded) == repr(rule)
     np.testing.assert_array_equal(loaded.predict(X), rule.predict(X))
     np.testing.assert_array_equal(loaded.lengths_, rule.lengths_)
+    assert_same_coverage(loaded.coverage_, rule.coverage_)
     # The old names are the same pair.
     again = load_modulator(save_modulator(rule, tmp_path / "old names"))
     np.testing.assert_array_equal(again.predict(X), rule.predict(X))
+
+
+def assert_same_coverage(loaded, saved):
+    """The coverage_ record of a rule, field by field (None without coverage)."""
+    if saved is None:
+        assert loaded is None
+        return
+    assert set(loaded) == set(saved)
+    for key, value in saved.items():
+        np.testing.assert_array_equal(loaded[key], value, err_msg=key)
 
 
 def test_a_modulator_with_coverage_keeps_its_offset(tmp_path):
@@ -390,10 +405,11 @@ def test_a_modulator_with_coverage_keeps_its_offset(tmp_path):
     from skvprseq import SeqLengthRegressor
 
     model = make_pipeline(StandardScaler(), SeqLengthRegressor((4,), max_epochs=3, random_state=0))
-    modulator = SeqLengthModulator(model, target_recall=0.5, coverage=0.9, cv=2).fit(X, Y)
+    modulator = SeqLengthModulator(model, target_recall=0.5, coverage=0.7, cv=2, block_size=3)
+    modulator.fit(X, Y)
     loaded = load_length_rule(save_length_rule(modulator, tmp_path / "covered"))
     assert loaded.offset_ == modulator.offset_
-    np.testing.assert_array_equal(loaded.coverage_["sects"], modulator.coverage_["sects"])
+    assert_same_coverage(loaded.coverage_, modulator.coverage_)
     np.testing.assert_array_equal(loaded.predict(X), modulator.predict(X))
 
 
@@ -450,9 +466,19 @@ def test_a_version_1_localizer_still_loads():
 
 def test_each_rule_says_what_its_state_is():
     rule, _ = _rules()["fixed"]
-    assert set(rule._save_state(storage=None)) == {"length_", "lengths_"}
+    assert set(rule._save_state(storage=None)) == {"length_", "lengths_", "coverage_"}
     rule, _ = _rules()["adaptive"]
-    assert set(rule._save_state(storage=None)) == {"threshold_", "lengths_", "calibration_"}
+    state = rule._save_state(storage=None)
+    assert set(state) == {"threshold_", "lengths_", "calibration_", "coverage_"}
+    # Saves made before coverage_ have none; one that is not a mapping does not load.
+    del state["coverage_"]
+    rule._load_state(state, storage=None)
+    assert rule.coverage_ is None
+    with pytest.raises(ValueError, match="coverage_ must be a dict, got int"):
+        rule._load_state({**state, "coverage_": 5}, storage=None)
+    fixed, _ = _rules()["fixed, coverage"]
+    with pytest.raises(ValueError, match="coverage_ must be a dict or None, got list"):
+        fixed._load_state({**fixed._save_state(storage=None), "coverage_": []}, storage=None)
 
 
 def test_a_loaded_manifest_must_hold_a_length_rule(tmp_path):
