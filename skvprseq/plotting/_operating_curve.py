@@ -18,6 +18,24 @@ def _point(value, name):
     return float(point[0]), float(point[1])
 
 
+def _promise(value):
+    """A coverage promise: ``{"asked": Sects %, "label": str, "bounds": {name: point}}``."""
+    if not isinstance(value, dict) or not {"asked", "bounds"} <= set(value):
+        raise TypeError(
+            f"promise must be a dict with 'asked' (Sects %) and 'bounds' (label to "
+            f"(median_length, bound)), got {value!r}"
+        )
+    asked = check_real(value["asked"], "promise['asked']", low=0.0, high=100.0)
+    if not isinstance(value["bounds"], dict):
+        raise TypeError(f"promise['bounds'] must be a dict, got {value['bounds']!r}")
+    bounds = {
+        str(name): _point(point, f"promise['bounds'][{name!r}]")
+        for name, point in value["bounds"].items()
+    }
+    label = str(value.get("label", f"coverage asked: {asked:g} %"))
+    return {"asked": asked, "label": label, "bounds": bounds}
+
+
 def _curve(value, name):
     """A labelled curve ``(median lengths, Sects %)``, as two float arrays of one length."""
     if not isinstance(value, (tuple, list)) or len(value) != 2:
@@ -40,8 +58,10 @@ class OperatingCurveDisplay(Display):
     methods, a model trained on another traverse, a baseline) are extra labelled points, and
     an adaptive method's own operating curve, swept over its knob (an offset added to Ours'
     lengths, the query-adaptive threshold), is a dashed line, to compare with the fixed
-    lengths' curve as a whole. Create it with :meth:`from_report` or
-    :meth:`from_predictions`; the parameters are stored as attributes.
+    lengths' curve as a whole. With a coverage promise, a dotted line marks the Sects % asked
+    and a hollow triangle under each calibrated method's point marks the lower bound of its
+    Sects % on the calibration chunks, what it promised. Create it with :meth:`from_report`
+    or :meth:`from_predictions`; the parameters are stored as attributes.
 
     Parameters
     ----------
@@ -54,6 +74,9 @@ class OperatingCurveDisplay(Display):
         More labelled ``(median_length, sects)`` points.
     curves : dict of str to (ndarray, ndarray)
         More labelled curves, as (median lengths, Sects %).
+    promise : dict or None, default=None
+        A coverage promise: ``asked`` (the Sects % asked), ``label`` (what the line says)
+        and ``bounds`` (label to ``(median_length, lower bound)``).
     name : str or None, default=None
         Title of the axes.
 
@@ -67,6 +90,10 @@ class OperatingCurveDisplay(Display):
         The other points.
     curves_ : dict of str to matplotlib.lines.Line2D
         The other curves.
+    promise_ : matplotlib.lines.Line2D or None
+        The line of the Sects % asked.
+    bounds_ : dict of str to matplotlib.lines.Line2D
+        The calibration bounds of the calibrated methods.
     fill_ : matplotlib.collections.PolyCollection or None
         The region above the curve, when shaded.
     ax_ : matplotlib.axes.Axes
@@ -82,12 +109,15 @@ class OperatingCurveDisplay(Display):
     [[4.0, 66.0]]
     """
 
-    def __init__(self, *, lengths, fixed_sects, ours, others=None, curves=None, name=None):
+    def __init__(
+        self, *, lengths, fixed_sects, ours, others=None, curves=None, promise=None, name=None
+    ):
         self.lengths = lengths
         self.fixed_sects = fixed_sects
         self.ours = ours
         self.others = others
         self.curves = curves
+        self.promise = promise
         self.name = name
 
     def plot(self, ax=None, *, shade=True, **kwargs):
@@ -162,6 +192,7 @@ class OperatingCurveDisplay(Display):
                 zorder=4,
                 label=f"{name} ({sects:.1f} % at length {median:g})",
             )
+        self._plot_promise(ax, markers, colors)
         ax.set(
             xlabel="sequence length (frames; the median for learned lengths)", ylabel=SECTS_LABEL
         )
@@ -171,13 +202,42 @@ class OperatingCurveDisplay(Display):
         ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0, fontsize="small")
         return self._finish(ax)
 
+    def _plot_promise(self, ax, markers, colors):
+        """The Sects % asked, and each calibrated method's bound in its point's colour."""
+        self.promise_, self.bounds_ = None, {}
+        if self.promise is None:
+            return
+        self.promise_ = ax.axhline(
+            self.promise["asked"],
+            color="0.3",
+            linestyle=":",
+            linewidth=1.2,
+            label=self.promise["label"],
+        )
+        names = list(self.others or {})
+        for name, (median, bound) in self.promise["bounds"].items():
+            i = names.index(name) if name in names else len(names)
+            (self.bounds_[name],) = ax.plot(
+                [median],
+                [bound],
+                linestyle="none",
+                marker="v",
+                markersize=8,
+                markerfacecolor="none",
+                markeredgecolor=colors[i % len(colors)],
+                zorder=4,
+                label=f"{name}: calibration bound {bound:.1f} %",
+            )
+
     @classmethod
     def from_report(cls, report, *, baselines=(FIXED_TRAIN_LEN,), others=None, ax=None, **kwargs):
         """Draw the operating curve of a protocol report, with every method's point.
 
         Ours, the ablation, the baselines, and every other fitted method of the report
         (the query-adaptive and the calibrated rows) are points; the report's
-        ``method_curves`` are curves.
+        ``method_curves`` are curves; with a coverage promise (``report.coverage``), the
+        Sects % asked is a line and each calibrated method's calibration bound a triangle at
+        its median length.
 
         Parameters
         ----------
@@ -222,13 +282,24 @@ class OperatingCurveDisplay(Display):
             ours=(ours.median_length, ours.sects),
             others=points,
             curves=dict(getattr(report, "method_curves", {})),
+            promise=_promise_of(report, points),
             ax=ax,
             **kwargs,
         )
 
     @classmethod
     def from_predictions(
-        cls, lengths, fixed_sects, *, ours, others=None, curves=None, name=None, ax=None, **kwargs
+        cls,
+        lengths,
+        fixed_sects,
+        *,
+        ours,
+        others=None,
+        curves=None,
+        promise=None,
+        name=None,
+        ax=None,
+        **kwargs,
     ):
         """Draw given Sects % values.
 
@@ -244,6 +315,9 @@ class OperatingCurveDisplay(Display):
             More labelled ``(median_length, sects)`` points.
         curves : dict of str to (array-like, array-like), optional
             More labelled curves: median lengths and Sects % (0-100) of equal lengths.
+        promise : dict, optional
+            A coverage promise: ``asked`` (Sects %), optionally ``label``, and ``bounds``
+            (label to ``(median_length, lower bound)``).
         name : str, optional
             Title of the axes.
         ax : matplotlib Axes, default=None
@@ -283,6 +357,25 @@ class OperatingCurveDisplay(Display):
                 str(label): _curve(curve, f"curves[{label!r}]")
                 for label, curve in (curves or {}).items()
             },
+            promise=None if promise is None else _promise(promise),
             name=name,
         )
         return display.plot(ax=ax, **kwargs)
+
+
+def _promise_of(report, points):
+    """The coverage promise of a report, for the figure: None without one."""
+    coverage = getattr(report, "coverage", None)
+    if not coverage:
+        return None
+    level = coverage.get("confidence_level")
+    at = "" if level is None else f" at confidence {level:g}"
+    return {
+        "asked": 100 * coverage["asked"],
+        "label": f"coverage asked: {100 * coverage['asked']:g} %{at}",
+        "bounds": {
+            name: (points[name][0], found["bound"])
+            for name, found in coverage["methods"].items()
+            if name in points
+        },
+    }

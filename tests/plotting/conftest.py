@@ -138,4 +138,5 @@ def per_query_report():
         target_recall=0.6,
         estimator=estimator,
         param_grid=None,
+        coverage=0.7,
     )

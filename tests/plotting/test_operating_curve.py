@@ -130,3 +130,34 @@ def test_operating_curve_from_a_protocol_with_adaptive_rows(per_query_report):
     assert display.others_["Adaptive (query)"].get_xydata().tolist() == [
         [row.median_length, row.sects]
     ]
+
+
+def test_operating_curve_draws_the_coverage_promise(per_query_report):
+    display = OperatingCurveDisplay.from_report(per_query_report)
+    coverage = per_query_report.coverage
+    assert list(display.promise_.get_ydata()) == [70.0, 70.0]
+    assert display.promise_.get_label() == "coverage asked: 70 % at confidence 0.9"
+    assert set(display.bounds_) == set(coverage["methods"])
+    for name, found in coverage["methods"].items():
+        row = per_query_report.row(name)
+        assert display.bounds_[name].get_xydata().tolist() == [[row.median_length, found["bound"]]]
+        label = display.bounds_[name].get_label()
+        assert label == f"{name}: calibration bound {found['bound']:.1f} %"
+    without = OperatingCurveDisplay.from_predictions([1, 3], [10.0, 40.0], ours=(3, 30.0))
+    assert without.promise_ is None and without.bounds_ == {}
+
+
+@pytest.mark.parametrize(
+    "promise, error, match",
+    [
+        ({"asked": 80.0}, TypeError, "promise must be a dict with 'asked'"),
+        ({"asked": 180.0, "bounds": {}}, ValueError, r"promise\['asked'\] must be in"),
+        ({"asked": 80.0, "bounds": [1]}, TypeError, r"promise\['bounds'\] must be a dict"),
+        ({"asked": 80.0, "bounds": {"F": (3, 120.0)}}, ValueError, "sects must be in"),
+    ],
+)
+def test_operating_curve_rejects_a_bad_promise(promise, error, match):
+    with pytest.raises(error, match=match):
+        OperatingCurveDisplay.from_predictions(
+            [1, 3], [10.0, 40.0], ours=(3, 30.0), promise=promise
+        )
