@@ -254,9 +254,10 @@ def coverage(n_frames, n_features, seeds, n_jobs, asked=0.8, confidence_level=0.
     print(
         f"\nCoverage {asked:g} at confidence {confidence_level:g} on the same worlds, calibrated "
         "on the first half of each route, tested on the second: per calibrated method, the test "
-        "Sects % @ median length with the rule before (calibration Sects % >= 100 c) and after "
-        "(its lower bound >= 100 c), the calibration bound and the forward steps kept; last, "
-        "the per-query probability rule (isotonic P(correct) per length, chosen by the bound)"
+        "Sects % @ median length of each rule (point: calibration Sects % >= 100 c, the rule "
+        "before; boots: the bootstrap bound, the package's rule; binom: Clopper-Pearson on the "
+        "independent windows), the calibration bound and the forward steps kept (*: not "
+        "promised); last, the per-query probability rule (isotonic P(correct) per length)"
     )
     held_out_header()
     tally = new_tally()

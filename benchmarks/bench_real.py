@@ -9,7 +9,8 @@ calibrated method kept the coverage promise on the test part. Every number of th
 real-data table comes from this script.
 
 ``--parts held-out`` checks the coverage promise on held-out stretches instead: on the
-Nordland half and on its speed-varied route (speed 0.6..1.6, windows from noisy positions),
+Nordland half and on three routes made from it (speed 0.6..1.6, the reference at twice the
+frame rate, the query started 300 frames in; windows from noisy positions),
 calibrated on the first half of the route and tested on the second, at each target (seed
 0): per calibrated method, the test Sects % with the rule before (calibration Sects % >=
 100 c) and after (lower bound at ``--confidence`` >= 100 c), the bound and the forward check,
@@ -90,29 +91,35 @@ def table(reports, target):
         print(f"note: {note}")
 
 
+# The routes of _routes.py checked on held-out stretches, with their labels.
+HELD_OUT_ROUTES = {
+    "speed 0.6..1.6": "speed 0.6..1.6",
+    "reference at twice the frame rate": "ref. 2x rate",
+    "started 300 frames in": "started 300 in",
+}
+
+
 def held_out(query, reference, targets, asked, confidence_level, n_jobs):
     print(
         f"\nCoverage {asked:g} at confidence {confidence_level:g} on held-out stretches "
-        "(calibrated on the first half, tested on the second); before: calibration Sects % "
-        ">= 100 c, after: its lower bound >= 100 c; *: the report says beforehand that c "
-        "is not promised"
+        "(calibrated on the first half, tested on the second): per calibrated method, the "
+        "test Sects % @ median length of each rule (point: calibration Sects % >= 100 c, the "
+        "rule before; boots: the bootstrap bound, the package's rule; binom: Clopper-Pearson "
+        "on the independent windows), the calibration bound and the forward steps kept (*: "
+        "the report says beforehand that c is not promised); last, the per-query probability "
+        "rule"
     )
-    speed = next(route for route in make_routes(query, reference) if "speed" in route.name)
-    routes = [
-        ("Nordland half", query, reference, sv.ground_truth_from_tolerance(len(query)), {}),
-        (
-            "speed 0.6..1.6",
-            speed.query,
-            speed.reference,
-            speed.ground_truth,
-            {
+    routes = [("Nordland half", query, reference, sv.ground_truth_from_tolerance(len(query)), {})]
+    for route in make_routes(query, reference):
+        if route.name in HELD_OUT_ROUTES:
+            options = {
                 "windows": "positions",
-                "query_xy": speed.query_xy,
-                "reference_xy": speed.reference_xy,
-                "ref_scale": speed.ref_scale,
-            },
-        ),
-    ]
+                "query_xy": route.query_xy,
+                "reference_xy": route.reference_xy,
+                "ref_scale": route.ref_scale,
+            }
+            label = HELD_OUT_ROUTES[route.name]
+            routes.append((label, route.query, route.reference, route.ground_truth, options))
     held_out_header()
     tally = new_tally()
     for label, route_query, route_reference, truth, options in routes:

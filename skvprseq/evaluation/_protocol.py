@@ -165,7 +165,10 @@ def _blocked_folds(n_chunks, gap, n_splits=TUNING_FOLDS):
 
 def _fewest_for_folds(gap):
     """The fewest chunks for which :func:`_blocked_folds` gives folds (60 for gap 14)."""
-    return next(n for n in range(1, 10**6) if _blocked_folds(n, gap) is not None)
+    n_chunks = MIN_TUNING_CHUNKS + 2 * gap
+    while _blocked_folds(n_chunks, gap) is None:
+        n_chunks += 1
+    return n_chunks
 
 
 def _tuning_folds(route, param_grid, cv):
@@ -361,16 +364,6 @@ def _method_curves(models, test_lengths, route, target_recall):
     return curves
 
 
-def _chosen(model):
-    """The index of the setting a calibrated model chose among its ``coverage_`` settings."""
-    setting = {
-        SeqLengthModulator: "offset_",
-        FixedSeqLength: "length_",
-        QueryAdaptiveLength: "threshold_",
-    }[type(model)]
-    return list(model.coverage_["settings"]).index(getattr(model, setting))
-
-
 def _coverage_summary(models, route, coverage, confidence_level):
     """What each calibrated method promised on the calibration chunks, on how many
     independent windows, and how the promise did on the forward steps.
@@ -384,8 +377,8 @@ def _coverage_summary(models, route, coverage, confidence_level):
     for name in (FIXED_CALIBRATED, OURS_CALIBRATED, ADAPTIVE_CALIBRATED):
         if name not in models:
             continue
-        model = models[name]
-        record, chosen = model.coverage_, _chosen(model)
+        record = models[name].coverage_
+        chosen = record["chosen"]
         forward = forward_check(record, coverage)
         kept = forward is None or forward["kept"] == forward["n_steps"]
         summary[name] = {

@@ -159,8 +159,9 @@ def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confi
     The record holds the candidate ``settings``, their ``sects`` (point estimates),
     ``bound`` and ``mean_length``, the per-chunk tables ``met`` and ``chunk_length``, the
     ``confidence_level``, ``block_size``, ``n_windows`` (chunks / block size: about as many
-    independent windows), ``supported`` (the bound of some setting reaches the coverage) and
-    ``reached`` (the chosen setting's point estimate reaches it).
+    independent windows), the index of the ``chosen`` setting, ``supported`` (the bound of
+    some setting reaches the coverage) and ``reached`` (the chosen setting's point estimate
+    reaches it).
     """
     best, supported, bound = choose_setting(
         met, chunk_cost, coverage, block_size=block_size, confidence_level=confidence_level
@@ -176,6 +177,7 @@ def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confi
         "confidence_level": confidence_level,
         "block_size": int(block_size),
         "n_windows": met.shape[1] / block_size,
+        "chosen": int(best),
         "supported": bool(supported),
         "reached": bool(sects[best] >= 100.0 * coverage - 1e-9),
     }

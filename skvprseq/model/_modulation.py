@@ -203,8 +203,9 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         With ``coverage``: the candidate offsets (``settings``), their out-of-fold
         ``sects``, lower ``bound`` and ``mean_length``, the per-chunk tables ``met`` and
         ``chunk_length`` (settings x chunks), ``confidence_level``, ``block_size``,
-        ``n_windows`` (about as many independent windows) and whether the coverage is
-        ``supported`` by the bound and ``reached`` by the point estimate.
+        ``n_windows`` (about as many independent windows), the index of the ``chosen``
+        offset and whether the coverage is ``supported`` by the bound and ``reached`` by the
+        point estimate.
 
     See Also
     --------
