@@ -165,7 +165,7 @@ class QueryAdaptiveLength(BaseEstimator):
         their ``sects``, ``median_length`` and ``mean_length`` (arrays), and whether the
         coverage was ``reached``. Empty when ``threshold`` was given.
     coverage_ : dict or None
-        With ``coverage``: what the choice saw, as :attr:`SeqLengthModulator.coverage_`
+        With ``coverage``: what the choice saw, as ``SeqLengthModulator.coverage_``
         (the candidate ``settings`` are the thresholds).
 
     See Also

@@ -432,7 +432,7 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     lengths_ : ndarray of int64
         The validated ``lengths``.
     coverage_ : dict or None
-        With ``coverage``: what the choice saw, as :attr:`SeqLengthModulator.coverage_`
+        With ``coverage``: what the choice saw, as ``SeqLengthModulator.coverage_``
         (the candidate ``settings`` are the lengths).
 
     See Also
