@@ -14,9 +14,10 @@
 3. Coverage: the same worlds through ``paper_protocol(..., coverage=0.8,
    confidence_level=0.9)``, calibrated on the first half of each route and tested on the
    second (held-out stretches): each calibrated method's test Sects % and median length under
-   the rule before (the cheapest setting whose calibration Sects % reaches 100 c) and after
-   (whose lower bound does), its bound and forward check, and the per-query probability rule
-   (isotonic P(correct) per length) against the threshold rule.
+   the rule before (the cheapest setting whose calibration Sects % reaches 100 c), the
+   bootstrap bound alone, a binomial bound, the worst stretch alone and the package's rule
+   (bound and worst stretch), its criterion and forward check, and the per-query probability
+   rule (isotonic P(correct) per length) against the threshold rule.
 4. Time: the whole protocol (generation excluded: sweep, tuning, fits, report) on an
    11923 x 4096 pair.
 
@@ -36,7 +37,12 @@ from sklearn.isotonic import IsotonicRegression
 
 import skvprseq as sv
 from skvprseq.datasets import make_traverse_pair
-from skvprseq.model._coverage import choose_by_bound, choose_setting
+from skvprseq.model._coverage import (
+    choose_by_bound,
+    choose_setting,
+    coverage_bound,
+    worst_stretch,
+)
 
 
 def timed_protocol(pair, n_jobs, **options):
@@ -127,19 +133,25 @@ def binomial_bound(met, block_size, confidence_level):
 
 
 def rule_on_test(report, name, test_windows, rule):
-    """Choose the setting of ``name`` with ``rule`` ("point": calibration Sects % >= 100 c,
-    the rule before; "bootstrap": the package's bound; "binomial": :func:`binomial_bound`) on
-    the method's own calibration table, and score it on the test part."""
+    """Choose the setting of ``name`` with ``rule`` on the method's own calibration table,
+    and score it on the test part. The rules: "point" (calibration Sects % >= 100 c, the rule
+    before), "bootstrap" (the block-bootstrap bound alone), "binomial"
+    (:func:`binomial_bound`), "worst" (every stretch of the calibration part >= 100 c) and
+    "package" (the bootstrap bound and the worst stretch, the package's rule)."""
     model = report.models[name]
     record, asked = model.coverage_, report.coverage["asked"]
     met, cost, block = record["met"], record["chunk_length"], record["block_size"]
     level = report.coverage["confidence_level"]
-    if rule == "point":
-        best, _, _ = choose_setting(met, cost, asked, block_size=block, confidence_level=None)
-    elif rule == "bootstrap":
-        best, _, _ = choose_setting(met, cost, asked, block_size=block, confidence_level=level)
-    else:
-        best, _ = choose_by_bound(binomial_bound(met, block, level), met, cost, asked)
+    criterion = {
+        "point": lambda: 100.0 * met.mean(axis=1),
+        "bootstrap": lambda: coverage_bound(met, block_size=block, confidence_level=level),
+        "binomial": lambda: binomial_bound(met, block, level),
+        "worst": lambda: worst_stretch(met, block),
+        "package": lambda: choose_setting(
+            met, cost, asked, block_size=block, confidence_level=level
+        )[2],
+    }[rule]()
+    best, _ = choose_by_bound(criterion, met, cost, asked)
     chosen = copy.copy(model)
     setattr(chosen, SETTING.get(name, "threshold_"), record["settings"][best].item())
     return _test_sects(report, chosen, test_windows)
@@ -182,11 +194,11 @@ def probability_rule(report):
     return sv.sects_score(report.test_correct, chosen, **score), float(np.median(chosen))
 
 
-RULES = ("point", "bootstrap", "binomial")
+RULES = ("point", "bootstrap", "binomial", "worst", "package")
 
 
 def held_out_header():
-    cell = " ".join(f"{rule[:5]:>10}" for rule in RULES) + f" {'bound':>5} {'fwd':>4}"
+    cell = " ".join(f"{rule[:5]:>10}" for rule in RULES) + f" {'b&w':>5} {'fwd':>4}"
     header = f"{'route':<16}{'target':>6}  " + "  ".join(
         f"{name.split()[0] + ':':<9}{cell}" for name in CALIBRATED
     )
@@ -204,7 +216,7 @@ def held_out_line(label, report, test_windows, tally):
     cells = []
     for name in CALIBRATED:
         if name not in promise["methods"]:
-            cells.append(f"{name.split()[0] + ':':<9}{'(not fitted)':>49}")
+            cells.append(f"{name.split()[0] + ':':<9}{'(not fitted)':>71}")
             continue
         found = promise["methods"][name]
         forward = found["forward"]
@@ -213,11 +225,11 @@ def held_out_line(label, report, test_windows, tally):
         cells.append(
             f"{name.split()[0] + ':':<9}"
             + " ".join(f"{sects:5.1f} @{length:<3g}" for sects, length in results.values())
-            + f" {found['bound']:5.1f} {steps:>4}{'' if found['promised'] else '*':1}"
+            + f" {found['criterion']:5.1f} {steps:>4}{'' if found['promised'] else '*':1}"
         )
         for rule, (sects, _) in results.items():
             tally[rule].append(sects >= asked - 5)
-        tally["declared"].append(results["bootstrap"][0] >= asked - 5 or not found["promised"])
+        tally["declared"].append(results["package"][0] >= asked - 5 or not found["promised"])
     fixed, adaptive = report.row("Fixed (calibrated)"), report.row("Adaptive (calibrated)")
     tally["adaptive"].append(
         adaptive.sects >= fixed.sects - 3 and adaptive.median_length <= fixed.median_length
@@ -241,7 +253,7 @@ def held_out_summary(tally):
     met = ", ".join(f"{rule} {sum(tally[rule])}" for rule in RULES)
     print(
         f"\nCalibrated methods meeting the target on at least 100 c - 5 % of the test chunks, "
-        f"of {n}: {met}; with the bootstrap, met or declined beforehand (*): "
+        f"of {n}: {met}; with the package's rule, met or declined beforehand (*): "
         f"{sum(tally['declared'])}. Adaptive (calibrated) within 3 points of Fixed "
         f"(calibrated) at a median length no longer: {sum(tally['adaptive'])} of "
         f"{len(tally['adaptive'])}. P(correct) rule minus Adaptive (calibrated), Sects %: "
@@ -255,9 +267,11 @@ def coverage(n_frames, n_features, seeds, n_jobs, asked=0.8, confidence_level=0.
         f"\nCoverage {asked:g} at confidence {confidence_level:g} on the same worlds, calibrated "
         "on the first half of each route, tested on the second: per calibrated method, the test "
         "Sects % @ median length of each rule (point: calibration Sects % >= 100 c, the rule "
-        "before; boots: the bootstrap bound, the package's rule; binom: Clopper-Pearson on the "
-        "independent windows), the calibration bound and the forward steps kept (*: not "
-        "promised); last, the per-query probability rule (isotonic P(correct) per length)"
+        "before; boots: the bootstrap bound; binom: Clopper-Pearson on the independent "
+        "windows; worst: every one of 4 calibration stretches >= 100 c; packa: the bound and "
+        "the worst stretch, the package's rule), the calibration criterion (b&w: the smaller "
+        "of bound and worst stretch) and the forward steps kept (*: not promised); last, the "
+        "per-query probability rule (isotonic P(correct) per length)"
     )
     held_out_header()
     tally = new_tally()

@@ -13,8 +13,9 @@ Nordland half and on three routes made from it (speed 0.6..1.6, the reference at
 frame rate, the query started 300 frames in; windows from noisy positions),
 calibrated on the first half of the route and tested on the second, at each target (seed
 0): per calibrated method, the test Sects % with the rule before (calibration Sects % >=
-100 c) and after (lower bound at ``--confidence`` >= 100 c), the bound and the forward check,
-and the per-query probability rule (``bench_protocol.py`` has the columns).
+100 c) and the candidates after it, the package's rule among them (lower bound at
+``--confidence`` and worst stretch >= 100 c), its criterion and the forward check, and the
+per-query probability rule (``bench_protocol.py`` has the columns).
 
 Run: ``python benchmarks/bench_real.py`` (``--seeds 0`` for one seed; ``--data DIR`` for
 another copy of the Nordland folders, with ``summer/`` and ``winter/`` image folders).
@@ -104,8 +105,10 @@ def held_out(query, reference, targets, asked, confidence_level, n_jobs):
         f"\nCoverage {asked:g} at confidence {confidence_level:g} on held-out stretches "
         "(calibrated on the first half, tested on the second): per calibrated method, the "
         "test Sects % @ median length of each rule (point: calibration Sects % >= 100 c, the "
-        "rule before; boots: the bootstrap bound, the package's rule; binom: Clopper-Pearson "
-        "on the independent windows), the calibration bound and the forward steps kept (*: "
+        "rule before; boots: the bootstrap bound; binom: Clopper-Pearson on the independent "
+        "windows; worst: every one of 4 calibration stretches >= 100 c; packa: the bound and "
+        "the worst stretch, the package's rule), the calibration criterion (b&w: the smaller "
+        "of bound and worst stretch) and the forward steps kept (*: "
         "the report says beforehand that c is not promised); last, the per-query probability "
         "rule"
     )

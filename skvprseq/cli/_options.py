@@ -520,7 +520,7 @@ GROUPS = (
                 metavar="P",
                 help="confidence level of the --coverage promise: its lower bound on the "
                 "calibration chunks, a bootstrap over blocks of overlapping chunks, must reach "
-                "C at this level, in (0, 1) (default: 0.9)",
+                "C at this level (and every stretch of them C), in (0, 1) (default: 0.9)",
             ),
         ),
     ),

@@ -11,9 +11,7 @@ predictions, so only the offset is calibrated forward, not the network.
 
 from itertools import pairwise
 
-import numpy as np
-
-from ..model._coverage import MIN_WINDOWS, choose_setting
+from ..model._coverage import choose_setting, stretch_edges
 
 # Stretches of the calibration part: 4 give 3 forward steps, the first calibrated on a
 # quarter of it (about 3 independent windows on the Nordland half).
@@ -60,11 +58,9 @@ def forward_check(record, coverage, *, n_stretches=FORWARD_STRETCHES, tolerance=
     """
     met, cost = record["met"], record["chunk_length"]
     block_size, level = record["block_size"], record["confidence_level"]
-    n_chunks = met.shape[1]
-    n_stretches = min(n_stretches, n_chunks // (MIN_WINDOWS * block_size))
-    if n_stretches < 2:
+    edges = stretch_edges(met.shape[1], block_size, n_stretches)
+    if len(edges) < 3:
         return None
-    edges = np.linspace(0, n_chunks, n_stretches + 1).round().astype(int)
     steps = []
     for seen, stop in pairwise(edges[1:]):
         best, supported, _ = choose_setting(

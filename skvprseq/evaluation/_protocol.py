@@ -29,7 +29,7 @@ from ..engine._grid import (
 )
 from ..engine._sweep import SweepResult, sequence_sweep
 from ..model._adaptive import QueryAdaptiveLength, evidence_of, threshold_trade_off
-from ..model._coverage import RULE
+from ..model._coverage import RULE, stretch_count
 from ..model._modulation import (
     FixedSeqLength,
     SeqLengthModulator,
@@ -369,7 +369,8 @@ def _coverage_summary(models, route, coverage, confidence_level):
     independent windows, and how the promise did on the forward steps.
 
     Per method: the Sects % on the calibration chunks (out of fold for Ours, whose own
-    fit saw them), its lower ``bound``, whether the bound ``supported`` the coverage, the
+    fit saw them), its lower ``bound``, the Sects % of its ``worst_stretch`` and the smaller
+    of the two (``criterion``), whether they ``supported`` the coverage, the
     ``forward`` check and whether the method ``promised`` it (supported, and kept on every
     forward step); the test part's Sects % is added by :func:`_coverage_notes`.
     """
@@ -384,6 +385,8 @@ def _coverage_summary(models, route, coverage, confidence_level):
         summary[name] = {
             "calibration": float(record["sects"][chosen]),
             "bound": float(record["bound"][chosen]),
+            "worst_stretch": float(record["worst_stretch"][chosen]),
+            "criterion": float(record["criterion"][chosen]),
             "supported": record["supported"],
             "forward": forward,
             "promised": bool(record["supported"] and kept),
@@ -395,6 +398,7 @@ def _coverage_summary(models, route, coverage, confidence_level):
         "calibration_chunks": len(route.calibration),
         "block_size": record["block_size"],
         "n_windows": record["n_windows"],
+        "n_stretches": record["n_stretches"],
         "methods": summary,
     }
 
@@ -409,9 +413,11 @@ def _coverage_notes(summary, rows, route, target_recall):
         forward = found["forward"]
         if not found["supported"]:
             notes.append(
-                f"{name}: coverage {summary['asked']:g} cannot be promised{at}: its best lower "
-                f"bound on the calibration chunks is {found['bound']:.1f} % (about "
-                f"{summary['n_windows']:.1f} independent windows); it uses its safest setting."
+                f"{name}: coverage {summary['asked']:g} cannot be promised{at}: no setting "
+                f"has a lower bound and a worst stretch of at least {asked:g} % on the "
+                f"calibration chunks (at best {found['criterion']:.1f} %; about "
+                f"{summary['n_windows']:.1f} independent windows, "
+                f"{stretch_count(summary['n_stretches'])}); it uses its safest setting."
             )
         elif forward is not None and forward["kept"] < forward["n_steps"]:
             notes.append(
@@ -544,7 +550,8 @@ def protocol_from_sweep(
     folds) and "Adaptive (calibrated)" are each fitted on the calibration chunks: the
     cheapest setting whose lower confidence bound (at ``confidence_level``, a moving-block
     bootstrap over blocks of one window's overlapping chunks) of Sects % reaches
-    ``100 * coverage``, else the safest. The report says, per method, what was promised, at
+    ``100 * coverage``, as does its Sects % on each of up to 4 consecutive stretches of the
+    calibration part, else the safest. The report says, per method, what was promised, at
     which level, on how many independent windows, what a forward check inside the
     calibration part gave (calibrate on the stretches so far, check the next) and what the
     test part achieved.

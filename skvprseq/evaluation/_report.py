@@ -8,6 +8,7 @@ import numpy as np
 
 from .._validation import read_only
 from ..engine._grid import _curve_at, _required_columns
+from ..model._coverage import stretch_count
 from ._matching import describe
 from ._methods import ABLATION, FIXED_TRAIN_LEN, OURS
 
@@ -177,10 +178,11 @@ class ProtocolReport:
         (threshold)" over the query-adaptive threshold.
     coverage : dict or None
         With a requested coverage: ``asked`` (the fraction), ``confidence_level``, the
-        ``rule`` of the bound, the number of ``calibration_chunks``, the bootstrap's
-        ``block_size`` and ``n_windows`` (about as many independent windows), and per
+        ``rule``, the number of ``calibration_chunks``, the bootstrap's ``block_size``,
+        ``n_windows`` (about as many independent windows) and ``n_stretches``, and per
         calibrated method (``methods``): the Sects % it reached on the ``calibration``
-        chunks (out of fold for Ours), its lower ``bound`` there, whether the bound
+        chunks (out of fold for Ours), its lower ``bound`` there, the Sects % of its
+        ``worst_stretch``, the smaller of the two (``criterion``), whether they
         ``supported`` the coverage, the ``forward`` check (steps calibrated on the
         stretches so far and checked on the next; None on a short calibration part),
         whether it ``promised`` the coverage (supported and kept on every forward step) and
@@ -321,14 +323,16 @@ class ProtocolReport:
             return ()
         level = coverage["confidence_level"]
         how = (
-            "the calibration Sects % itself (no confidence level)"
+            "by the calibration Sects % itself (no confidence level)"
             if level is None
-            else f"a {coverage['rule']} at confidence {level:g}"
+            else f"at confidence {level:g} by a moving-block bootstrap lower bound (blocks of "
+            f"{coverage['block_size']}) and by the worst of "
+            f"{stretch_count(coverage['n_stretches'])}"
         )
         lines = [
-            f"Coverage asked: {100 * coverage['asked']:g} % of chunks, judged by {how} on "
-            f"{coverage['calibration_chunks']} calibration chunks (blocks of "
-            f"{coverage['block_size']}: about {coverage['n_windows']:.1f} independent windows)."
+            f"Coverage asked: {100 * coverage['asked']:g} % of chunks, judged {how}, on "
+            f"{coverage['calibration_chunks']} calibration chunks (about "
+            f"{coverage['n_windows']:.1f} independent windows)."
         ]
         for name, found in coverage["methods"].items():
             forward = found["forward"]
@@ -339,8 +343,9 @@ class ProtocolReport:
             )
             verdict = "promised" if found["promised"] else "not promised"
             lines.append(
-                f"  {name}: {verdict}; bound {found['bound']:.1f} % (calibration "
-                f"{found['calibration']:.1f} %), {steps}; test {found['test']:.1f} %."
+                f"  {name}: {verdict}; bound {found['bound']:.1f} %, worst stretch "
+                f"{found['worst_stretch']:.1f} % (calibration {found['calibration']:.1f} %), "
+                f"{steps}; test {found['test']:.1f} %."
             )
         return tuple(lines)
 

@@ -127,7 +127,8 @@ class QueryAdaptiveLength(BaseEstimator):
     whatever the recall, and the mean alone sees only the cost. With
     ``coverage``, the cheapest threshold (the lowest mean length) whose lower confidence
     bound of Sects % (at ``confidence_level``, a moving-block bootstrap over blocks of
-    ``block_size`` chunks) reaches ``100 * coverage``.
+    ``block_size`` chunks) reaches ``100 * coverage``, as does its Sects % on each of up to 4
+    consecutive stretches of the chunks (see :class:`SeqLengthModulator`).
 
     Parameters
     ----------
@@ -141,12 +142,12 @@ class QueryAdaptiveLength(BaseEstimator):
     coverage : float or None, default=None
         Choose the cheapest threshold whose lower bound of Sects % on the calibration
         chunks is at least ``100 * coverage`` (the "minimum acceptable performance"
-        promise), instead of the largest margin. Where no threshold's bound reaches it,
-        fitting warns that the coverage cannot be promised and keeps the safest threshold
-        (the highest bound).
+        promise), and whose Sects % reaches it on each stretch, instead of the largest
+        margin. Where none does, fitting warns that the coverage cannot be promised and
+        keeps the safest threshold (the highest of the smaller of the two).
     confidence_level : float or None, default=0.9
         The level of the lower bound, in (0, 1); None compares the Sects % itself with the
-        coverage (no promise).
+        coverage, without stretches (no promise).
     block_size : int, default=1
         Consecutive chunks per block of the bootstrap: ``chunk_gap(chunks) + 1`` for
         overlapping windows; 1 treats the chunks as independent.

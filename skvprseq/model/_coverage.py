@@ -1,17 +1,23 @@
-"""The coverage promise: a lower confidence bound of Sects % that respects overlapping chunks,
-and the cheapest setting whose bound reaches the coverage asked.
+"""The coverage promise: the cheapest setting whose lower confidence bound of Sects %, which
+respects overlapping chunks, reaches the coverage asked on the calibration part as a whole and
+on each of its stretches.
 
 Consecutive chunks share most of their frames (75-frame windows every 5 frames share 70), so
 the calibration chunks are not independent draws: 170 of them hold about 12 disjoint windows.
 A moving-block bootstrap (Kunsch 1989; Lahiri, "Resampling Methods for Dependent Data", 2003)
 resamples whole stretches of ``block_size`` consecutive chunks, keeping the dependence inside
 a window, and the lower ``1 - confidence_level`` quantile of the resampled Sects % is the
-bound. The estimators (:class:`FixedSeqLength`, :class:`SeqLengthModulator`,
-:class:`QueryAdaptiveLength`) choose with it, and the protocol's forward check reuses it.
+bound. A route is not stationary either: the setting must also reach the coverage on each of
+up to ``STRETCHES`` consecutive stretches of the calibration part (the worst-stretch rule),
+which on the synthetic worlds whose later stretches are harder kept the cheap settings that
+the bound alone let through from failing on the test part. The estimators
+(:class:`FixedSeqLength`, :class:`SeqLengthModulator`, :class:`QueryAdaptiveLength`) choose
+with it, and the protocol's forward check reuses it.
 """
 
 import math
 import warnings
+from itertools import pairwise
 from numbers import Integral, Real
 
 import numpy as np
@@ -27,8 +33,11 @@ BOOTSTRAP_SEED = 0
 # Fewer independent windows than this and the bootstrap has nothing to resample: the bound
 # is 0 and no coverage can be promised.
 MIN_WINDOWS = 2
+# Consecutive stretches of the calibration part that must each reach the coverage, each of
+# at least MIN_WINDOWS blocks (fewer, down to one, on a short calibration part).
+STRETCHES = 4
 # The rule, as the report names it.
-RULE = "moving-block bootstrap lower bound"
+RULE = "moving-block bootstrap lower bound and the worst stretch"
 # The parameters of the coverage promise, shared by the three length rules.
 COVERAGE_CONSTRAINTS = {
     "coverage": [Interval(Real, 0, 1, closed="right"), None],
@@ -115,36 +124,76 @@ def _resampled_means(met, block_size, n_bootstrap, seed):
     return total / n_chunks
 
 
+def stretch_edges(n_chunks, block_size, n_stretches=STRETCHES):
+    """Edges of up to ``n_stretches`` consecutive stretches of ``n_chunks`` chunks, each of
+    at least ``MIN_WINDOWS`` blocks where there are enough chunks; at least one stretch.
+
+    Examples
+    --------
+    >>> from skvprseq.model._coverage import stretch_edges
+    >>> stretch_edges(171, 15).tolist()  # the Nordland half's calibration part
+    [0, 43, 86, 128, 171]
+    >>> stretch_edges(50, 15).tolist()
+    [0, 50]
+    """
+    count = max(1, min(n_stretches, n_chunks // (MIN_WINDOWS * block_size)))
+    return np.linspace(0, n_chunks, count + 1).round().astype(int)
+
+
+def stretch_count(n_stretches):
+    """``n_stretches`` in words, for the report and the warnings: "1 stretch", "4 stretches"."""
+    return f"{n_stretches} stretch" + ("" if n_stretches == 1 else "es")
+
+
+def worst_stretch(met, block_size):
+    """Sects % of the worst of the stretches of :func:`stretch_edges`, per setting (row)."""
+    edges = stretch_edges(met.shape[1], block_size)
+    return 100.0 * np.min([met[:, start:stop].mean(axis=1) for start, stop in pairwise(edges)], 0)
+
+
 def choose_setting(met, chunk_cost, coverage, *, block_size, confidence_level):
-    """The cheapest setting whose lower bound of Sects % reaches ``100 * coverage``.
+    """The cheapest setting whose lower bound and worst stretch reach ``100 * coverage``.
 
     Parameters
     ----------
     met : ndarray of bool, shape (n_settings, n_chunks)
-        Whether each chunk meets the target under each candidate setting.
+        Whether each chunk, in route order, meets the target under each candidate setting.
     chunk_cost : ndarray of float, shape (n_settings, n_chunks)
         The mean sequence length each chunk uses under each setting; a setting costs its
         mean over the chunks.
     coverage : float
     block_size : int
     confidence_level : float or None
+        None compares the Sects % itself with the coverage, without the stretches (the rule
+        before the bound).
 
     Returns
     -------
     best : int
-        The cheapest setting whose bound reaches the coverage (ties: the higher bound); where
-        none does, the safest: the highest bound, then (where the bounds tie, as at 0 on a
-        short calibration part) the highest Sects %, then the cheapest.
+        The cheapest setting whose bound and worst stretch both reach the coverage (ties:
+        the higher criterion); where none does, the safest: the highest criterion, then
+        (where they tie, as at 0 on a short calibration part) the highest Sects %, then the
+        cheapest.
     supported : bool
-        Whether the bound of some setting reaches the coverage.
-    bound : ndarray of float64, shape (n_settings,)
+        Whether some setting reaches the coverage.
+    criterion : ndarray of float64, shape (n_settings,)
+        What is compared with ``100 * coverage`` (:func:`criterion_of`).
     """
+    criterion = criterion_of(met, block_size, confidence_level)[0]
+    return (*choose_by_bound(criterion, met, chunk_cost, coverage), criterion)
+
+
+def criterion_of(met, block_size, confidence_level):
+    """``(criterion, bound, worst)`` per setting: the lower bound (:func:`coverage_bound`),
+    the Sects % of the worst stretch (:func:`worst_stretch`) and the smaller of the two, which
+    is compared with the coverage (the Sects % itself without a level)."""
     bound = coverage_bound(met, block_size=block_size, confidence_level=confidence_level)
-    return (*choose_by_bound(bound, met, chunk_cost, coverage), bound)
+    worst = worst_stretch(met, block_size)
+    return (bound if confidence_level is None else np.minimum(bound, worst)), bound, worst
 
 
 def choose_by_bound(bound, met, chunk_cost, coverage):
-    """``(best, supported)`` of :func:`choose_setting` for given bounds."""
+    """``(best, supported)`` of :func:`choose_setting` for a given criterion per setting."""
     cost = chunk_cost.mean(axis=1)
     best, supported = _cheapest_reaching(bound, cost, coverage)
     if not supported:
@@ -157,20 +206,23 @@ def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confi
     fitted estimators' ``coverage_`` and the protocol's forward check.
 
     The record holds the candidate ``settings``, their ``sects`` (point estimates),
-    ``bound`` and ``mean_length``, the per-chunk tables ``met`` and ``chunk_length``, the
-    ``confidence_level``, ``block_size``, ``n_windows`` (chunks / block size: about as many
-    independent windows), the index of the ``chosen`` setting, ``supported`` (the bound of
-    some setting reaches the coverage) and ``reached`` (the chosen setting's point estimate
-    reaches it).
+    ``bound``, ``worst_stretch`` (of ``n_stretches``), ``criterion`` (the smaller of the
+    two, what is compared with the coverage) and ``mean_length``, the per-chunk tables
+    ``met`` and ``chunk_length``, the ``confidence_level``, ``block_size``, ``n_windows``
+    (chunks / block size: about as many independent windows), the index of the ``chosen``
+    setting, ``supported`` (the criterion of some setting reaches the coverage) and
+    ``reached`` (the chosen setting's point estimate reaches it).
     """
-    best, supported, bound = choose_setting(
-        met, chunk_cost, coverage, block_size=block_size, confidence_level=confidence_level
-    )
+    criterion, bound, worst = criterion_of(met, block_size, confidence_level)
+    best, supported = choose_by_bound(criterion, met, chunk_cost, coverage)
     sects = 100.0 * met.mean(axis=1)
     return best, {
         "settings": np.asarray(settings),
         "sects": sects,
         "bound": bound,
+        "worst_stretch": worst,
+        "criterion": criterion,
+        "n_stretches": len(stretch_edges(met.shape[1], block_size)) - 1,
         "mean_length": chunk_cost.mean(axis=1),
         "met": met,
         "chunk_length": chunk_cost,
@@ -192,13 +244,13 @@ def calibrate(estimator, settings, met, chunk_cost, what, stacklevel):
         settings, met, chunk_cost, coverage, block_size=estimator.block_size, confidence_level=level
     )
     if not record["supported"]:
-        safest = int(np.argmax(record["bound"]))
         at = "" if level is None else f" at confidence {level:g}"
         warnings.warn(
             f"coverage={coverage:g} cannot be promised{at}: on {met.shape[1]} calibration "
-            f"chunks (about {record['n_windows']:.1f} independent windows) the best lower "
-            f"bound of any {what} is {record['bound'][safest]:.1f} %; keeping the safest "
-            f"{what} (the highest bound)",
+            f"chunks (about {record['n_windows']:.1f} independent windows, "
+            f"{stretch_count(record['n_stretches'])}) no {what} has a lower bound and a worst "
+            f"stretch of at least {100 * coverage:g} % (best: {record['criterion'].max():.1f} %); "
+            f"keeping the safest {what}",
             UserWarning,
             stacklevel=stacklevel + 1,
         )

@@ -156,9 +156,11 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     With ``coverage=c``, ``fit`` also calibrates a grid offset added to every prediction:
     the cheapest (lowest mean length) offset whose *lower confidence bound* of Sects %, at
     ``confidence_level``, on out-of-fold predictions of the training chunks reaches
-    ``100 c``: the "minimum acceptable performance" promise. The bound is a moving-block
-    bootstrap over blocks of ``block_size`` consecutive chunks (overlapping chunks are not
-    independent; give ``block_size=chunk_gap(chunks) + 1``). The folds come from ``cv``;
+    ``100 c``, and whose Sects % reaches it on each of up to 4 consecutive stretches of them
+    (the worst stretch): the "minimum acceptable performance" promise. The bound is a
+    moving-block bootstrap over blocks of ``block_size`` consecutive chunks (overlapping
+    chunks are not independent; give ``block_size=chunk_gap(chunks) + 1``), and a stretch
+    holds at least two blocks. The folds come from ``cv``;
     give blocked folds with a gap (``BlockedKFold(5, gap=chunk_gap(chunks))``) so that
     overlapping windows do not leak into the out-of-fold predictions.
 
@@ -176,11 +178,13 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     coverage : float or None, default=None
         Calibrate ``offset_`` so that, at ``confidence_level``, at least this fraction of
         the chunks meets the target (judged on the out-of-fold training chunks); None adds
-        no offset. Where no offset's bound reaches it, fitting warns that the coverage
-        cannot be promised and keeps the safest offset (the highest bound).
+        no offset. Where no offset's bound and worst stretch reach it, fitting warns that
+        the coverage cannot be promised and keeps the safest offset (the highest of the
+        smaller of the two).
     confidence_level : float or None, default=0.9
         The level of the lower bound, in (0, 1); None compares the Sects % itself with the
-        coverage (a point estimate on the calibration chunks: no promise).
+        coverage, without stretches (a point estimate on the calibration chunks: no
+        promise).
     block_size : int, default=1
         Consecutive chunks per block of the bootstrap: ``chunk_gap(chunks) + 1`` for
         overlapping windows (15 for 75 frames every 5); 1 treats the chunks as independent,
@@ -321,7 +325,8 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         return self
 
     def _calibrate_offset(self, X, Y, required):
-        """The cheapest grid offset whose out-of-fold lower bound reaches the coverage."""
+        """The cheapest grid offset whose out-of-fold bound and worst stretch reach the
+        coverage."""
         estimator, X = precomputed_head(self._estimator(), X)
         raw = cross_val_predict(clone(estimator), X, required, cv=check_cv(self.cv))
         columns = grid_columns(snap_to_grid(raw, self.lengths_), self.lengths_)
@@ -403,7 +408,8 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     does, the length with the best mean recall (ties to the shorter). With ``coverage=c``
     it learns instead the shortest length whose lower confidence bound (at
     ``confidence_level``, a moving-block bootstrap over blocks of ``block_size`` chunks) of
-    the share of training chunks meeting the target reaches ``c``.
+    the share of training chunks meeting the target reaches ``c``, as does that share on each
+    of up to 4 consecutive stretches of them (see :class:`SeqLengthModulator`).
 
     Parameters
     ----------
@@ -415,12 +421,12 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         The sequence lengths of the columns of ``Y``, strictly increasing.
     coverage : float or None, default=None
         Learn the shortest length that, at ``confidence_level``, meets the target in this
-        fraction of the chunks (with ``length=None`` only). Where no length's bound reaches
-        it, fitting warns that the coverage cannot be promised and keeps the safest length
-        (the highest bound).
+        fraction of the chunks (with ``length=None`` only). Where no length's bound and worst
+        stretch reach it, fitting warns that the coverage cannot be promised and keeps the
+        safest length (the highest of the smaller of the two).
     confidence_level : float or None, default=0.9
         The level of the lower bound, in (0, 1); None compares the Sects % itself with the
-        coverage (no promise).
+        coverage, without stretches (no promise).
     block_size : int, default=1
         Consecutive chunks per block of the bootstrap: ``chunk_gap(chunks) + 1`` for
         overlapping windows; 1 treats the chunks as independent.

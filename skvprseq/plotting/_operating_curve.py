@@ -60,7 +60,8 @@ class OperatingCurveDisplay(Display):
     lengths, the query-adaptive threshold), is a dashed line, to compare with the fixed
     lengths' curve as a whole. With a coverage promise, a dotted line marks the Sects % asked
     and a hollow triangle under each calibrated method's point marks the lower bound of its
-    Sects % on the calibration chunks, what it promised. Create it with :meth:`from_report`
+    Sects % on the calibration chunks (the smaller of the bootstrap bound and its worst
+    stretch: what was compared with the line), what it promised. Create it with :meth:`from_report`
     or :meth:`from_predictions`; the parameters are stored as attributes.
 
     Parameters
@@ -374,7 +375,7 @@ def _promise_of(report, points):
         "asked": 100 * coverage["asked"],
         "label": f"coverage asked: {100 * coverage['asked']:g} %{at}",
         "bounds": {
-            name: (points[name][0], found["bound"])
+            name: (points[name][0], found["criterion"])
             for name, found in coverage["methods"].items()
             if name in points
         },

@@ -8,7 +8,7 @@ from hypothesis.extra.numpy import arrays
 
 from skvprseq import ground_truth_from_tolerance, make_chunks, protocol_from_sweep, sequence_sweep
 from skvprseq.evaluation._forward import forward_check
-from skvprseq.model._coverage import coverage_bound
+from skvprseq.model._coverage import coverage_bound, worst_stretch
 
 
 def plain_forward(met, cost, coverage, block_size, level, n_stretches=4, tolerance=5.0):
@@ -23,6 +23,8 @@ def plain_forward(met, cost, coverage, block_size, level, n_stretches=4, toleran
         seen, stop = edges[k], edges[k + 1]
         rows = np.array([row[:seen] for row in met])
         bound = coverage_bound(rows, block_size=block_size, confidence_level=level)
+        if level is not None:
+            bound = np.minimum(bound, worst_stretch(rows, block_size))
         costs = [float(np.mean(row[:seen])) for row in cost]
         sects = [float(np.mean(row)) for row in rows]
         reaching = [i for i in range(len(met)) if bound[i] >= 100 * coverage - 1e-9]
@@ -62,10 +64,11 @@ def test_the_forward_steps_follow_the_definition(met, coverage, block_size, leve
 
 @pytest.fixture(scope="module")
 def harder_later(route):
-    """A random walk whose query is clean for 420 frames and noisy after: the calibration
-    part's later stretches are harder than its first ones."""
+    """A random walk whose query is clean for 330 frames and noisy after: the calibration
+    part (chunks 0 to 125, frames 0 to 665) is clean in its first half and noisy in its
+    second."""
     _, reference = route(1300, 0)
-    noise = np.where(np.arange(1300) < 420, 0.3, 1.5)[:, None]
+    noise = np.where(np.arange(1300) < 330, 0.2, 1.5)[:, None]
     rng = np.random.default_rng(1)
     query = (reference + rng.normal(size=reference.shape) * noise).astype(np.float32)
     chunks = make_chunks(1300, size=40, step=5)
@@ -78,27 +81,26 @@ def test_a_harder_next_stretch_breaks_the_promise_and_the_report_says_so(
     harder_later, ridge_pipeline
 ):
     sweep, windows = harder_later
-    with pytest.warns(UserWarning, match="AMI score"):
-        report = protocol_from_sweep(
-            sweep,
-            windows,
-            target_recall=0.8,
-            estimator=ridge_pipeline(),
-            param_grid=None,
-            ablation=False,
-            coverage=0.8,
-        )
+    report = protocol_from_sweep(
+        sweep,
+        windows,
+        target_recall=0.8,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        ablation=False,
+        coverage=0.8,
+    )
     found = report.coverage["methods"]["Fixed (calibrated)"]
     steps = found["forward"]["steps"]
     # Calibrated on the clean first stretch, length 1 is enough there and the next stretch
     # is still clean; calibrated on the first two, the next one is noisy and length 1 fails.
+    assert [step["calibrated_on"] for step in steps] == [32, 63, 94]
     assert (steps[0]["setting"], steps[0]["kept"]) == (0, True)
     assert (steps[1]["setting"], steps[1]["kept"]) == (0, False)
     assert steps[1]["sects"] < 75
-    assert found["supported"] and not found["promised"]
+    # On the whole calibration part, no length meets the target on 80 % of every stretch.
+    assert found["worst_stretch"] < 80 and not found["supported"] and not found["promised"]
     text = str(report)
-    assert "Fixed (calibrated): not promised" in text
-    assert (
-        "Fixed (calibrated): coverage 0.8 is not promised: calibrated on the stretches so far, "
-        f"it kept it on only {found['forward']['kept']} of 3 forward steps"
-    ) in text
+    assert "Fixed (calibrated): not promised; bound" in text
+    assert f"kept on {found['forward']['kept']} of 3 forward steps" in text
+    assert "Fixed (calibrated): coverage 0.8 cannot be promised at confidence 0.9" in text

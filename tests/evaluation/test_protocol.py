@@ -22,7 +22,7 @@ from skvprseq import (
     transfer_protocol,
 )
 from skvprseq.evaluation._matching import CONTRAST_RADIUS, MIN_GAIN, VELOCITY_SEARCH
-from skvprseq.model._coverage import coverage_bound
+from skvprseq.model._coverage import coverage_bound, worst_stretch
 
 
 def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
@@ -349,11 +349,14 @@ def test_adaptive_and_calibrated_rows_follow_the_definitions(
         assert row.margin == pytest.approx(expected - oracle.curve_at(curve, lengths, median))
         assert row.mean_margin == pytest.approx(expected - oracle.curve_at(curve, lengths, mean))
     # Fixed (calibrated): the shortest length whose lower bound (at confidence 0.9, blocks
-    # of one window's chunks) reaches 70 % of the calibration chunks.
+    # of one window's chunks) and worst stretch reach 70 % of the calibration chunks.
     block_size = chunk_gap(sweep.chunks) + 1
-    met = [[row[column] >= target for row in sweep.recall[calibration]] for column in range(11)]
-    bound = coverage_bound(np.array(met), block_size=block_size, confidence_level=0.9)
-    reaching = [n for n, b in zip(lengths, bound) if b >= 100 * coverage]
+    met = np.array(
+        [[row[column] >= target for row in sweep.recall[calibration]] for column in range(11)]
+    )
+    bound = coverage_bound(met, block_size=block_size, confidence_level=0.9)
+    worst = worst_stretch(met, block_size)
+    reaching = [n for n, b, w in zip(lengths, bound, worst) if min(b, w) >= 100 * coverage]
     assert reaching, "the case should support the coverage"
     assert report.models["Fixed (calibrated)"].length_ == reaching[0]
     fixed = report.row("Fixed (calibrated)")
@@ -377,6 +380,8 @@ def test_adaptive_and_calibrated_rows_follow_the_definitions(
     column = lengths.index(fixed.median_length)
     assert found["calibration"] == pytest.approx(calibration_curve[column])
     assert found["bound"] == pytest.approx(bound[column]) and found["supported"]
+    assert found["worst_stretch"] == pytest.approx(worst[column])
+    assert summary["n_stretches"] == 4
     for name, values in summary["methods"].items():
         assert values["test"] == report.row(name).sects
         forward = values["forward"]
@@ -385,8 +390,11 @@ def test_adaptive_and_calibrated_rows_follow_the_definitions(
         kept_everywhere = forward["kept"] == forward["n_steps"]
         assert values["promised"] == (values["supported"] and kept_everywhere)
     text = str(report)
-    assert "Coverage asked: 70 % of chunks, judged by a moving-block bootstrap lower bound" in text
-    assert f"0.9 on {n_calibration} calibration chunks (blocks of {block_size}:" in text
+    assert (
+        "Coverage asked: 70 % of chunks, judged at confidence 0.9 by a moving-block bootstrap "
+        f"lower bound (blocks of {block_size}) and by the worst of 4 stretches, on "
+        f"{n_calibration} calibration chunks"
+    ) in text
 
 
 def test_method_curves_pass_through_the_methods_rows(per_query_case, ridge_pipeline):

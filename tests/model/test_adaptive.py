@@ -16,7 +16,7 @@ from skvprseq import (
 )
 from skvprseq._compat import InvalidParameterError
 from skvprseq.datasets import load_image_folder
-from skvprseq.model._coverage import coverage_bound
+from skvprseq.model._coverage import coverage_bound, worst_stretch
 
 LENGTHS = [1, 3, 5, 9]
 
@@ -134,8 +134,10 @@ def test_coverage_threshold_is_the_cheapest_whose_bound_reaches_it(
     met = np.array([m for m, _ in tables])
     costs = [float(np.mean(c)) for _, c in tables]
     sects = [100.0 * float(np.mean(m)) for m in met]
-    # The bound itself is tested against a plain bootstrap loop in test_coverage.py.
+    # The bound and the worst stretch are tested against plain loops in test_coverage.py.
     bound = coverage_bound(met, block_size=block_size, confidence_level=level)
+    if level is not None:
+        bound = np.minimum(bound, worst_stretch(met, block_size))
     reaching = [i for i in range(len(thresholds)) if bound[i] >= 100 * coverage - 1e-9]
     chosen = list(thresholds).index(adaptive.threshold_)
     if reaching:
@@ -149,7 +151,7 @@ def test_coverage_threshold_is_the_cheapest_whose_bound_reaches_it(
         assert "cannot be promised" in str(caught[0].message)
     assert adaptive.coverage_["supported"] == bool(reaching)
     np.testing.assert_array_equal(adaptive.coverage_["met"], met)
-    np.testing.assert_allclose(adaptive.coverage_["bound"], bound)
+    np.testing.assert_allclose(adaptive.coverage_["criterion"], bound)
 
 
 def test_candidates_span_always_shortest_to_always_longest():

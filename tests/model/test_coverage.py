@@ -1,6 +1,7 @@
 """The coverage promise's lower bound, against a plain block-bootstrap loop."""
 
 import math
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from skvprseq.model._coverage import choose_setting, coverage_bound
+from skvprseq.model._coverage import choose_setting, coverage_bound, stretch_edges, worst_stretch
 
 
 def plain_block_bootstrap_bound(met, block_size, confidence_level, n_bootstrap, seed):
@@ -64,19 +65,48 @@ def test_too_few_windows_promise_nothing():
     assert coverage_bound(np.ones(30, bool), block_size=15, confidence_level=0.9) == 100.0
 
 
+def plain_worst_stretch(met, block_size):
+    """Up to 4 stretches of at least two blocks each (at least one), the worst Sects %."""
+    n_chunks = len(met)
+    count = max(1, min(4, n_chunks // (2 * block_size)))
+    edges = [round(n_chunks * k / count) for k in range(count + 1)]
+    return min(100.0 * sum(met[a:b]) / (b - a) for a, b in pairwise(edges))
+
+
+@given(
+    met=arrays(bool, st.tuples(st.integers(1, 3), st.integers(1, 80))),
+    block_size=st.integers(1, 12),
+)
+def test_the_worst_stretch_is_the_plain_minimum(met, block_size):
+    expected = [plain_worst_stretch(row.tolist(), block_size) for row in met]
+    np.testing.assert_allclose(worst_stretch(met, block_size), expected)
+    assert stretch_edges(171, 15).tolist() == [0, 43, 86, 128, 171]
+
+
 def test_the_choice_is_the_cheapest_supported_else_the_safest():
-    # Three settings of costs 1, 3, 5 over 40 chunks: the cheapest meets the target in 75 %,
-    # the others in 95 % and 100 %.
-    met = np.ones((3, 40), dtype=bool)
+    # Three settings of costs 1, 3, 5 over 80 chunks: the cheapest meets the target in 75 %,
+    # the others in 97.5 % and 100 %.
+    met = np.ones((3, 80), dtype=bool)
     met[0, ::4] = False
-    met[1, ::20] = False
-    cost = np.repeat([[1.0], [3.0], [5.0]], 40, axis=1)
-    best, supported, bound = choose_setting(met, cost, 0.8, block_size=1, confidence_level=None)
+    met[1, ::40] = False
+    cost = np.repeat([[1.0], [3.0], [5.0]], 80, axis=1)
+    best, supported, criterion = choose_setting(met, cost, 0.8, block_size=1, confidence_level=None)
     assert (best, supported) == (1, True)
-    np.testing.assert_allclose(bound, [75, 95, 100])
+    np.testing.assert_allclose(criterion, [75, 97.5, 100])
     best, supported, _ = choose_setting(met, cost, 0.8, block_size=1, confidence_level=0.9)
     assert (best, supported) == (1, True)
+    # A harder last stretch: setting 1 meets the target on 92.5 % of the chunks but on 80 %
+    # of the last quarter only; asked 0.85, the bound alone would take it, the worst stretch
+    # not.
+    harder = met.copy()
+    harder[1, 70:74] = False
+    best, supported, criterion = choose_setting(
+        harder, cost, 0.85, block_size=1, confidence_level=0.9
+    )
+    assert (best, supported) == (2, True)
+    assert coverage_bound(harder[1], block_size=1, confidence_level=0.9) >= 85
+    assert criterion[1] == pytest.approx(80.0)
     # On too few windows every bound is 0: the safest is then the highest Sects %.
-    best, supported, bound = choose_setting(met, cost, 0.8, block_size=30, confidence_level=0.9)
+    best, supported, criterion = choose_setting(met, cost, 0.8, block_size=41, confidence_level=0.9)
     assert (best, supported) == (2, False)
-    np.testing.assert_array_equal(bound, [0, 0, 0])
+    np.testing.assert_array_equal(criterion, [0, 0, 0])

@@ -31,7 +31,7 @@ from skvprseq import (
     sects_scorer,
     sequence_sweep,
 )
-from skvprseq.model._coverage import coverage_bound
+from skvprseq.model._coverage import coverage_bound, worst_stretch
 
 SMALL = {"regress__hidden_layer_sizes": (16,), "regress__max_epochs": 15}
 
@@ -293,10 +293,12 @@ def test_pipeline_memory_computes_the_variation_once_per_fold(route, tmp_path, m
 
 
 def plain_cheapest(met, costs, coverage, block_size, level):
-    """The cheapest setting whose bound reaches the coverage (ties: the higher bound, then
-    the first), else the safest: the highest bound, then the highest Sects %, then the
-    cheapest; and whether the coverage is supported."""
+    """The cheapest setting whose bound and worst stretch reach the coverage (ties: the
+    higher of the smaller of the two, then the first), else the safest: the highest of it,
+    then the highest Sects %, then the cheapest; and whether the coverage is supported."""
     bound = coverage_bound(np.array(met), block_size=block_size, confidence_level=level)
+    if level is not None:
+        bound = np.minimum(bound, worst_stretch(np.array(met), block_size))
     sects = [np.mean(row) for row in met]
     settings = list(range(len(met)))
     reaching = [i for i in settings if bound[i] >= 100 * coverage - 1e-9]

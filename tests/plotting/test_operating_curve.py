@@ -140,9 +140,10 @@ def test_operating_curve_draws_the_coverage_promise(per_query_report):
     assert set(display.bounds_) == set(coverage["methods"])
     for name, found in coverage["methods"].items():
         row = per_query_report.row(name)
-        assert display.bounds_[name].get_xydata().tolist() == [[row.median_length, found["bound"]]]
+        point = [[row.median_length, found["criterion"]]]
+        assert display.bounds_[name].get_xydata().tolist() == point
         label = display.bounds_[name].get_label()
-        assert label == f"{name}: calibration bound {found['bound']:.1f} %"
+        assert label == f"{name}: calibration bound {found['criterion']:.1f} %"
     without = OperatingCurveDisplay.from_predictions([1, 3], [10.0, 40.0], ours=(3, 30.0))
     assert without.promise_ is None and without.bounds_ == {}
 
