@@ -41,9 +41,10 @@ def forward_check(record, coverage, *, n_stretches=FORWARD_STRETCHES, tolerance=
     -------
     forward : dict or None
         ``steps`` (per step: the chunks ``calibrated_on`` and ``checked_on``, whether the
-        bound ``supported`` the coverage there, the ``setting`` chosen, the checked
-        stretch's ``sects`` and whether it ``kept`` the promise), ``kept`` and ``n_steps``,
-        and ``tolerance``. None where the calibration part holds fewer than two stretches.
+        bound and worst stretch ``supported`` the coverage there, the ``setting`` chosen,
+        the checked stretch's ``sects`` and whether it ``kept`` the promise), ``kept`` and
+        ``n_steps``, and ``tolerance``. None where the calibration part holds fewer than two
+        stretches.
 
     Examples
     --------
