@@ -81,6 +81,8 @@ NON_NEGATIVE_REAL = StrictInterval(Real, 0, None, closed="left")
 # matched correctly; a coverage the share of windows that reach it.
 FRACTION = StrictInterval(Real, 0, 1, closed="right")
 TARGET_RECALL = FRACTION
+# (0, 1): the level of a confidence bound.
+CONFIDENCE_LEVEL = StrictInterval(Real, 0, 1, closed="neither")
 # [0, 1): the share of rows held out, which may be none and must leave some.
 HOLDOUT_FRACTION = StrictInterval(Real, 0, 1, closed="left")
 # The grid of sequence lengths, a whole parameter's constraints: a sequence (whose values

@@ -24,16 +24,9 @@ from skvprseq._compat import (
 )
 from skvprseq._constraints import StrictInterval
 
-# Public functions whose modules still check their parameters by hand: remove each one from
-# here when its module is converted to validate_params, and this test covers it.
-PENDING = {
-    "chunk_gap",  # evaluation/_splits.py
-    "paper_split",  # evaluation/_splits.py
-    "paper_protocol",  # evaluation/_protocol.py
-    "protocol_from_sweep",  # evaluation/_protocol.py
-    "transfer_protocol",  # evaluation/_protocol.py
-    "paper_pipeline",  # model/_modulation.py
-}
+# Public functions that still check their parameters by hand (none left): a new one goes
+# here until it is converted to validate_params.
+PENDING = set()
 
 # Valid values of the required parameters whose constraints scikit-learn cannot generate a
 # value for (a class it cannot build without arguments). Validation fails before the body
@@ -43,6 +36,8 @@ VALID_VALUES = {
     "localizer": OnlineLocalizer(np.ones((5, 2)), length=1),
     "cv_results": {},
     "sweep": skvprseq.SweepResult(np.zeros((2, 1)), [1], make_chunks(10, size=5)),
+    # An instance without fields: the constraint checks the type only.
+    "report": object.__new__(skvprseq.ProtocolReport),
 }
 
 

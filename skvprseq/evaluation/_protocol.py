@@ -9,7 +9,9 @@ length, and the ablation without feature selection. Each step is a small functio
 import inspect
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from numbers import Real
 from types import MappingProxyType
 
 import numpy as np
@@ -17,8 +19,17 @@ from sklearn.base import clone
 from sklearn.feature_selection import SelectorMixin
 from sklearn.model_selection import GridSearchCV
 
-from .._validation import check_numeric_array, check_real, check_target_recall
-from ..engine._chunks import chunks_by
+from .._compat import HasMethods, StrOptions, validate_params
+from .._constraints import (
+    CONFIDENCE_LEVEL,
+    FRACTION,
+    N_JOBS,
+    POSITIVE_INT,
+    POSITIVE_REAL,
+    TARGET_RECALL,
+)
+from .._validation import check_numeric_array
+from ..engine._chunks import WINDOWS, chunks_by
 from ..engine._grid import (
     _margin,
     _offset_trade_off,
@@ -29,12 +40,14 @@ from ..engine._grid import (
 )
 from ..engine._sweep import SweepResult, sequence_sweep
 from ..model._adaptive import QueryAdaptiveLength, evidence_of, threshold_trade_off
+from ..model._coverage import RULE, stretch_count
 from ..model._modulation import (
     FixedSeqLength,
     SeqLengthModulator,
     paper_pipeline,
     precomputed_head,
 )
+from ._forward import forward_check
 from ._matching import AUTO, check_enhance_setting, check_velocities_setting
 from ._matching import choose as choose_matching
 from ._methods import (
@@ -153,19 +166,36 @@ def _default_estimator(route, random_state, progress):
     )
 
 
+def _blocked_folds(n_chunks, gap, n_splits=TUNING_FOLDS):
+    """``BlockedKFold(n_splits, gap=gap)``, or None where a fold would train on fewer than
+    MIN_TUNING_CHUNKS of ``n_chunks`` chunks (a middle test block loses a gap each side)."""
+    if n_chunks - math.ceil(n_chunks / n_splits) - 2 * gap < MIN_TUNING_CHUNKS:
+        return None
+    return BlockedKFold(n_splits, gap=gap)
+
+
+def _fewest_for_folds(gap):
+    """The fewest chunks for which :func:`_blocked_folds` gives folds (60 for gap 14)."""
+    n_chunks = MIN_TUNING_CHUNKS + 2 * gap
+    while _blocked_folds(n_chunks, gap) is None:
+        n_chunks += 1
+    return n_chunks
+
+
 def _tuning_folds(route, param_grid, cv):
     """The folds to tune on, or None (and why not) when the calibration part is too short."""
     if param_grid is None:
         return None, []
     if cv is not None:
         return cv, []
-    cv = BlockedKFold(TUNING_FOLDS, gap=chunk_gap(route.sweep.chunks))
-    n_calibration = len(route.calibration)
-    if n_calibration - math.ceil(n_calibration / TUNING_FOLDS) - 2 * cv.gap < MIN_TUNING_CHUNKS:
+    gap, n_calibration = chunk_gap(route.sweep.chunks), len(route.calibration)
+    cv = _blocked_folds(n_calibration, gap)
+    if cv is None:
         return None, [
             f"Not tuned: {n_calibration} calibration chunks leave fewer than "
             f"{MIN_TUNING_CHUNKS} training chunks in {TUNING_FOLDS} blocked folds (gap "
-            f"{cv.gap}); the model keeps its own hyperparameters."
+            f"{gap}; tuning needs at least {_fewest_for_folds(gap)} calibration chunks); the "
+            "model keeps its own hyperparameters."
         ]
     return cv, []
 
@@ -221,8 +251,9 @@ def _without_selection(model):
     return clone(model).set_params(**{f"estimator__{name}": "passthrough" for name in names})
 
 
-def _fit_models(model, route, ablation, coverage):
-    """Every method, fitted on the calibration chunks only: ``{row name: estimator}``."""
+def _fit_models(model, route, ablation, coverage, confidence_level):
+    """Every method, fitted on the calibration chunks only: ``({row name: estimator},
+    notes)``; the notes say which calibrated method a short route leaves out."""
     part = route.calibration
     windows, recall = route.windows_of(part), route.recall_of(part)
     grid = {"target_recall": model.target_recall, "lengths": route.lengths}
@@ -239,15 +270,31 @@ def _fit_models(model, route, ablation, coverage):
         frames = sweep.frames[part]
         adaptive = QueryAdaptiveLength(**grid, evidence=ADAPTIVE_EVIDENCE)
         models[ADAPTIVE] = adaptive.fit(*outcomes, frames=frames)
-    if coverage is not None:
-        models[FIXED_CALIBRATED] = FixedSeqLength(**grid, coverage=coverage).fit(windows, recall)
-        folds = BlockedKFold(TUNING_FOLDS, gap=chunk_gap(sweep.chunks[part]))
-        calibrated = clone(model).set_params(coverage=coverage, cv=folds)
-        models[OURS_CALIBRATED] = calibrated.fit(windows, recall)
+    if coverage is None:
+        return models, []
+    gap = chunk_gap(sweep.chunks)
+    # A block of the bootstrap spans the chunks that share frames with one window.
+    promise = {"coverage": coverage, "confidence_level": confidence_level, "block_size": gap + 1}
+    notes = []
+    with warnings.catch_warnings():
+        # The report says, per method, whether the coverage can be promised.
+        warnings.filterwarnings("ignore", message="coverage=.* cannot be promised")
+        models[FIXED_CALIBRATED] = FixedSeqLength(**grid, **promise).fit(windows, recall)
+        folds = _blocked_folds(len(part), gap)
+        if folds is None:
+            notes.append(
+                f"{OURS_CALIBRATED} not fitted: {len(part)} calibration chunks leave fewer than "
+                f"{MIN_TUNING_CHUNKS} training chunks in {TUNING_FOLDS} blocked folds (gap "
+                f"{gap}) for its out-of-fold offset; it needs at least "
+                f"{_fewest_for_folds(gap)} calibration chunks."
+            )
+        else:
+            calibrated = clone(model).set_params(**promise, cv=folds)
+            models[OURS_CALIBRATED] = calibrated.fit(windows, recall)
         if sweep.per_query:
-            adaptive = QueryAdaptiveLength(**grid, coverage=coverage, evidence=ADAPTIVE_EVIDENCE)
+            adaptive = QueryAdaptiveLength(**grid, **promise, evidence=ADAPTIVE_EVIDENCE)
             models[ADAPTIVE_CALIBRATED] = adaptive.fit(*outcomes, frames=frames)
-    return models
+    return models, notes
 
 
 def _lengths_on(model, route, part):
@@ -329,29 +376,67 @@ def _method_curves(models, test_lengths, route, target_recall):
     return curves
 
 
-def _coverage_summary(models, route, coverage):
-    """Per calibrated method: the Sects % it reached on the calibration and on the test part."""
-    part = route.calibration
-    summary = {}
+def _coverage_summary(models, route, coverage, confidence_level):
+    """What each calibrated method promised on the calibration chunks, on how many
+    independent windows, and how the promise did on the forward steps.
+
+    Per method: the Sects % on the calibration chunks (out of fold for Ours, whose own
+    fit saw them), its lower ``bound``, the Sects % of its ``worst_stretch`` and the smaller
+    of the two (``criterion``), whether they ``supported`` the coverage, the
+    ``forward`` check and whether the method ``promised`` it (supported, and kept on every
+    forward step); the test part's Sects % is added by :func:`_coverage_notes`.
+    """
+    summary, record = {}, None
     for name in (FIXED_CALIBRATED, OURS_CALIBRATED, ADAPTIVE_CALIBRATED):
         if name not in models:
             continue
-        model = models[name]
-        if isinstance(model, SeqLengthModulator):
-            # Out of fold: the model's own fit saw these chunks.
-            found = model.coverage_
-            calibration = float(found["sects"][list(found["offsets"]).index(model.offset_)])
-        else:
-            lengths = _lengths_on(model, route, part)
-            calibration = _sects_on(lengths, route, part, model.target_recall)
-        summary[name] = {"calibration": calibration}
-    return {"asked": coverage, "methods": summary}
+        record = models[name].coverage_
+        chosen = record["chosen"]
+        forward = forward_check(record, coverage)
+        kept = forward is None or forward["kept"] == forward["n_steps"]
+        summary[name] = {
+            "calibration": float(record["sects"][chosen]),
+            "bound": float(record["bound"][chosen]),
+            "worst_stretch": float(record["worst_stretch"][chosen]),
+            "criterion": float(record["criterion"][chosen]),
+            "supported": record["supported"],
+            "forward": forward,
+            "promised": bool(record["supported"] and kept),
+        }
+    return {
+        "asked": coverage,
+        "confidence_level": confidence_level,
+        "rule": RULE if confidence_level is not None else "point estimate",
+        "calibration_chunks": len(route.calibration),
+        "block_size": record["block_size"],
+        "n_windows": record["n_windows"],
+        "n_stretches": record["n_stretches"],
+        "methods": summary,
+    }
 
 
 def _coverage_notes(summary, rows, route, target_recall):
     """Say how far the coverage promise held, and why not where it did not."""
     asked = 100.0 * summary["asked"]
     notes = []
+    level = summary["confidence_level"]
+    at = "" if level is None else f" at confidence {level:g}"
+    for name, found in summary["methods"].items():
+        forward = found["forward"]
+        if not found["supported"]:
+            notes.append(
+                f"{name}: coverage {summary['asked']:g} cannot be promised{at}: no setting "
+                f"has a lower bound and a worst stretch of at least {asked:g} % on the "
+                f"calibration chunks (at best {found['criterion']:.1f} %; about "
+                f"{summary['n_windows']:.1f} independent windows, "
+                f"{stretch_count(summary['n_stretches'])}); it uses its safest setting."
+            )
+        elif forward is not None and forward["kept"] < forward["n_steps"]:
+            notes.append(
+                f"{name}: coverage {summary['asked']:g} is not promised: calibrated on the "
+                f"stretches so far, it kept it on only {forward['kept']} of "
+                f"{forward['n_steps']} forward steps inside the calibration part."
+            )
     best_test = float(_operating_curve(route.recall_of(route.test), target_recall).max())
     best_calibration = float(
         _operating_curve(route.recall_of(route.calibration), target_recall).max()
@@ -373,7 +458,17 @@ def _coverage_notes(summary, rows, route, target_recall):
     return notes
 
 
-def _report(models, route, target_recall, *, coverage=None, name="", notes=(), tuning=None):
+def _report(
+    models,
+    route,
+    target_recall,
+    *,
+    coverage=None,
+    confidence_level=None,
+    name="",
+    notes=(),
+    tuning=None,
+):
     """The report of fitted models on the test part of ``route``."""
     lengths, test = route.lengths, route.test
     recall = route.recall_of(test)
@@ -396,7 +491,7 @@ def _report(models, route, target_recall, *, coverage=None, name="", notes=(), t
     notes = list(notes)
     summary = None
     if coverage is not None:
-        summary = _coverage_summary(models, route, coverage)
+        summary = _coverage_summary(models, route, coverage, confidence_level)
         notes += _coverage_notes(summary, rows, route, target_recall)
     if math.isnan(rows[FIXED_MATCH_SECTS].sects):
         notes.append(
@@ -437,6 +532,27 @@ def _report(models, route, target_recall, *, coverage=None, name="", notes=(), t
     )
 
 
+# The protocol's functions check their own parameters and let the functions they call check
+# theirs (prefer_skip_nested_validation=False): options pass through to them unchecked here.
+@validate_params(
+    {
+        "sweep": [SweepResult],
+        "windows": ["array-like"],
+        "target_recall": [TARGET_RECALL],
+        "estimator": [HasMethods(["fit", "predict"]), None],
+        "param_grid": [Mapping, list, None],
+        "cv": ["cv_object"],
+        "fractions": ["array-like"],
+        "ablation": ["boolean"],
+        "coverage": [FRACTION, None],
+        "confidence_level": [CONFIDENCE_LEVEL, None],
+        "random_state": ["random_state"],
+        "n_jobs": N_JOBS,
+        "progress": ["boolean", None],
+        "name": [str],
+    },
+    prefer_skip_nested_validation=False,
+)
 def protocol_from_sweep(
     sweep,
     windows,
@@ -448,6 +564,7 @@ def protocol_from_sweep(
     fractions=(0.3, 0.2, 0.5),
     ablation=True,
     coverage=None,
+    confidence_level=0.9,
     random_state=0,
     n_jobs=None,
     progress=None,
@@ -462,10 +579,20 @@ def protocol_from_sweep(
     feature selection; then reports on the test part. A sweep with per-query outcomes
     (``per_query=True``) adds "Adaptive (query)", a :class:`QueryAdaptiveLength` on summed
     evidence (``evidence="sum"``) whose threshold is chosen on the calibration chunks. With
-    ``coverage``, "Fixed (calibrated)",
-    "Ours (calibrated)" (out-of-fold offset on blocked folds) and "Adaptive (calibrated)"
-    are each fitted on the calibration chunks to meet the target in ``100 * coverage`` % of
-    them, and the report says what the test part achieved.
+    ``coverage``, "Fixed (calibrated)", "Ours (calibrated)" (out-of-fold offset on blocked
+    folds) and "Adaptive (calibrated)" are each fitted on the calibration chunks: the
+    cheapest setting whose lower confidence bound (at ``confidence_level``, a moving-block
+    bootstrap over blocks of one window's overlapping chunks) of Sects % reaches
+    ``100 * coverage``, as does its Sects % on each of up to 4 consecutive stretches of the
+    calibration part, else the safest. The report says, per method, what was promised, at
+    which level, on how many independent windows, what a forward check inside the
+    calibration part gave (calibrate on the stretches so far, check the next) and what the
+    test part achieved.
+
+    A short calibration part shrinks the protocol rather than stopping it: without enough
+    chunks for blocked folds the model is not tuned and "Ours (calibrated)" is left out,
+    with fewer than two windows' worth of chunks no coverage can be promised, and each is
+    said in the report's notes.
 
     Parameters
     ----------
@@ -503,6 +630,9 @@ def protocol_from_sweep(
     coverage : float or None, default=None
         The share of chunks, in (0, 1], that should meet the target: adds the calibrated
         rows (see above).
+    confidence_level : float or None, default=0.9
+        The level of the coverage promise's lower bound, in (0, 1); None compares the
+        calibration Sects % itself with the coverage (no promise).
     random_state : int or None, default=0
         Seed of the default networks.
     n_jobs : int, optional
@@ -517,7 +647,6 @@ def protocol_from_sweep(
     -------
     report : ProtocolReport
     """
-    target_recall = check_target_recall(target_recall)
     route = _Route.split(sweep, windows, fractions)
     notes = _calibration_notes(route, target_recall)
     if estimator is None:
@@ -529,14 +658,29 @@ def protocol_from_sweep(
     if cv is not None:
         tuning = _tune(model, route, param_grid, cv, n_jobs)
         model.set_params(**tuning["best_params"])
-    if coverage is not None:
-        coverage = check_real(coverage, "coverage", low=0.0, high=1.0, low_open=True)
-    models = _fit_models(model, route, ablation, coverage)
+    models, not_fitted = _fit_models(model, route, ablation, coverage, confidence_level)
     return _report(
-        models, route, target_recall, coverage=coverage, name=name, notes=notes, tuning=tuning
+        models,
+        route,
+        target_recall,
+        coverage=coverage,
+        confidence_level=confidence_level,
+        name=name,
+        notes=notes + not_fitted,
+        tuning=tuning,
     )
 
 
+@validate_params(
+    {
+        "report": [ProtocolReport],
+        "sweep": [SweepResult],
+        "windows": ["array-like"],
+        "fractions": ["array-like"],
+        "name": [str],
+    },
+    prefer_skip_nested_validation=False,
+)
 def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name=""):
     """Test the models of ``report``, fitted on one traverse pair, on another one (Table IV).
 
@@ -562,8 +706,6 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
     -------
     report : ProtocolReport
     """
-    if not isinstance(report, ProtocolReport):
-        raise TypeError(f"report must be a ProtocolReport, got {type(report).__name__}")
     route = _Route.split(sweep, windows, fractions)
     if not np.array_equal(sweep.lengths, report.lengths):
         raise ValueError(
@@ -580,6 +722,25 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
     return _report(models, route, report.target_recall, name=name)
 
 
+@validate_params(
+    {
+        "query": ["array-like", None],  # None with a precomputed similarity=
+        "reference": ["array-like"],
+        "ground_truth": "no_validation",  # its many forms: as_ground_truth checks them
+        "target_recall": [TARGET_RECALL],
+        "chunk_size": [POSITIVE_INT],
+        "step": [POSITIVE_INT],
+        "ref_scale": [POSITIVE_REAL],
+        "windows": [StrOptions(set(WINDOWS))],
+        "query_xy": ["array-like", None],
+        "reference_xy": ["array-like", None],
+        "velocities": [StrOptions({AUTO}), "array-like", Real],
+        "enhance": [StrOptions({AUTO}), POSITIVE_INT, None],
+        "n_jobs": N_JOBS,
+        "progress": ["boolean", None],
+    },
+    prefer_skip_nested_validation=False,
+)
 def paper_protocol(
     query,
     reference,
@@ -674,7 +835,6 @@ def paper_protocol(
     unknown = sorted(set(options) - _PROTOCOL_OPTIONS)
     if unknown:
         raise TypeError(f"paper_protocol() got unexpected keyword arguments {unknown}")
-    target_recall = check_target_recall(target_recall)
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     similarity = sweep_options.get("similarity")
     if query is None and similarity is not None:

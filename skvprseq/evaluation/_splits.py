@@ -1,10 +1,13 @@
 """Splits that respect the order of the chunks: the paper's contiguous split, blocked K-fold."""
 
 import math
+from numbers import Integral
 
 import numpy as np
 from sklearn.model_selection import BaseCrossValidator
 
+from .._compat import validate_params
+from .._constraints import StrictInterval
 from .._validation import check_int, check_real, n_samples
 from ..engine._chunks import Chunks
 
@@ -13,6 +16,10 @@ from ..engine._chunks import Chunks
 _FLOOR_TOLERANCE = 1e-9
 
 
+@validate_params(
+    {"n_chunks": [StrictInterval(Integral, 3, None, closed="left")], "fractions": ["array-like"]},
+    prefer_skip_nested_validation=True,
+)
 def paper_split(n_chunks, fractions=(0.3, 0.2, 0.5)):
     """Cut ``n_chunks`` ordered chunks into contiguous train, validation and test parts.
 
@@ -41,9 +48,6 @@ def paper_split(n_chunks, fractions=(0.3, 0.2, 0.5)):
     >>> int(valid[0]), int(test[0])
     (229, 382)
     """
-    n_chunks = check_int(n_chunks, "n_chunks", minimum=3)
-    if isinstance(fractions, (str, bytes)) or not hasattr(fractions, "__len__"):
-        raise TypeError(f"fractions must be a sequence of 3 numbers, got {fractions!r}")
     if len(fractions) != 3:
         raise ValueError(f"fractions must hold 3 numbers (train, valid, test), got {fractions!r}")
     fractions = [check_real(f, "fractions", low=0.0, high=1.0) for f in fractions]
@@ -55,6 +59,7 @@ def paper_split(n_chunks, fractions=(0.3, 0.2, 0.5)):
     return indices[:n_train], indices[n_train:n_first_two], indices[n_first_two:]
 
 
+@validate_params({"chunks": [Chunks]}, prefer_skip_nested_validation=True)
 def chunk_gap(chunks):
     """The :class:`BlockedKFold` ``gap`` that makes folds of ``chunks`` disjoint in frames.
 
@@ -80,8 +85,6 @@ def chunk_gap(chunks):
     >>> chunk_gap(make_chunks(1000, size=75, step=75))
     0
     """
-    if not isinstance(chunks, Chunks):
-        raise TypeError(f"chunks must be a Chunks (see make_chunks), got {type(chunks).__name__}")
     reach = 1
     for starts, size in (
         (chunks.query_start, chunks.query_size),

@@ -22,6 +22,7 @@ from skvprseq import (
     transfer_protocol,
 )
 from skvprseq.evaluation._matching import CONTRAST_RADIUS, MIN_GAIN, VELOCITY_SEARCH
+from skvprseq.model._coverage import coverage_bound, worst_stretch
 
 
 def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
@@ -167,12 +168,12 @@ def test_paper_protocol_chooses_velocities_and_contrast_on_the_calibration_chunk
 @pytest.mark.parametrize(
     ("options", "error", "match"),
     [
-        (dict(windows="gps"), ValueError, "windows must be one of"),
+        (dict(windows="gps"), ValueError, "The 'windows' parameter of paper_protocol must be"),
         (dict(windows="positions"), ValueError, "windows='positions' takes query_xy"),
         (dict(query_xy=np.zeros((5, 2))), ValueError, "and only it does"),
-        (dict(velocities="fast"), ValueError, "velocities must be 'auto' or a value"),
+        (dict(velocities="fast"), ValueError, "The 'velocities' parameter of paper_protocol"),
         (dict(velocities=[1.0, 1.0]), ValueError, "velocities must not repeat"),
-        (dict(enhance=0), ValueError, "enhance must be >= 1"),
+        (dict(enhance=0), ValueError, "The 'enhance' parameter of paper_protocol .* Got 0"),
     ],
 )
 def test_paper_protocol_checks_its_matching_options(case, options, error, match):
@@ -283,11 +284,15 @@ def test_transfer_keeps_the_calibrated_models(case, route, ridge_pipeline):
 
 def test_bad_input(case, ridge_pipeline):
     _, reference, _, sweep, windows = case
-    with pytest.raises(TypeError, match="sweep must be a SweepResult"):
+    with pytest.raises(
+        TypeError, match="The 'sweep' parameter of protocol_from_sweep must be an instance of"
+    ):
         protocol_from_sweep(sweep.recall, windows, target_recall=0.5)
     with pytest.raises(ValueError, match="windows has 10 chunks but the sweep has"):
         protocol_from_sweep(sweep, windows[:10], target_recall=0.5)
-    with pytest.raises(ValueError, match=r"target_recall must be in \(0, 1\]"):
+    with pytest.raises(
+        ValueError, match=r"'target_recall' parameter of protocol_from_sweep .* Got 0 "
+    ):
         protocol_from_sweep(sweep, windows, target_recall=0)
     no_single = SweepResult(sweep.recall[:, 1:], sweep.lengths[1:], sweep.chunks)
     with pytest.raises(ValueError, match="lengths must start at 1"):
@@ -297,7 +302,7 @@ def test_bad_input(case, ridge_pipeline):
         ValueError, match="5 chunks are too few for the train/validation/test split"
     ):
         protocol_from_sweep(few, windows[:5], target_recall=0.5)
-    with pytest.raises(TypeError, match="report must be a ProtocolReport"):
+    with pytest.raises(TypeError, match="The 'report' parameter of transfer_protocol must be"):
         transfer_protocol(None, sweep, windows)
     with pytest.raises(ValueError, match="reference must be a 2-D array"):
         paper_protocol(None, reference[0], None, target_recall=0.5)
@@ -349,30 +354,53 @@ def test_adaptive_and_calibrated_rows_follow_the_definitions(
         assert (row.median_length, row.mean_length) == pytest.approx((median, mean))
         assert row.margin == pytest.approx(expected - oracle.curve_at(curve, lengths, median))
         assert row.mean_margin == pytest.approx(expected - oracle.curve_at(curve, lengths, mean))
-    # Fixed (calibrated): the shortest length meeting the target in 70 % of the calibration
-    # chunks (or the best one).
-    calibration_curve = oracle.operating_curve(sweep.recall[calibration], lengths, target)
-    reaching = [n for n, s in zip(lengths, calibration_curve) if s >= 100 * coverage]
-    best = lengths[int(np.argmax(calibration_curve))]
-    assert report.models["Fixed (calibrated)"].length_ == (reaching[0] if reaching else best)
+    # Fixed (calibrated): the shortest length whose lower bound (at confidence 0.9, blocks
+    # of one window's chunks) and worst stretch reach 70 % of the calibration chunks.
+    block_size = chunk_gap(sweep.chunks) + 1
+    met = np.array(
+        [[row[column] >= target for row in sweep.recall[calibration]] for column in range(11)]
+    )
+    bound = coverage_bound(met, block_size=block_size, confidence_level=0.9)
+    worst = worst_stretch(met, block_size)
+    reaching = [n for n, b, w in zip(lengths, bound, worst) if min(b, w) >= 100 * coverage]
+    assert reaching, "the case should support the coverage"
+    assert report.models["Fixed (calibrated)"].length_ == reaching[0]
     fixed = report.row("Fixed (calibrated)")
     assert fixed.sects == pytest.approx(curve[lengths.index(fixed.median_length)])
     # Ours (calibrated): the same model, moved by its offset, chosen on blocked folds.
     calibrated = report.models["Ours (calibrated)"]
     assert calibrated.coverage == coverage and isinstance(calibrated.cv, BlockedKFold)
     assert calibrated.cv.gap == chunk_gap(sweep.chunks[calibration])
+    assert (calibrated.confidence_level, calibrated.block_size) == (0.9, block_size)
     ours = oracle.snap(calibrated.estimator_.predict(windows[test]), lengths)
     moved = [lengths[min(max(lengths.index(o) + calibrated.offset_, 0), 10)] for o in ours]
     np.testing.assert_array_equal(report.test_lengths["Ours (calibrated)"], moved)
     # What the coverage summary says, per calibrated method.
     summary = report.coverage
-    assert summary["asked"] == coverage
-    assert summary["methods"]["Fixed (calibrated)"]["calibration"] == pytest.approx(
-        calibration_curve[lengths.index(fixed.median_length)]
-    )
+    n_calibration = n_first_two
+    assert (summary["asked"], summary["confidence_level"]) == (coverage, 0.9)
+    assert (summary["calibration_chunks"], summary["block_size"]) == (n_calibration, block_size)
+    assert summary["n_windows"] == pytest.approx(n_calibration / block_size)
+    calibration_curve = oracle.operating_curve(sweep.recall[calibration], lengths, target)
+    found = summary["methods"]["Fixed (calibrated)"]
+    column = lengths.index(fixed.median_length)
+    assert found["calibration"] == pytest.approx(calibration_curve[column])
+    assert found["bound"] == pytest.approx(bound[column]) and found["supported"]
+    assert found["worst_stretch"] == pytest.approx(worst[column])
+    assert summary["n_stretches"] == 4
     for name, values in summary["methods"].items():
         assert values["test"] == report.row(name).sects
-    assert "Coverage asked: 70 % of chunks" in str(report)
+        forward = values["forward"]
+        assert forward["n_steps"] == 3
+        assert forward["kept"] == sum(step["kept"] for step in forward["steps"])
+        kept_everywhere = forward["kept"] == forward["n_steps"]
+        assert values["promised"] == (values["supported"] and kept_everywhere)
+    text = str(report)
+    assert (
+        "Coverage asked: 70 % of chunks, judged at confidence 0.9 by a moving-block bootstrap "
+        f"lower bound (blocks of {block_size}) and by the worst of 4 stretches, on "
+        f"{n_calibration} calibration chunks"
+    ) in text
 
 
 def test_method_curves_pass_through_the_methods_rows(per_query_case, ridge_pipeline):
@@ -409,5 +437,13 @@ def test_transfer_keeps_the_adaptive_models_where_it_can(case, per_query_case, r
 @pytest.mark.slow
 def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
     _, _, _, sweep, windows = case
-    with pytest.raises(ValueError, match=r"coverage must be in \(0, 1\]"):
+    with pytest.raises(
+        ValueError, match=r"'coverage' parameter of protocol_from_sweep .* or None\. Got 1\.5"
+    ):
         protocol_from_sweep(sweep, windows, target_recall=0.5, coverage=1.5)
+    with pytest.raises(ValueError, match=r"'confidence_level' parameter of protocol_from_sweep .* Got 1 "):
+        protocol_from_sweep(sweep, windows, target_recall=0.5, coverage=0.8, confidence_level=1)
+    with pytest.raises(TypeError, match="'confidence_level' parameter of protocol_from_sweep"):
+        protocol_from_sweep(
+            sweep, windows, target_recall=0.5, coverage=0.8, confidence_level="high"
+        )

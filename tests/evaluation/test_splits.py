@@ -46,12 +46,12 @@ def test_paper_split_follows_the_authors_rule(n, a, b):
 @pytest.mark.parametrize(
     ("kwargs", "error", "match"),
     [
-        ({"n_chunks": 2}, ValueError, "n_chunks must be >= 3"),
-        ({"n_chunks": 10.0}, TypeError, "n_chunks must be an integer"),
+        ({"n_chunks": 2}, ValueError, r"'n_chunks' parameter of paper_split .* \[3, inf\)"),
+        ({"n_chunks": 10.0}, TypeError, r"'n_chunks' parameter of paper_split must be an int"),
         ({"n_chunks": 10, "fractions": (0.5, 0.5)}, ValueError, "must hold 3 numbers"),
         ({"n_chunks": 10, "fractions": (0.5, 0.5, 0.5)}, ValueError, "must sum to 1"),
         ({"n_chunks": 10, "fractions": (1.5, -0.5, 0.0)}, ValueError, r"fractions must be in"),
-        ({"n_chunks": 10, "fractions": 0.3}, TypeError, "sequence of 3 numbers"),
+        ({"n_chunks": 10, "fractions": 0.3}, TypeError, "'fractions' parameter .* array-like"),
     ],
 )
 def test_paper_split_rejects_bad_input(kwargs, error, match):
@@ -149,7 +149,7 @@ def test_chunk_gap_makes_folds_disjoint_in_frames(n, size, step, ref_scale):
 
 def test_chunk_gap_of_the_paper_chunks_and_bad_input():
     assert chunk_gap(make_chunks(3876, size=75, step=5)) == 14
-    with pytest.raises(TypeError, match="chunks must be a Chunks"):
+    with pytest.raises(TypeError, match="The 'chunks' parameter of chunk_gap must be an instance"):
         chunk_gap(np.arange(10))
 
 
