@@ -376,8 +376,12 @@ def sequence_sweep(
         itemsize = len(lengths) * source.dtype.itemsize
         if sliding:
             # Blocks bounded by their band of scores: a query row holds its windows' width.
+            # But at least the chunks of two windows' worth of rows, else the blocks would
+            # not slide at all on windows of several hundred frames, and each chunk would
+            # cost its query_size x reference_size block again: memory then grows as the
+            # window's square (about 120 MiB of scores for windows of 675), not the time.
             rows = BLOCK_BYTES // (itemsize * (query_size + reference_size))
-            block_size = max(1, (rows - query_size) // sliding + 1)
+            block_size = max((rows - query_size) // sliding + 1, 2 * query_size // sliding)
         else:
             # Blocks bounded by their windows of candidates.
             block_size = max(1, BLOCK_BYTES // (itemsize * query_size * reference_size))

@@ -98,3 +98,30 @@ def test_a_sweep_by_block_maxima_matches_the_definition(
     if ref_scale == 1.0 and velocities == (1.0,):  # the oracle's ranks: straight sequences
         expected_rank = oracle.ranks(similarity, truth, chunks, lengths, alignment)
         np.testing.assert_array_equal(sweep.rank, expected_rank)
+
+
+def test_wide_windows_slide_even_when_one_chunk_fills_the_block_budget(oracle, monkeypatch):
+    # Windows of several hundred frames: one chunk alone exceeded the block's budget of
+    # scores, so every block held one chunk and none slid (29.6 s for windows of 675 at
+    # n = 6000, against 0.7 s for 225). Blocks now hold two windows' worth of chunks.
+    monkeypatch.setattr(sweep_module, "BLOCK_BYTES", 4096)
+    calls = []
+    sliding_best = sweep_module._sliding_best
+    monkeypatch.setattr(
+        sweep_module,
+        "_sliding_best",
+        lambda scores, row_offset, *args: (
+            calls.append(len(row_offset)) or sliding_best(scores, row_offset, *args)
+        ),
+    )
+    rng = np.random.default_rng(4)
+    n_frames = 160
+    reference = np.logaddexp(np.cumsum(rng.normal(size=(n_frames, 5)), axis=0), 0) + 0.1
+    query = reference + rng.normal(scale=0.8, size=reference.shape)
+    truth = as_ground_truth(np.c_[np.arange(n_frames), np.arange(n_frames)], n_frames, n_frames)
+    chunks = make_chunks(n_frames, size=60, step=2)
+    sweep = sequence_sweep(query, reference, truth, chunks, lengths=[1, 4], per_query=True)
+    assert calls and min(calls) >= 2
+    similarity = oracle.cosine(query, reference)
+    correct, _ = oracle.route_per_query(similarity, truth, chunks, [1, 4])
+    np.testing.assert_array_equal(sweep.correct, correct)
