@@ -7,6 +7,7 @@ import re
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from skvprseq import ground_truth_from_tolerance, paper_protocol
 from skvprseq.datasets import make_traverse_pair
@@ -69,15 +70,18 @@ def test_each_pair_gives_the_protocol_run_by_hand(files, quick):
     ]
     result = paper_benchmark(pairs, progress=False)
     assert result.names == ["files", "world"] and result.failures == ()
-    by_hand = paper_protocol(
-        pair.query,
-        pair.reference,
-        pair.ground_truth,
-        target_recall=0.7,
-        name="files",
-        progress=False,
-        **quick,
-    )
+    # A pair runs with one BLAS thread (run_pair): so does the run by hand, whose float32
+    # products would otherwise round by another blocking (seen with the oldest numpy).
+    with threadpool_limits(1, user_api="blas"):
+        by_hand = paper_protocol(
+            pair.query,
+            pair.reference,
+            pair.ground_truth,
+            target_recall=0.7,
+            name="files",
+            progress=False,
+            **quick,
+        )
     assert result["files"].report == json.loads(json.dumps(by_hand.to_dict()))
     assert result["files"].text == by_hand.to_text()
     # Table II: a row per pair, the methods in the paper's order, each cell from its row.

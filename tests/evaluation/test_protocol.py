@@ -441,7 +441,7 @@ def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
         ValueError, match=r"'coverage' parameter of protocol_from_sweep .* or None\. Got 1\.5"
     ):
         protocol_from_sweep(sweep, windows, target_recall=0.5, coverage=1.5)
-    with pytest.raises(ValueError, match=r"'confidence_level' parameter of protocol_from_sweep .* Got 1 "):
+    with pytest.raises(ValueError, match=r"'confidence_level' parameter .* Got 1 instead"):
         protocol_from_sweep(sweep, windows, target_recall=0.5, coverage=0.8, confidence_level=1)
     with pytest.raises(TypeError, match="'confidence_level' parameter of protocol_from_sweep"):
         protocol_from_sweep(
