@@ -43,7 +43,7 @@ lint: $(VENV)/.installed-test
 	$(BIN)/ruff format --check .
 
 docs: $(VENV)/.installed-docs
-	$(BIN)/sphinx-build -W --keep-going -b html docs docs/_build/html
+	$(BIN)/sphinx-build -W --keep-going -j auto -b html docs docs/_build/html
 
 # Empty when $(PYTHON) runs and is Python 3.11 or newer, else what is wrong with it; expanded
 # only when .venv must be created (an existing .venv never needs $(PYTHON)).

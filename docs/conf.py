@@ -83,6 +83,10 @@ sphinx_gallery_conf = {
     "ignore_repr_types": r"matplotlib\.|skvprseq\.plotting\.",
     "show_memory": False,
     "min_reported_time": 1,
+    # Examples in as many processes as sphinx-build -j gives (make docs: -j auto); those
+    # that start Dask workers (processes of their own, which a worker process cannot have)
+    # say `# sphinx_gallery_parallel = False` and run in the main process.
+    "parallel": True,
 }
 
 # -- HTML ---------------------------------------------------------------------------------------

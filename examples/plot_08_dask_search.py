@@ -15,6 +15,7 @@ When you run this file as a script, put the cluster part under
 ``if __name__ == "__main__":``: the worker processes start by importing the main script,
 and would start clusters of their own otherwise.
 """
+# sphinx_gallery_parallel = False
 
 # %%
 # The data and the search

@@ -19,6 +19,7 @@ The pairs here:
 The same benchmark runs from a terminal with ``skvprseq benchmark benchmark.toml``: the TOML
 file below is what this example reads.
 """
+# sphinx_gallery_parallel = False
 
 # %%
 # The pairs, as a TOML file

@@ -379,6 +379,7 @@ def test_every_option_is_declared_once_and_reads_the_same_everywhere():
         assert expected <= set(subparser._option_string_actions), name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["", "demo", "evaluate", "sweep", "localize"])
 def test_help_shows_percent_signs_as_typed(command):
     args = [sys.executable, "-m", "skvprseq", *([command] if command else []), "--help"]
@@ -491,6 +492,7 @@ def start_slow_run(pair_files, out):
     return process
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, status", [("SIGTERM", 143), ("SIGHUP", 129)])
 def test_issue18_sigterm_and_sighup_leave_nothing_and_exit_128_plus_the_signal(
     pair_files, tmp_path, name, status
@@ -504,6 +506,7 @@ def test_issue18_sigterm_and_sighup_leave_nothing_and_exit_128_plus_the_signal(
     assert list(tmp_path.iterdir()) == []  # the folder and the parents it created
 
 
+@pytest.mark.slow
 def test_issue18_a_stale_marker_is_taken_over_and_a_live_one_refused(pair_files, tmp_path, capsys):
     out = tmp_path / "out"
     killed = start_slow_run(pair_files, out)
@@ -613,6 +616,7 @@ def short_pair(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "extra",
     [

@@ -63,6 +63,7 @@ def quick_protocol(monkeypatch):
     return ran
 
 
+@pytest.mark.slow
 def test_benchmark_on_a_local_cluster_writes_the_table(tmp_path, capsys):
     pytest.importorskip("dask.distributed")
     config = write_config(tmp_path, ("world 0", 0), ("world 1", 1))

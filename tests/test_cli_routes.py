@@ -102,6 +102,7 @@ def test_sweep_with_velocities_contrast_and_gps_windows_equals_the_api(
     assert expected.mean_recall()[-1] > expected.mean_recall()[0]
 
 
+@pytest.mark.slow
 def test_evaluate_chooses_and_reports_the_matching(route_files, tmp_path, capsys):
     out = tmp_path / "report"
     args = [

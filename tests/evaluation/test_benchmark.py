@@ -124,6 +124,7 @@ def test_the_table_renders_as_markdown_csv_and_json(quick, tmp_path):
         result["c"]
 
 
+@pytest.mark.slow
 def test_on_dask_the_results_are_the_sequential_ones(quick, monkeypatch):
     distributed = pytest.importorskip("dask.distributed")
     pairs = [synthetic(f"world {seed}", seed, quick) for seed in (0, 1, 2)]
