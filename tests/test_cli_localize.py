@@ -266,6 +266,7 @@ def test_localize_needs_both_traverses(pair_files, tmp_path, capsys):
     assert status == 1 and "localize needs the query and reference traverses" in err
 
 
+@pytest.mark.slow
 def test_help_explains_the_window():
     result = subprocess.run(
         [sys.executable, "-m", "skvprseq.cli", "localize", "--help"],
