@@ -28,8 +28,7 @@ DEFAULT_N_VALUES = (1, 5, 10)
 
 
 def _check_sweep(sweep, chunks):
-    if not isinstance(sweep, SweepResult):
-        raise TypeError(f"sweep must be a SweepResult, got {type(sweep).__name__}")
+    """The chunks to count, from a sweep :func:`vpr_metrics`' constraints typed already."""
     if not sweep.per_query:
         raise ValueError("the VPR metrics need the per-query outcomes: sweep with per_query=True")
     n_chunks = len(sweep.recall)
