@@ -1,11 +1,12 @@
-"""OnlineLocalizer against the offline sweep with trailing sequences and against plain loops
-over the definitions (DESIGN sections 3, 9 and 10); the priors; persistence."""
+"""OnlineLocalizer against the offline sweep with trailing sequences and against the plain
+loops of the Definitions page (def-online): windows, velocities, slopes, contrast, selectors."""
 
-import json
 import math
 
 import numpy as np
 import pytest
+from oracle import oracle_run, trailing_match
+from routes import chunk_windows, frame_similarity, trailing_sweep_outcomes, walk
 from sklearn.base import BaseEstimator
 from sklearn.pipeline import Pipeline
 from sklearn.tree import DecisionTreeRegressor
@@ -13,74 +14,15 @@ from sklearn.tree import DecisionTreeRegressor
 from skvprseq import (
     AppearanceVariation,
     FixedSeqLength,
-    LocalizationResult,
     OnlineLocalizer,
-    OnlineMatch,
     QueryAdaptiveLength,
     SeqLengthModulator,
     aligned_windows,
     as_ground_truth,
     ground_truth_from_tolerance,
-    load_localizer,
-    load_modulator,
     make_chunks,
-    save_localizer,
-    save_modulator,
     sequence_sweep,
 )
-from skvprseq.online._persistence import saved_alignment
-
-# The oracles: the definitions as plain loops, in float64.
-
-
-def trailing_match(similarity, t, window, length, exclusion=2):
-    """Query ``t``'s match in ``window`` with a trailing sequence: (reference, confidence, score).
-
-    Candidate ``j`` scores the mean of ``S[t - k, j - k]`` over ``k = 0 .. length - 1`` with
-    both indices inside the traverses; the best candidate wins, ties to the smallest ``j``; its
-    confidence is its score minus the best score farther than ``exclusion`` from it.
-    """
-    start, stop = window
-    scores = []
-    for j in range(start, stop):
-        terms = [similarity[t - k, j - k] for k in range(length) if t - k >= 0 and j - k >= 0]
-        scores.append(sum(terms) / len(terms))
-    best = 0
-    for u, score in enumerate(scores):
-        if score > scores[best]:  # strict: ties keep the smallest
-            best = u
-    rivals = [score for u, score in enumerate(scores) if abs(u - best) > exclusion]
-    confidence = scores[best] - max(rivals) if rivals else math.inf
-    return start + best, confidence, scores[best]
-
-
-def oracle_run(similarity, windows, lengths, exclusion=2):
-    """``trailing_match`` for every query, with its own window and length."""
-    matches = [
-        trailing_match(similarity, t, tuple(windows[t]), int(lengths[t]), exclusion)
-        for t in range(len(windows))
-    ]
-    reference, confidence, score = (np.array(column) for column in zip(*matches))
-    return reference, confidence, score
-
-
-def walk(n_frames, n_features, seed=0, noise=1.0):
-    """A route whose descriptors drift smoothly, and a noisy second traverse of it."""
-    rng = np.random.default_rng(seed)
-    reference = np.cumsum(0.3 * rng.standard_normal((n_frames, n_features)), axis=0) + 2.0
-    query = reference + noise * rng.standard_normal(reference.shape)
-    return query.astype(np.float32), reference.astype(np.float32)
-
-
-def chunk_windows(chunks):
-    """The reference window of each query of non-overlapping chunks, in query order."""
-    starts = np.repeat(chunks.reference_start, chunks.query_size)
-    return np.c_[starts, starts + chunks.reference_size]
-
-
-def frame_similarity(oracle, metric, query, reference):
-    return (oracle.cosine if metric == "cosine" else oracle.euclidean)(query, reference)
-
 
 # Exactness against the offline sweep.
 
@@ -394,21 +336,6 @@ def test_step_reset_and_localize_agree():
 # Selectors.
 
 
-def trailing_sweep_outcomes(query, reference, chunks, lengths):
-    truth = ground_truth_from_tolerance(len(query), tolerance=2)
-    sweep = sequence_sweep(
-        query,
-        reference,
-        truth,
-        chunks,
-        lengths=lengths,
-        alignment="trailing",
-        per_query=True,
-        progress=False,
-    )
-    return sweep, truth
-
-
 @pytest.mark.parametrize("evidence", ["mean", "sum"])
 def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_lengths, evidence):
     query, reference = walk(600, 20, seed=10, noise=1.6)
@@ -608,250 +535,3 @@ def test_selector_predictions_off_the_grid_are_an_error():
     localizer = OnlineLocalizer(reference, selector=OffGrid().fit(), lengths=[1, 3, 5])
     with pytest.raises(ValueError, match=r"the selector's predicted lengths must be lengths of"):
         localizer.step(reference[0], (0, 5))
-
-
-# Validation.
-
-
-@pytest.fixture(scope="module")
-def small():
-    _, reference = walk(40, 6, seed=16)
-    return reference
-
-
-@pytest.mark.parametrize(
-    "descriptor, window, error, message",
-    [
-        (np.full(6, np.nan), (0, 5), ValueError, "descriptor must be finite"),
-        (np.r_[np.ones(5), np.inf], (0, 5), ValueError, "descriptor must be finite"),
-        (np.ones(5), (0, 5), ValueError, r"descriptor must be one query frame of 6 features"),
-        (np.ones((2, 6)), (0, 5), ValueError, r"descriptor must be one query frame"),
-        (np.array(["a"] * 6), (0, 5), TypeError, "descriptor must hold real numbers"),
-        (np.ones(6), (5, 5), ValueError, r"window must be a non-empty range .* got \(5, 5\)"),
-        (np.ones(6), (30, 41), ValueError, r"0 <= start < stop <= 40, got \(30, 41\)"),
-        (np.ones(6), (-1, 3), ValueError, "window must be a non-empty range"),
-        (np.ones(6), (0.0, 3), TypeError, "window must be a pair .* of integers"),
-        (np.ones(6), (True, 3), TypeError, "window must be a pair .* of integers"),
-        (np.ones(6), 7, TypeError, "window must be a pair"),
-        (np.ones(6), (1, 2, 3), TypeError, "window must be a pair"),
-    ],
-)
-def test_bad_steps_name_the_argument(small, descriptor, window, error, message):
-    localizer = OnlineLocalizer(small, length=3)
-    with pytest.raises(error, match=message):
-        localizer.step(descriptor, window)
-    assert localizer.n_seen == 0  # nothing was pushed
-
-
-@pytest.mark.parametrize(
-    "queries, windows, error, message",
-    [
-        (np.ones((3, 6)), np.ones((3, 2)), TypeError, "windows must be an integer array"),
-        (np.ones((3, 6)), np.array([[0, 5], [0, 5]]), ValueError, r"shape \(n_queries, 2\)"),
-        (np.ones((3, 6)), np.array([[0, 5], [4, 2], [0, 5]]), ValueError, r"windows\[1\] = \(4"),
-        (np.ones((3, 6)), np.array([[0, 5], [0, 5], [38, 41]]), ValueError, r"windows\[2\]"),
-        (np.ones((3, 5)), np.array([0, 5]), ValueError, "queries have 5 features"),
-        (np.ones(6), np.array([0, 5]), ValueError, "queries must be a 2-D array"),
-        (np.r_[np.ones((2, 6)), np.full((1, 6), np.nan)], np.array([0, 5]), ValueError,
-         "queries must be finite: row 2"),
-    ],
-)  # fmt: skip
-def test_bad_traverses_name_the_argument(small, queries, windows, error, message):
-    with pytest.raises(error, match=message):
-        OnlineLocalizer(small, length=3).localize(queries, windows)
-
-
-def test_bad_settings_name_the_argument(small):
-    with pytest.raises(ValueError, match=r"give exactly one of length= .* and selector="):
-        OnlineLocalizer(small)
-    fixed = FixedSeqLength(3).fit([0], np.full((1, 11), 0.5))
-    with pytest.raises(ValueError, match="give exactly one of length="):
-        OnlineLocalizer(small, length=3, selector=fixed)
-    with pytest.raises(ValueError, match="metric must be one of"):
-        OnlineLocalizer(small, length=3, metric="manhattan")
-    with pytest.raises(ValueError, match="exclusion must be >= 0"):
-        OnlineLocalizer(small, length=3, exclusion=-1)
-    with pytest.raises(ValueError, match="length must be >= 1"):
-        OnlineLocalizer(small, length=0)
-    with pytest.raises(TypeError, match="length must be an integer"):
-        OnlineLocalizer(small, length=2.5)
-    with pytest.raises(ValueError, match="reference must be a 2-D array"):
-        OnlineLocalizer(small[0], length=3)
-    with pytest.raises(ValueError, match="reference must hold at least one frame"):
-        OnlineLocalizer(small[:0], length=3)
-    with pytest.raises(ValueError, match=r"lengths must be the grid the selector was fitted on"):
-        OnlineLocalizer(small, selector=fixed, lengths=[1, 3, 5])
-    from sklearn.exceptions import NotFittedError
-
-    with pytest.raises(NotFittedError):
-        OnlineLocalizer(small, selector=QueryAdaptiveLength())
-    with pytest.raises(TypeError, match="selector must be a fitted"):
-        OnlineLocalizer(small, selector="fast")
-
-
-def test_a_reference_frame_holding_nan_is_named_when_a_window_reaches_it(small):
-    reference = small.copy()
-    reference[25, 3] = np.nan
-    localizer = OnlineLocalizer(reference, length=3)
-    localizer.step(small[0], (0, 10))  # the bad frame is outside: fine
-    with pytest.raises(ValueError, match="reference must be finite: row 25"):
-        localizer.step(small[1], (20, 30))
-
-
-def test_results_are_frozen_and_read_only():
-    query, reference = walk(30, 4, seed=17)
-    result = OnlineLocalizer(reference, length=3).localize(query, aligned_windows(30, size=8))
-    assert isinstance(result, LocalizationResult) and len(result) == 30
-    assert result.reference.dtype == np.int64 and result.confidence.dtype == np.float32
-    with pytest.raises(ValueError, match="read-only"):
-        result.reference[0] = 1
-    match = result[3]
-    assert isinstance(match, OnlineMatch) and match.length == 3
-    with pytest.raises(AttributeError):
-        match.reference = 2
-    assert repr(result) == "LocalizationResult(n_queries=30, median_length=3)"
-    localizer = OnlineLocalizer(reference, length=3)
-    assert (
-        repr(localizer) == "OnlineLocalizer(n_reference=30, length=3, metric='cosine', exclusion=2)"
-    )
-    with pytest.raises(AttributeError):
-        localizer.length = 5
-
-
-# Persistence.
-
-
-def test_save_and_load_a_fixed_length_localizer(tmp_path, small):
-    localizer = OnlineLocalizer(small, length=5, lengths=[1, 5, 9], metric="euclidean", exclusion=3)
-    directory = save_localizer(localizer, tmp_path / "fixed")
-    loaded = load_localizer(directory, small)
-    assert (loaded.length, loaded.lengths.tolist(), loaded.metric, loaded.exclusion) == (
-        5,
-        [1, 5, 9],
-        "euclidean",
-        3,
-    )
-    assert loaded.selector is None
-    # The real-routes settings are kept.
-    routes = OnlineLocalizer(small, length=5, velocities=(0.8, 1.25), ref_scale=2.0, enhance=3)
-    routes = load_localizer(save_localizer(routes, tmp_path / "routes"), small)
-    assert (routes.velocities.tolist(), routes.ref_scale, routes.enhance) == ([0.8, 1.25], 2.0, 3)
-    with pytest.raises(
-        ValueError, match="reference has 4 features but the localizer was saved for 6"
-    ):
-        load_localizer(directory, small[:, :4])
-    with pytest.raises(FileExistsError, match="not an empty directory"):
-        save_localizer(localizer, directory)
-    with pytest.raises(FileNotFoundError, match="not a directory from save_localizer"):
-        load_localizer(
-            save_modulator(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "m"), small
-        )
-    with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
-        load_modulator(directory)
-    with pytest.raises(
-        TypeError,
-        match=r"The 'localizer' parameter of save_localizer must be an instance of "
-        r"'skvprseq\.online\._localizer\.OnlineLocalizer'\. Got FixedSeqLength\(\) instead\.",
-    ):
-        save_localizer(FixedSeqLength(), tmp_path / "x")
-
-
-def test_a_save_records_the_alignment_its_rule_was_calibrated_with(tmp_path, small):
-    localizer = OnlineLocalizer(small, length=5)
-    for alignment in ("centered", "trailing"):
-        directory = save_localizer(localizer, tmp_path / alignment, alignment=alignment)
-        manifest = json.loads((directory / "localizer.json").read_text())
-        assert manifest["calibration"] == {"alignment": alignment}
-        assert load_localizer(directory, small).length == 5
-        assert saved_alignment(directory) == alignment
-    # Saves without it (all of them before the key existed) load, and say nothing.
-    plain = save_localizer(localizer, tmp_path / "plain")
-    assert "calibration" not in json.loads((plain / "localizer.json").read_text())
-    assert load_localizer(plain, small).length == 5 and saved_alignment(plain) is None
-    with pytest.raises(
-        ValueError,
-        match=r"The 'alignment' parameter of save_localizer must be a str among .* Got 'causal'",
-    ):
-        save_localizer(localizer, tmp_path / "bad", alignment="causal")
-    manifest_path = tmp_path / "trailing" / "localizer.json"
-    manifest = json.loads(manifest_path.read_text())
-    manifest["calibration"] = {"alignment": "sideways"}
-    manifest_path.write_text(json.dumps(manifest))
-    with pytest.raises(ValueError, match=r"localizer\.json: the calibration must be"):
-        load_localizer(tmp_path / "trailing", small)
-
-
-def test_save_and_load_a_query_adaptive_localizer(tmp_path, paper_lengths):
-    query, reference = walk(300, 12, seed=19, noise=1.5)
-    chunks = make_chunks(300, size=30, step=30)
-    sweep, _ = trailing_sweep_outcomes(query, reference, chunks, paper_lengths)
-    adaptive = QueryAdaptiveLength(target_recall=0.7, evidence="sum")
-    adaptive.fit(sweep.confidence, sweep.correct)
-    localizer = OnlineLocalizer(reference, selector=adaptive, exclusion=2)
-    windows = chunk_windows(chunks)
-    loaded = load_localizer(save_localizer(localizer, tmp_path / "adaptive"), reference)
-    assert isinstance(loaded.selector, QueryAdaptiveLength)
-    assert loaded.selector.evidence == "sum"
-    assert loaded.selector.threshold_ == adaptive.threshold_
-    for key, value in adaptive.calibration_.items():
-        np.testing.assert_array_equal(loaded.selector.calibration_[key], value)
-    first, second = localizer.localize(query, windows), loaded.localize(query, windows)
-    np.testing.assert_array_equal(first.length, second.length)
-    np.testing.assert_array_equal(first.reference, second.reference)
-
-
-def test_save_and_load_a_paper_modulator_localizer(tmp_path):
-    pytest.importorskip("safetensors")
-    from skvprseq import paper_pipeline
-
-    query, reference = walk(400, 16, seed=20, noise=1.5)
-    chunks = make_chunks(400, size=30, step=10)
-    sweep, _ = trailing_sweep_outcomes(query, reference, chunks, list(range(1, 22, 2)))
-    model = paper_pipeline(
-        select__alpha=0.0,
-        regress__hidden_layer_sizes=(8,),
-        regress__max_epochs=5,
-        regress__random_state=0,
-    )
-    modulator = SeqLengthModulator(model, target_recall=0.8).fit(
-        chunks.reference_windows(reference), sweep.recall
-    )
-    localizer = OnlineLocalizer(reference, selector=modulator)
-    loaded = load_localizer(save_localizer(localizer, tmp_path / "paper"), reference)
-    windows = aligned_windows(400, size=30)
-    np.testing.assert_array_equal(
-        loaded.localize(query, windows).length, localizer.localize(query, windows).length
-    )
-
-
-@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
-def test_issue18_duplicate_reference_frames_tie_to_the_first_copy_offline_and_online(metric):
-    # Real-valued descriptors (whose products BLAS rounds by position) with a stretch of the
-    # reference recorded twice; the query drives the second copy. Both copies tie exactly at
-    # every length, and the match goes to the first, in the sweep as in the localizer.
-    rng = np.random.default_rng(21)
-    reference = rng.random((160, 200)).astype(np.float32)
-    reference[100:140] = reference[20:60]
-    query = reference[100:140] + 0.05 * rng.random((40, 200)).astype(np.float32)
-    chunks = make_chunks(40, size=40, step=40, n_reference=160)
-    chunks = type(chunks)(
-        chunks.query_start, np.array([0]), 40, 160, 40, 160
-    )  # one window: the whole reference
-    first_copy = np.zeros((40, 160), dtype=bool)
-    first_copy[np.arange(40), np.arange(20, 60)] = True
-    sweep = sequence_sweep(
-        query,
-        reference,
-        first_copy,
-        chunks,
-        lengths=[1, 3, 7],
-        metric=metric,
-        alignment="trailing",
-        per_query=True,
-        progress=False,
-    )
-    assert sweep.correct.all()
-    for length in (1, 3, 7):
-        result = OnlineLocalizer(reference, length=length, lengths=[1, 3, 7], metric=metric)
-        matched = result.localize(query, np.array([0, 160])).reference
-        np.testing.assert_array_equal(matched, np.arange(20, 60))

@@ -1,0 +1,115 @@
+"""OnlineLocalizer refuses bad steps, traverses and settings, naming the argument."""
+
+import numpy as np
+import pytest
+from routes import walk
+
+from skvprseq import (
+    FixedSeqLength,
+    LocalizationResult,
+    OnlineLocalizer,
+    OnlineMatch,
+    QueryAdaptiveLength,
+    aligned_windows,
+)
+
+# Validation.
+
+
+@pytest.mark.parametrize(
+    "descriptor, window, error, message",
+    [
+        (np.full(6, np.nan), (0, 5), ValueError, "descriptor must be finite"),
+        (np.r_[np.ones(5), np.inf], (0, 5), ValueError, "descriptor must be finite"),
+        (np.ones(5), (0, 5), ValueError, r"descriptor must be one query frame of 6 features"),
+        (np.ones((2, 6)), (0, 5), ValueError, r"descriptor must be one query frame"),
+        (np.array(["a"] * 6), (0, 5), TypeError, "descriptor must hold real numbers"),
+        (np.ones(6), (5, 5), ValueError, r"window must be a non-empty range .* got \(5, 5\)"),
+        (np.ones(6), (30, 41), ValueError, r"0 <= start < stop <= 40, got \(30, 41\)"),
+        (np.ones(6), (-1, 3), ValueError, "window must be a non-empty range"),
+        (np.ones(6), (0.0, 3), TypeError, "window must be a pair .* of integers"),
+        (np.ones(6), (True, 3), TypeError, "window must be a pair .* of integers"),
+        (np.ones(6), 7, TypeError, "window must be a pair"),
+        (np.ones(6), (1, 2, 3), TypeError, "window must be a pair"),
+    ],
+)
+def test_bad_steps_name_the_argument(small, descriptor, window, error, message):
+    localizer = OnlineLocalizer(small, length=3)
+    with pytest.raises(error, match=message):
+        localizer.step(descriptor, window)
+    assert localizer.n_seen == 0  # nothing was pushed
+
+
+@pytest.mark.parametrize(
+    "queries, windows, error, message",
+    [
+        (np.ones((3, 6)), np.ones((3, 2)), TypeError, "windows must be an integer array"),
+        (np.ones((3, 6)), np.array([[0, 5], [0, 5]]), ValueError, r"shape \(n_queries, 2\)"),
+        (np.ones((3, 6)), np.array([[0, 5], [4, 2], [0, 5]]), ValueError, r"windows\[1\] = \(4"),
+        (np.ones((3, 6)), np.array([[0, 5], [0, 5], [38, 41]]), ValueError, r"windows\[2\]"),
+        (np.ones((3, 5)), np.array([0, 5]), ValueError, "queries have 5 features"),
+        (np.ones(6), np.array([0, 5]), ValueError, "queries must be a 2-D array"),
+        (np.r_[np.ones((2, 6)), np.full((1, 6), np.nan)], np.array([0, 5]), ValueError,
+         "queries must be finite: row 2"),
+    ],
+)  # fmt: skip
+def test_bad_traverses_name_the_argument(small, queries, windows, error, message):
+    with pytest.raises(error, match=message):
+        OnlineLocalizer(small, length=3).localize(queries, windows)
+
+
+def test_bad_settings_name_the_argument(small):
+    with pytest.raises(ValueError, match=r"give exactly one of length= .* and selector="):
+        OnlineLocalizer(small)
+    fixed = FixedSeqLength(3).fit([0], np.full((1, 11), 0.5))
+    with pytest.raises(ValueError, match="give exactly one of length="):
+        OnlineLocalizer(small, length=3, selector=fixed)
+    with pytest.raises(ValueError, match="metric must be one of"):
+        OnlineLocalizer(small, length=3, metric="manhattan")
+    with pytest.raises(ValueError, match="exclusion must be >= 0"):
+        OnlineLocalizer(small, length=3, exclusion=-1)
+    with pytest.raises(ValueError, match="length must be >= 1"):
+        OnlineLocalizer(small, length=0)
+    with pytest.raises(TypeError, match="length must be an integer"):
+        OnlineLocalizer(small, length=2.5)
+    with pytest.raises(ValueError, match="reference must be a 2-D array"):
+        OnlineLocalizer(small[0], length=3)
+    with pytest.raises(ValueError, match="reference must hold at least one frame"):
+        OnlineLocalizer(small[:0], length=3)
+    with pytest.raises(ValueError, match=r"lengths must be the grid the selector was fitted on"):
+        OnlineLocalizer(small, selector=fixed, lengths=[1, 3, 5])
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError):
+        OnlineLocalizer(small, selector=QueryAdaptiveLength())
+    with pytest.raises(TypeError, match="selector must be a fitted"):
+        OnlineLocalizer(small, selector="fast")
+
+
+def test_a_reference_frame_holding_nan_is_named_when_a_window_reaches_it(small):
+    reference = small.copy()
+    reference[25, 3] = np.nan
+    localizer = OnlineLocalizer(reference, length=3)
+    localizer.step(small[0], (0, 10))  # the bad frame is outside: fine
+    with pytest.raises(ValueError, match="reference must be finite: row 25"):
+        localizer.step(small[1], (20, 30))
+
+
+def test_results_are_frozen_and_read_only():
+    query, reference = walk(30, 4, seed=17)
+    result = OnlineLocalizer(reference, length=3).localize(query, aligned_windows(30, size=8))
+    assert isinstance(result, LocalizationResult) and len(result) == 30
+    assert result.reference.dtype == np.int64 and result.confidence.dtype == np.float32
+    with pytest.raises(ValueError, match="read-only"):
+        result.reference[0] = 1
+    match = result[3]
+    assert isinstance(match, OnlineMatch) and match.length == 3
+    with pytest.raises(AttributeError):
+        match.reference = 2
+    assert repr(result) == "LocalizationResult(n_queries=30, median_length=3)"
+    localizer = OnlineLocalizer(reference, length=3)
+    assert (
+        repr(localizer) == "OnlineLocalizer(n_reference=30, length=3, metric='cosine', exclusion=2)"
+    )
+    with pytest.raises(AttributeError):
+        localizer.length = 5
