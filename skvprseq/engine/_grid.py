@@ -1,33 +1,15 @@
-"""The rules of the sequence-length grid, each written once.
-
-A recall table ``Y`` has one row per chunk and one column per grid length; per-query outcomes
-``correct`` add the queries of each chunk as a middle axis. Everything that turns them into
-lengths or percentages lives here: the length a chunk requires, snapping a raw length to the
-grid, the column of a grid length, a chunk's recall under per-chunk or per-query lengths, the
-share of chunks meeting the target (Sects %), the operating curve of fixed lengths with its
-interpolation at a median length and a method's margin above it, the trade-off of a grid offset
-added to per-chunk lengths, and the cheapest setting whose Sects % (or its lower bound, see
-``model/_coverage.py``) reaches a coverage.
-
-The public functions validate their arguments; the ones starting with an underscore are the
-kernels, for callers that have validated theirs.
-"""
+"""The public rules of the sequence-length grid: the length a chunk requires, snapping a raw
+length to the grid, the column of a grid length and Sects %, each validating its arguments
+before it calls its kernel in :mod:`._grid_rules`."""
 
 import numpy as np
 
 from .._compat import validate_params
 from .._constraints import LENGTHS, TARGET_RECALL
 from .._validation import check_lengths, check_outcomes, check_recall_table
+from ._grid_rules import required_columns, sects_percent, snap
 
 DEFAULT_LENGTHS = tuple(range(1, 22, 2))
-
-
-def _required_columns(recall, target_recall):
-    """Column of each row's required length (see :func:`required_lengths`)."""
-    meets = recall >= target_recall
-    # argmax returns the first maximum: the shortest length that meets the target, or
-    # (where none does) the shortest length with the best recall.
-    return np.where(meets.any(axis=-1), meets.argmax(axis=-1), recall.argmax(axis=-1))
 
 
 @validate_params(
@@ -64,16 +46,7 @@ def required_lengths(recall, lengths, *, target_recall):
     """
     lengths = check_lengths(lengths)
     recall = check_recall_table(recall, lengths, name="recall")
-    return lengths[_required_columns(recall, float(target_recall))]
-
-
-def _snap(raw, lengths):
-    """Nearest grid length of each raw length, ties to the longer (see :func:`snap_to_grid`)."""
-    if len(lengths) == 1:
-        return np.full(np.shape(raw), lengths[0], dtype=np.int64)
-    upper = np.clip(np.searchsorted(lengths, raw), 1, len(lengths) - 1)
-    shorter, longer = lengths[upper - 1], lengths[upper]
-    return np.where(raw - shorter < longer - raw, shorter, longer)
+    return lengths[required_columns(recall, float(target_recall))]
 
 
 @validate_params(
@@ -116,7 +89,7 @@ def snap_to_grid(raw_lengths, lengths):
         raise ValueError(f"raw_lengths must be 1-D, got shape {raw.shape}")
     if not np.isfinite(raw).all():
         raise ValueError("raw_lengths must be finite: the estimator predicted NaN or inf")
-    return _snap(raw, lengths)
+    return snap(raw, lengths)
 
 
 def grid_columns(values, lengths, *, name="predicted_lengths"):
@@ -135,24 +108,6 @@ def grid_columns(values, lengths, *, name="predicted_lengths"):
             f"{np.unique(values[off_grid])[:5].tolist()}"
         )
     return columns
-
-
-def _recall_at(outcomes, columns):
-    """Recall of each chunk at its grid columns.
-
-    ``outcomes`` is a recall table ``(n_chunks, n_lengths)`` with one column per chunk, or
-    per-query outcomes ``correct`` ``(n_chunks, query_size, n_lengths)`` with one column per
-    chunk (every query uses it) or per query ``(n_chunks, query_size)``.
-    """
-    if outcomes.ndim == 2:
-        return outcomes[np.arange(outcomes.shape[0]), columns]
-    columns = np.broadcast_to(columns.reshape(columns.shape[0], -1), outcomes.shape[:2])
-    return _per_query_recall(outcomes, columns)
-
-
-def _sects(outcomes, columns, target_recall):
-    """Percentage of chunks whose recall at their columns meets the target (Sects %)."""
-    return 100.0 * float((_recall_at(outcomes, columns) >= target_recall).mean())
 
 
 def check_predictions(Y, predicted_lengths, lengths, target_recall):
@@ -221,83 +176,4 @@ def sects_score(Y, predicted_lengths, *, lengths, target_recall):
     50.0
     """
     Y, columns, _, target_recall = check_predictions(Y, predicted_lengths, lengths, target_recall)
-    return _sects(Y, columns, target_recall)
-
-
-def _recall_table(outcomes):
-    """The ``(n_chunks, n_lengths)`` recall table of a recall table or per-query outcomes."""
-    return outcomes if outcomes.ndim == 2 else outcomes.mean(axis=1)
-
-
-def _operating_curve(outcomes, target_recall):
-    """Sects % of every fixed length: the share of chunks meeting the target, per column."""
-    return 100.0 * (_recall_table(outcomes) >= target_recall).mean(axis=0)
-
-
-def _curve_at(curve, lengths, length):
-    """The operating curve linearly interpolated at ``length`` (flat beyond the grid)."""
-    return float(np.interp(length, lengths, curve))
-
-
-def _margin(sects, curve, lengths, length):
-    """Points by which ``sects`` lies above the operating curve at ``length``.
-
-    Above 0, a better trade-off between meeting the target and sequence length than any
-    fixed length offers. ``sects`` and ``length`` broadcast (one per candidate setting);
-    scalars give a float.
-    """
-    margin = np.subtract(sects, np.interp(length, lengths, curve))
-    return float(margin) if margin.ndim == 0 else margin
-
-
-def _shifted(columns, offset, n_lengths):
-    """Grid columns moved by ``offset`` columns, clipped to the grid."""
-    return np.clip(columns + offset, 0, n_lengths - 1)
-
-
-def _offset_outcomes(outcomes, columns, lengths, target_recall):
-    """Every grid offset added to per-chunk columns, and what it gives each chunk.
-
-    The offsets run from ``-(n_lengths - 1)`` (every chunk at the shortest length) to
-    ``n_lengths - 1`` (every chunk at the longest). Returns ``(offsets, met, chosen)``:
-    per offset (rows) and chunk (columns), whether the chunk meets the target and the
-    length it uses.
-    """
-    n_lengths = len(lengths)
-    offsets = np.arange(-(n_lengths - 1), n_lengths)
-    shifted = _shifted(columns[None], offsets[:, None], n_lengths)
-    met = np.array([_recall_at(outcomes, part) >= target_recall for part in shifted])
-    return offsets, met, lengths[shifted]
-
-
-def _offset_trade_off(outcomes, columns, lengths, target_recall):
-    """Every grid offset added to per-chunk columns (see :func:`_offset_outcomes`), and its
-    ``(offsets, sects, median, mean)``: the Sects % and the median and mean length."""
-    offsets, met, chosen = _offset_outcomes(outcomes, columns, lengths, target_recall)
-    return offsets, 100.0 * met.mean(axis=1), np.median(chosen, axis=1), chosen.mean(axis=1)
-
-
-def _per_query_recall(correct, columns):
-    """Recall of each chunk when each query uses its own grid column.
-
-    ``correct`` is ``(n_chunks, query_size, n_lengths)``, ``columns`` ``(n_chunks,
-    query_size)``: the mean over a chunk's queries of ``correct`` at their own length.
-    """
-    return np.take_along_axis(correct, columns[..., None], axis=-1)[..., 0].mean(axis=1)
-
-
-def _cheapest_reaching(sects, cost, coverage):
-    """Index of the cheapest setting whose Sects % reaches ``100 * coverage``.
-
-    ``sects`` (a Sects % or a lower bound of it) and ``cost`` hold one value per candidate
-    setting (the cost is the mean length it uses). Ties in cost go to the higher Sects %,
-    then to the first. Where no setting reaches the coverage, the one with the highest
-    Sects % (ties: the cheapest) and ``False`` are returned; otherwise ``True``.
-    """
-    sects, cost = np.asarray(sects, dtype=np.float64), np.asarray(cost, dtype=np.float64)
-    # A float32 mean can land a hair below a share it equals exactly (e.g. 80 % of 5 chunks).
-    reaching = sects >= 100.0 * coverage - 1e-9
-    if not reaching.any():
-        return int(np.lexsort((cost, -sects))[0]), False
-    candidates = np.flatnonzero(reaching)
-    return int(candidates[np.lexsort((-sects[candidates], cost[candidates]))[0]]), True
+    return sects_percent(Y, columns, target_recall)

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..engine._chunks import Chunks
 from ..engine._contrast import check_enhance
-from ..engine._grid import _operating_curve
+from ..engine._grid_rules import operating_curve
 from ..engine._sequences import check_velocities
 from ..engine._sweep import sequence_sweep
 
@@ -96,7 +96,7 @@ def choose(
             enhance=candidate_enhance,
             **sweep_options,
         )
-        curve = _operating_curve(sweep.recall, target_recall)
+        curve = operating_curve(sweep.recall, target_recall)
         tried.append(
             {
                 "velocities": list(candidate_velocities),

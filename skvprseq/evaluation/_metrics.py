@@ -11,14 +11,8 @@ import numpy as np
 from .._compat import HasMethods, validate_params
 from .._constraints import LENGTHS, TARGET_RECALL
 from .._validation import check_lengths
-from ..engine._grid import (
-    _margin,
-    _operating_curve,
-    _sects,
-    check_predictions,
-    grid_columns,
-    sects_score,
-)
+from ..engine._grid import check_predictions, grid_columns, sects_score
+from ..engine._grid_rules import margin_above_curve, operating_curve, sects_percent
 from ..model._tree import grid_settings
 
 # A scorer's arguments. X is whatever the estimator's predict takes, so only the estimator
@@ -75,9 +69,9 @@ def operating_margin_score(Y, predicted_lengths, *, lengths, target_recall):
     Y, columns, lengths, target_recall = check_predictions(
         Y, predicted_lengths, lengths, target_recall
     )
-    curve = _operating_curve(Y, target_recall)
+    curve = operating_curve(Y, target_recall)
     median = float(np.median(lengths[columns]))
-    return _margin(_sects(Y, columns, target_recall), curve, lengths, median)
+    return margin_above_curve(sects_percent(Y, columns, target_recall), curve, lengths, median)
 
 
 @validate_params(_SCORER, prefer_skip_nested_validation=False)

@@ -30,13 +30,13 @@ from .._constraints import (
 )
 from .._validation import check_numeric_array
 from ..engine._chunks import WINDOWS, chunks_by
-from ..engine._grid import (
-    _margin,
-    _offset_trade_off,
-    _operating_curve,
-    _sects,
-    _snap,
-    grid_columns,
+from ..engine._grid import grid_columns
+from ..engine._grid_rules import (
+    margin_above_curve,
+    offset_trade_off,
+    operating_curve,
+    sects_percent,
+    snap,
 )
 from ..engine._sweep import SweepResult, sequence_sweep
 from ..model._adaptive import QueryAdaptiveLength, evidence_of, threshold_trade_off
@@ -307,7 +307,7 @@ def _lengths_on(model, route, part):
 def _sects_on(lengths, route, part, target_recall):
     """Sects % of per-chunk lengths (on the recall table) or per-query lengths (outcomes)."""
     outcomes = route.sweep.correct[part] if lengths.ndim == 2 else route.recall_of(part)
-    return _sects(outcomes, grid_columns(lengths, route.lengths), target_recall)
+    return sects_percent(outcomes, grid_columns(lengths, route.lengths), target_recall)
 
 
 def _row(name, lengths, route, target_recall, curve):
@@ -319,8 +319,8 @@ def _row(name, lengths, route, target_recall, curve):
         sects,
         median,
         mean_length=mean,
-        margin=_margin(sects, curve, route.lengths, median),
-        mean_margin=_margin(sects, curve, route.lengths, mean),
+        margin=margin_above_curve(sects, curve, route.lengths, median),
+        mean_margin=margin_above_curve(sects, curve, route.lengths, mean),
     )
 
 
@@ -347,7 +347,7 @@ def _paper_rows(ours, fixed_length, curve, lengths):
 
 def _match_len(row, curve, lengths):
     """The fixed length nearest a learned length's median (ties to the longer)."""
-    return _fixed_row(FIXED_MATCH_LEN, int(_snap(row.median_length, lengths)), curve, lengths)
+    return _fixed_row(FIXED_MATCH_LEN, int(snap(row.median_length, lengths)), curve, lengths)
 
 
 def _method_curves(models, test_lengths, route, target_recall):
@@ -360,7 +360,7 @@ def _method_curves(models, test_lengths, route, target_recall):
     lengths, test = route.lengths, route.test
     if OURS in test_lengths:
         columns = grid_columns(test_lengths[OURS], lengths)
-        _, sects, median, _ = _offset_trade_off(
+        _, sects, median, _ = offset_trade_off(
             route.recall_of(test), columns, lengths, target_recall
         )
         curves[OURS_OFFSET_CURVE] = (median, sects)
@@ -437,9 +437,9 @@ def _coverage_notes(summary, rows, route, target_recall):
                 f"stretches so far, it kept it on only {forward['kept']} of "
                 f"{forward['n_steps']} forward steps inside the calibration part."
             )
-    best_test = float(_operating_curve(route.recall_of(route.test), target_recall).max())
+    best_test = float(operating_curve(route.recall_of(route.test), target_recall).max())
     best_calibration = float(
-        _operating_curve(route.recall_of(route.calibration), target_recall).max()
+        operating_curve(route.recall_of(route.calibration), target_recall).max()
     )
     if best_calibration < asked:
         notes.append(
@@ -472,7 +472,7 @@ def _report(
     """The report of fitted models on the test part of ``route``."""
     lengths, test = route.lengths, route.test
     recall = route.recall_of(test)
-    curve = _operating_curve(recall, target_recall)
+    curve = operating_curve(recall, target_recall)
     test_lengths = {
         method: _lengths_on(model, route, test)
         for method, model in models.items()

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import read_only
-from ..engine._grid import _curve_at, _required_columns
+from ..engine._grid_rules import curve_at, required_columns
 from ..model._coverage import stretch_count
 from ._matching import describe
 from ._methods import ABLATION, FIXED_CALIBRATED, FIXED_TRAIN_LEN, OURS
@@ -264,12 +264,12 @@ class ProtocolReport:
 
     @property
     def required_lengths(self):
-        columns = _required_columns(self.test_recall, self.target_recall)
+        columns = required_columns(self.test_recall, self.target_recall)
         return read_only(self.lengths[columns])
 
     @property
     def curve_at_ours(self):
-        return _curve_at(self.operating_curve, self.lengths, self.rows[OURS].median_length)
+        return curve_at(self.operating_curve, self.lengths, self.rows[OURS].median_length)
 
     @property
     def above_curve(self):

@@ -16,12 +16,12 @@ from .._validation import (
     check_saved_grid,
     shown,
 )
-from ..engine._grid import (
-    DEFAULT_LENGTHS,
-    _margin,
-    _operating_curve,
-    _per_query_recall,
-    _sects,
+from ..engine._grid import DEFAULT_LENGTHS
+from ..engine._grid_rules import (
+    margin_above_curve,
+    operating_curve,
+    per_query_recall,
+    sects_percent,
 )
 from ._coverage import COVERAGE_CONSTRAINTS, calibrate
 
@@ -106,7 +106,7 @@ def threshold_outcomes(evidence, correct, thresholds, lengths, target_recall):
         chosen = lengths[columns]
         median[part] = np.median(chosen.reshape(len(columns), -1), axis=1)
         chunk_length[part] = chosen.mean(axis=2)
-        met[part] = [_per_query_recall(correct, block) >= target_recall for block in columns]
+        met[part] = [per_query_recall(correct, block) >= target_recall for block in columns]
     return met, chunk_length, median
 
 
@@ -297,9 +297,10 @@ class QueryAdaptiveLength(BaseEstimator):
         sects, mean = 100.0 * met.mean(axis=1), chunk_length.mean(axis=1)
         reached = True
         if self.coverage is None:
-            curve = _operating_curve(correct, self.target_recall)
+            curve = operating_curve(correct, self.target_recall)
             margin = np.minimum(
-                _margin(sects, curve, lengths, median), _margin(sects, curve, lengths, mean)
+                margin_above_curve(sects, curve, lengths, median),
+                margin_above_curve(sects, curve, lengths, mean),
             )
             # Margins within MARGIN_TOLERANCE of the best are not told apart by a few
             # calibration chunks: take the cheapest of them.
@@ -373,7 +374,7 @@ class QueryAdaptiveLength(BaseEstimator):
                 f"correct must have the shape of confidence, got {correct.shape[:2]} chunks x "
                 f"queries against {columns.shape}"
             )
-        return _sects(correct, columns, self.target_recall)
+        return sects_percent(correct, columns, self.target_recall)
 
     def _save_state(self, storage):
         """The fitted state, for :func:`save_length_rule`."""

@@ -22,7 +22,7 @@ from itertools import pairwise
 import numpy as np
 
 from .._constraints import CONFIDENCE_LEVEL, FRACTION, POSITIVE_INT
-from ..engine._grid import _cheapest_reaching
+from ..engine._grid_rules import cheapest_reaching
 
 # Replicates of the bootstrap: the 10 % quantile of 2000 means moves by about 0.3 points
 # between seeds on the Nordland half's calibration part.
@@ -194,7 +194,7 @@ def criterion_of(met, block_size, confidence_level):
 def choose_by_bound(bound, met, chunk_cost, coverage):
     """``(best, supported)`` of :func:`choose_setting` for a given criterion per setting."""
     cost = chunk_cost.mean(axis=1)
-    best, supported = _cheapest_reaching(bound, cost, coverage)
+    best, supported = cheapest_reaching(bound, cost, coverage)
     if not supported:
         best = int(np.lexsort((cost, -met.mean(axis=1), -bound))[0])
     return best, supported

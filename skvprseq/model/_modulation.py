@@ -20,15 +20,8 @@ from .._validation import (
     check_saved_grid,
     n_samples,
 )
-from ..engine._grid import (
-    DEFAULT_LENGTHS,
-    _offset_outcomes,
-    _required_columns,
-    _shifted,
-    grid_columns,
-    sects_score,
-    snap_to_grid,
-)
+from ..engine._grid import DEFAULT_LENGTHS, grid_columns, sects_score, snap_to_grid
+from ..engine._grid_rules import offset_outcomes, required_columns, shifted_columns
 from ._ami import AMIFeatureSelector
 from ._coverage import COVERAGE_CONSTRAINTS, calibrate
 from ._tree import find_estimator
@@ -318,7 +311,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         self : SeqLengthModulator
         """
         lengths, Y = self._check_table(X, Y)
-        required = lengths[_required_columns(Y, self.target_recall)]
+        required = lengths[required_columns(Y, self.target_recall)]
         self.lengths_ = lengths
         self.offset_, self.coverage_ = 0, None
         if self.coverage is not None:
@@ -332,7 +325,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         estimator, X = precomputed_head(self._estimator(), X)
         raw = cross_val_predict(clone(estimator), X, required, cv=check_cv(self.cv))
         columns = grid_columns(snap_to_grid(raw, self.lengths_), self.lengths_)
-        offsets, met, chosen = _offset_outcomes(Y, columns, self.lengths_, self.target_recall)
+        offsets, met, chosen = offset_outcomes(Y, columns, self.lengths_, self.target_recall)
         # Above: calibrate, _calibrate_offset, fit, its validation wrapper, then the caller.
         best, record = calibrate(self, offsets, met, chosen.astype(float), "offset", 4)
         return int(offsets[best]), record
@@ -354,7 +347,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         if self.offset_ == 0:
             return predicted
         columns = grid_columns(predicted, self.lengths_)
-        return self.lengths_[_shifted(columns, self.offset_, len(self.lengths_))]
+        return self.lengths_[shifted_columns(columns, self.offset_, len(self.lengths_))]
 
     def _save_state(self, storage):
         """The fitted state, for :func:`save_length_rule`."""
@@ -514,7 +507,7 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
             self.length_ = int(lengths[best])
         elif length is None:
             # The required length of the route's mean recall.
-            self.length_ = int(lengths[_required_columns(Y.mean(axis=0), self.target_recall)])
+            self.length_ = int(lengths[required_columns(Y.mean(axis=0), self.target_recall)])
         elif length in lengths:
             self.length_ = length
         else:

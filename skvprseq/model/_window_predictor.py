@@ -13,7 +13,7 @@ import numpy as np
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
-from ..engine._grid import _shifted, _snap
+from ..engine._grid_rules import shifted_columns, snap
 from ._ami import AMIFeatureSelector
 from ._variation import AppearanceVariation
 
@@ -178,5 +178,5 @@ class WindowPredictor:
         if not np.isfinite(raw).all():
             raise ValueError("raw_lengths must be finite: the estimator predicted NaN or inf")
         lengths = self._lengths
-        column = np.searchsorted(lengths, _snap(raw, lengths))
-        return int(lengths[_shifted(column, self._offset, len(lengths))][0])
+        column = np.searchsorted(lengths, snap(raw, lengths))
+        return int(lengths[shifted_columns(column, self._offset, len(lengths))][0])

@@ -3,7 +3,8 @@
 import numpy as np
 
 from .._validation import check_lengths, check_outcomes, check_target_recall
-from ..engine._grid import _recall_at, _recall_table, _required_columns, _snap, grid_columns
+from ..engine._grid import grid_columns
+from ..engine._grid_rules import recall_at, recall_table, required_columns, snap
 from ..evaluation._methods import OURS
 from ..model._tree import grid_settings
 from ._base import (
@@ -129,7 +130,7 @@ class LengthProfileDisplay(Display):
         per_query = self.predicted_lengths.ndim == 2
         chunk_length = self.predicted_lengths
         if per_query:
-            chunk_length = _snap(np.median(self.predicted_lengths, axis=1), self.lengths)
+            chunk_length = snap(np.median(self.predicted_lengths, axis=1), self.lengths)
         colors = colormap(norm(chunk_length))
         self.bars_ = bars(ax, x, self.recall_at_predicted, colors, kwargs)
         handles = []
@@ -258,10 +259,10 @@ class LengthProfileDisplay(Display):
         predicted = _lengths_of(predicted, "predicted_lengths", Y.shape[: Y.ndim - 1])
         columns = grid_columns(predicted, lengths)
         if required_lengths is None:
-            required_lengths = lengths[_required_columns(_recall_table(Y), target_recall)]
+            required_lengths = lengths[required_columns(recall_table(Y), target_recall)]
         return cls.from_predictions(
             predicted,
-            _recall_at(Y, columns),
+            recall_at(Y, columns),
             positions=positions,
             target_recall=target_recall,
             required_lengths=required_lengths,

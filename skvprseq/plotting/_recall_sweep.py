@@ -4,7 +4,7 @@ import numpy as np
 
 from .._compat import _validate_style_kwargs
 from .._validation import check_int, check_lengths, check_recall_table, check_target_recall
-from ..engine._grid import _required_columns
+from ..engine._grid_rules import required_columns
 from ._base import (
     HEADROOM,
     INDEX_LABEL,
@@ -227,7 +227,7 @@ class RecallSweepDisplay(Display):
         required = None
         if target_recall is not None:
             target_recall = check_target_recall(target_recall)
-            required = lengths[_required_columns(recall, target_recall)]
+            required = lengths[required_columns(recall, target_recall)]
         if positions is not None:
             positions = vector(positions, "positions", len(recall))
         display = cls(

@@ -8,13 +8,13 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import array_shapes, arrays
 
 from skvprseq import required_lengths, snap_to_grid
-from skvprseq.engine._grid import (
-    _curve_at,
-    _margin,
-    _offset_trade_off,
-    _operating_curve,
-    _sects,
-    grid_columns,
+from skvprseq.engine._grid import grid_columns
+from skvprseq.engine._grid_rules import (
+    curve_at,
+    margin_above_curve,
+    offset_trade_off,
+    operating_curve,
+    sects_percent,
 )
 
 
@@ -140,7 +140,7 @@ def test_grid_columns_name_the_values_off_the_grid():
 def test_sects_is_the_percentage_of_chunks_meeting_the_target(oracle, case):
     Y, predicted, lengths, target = case
     columns = [lengths.index(length) for length in predicted]
-    assert _sects(Y, np.array(columns), target) == pytest.approx(
+    assert sects_percent(Y, np.array(columns), target) == pytest.approx(
         oracle.sects(Y, predicted, lengths, target), abs=1e-12
     )
 
@@ -149,7 +149,7 @@ def test_sects_is_the_percentage_of_chunks_meeting_the_target(oracle, case):
 def test_operating_curve_is_the_sects_of_each_fixed_length(oracle, case):
     Y, _, lengths, target = case
     np.testing.assert_allclose(
-        _operating_curve(Y, target), oracle.operating_curve(Y, lengths, target), rtol=0, atol=1e-12
+        operating_curve(Y, target), oracle.operating_curve(Y, lengths, target), rtol=0, atol=1e-12
     )
 
 
@@ -158,7 +158,7 @@ def test_curve_at_interpolates_linearly_and_is_flat_beyond_the_grid(oracle, data
     lengths = data.draw(grids())
     curve = data.draw(st.lists(st.floats(0, 100), min_size=len(lengths), max_size=len(lengths)))
     length = data.draw(st.one_of(st.sampled_from(lengths), st.floats(0, 70)))
-    assert _curve_at(np.array(curve), np.array(lengths), length) == pytest.approx(
+    assert curve_at(np.array(curve), np.array(lengths), length) == pytest.approx(
         oracle.curve_at(curve, lengths, length), abs=1e-9
     )
 
@@ -169,8 +169,10 @@ def test_margin_is_sects_minus_the_curve_at_a_length(oracle, case, at):
     curve = oracle.operating_curve(Y, lengths, target)
     sects = np.linspace(0, 100, len(at))
     expected = [s - oracle.curve_at(curve, lengths, length) for s, length in zip(sects, at)]
-    np.testing.assert_allclose(_margin(sects, curve, lengths, at), expected, rtol=0, atol=1e-9)
-    scalar = _margin(50.0, curve, lengths, at[0])
+    np.testing.assert_allclose(
+        margin_above_curve(sects, curve, lengths, at), expected, rtol=0, atol=1e-9
+    )
+    scalar = margin_above_curve(50.0, curve, lengths, at[0])
     assert isinstance(scalar, float)
     assert scalar == pytest.approx(50.0 - oracle.curve_at(curve, lengths, at[0]), abs=1e-9)
 
@@ -179,7 +181,7 @@ def test_margin_is_sects_minus_the_curve_at_a_length(oracle, case, at):
 def test_offset_trade_off_shifts_every_chunk_by_each_offset(oracle, case):
     Y, predicted, lengths, target = case
     columns = np.searchsorted(lengths, predicted)
-    offsets, sects, median, mean = _offset_trade_off(
+    offsets, sects, median, mean = offset_trade_off(
         np.asarray(Y), columns, np.asarray(lengths), target
     )
     n = len(lengths)
@@ -193,7 +195,7 @@ def test_offset_trade_off_shifts_every_chunk_by_each_offset(oracle, case):
 
 def test_curve_at_numbers():
     curve, lengths = np.array([10.0, 40.0, 50.0]), np.array([1, 3, 7])
-    assert [_curve_at(curve, lengths, x) for x in (0.5, 1, 2, 3, 5, 7, 9)] == [
+    assert [curve_at(curve, lengths, x) for x in (0.5, 1, 2, 3, 5, 7, 9)] == [
         10.0,
         10.0,
         25.0,
