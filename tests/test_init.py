@@ -75,3 +75,22 @@ def test_public_names_are_sorted_and_unknown_names_raise():
     assert skvprseq.__all__ == sorted(skvprseq.__all__)
     with pytest.raises(AttributeError, match="module 'skvprseq' has no attribute 'Nope'"):
         _ = skvprseq.Nope
+
+
+def test_every_public_name_of_the_core_subpackages_is_importable_from_skvprseq():
+    """README: the engine's, model's, evaluation's and online localizer's public names are
+    importable from ``skvprseq``; the datasets' and the Displays' keep their namespaces."""
+    import skvprseq
+    import skvprseq.datasets
+    import skvprseq.plotting
+
+    for subpackage in ("engine", "model", "evaluation", "online"):
+        module = getattr(skvprseq, subpackage)
+        for name in module.__all__:
+            assert name in skvprseq.__all__, (subpackage, name)
+            assert getattr(skvprseq, name) is getattr(module, name)
+    for module in (skvprseq.datasets, skvprseq.plotting):
+        kept_apart = set(module.__all__) - set(skvprseq.__all__)
+        assert kept_apart, module.__name__
+        for name in kept_apart:
+            assert not hasattr(skvprseq, name), name
