@@ -6,7 +6,8 @@ The sweep works in diagonal coordinates (a sequence starting at ``(i, j)`` reads
 similarities around the diagonal ``j - i``): a *band* ``B[a, t] = S[lo + a, lo + a + d0 + t]``
 holds, for the query frames ``lo, lo + 1, ...``, the diagonals ``d0 .. d0 + width - 1`` that
 their chunks' reference windows reach, and every chunk's candidate block is a strided view of
-the band's sequence scores. Nothing of size ``n_query x n_reference`` is built.
+the band's sequence scores. Nothing of size ``n_query x n_reference`` is built. Callers
+validate.
 """
 
 import numpy as np

@@ -12,12 +12,12 @@ a few passes over its row, whatever the window's size, instead of one pass per w
 The answers are those of :func:`~skvprseq.engine._matching.window_best` exactly: the same
 candidate (ties to the smallest index: maxima are compared as keys that order equal scores by
 their column, the smaller first), its hypothesis strength from the same float32 scores, and
-the rank of the best correct candidate.
+the rank of the best correct candidate. Callers validate.
 """
 
 import numpy as np
 
-from ._matching import running_count, window_ranks
+from ._matching import running_count, window_pairs, window_ranks
 
 # Keys: the score's bits, ordered as the floats are, in the high 32 bits; the column,
 # reversed so that the smaller wins a tie, in the low 32.
@@ -224,4 +224,29 @@ def sliding_best(values, rows, starts, size, delta, exclusion=None, truth=None, 
         if truth_count is None:
             truth_count = running_count(truth)
         rank[:] = window_ranks(values, truth, truth_count, rows, starts, size)
+    return best, strength, rank
+
+
+def sliding_window_best(
+    scores, row_offset, col_offset, query_size, reference_size, exclusion=None, truth=None, skew=1
+):
+    """:func:`~skvprseq.engine._matching.window_best` by :func:`sliding_best`, one length at
+    a time: the same arguments and answers, for chunks evenly spaced along the band."""
+    rows, starts = window_pairs(row_offset, col_offset, query_size, skew)
+    # Every window of a row starts on the grid of the spacing of the reference windows.
+    delta = int(np.gcd.reduce(np.abs(np.diff(col_offset + skew * row_offset))))
+    shape = (scores.shape[0], len(row_offset), query_size)
+    best = np.empty(shape, dtype=np.intp)
+    strength = None if exclusion is None else np.empty(shape, dtype=np.float32)
+    rank = None if truth is None else np.empty(shape, dtype=np.int32)
+    truth_count = None if truth is None else running_count(truth)
+    for index, values in enumerate(scores):
+        found, gap, ranks = sliding_best(
+            values, rows, starts, reference_size, max(delta, 1), exclusion, truth, truth_count
+        )
+        best[index] = found.reshape(shape[1:])
+        if strength is not None:
+            strength[index] = gap.reshape(shape[1:])
+        if rank is not None:
+            rank[index] = ranks.reshape(shape[1:])
     return best, strength, rank

@@ -4,7 +4,7 @@ from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
-from joblib import Parallel, cpu_count, delayed
+from joblib import Parallel, delayed, effective_n_jobs, parallel_config
 from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
@@ -12,17 +12,12 @@ from .._compat import StrOptions, validate_params
 from .._constraints import LENGTHS, N_JOBS, NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL
 from .._validation import check_lengths, check_numeric_array, read_only
 from ._chunks import Chunks
-from ._contrast import check_enhance, enhance_rows
+from ._contrast import check_enhance
 from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
-from ._matching import ground_truth_band, plan_blocks, running_count, window_best, window_pairs
-from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities, sequence_frames
-from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity, valid_cells
-from ._sliding import sliding_best
-
-# Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
-# (n_lengths, query_size, reference_size) block, so this bounds the working memory.
-BLOCK_BYTES = 32 * 2**20
+from ._sequences import ALIGNMENTS, SequencePlan, check_velocities, sequence_frames
+from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity
+from ._sweep_blocks import SweepSetup, sweep_block
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,49 +159,6 @@ def _similarity_source(query, reference, similarity, chunks, metric):
     return DescriptorSimilarity(query, reference, metric)
 
 
-def _slides(chunks):
-    """The step between chunks, when their best candidates are cheaper from the maxima of
-    sliding blocks (:mod:`._sliding`) than window by window; else 0.
-
-    Each query row lies in about ``query_size / step`` windows of ``reference_size``
-    candidates: window by window costs that many passes over them, the blocks a few passes
-    over the row's ``query_size + reference_size`` candidates and a few lookups per window
-    (measured: blocks win from about 25 windows per row).
-    """
-    steps = np.diff(chunks.query_start)
-    if len(chunks) < 2 or not chunks.reference_step or np.any(steps != steps[0]) or steps[0] < 1:
-        return 0
-    step = int(steps[0])
-    windows_per_row = chunks.query_size / step
-    by_window = windows_per_row * chunks.reference_size
-    by_blocks = 6 * (chunks.query_size + chunks.reference_size) + 5 * windows_per_row
-    return step if by_window > 2 * by_blocks else 0
-
-
-def _sliding_best(
-    scores, row_offset, col_offset, query_size, reference_size, exclusion, truth, skew
-):
-    """:func:`window_best` by :func:`sliding_best`, one length at a time."""
-    rows, starts = window_pairs(row_offset, col_offset, query_size, skew)
-    # Every window of a row starts on the grid of the spacing of the reference windows.
-    delta = int(np.gcd.reduce(np.abs(np.diff(col_offset + skew * row_offset))))
-    shape = (scores.shape[0], len(row_offset), query_size)
-    best = np.empty(shape, dtype=np.intp)
-    strength = None if exclusion is None else np.empty(shape, dtype=np.float32)
-    rank = None if truth is None else np.empty(shape, dtype=np.int32)
-    truth_count = None if truth is None else running_count(truth)
-    for index, values in enumerate(scores):
-        found, gap, ranks = sliding_best(
-            values, rows, starts, reference_size, max(delta, 1), exclusion, truth, truth_count
-        )
-        best[index] = found.reshape(shape[1:])
-        if strength is not None:
-            strength[index] = gap.reshape(shape[1:])
-        if rank is not None:
-            rank[index] = ranks.reshape(shape[1:])
-    return best, strength, rank
-
-
 def _check_sweep_lengths(lengths, chunks):
     """Lengths of the grid, at most ``n_query + n_reference``.
 
@@ -318,13 +270,16 @@ def sequence_sweep(
     exclusion : int, default=2
         With ``per_query``: the hypothesis strength of a match is its sequence score minus
         the best score among the window's candidates farther than ``exclusion`` frames from
-        it (SeqSLAM's uniqueness; ``+inf`` where no candidate is that far).
+        it (SeqSLAM's uniqueness; ``+inf`` where no candidate is that far). Any exclusion
+        of at least the window's ``reference_size`` leaves no rival, and costs no more.
     block_size : int, optional
         Chunks per block. By default about 32 MiB of candidate scores per block.
     n_jobs : int, optional
-        Blocks computed in parallel threads of this process (joblib's convention: None is 1,
-        -1 every core), whatever joblib backend is active; each block's matrix products then
-        use one BLAS thread. Memory grows with the number of blocks in flight.
+        Blocks computed in parallel threads of this process, whatever joblib backend is
+        active (joblib's convention, :func:`joblib.effective_n_jobs`: None is 1 unless a
+        :func:`joblib.parallel_config` context sets ``n_jobs``, -1 every core); each block's
+        matrix products then use one BLAS thread. Memory grows with the number of blocks in
+        flight.
     progress : bool, optional
         Show a progress bar. By default, only when the output is a terminal.
 
@@ -361,128 +316,23 @@ def sequence_sweep(
     # The values of a sequence of velocities, and a radius against the traverse.
     velocities = check_velocities(velocities)
     enhance = check_enhance(enhance, chunks.n_reference)
-    block_size = None if block_size is None else int(block_size)
     exclusion = int(exclusion) if per_query else None
-    n_jobs = None if n_jobs is None else int(n_jobs)
     source = _similarity_source(query, reference, similarity, chunks, metric)
     ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
 
     plan = SequencePlan.build(lengths, alignment, velocities, chunks.ref_scale)
-    behind, ahead = plan.query_reach
-    radius = enhance or 0
-    query_size, reference_size = chunks.query_size, chunks.reference_size
-    sliding = _slides(chunks)
-    if block_size is None:
-        itemsize = len(lengths) * source.dtype.itemsize
-        if sliding:
-            # Blocks bounded by their band of scores: a query row holds its windows' width.
-            # But at least the chunks of two windows' worth of rows, else the blocks would
-            # not slide at all on windows of several hundred frames, and each chunk would
-            # cost its query_size x reference_size block again: memory then grows as the
-            # window's square (about 120 MiB of scores for windows of 675), not the time.
-            rows = BLOCK_BYTES // (itemsize * (query_size + reference_size))
-            block_size = max((rows - query_size) // sliding + 1, 2 * query_size // sliding)
-        else:
-            # Blocks bounded by their windows of candidates.
-            block_size = max(1, BLOCK_BYTES // (itemsize * query_size * reference_size))
-
-    order = np.argsort(chunks.query_start, kind="stable")
-    query_start = chunks.query_start[order]
-    reference_start = chunks.reference_start[order]
-    lag = reference_start - query_start
-    blocks = plan_blocks(
-        query_start,
-        reference_start,
-        query_size,
-        reference_size,
-        max_chunks=block_size,
-        max_width=2 * (query_size + reference_size - 1),
-        max_rows=max(1, BLOCK_BYTES // (len(lengths) * reference_size * source.dtype.itemsize)),
+    setup = SweepSetup.from_chunks(
+        chunks, plan, source, ground_truth, enhance=enhance, exclusion=exclusion
     )
-
-    def block_recall(first, stop, a0, a1):
-        """The chunks ``first .. stop - 1`` (in query order), their queries ``a0 .. a1 - 1``."""
-        starts, lags = query_start[first:stop], lag[first:stop]
-        n_queries = a1 - a0
-        candidate_lo, candidate_hi = int(starts[0]) + a0, int(starts[-1]) + a1
-        row_offset = starts - starts[0]
-        # The band in the coordinates where it is narrower: diagonals (windows that follow
-        # the route; query a0 + u of chunk c has its candidate t on the diagonal lag[c] + t -
-        # a0 - u), or reference frames (windows wider than the run of queries: a global
-        # search).
-        references = reference_start[first:stop]
-        diagonal_width = int(lags.max()) - int(lags.min()) + n_queries + reference_size - 1
-        reference_width = int(references.max()) - int(references.min()) + reference_size
-        if reference_width < diagonal_width:
-            skew, d0, width = 0, int(references.min()), reference_width
-            col_offset = references - d0
-        else:
-            skew, d0, width = 1, int(lags.min()) - (a1 - 1), diagonal_width
-            col_offset = lags - a0 - d0
-        lo = max(0, candidate_lo - behind)
-        hi = min(chunks.n_query, candidate_hi + ahead)
-        # The band reaches past the candidates' columns by the trajectories' reach, and by
-        # the contrast window beyond that.
-        left, right = plan.reach(skew)
-        band_d0, band_width = d0 - left, width + left + right
-        band = source.band(lo, hi, band_d0 - radius, band_width + 2 * radius, skew)
-        if enhance is not None:
-            first_references = skew * np.arange(lo, hi) + band_d0 - radius
-            band = enhance_rows(band, first_references, chunks.n_reference, radius)
-        valid = valid_cells(lo, hi, band_d0, band_width, chunks.n_reference, skew)
-        scores = band_scores(
-            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, (left, right), skew
-        )
-        truth = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width, skew)
-        find_best = window_best if not sliding or len(starts) < 2 else _sliding_best
-        best, strength, rank = find_best(
-            scores,
-            row_offset,
-            col_offset,
-            n_queries,
-            reference_size,
-            exclusion,
-            truth if per_query else None,
-            skew,
-        )
-        queries = np.arange(n_queries)
-        rows = row_offset[:, None] + queries
-        cols = col_offset[:, None] + best - skew * queries
-        # (n_lengths, n_chunks, n_queries) -> (n_chunks, n_queries, n_lengths)
-        hits = truth[rows, cols].transpose(1, 2, 0)
-        if strength is None:
-            return first, stop, a0, a1, hits, None, None
-        return first, stop, a0, a1, hits, strength.transpose(1, 2, 0), rank.transpose(1, 2, 0)
-
-    per_query_shape = (len(chunks), query_size, len(lengths))
-    correct = np.empty(per_query_shape, dtype=bool)
-    confidence = np.empty(per_query_shape, dtype=np.float32) if per_query else None
-    ranks = np.empty(per_query_shape, dtype=np.int32) if per_query else None
-    # Threads of this process, whatever joblib backend is active: the blocks share the
-    # inputs in memory, which a process or Dask backend would have to ship.
-    if n_jobs is None:
-        n_workers = 1
-    else:
-        n_workers = n_jobs if n_jobs > 0 else max(1, cpu_count() + 1 + n_jobs)
-    disable = None if progress is None else not progress
-    # One BLAS thread per worker: the workers already keep the cores busy.
+    blocks = setup.blocks(None if block_size is None else int(block_size))
+    n_threads = _n_threads(n_jobs)
+    # One BLAS thread per thread: the threads already keep the cores busy.
     with (
-        tqdm(total=len(chunks), desc="sweep", unit="chunk", disable=disable) as bar,
-        threadpool_limits(1, user_api="blas") if n_workers > 1 else nullcontext(),
+        tqdm(total=len(chunks), desc="sweep", unit="chunk", disable=_disabled(progress)) as bar,
+        threadpool_limits(1, user_api="blas") if n_threads > 1 else nullcontext(),
     ):
-        if n_workers == 1:
-            results = (block_recall(*block) for block in blocks)
-        else:
-            parallel = Parallel(n_workers, backend="threading", return_as="generator_unordered")
-            results = parallel(delayed(block_recall)(*block) for block in blocks)
-        for first, stop, a0, a1, hits, strength, rank in results:
-            chunks_of_block = order[first:stop]
-            correct[chunks_of_block, a0:a1] = hits
-            if per_query:
-                confidence[chunks_of_block, a0:a1] = strength
-                ranks[chunks_of_block, a0:a1] = rank
-            # Chunks count when their last queries are done.
-            bar.update((stop - first) * (a1 == query_size))
+        outcomes = _run_blocks(setup, blocks, n_threads)
+        correct, confidence, rank = _assemble(outcomes, setup, len(lengths), bar.update)
     if isinstance(source, DescriptorSimilarity):
         source.warn_degenerate()
     return SweepResult(
@@ -495,6 +345,45 @@ def sequence_sweep(
         enhance=enhance,
         correct=correct if per_query else None,
         confidence=confidence,
-        rank=ranks,
-        exclusion=exclusion if per_query else None,
+        rank=rank,
+        exclusion=exclusion,
     )
+
+
+def _n_threads(n_jobs):
+    """Threads of this process for the blocks, by joblib's convention (None: 1, unless a
+    :func:`joblib.parallel_config` sets ``n_jobs``; -1: every core), whatever joblib backend
+    is active: the blocks share the inputs in memory, which a process or Dask backend would
+    have to ship."""
+    with parallel_config(backend="threading"):
+        return effective_n_jobs(None if n_jobs is None else int(n_jobs))
+
+
+def _assemble(outcomes, setup, n_lengths, finished):
+    """``(correct, confidence, rank)`` of every chunk, query and length, from the blocks'
+    outcomes in any order; ``finished(n)`` is told of the chunks each block completes."""
+    shape = (setup.n_chunks, setup.query_size, n_lengths)
+    correct = np.empty(shape, dtype=bool)
+    confidence = np.empty(shape, dtype=np.float32) if setup.per_query else None
+    rank = np.empty(shape, dtype=np.int32) if setup.per_query else None
+    for outcome in outcomes:
+        correct[outcome.chunks, outcome.queries] = outcome.correct
+        if setup.per_query:
+            confidence[outcome.chunks, outcome.queries] = outcome.confidence
+            rank[outcome.chunks, outcome.queries] = outcome.rank
+        finished(outcome.finished)
+    return correct, confidence, rank
+
+
+def _disabled(progress):
+    """tqdm's ``disable`` of a ``progress`` flag: None shows the bar on a terminal only."""
+    return None if progress is None else not progress
+
+
+def _run_blocks(setup, blocks, n_threads):
+    """The outcomes of the blocks, computed in this thread or, as they finish, in
+    ``n_threads`` threads."""
+    if n_threads == 1:
+        return (sweep_block(setup, block) for block in blocks)
+    parallel = Parallel(n_threads, backend="threading", return_as="generator_unordered")
+    return parallel(delayed(sweep_block)(setup, block) for block in blocks)

@@ -6,10 +6,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import skvprseq.engine._sweep as sweep_module
+import skvprseq.engine._sweep_blocks as blocks_module
 from skvprseq import as_ground_truth, make_chunks, sequence_sweep
 from skvprseq.engine._matching import window_best
-from skvprseq.engine._sweep import _sliding_best
+from skvprseq.engine._sliding import sliding_window_best
 
 
 @settings(max_examples=80, deadline=None)
@@ -45,12 +45,12 @@ def test_block_maxima_give_the_window_by_window_answers(
     direct = window_best(
         scores, row_offset, col_offset, query_size, reference_size, exclusion, truth, skew
     )
-    blocks = _sliding_best(
+    blocks = sliding_window_best(
         scores, row_offset, col_offset, query_size, reference_size, exclusion, truth, skew
     )
     for found, expected in zip(blocks, direct):
         np.testing.assert_array_equal(found, expected)
-    best_only = _sliding_best(
+    best_only = sliding_window_best(
         scores, row_offset, col_offset, query_size, reference_size, None, None, skew
     )
     np.testing.assert_array_equal(best_only[0], direct[0])
@@ -65,7 +65,7 @@ def test_a_sweep_by_block_maxima_matches_the_definition(
     oracle, monkeypatch, alignment, ref_scale, velocities, block_size
 ):
     # Forced onto the block maxima (which wide windows take), a sweep keeps the definition.
-    monkeypatch.setattr(sweep_module, "_slides", lambda chunks: 4)
+    monkeypatch.setattr(blocks_module, "_slides", lambda chunks: 4)
     rng = np.random.default_rng(3)
     n_query = 70
     n_reference = int(np.ceil(n_query * ref_scale)) + 2
@@ -104,12 +104,12 @@ def test_wide_windows_slide_even_when_one_chunk_fills_the_block_budget(oracle, m
     # Windows of several hundred frames: one chunk alone exceeded the block's budget of
     # scores, so every block held one chunk and none slid (29.6 s for windows of 675 at
     # n = 6000, against 0.7 s for 225). Blocks now hold two windows' worth of chunks.
-    monkeypatch.setattr(sweep_module, "BLOCK_BYTES", 4096)
+    monkeypatch.setattr(blocks_module, "BLOCK_BYTES", 4096)
     calls = []
-    sliding_best = sweep_module._sliding_best
+    sliding_best = blocks_module.sliding_window_best
     monkeypatch.setattr(
-        sweep_module,
-        "_sliding_best",
+        blocks_module,
+        "sliding_window_best",
         lambda scores, row_offset, *args: (
             calls.append(len(row_offset)) or sliding_best(scores, row_offset, *args)
         ),

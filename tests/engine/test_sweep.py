@@ -764,7 +764,7 @@ def test_recall_at_needs_the_ranks(small_case):
 def test_a_global_search_is_cut_into_blocks_of_queries(oracle, alignment, monkeypatch):
     # One chunk holding the whole traverse (global search: every reference a candidate),
     # swept with a block budget of a few query rows: the same outcomes as the definition.
-    import skvprseq.engine._sweep as sweep_module
+    import skvprseq.engine._sweep_blocks as blocks_module
 
     query, reference = noisy_route(60, 70, 6, seed=13, noise=1.0)
     truth = as_ground_truth(
@@ -775,7 +775,7 @@ def test_a_global_search_is_cut_into_blocks_of_queries(oracle, alignment, monkey
     options = dict(lengths=lengths, alignment=alignment, per_query=True, velocities=(1.0,))
     whole = sequence_sweep(query, reference, truth, chunks, **options)
     # Budget for 4 query rows of 70 candidates at 3 lengths.
-    monkeypatch.setattr(sweep_module, "BLOCK_BYTES", 4 * 70 * 3 * 4)
+    monkeypatch.setattr(blocks_module, "BLOCK_BYTES", 4 * 70 * 3 * 4)
     cut = sequence_sweep(query, reference, truth, chunks, **options)
     np.testing.assert_array_equal(cut.correct, whole.correct)
     np.testing.assert_array_equal(cut.confidence, whole.confidence)
