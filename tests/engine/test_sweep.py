@@ -299,6 +299,38 @@ def test_parallel_blocks_give_the_same_recall():
         sequence_sweep(query, reference, ground_truth, chunks, n_jobs=1.5)
 
 
+def test_n_jobs_follows_joblib(monkeypatch):
+    # joblib's convention: None is 1 unless a parallel_config sets n_jobs, -1 every core,
+    # -2 all but one; the sweep's threads whatever backend that context names.
+    import joblib
+
+    import skvprseq.engine._sweep as sweep_module
+
+    cores = joblib.cpu_count()
+    assert sweep_module._n_threads(None) == 1
+    assert sweep_module._n_threads(3) == 3
+    assert sweep_module._n_threads(-1) == cores
+    assert sweep_module._n_threads(-2) == max(1, cores - 1)
+    with joblib.parallel_config(backend="loky", n_jobs=2):
+        assert sweep_module._n_threads(None) == 2
+        assert sweep_module._n_threads(1) == 1
+    seen = []
+    monkeypatch.setattr(
+        sweep_module,
+        "Parallel",
+        lambda n, **options: seen.append(n) or joblib.Parallel(n, **options),
+    )
+    query, reference = noisy_route(120, 120, 8, seed=9, noise=1.5)
+    ground_truth = ground_truth_from_tolerance(120, tolerance=2)
+    chunks = make_chunks(120, size=30, step=10)
+    serial = sequence_sweep(query, reference, ground_truth, chunks, block_size=2)
+    assert seen == []
+    with joblib.parallel_config(n_jobs=2):
+        threaded = sequence_sweep(query, reference, ground_truth, chunks, block_size=2)
+    assert seen == [2]
+    np.testing.assert_array_equal(threaded.recall, serial.recall)
+
+
 def test_memory_mapped_descriptors(tmp_path):
     query, reference = noisy_route(200, 200, 8, seed=6)
     np.save(tmp_path / "query.npy", query)
