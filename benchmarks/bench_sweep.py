@@ -224,13 +224,15 @@ _CONFIDENCE_FILE = os.path.join(
 )
 
 
+# The checkout this file belongs to: an installed (or editable) skvprseq elsewhere must not
+# stand in for it in the "now" column.
+_THIS_CHECKOUT = Path(__file__).resolve().parent.parent
+
+
 def _run_worker(name, repeat, pythonpath):
+    """One workload timed in a fresh process that imports skvprseq from ``pythonpath``."""
     environment = dict(os.environ)
-    environment["PYTHONPATH"] = os.pathsep.join(
-        [str(pythonpath), str(Path(__file__).parent)]
-        if pythonpath
-        else [str(Path(__file__).parent)]
-    )
+    environment["PYTHONPATH"] = os.pathsep.join([str(pythonpath), str(Path(__file__).parent)])
     done = subprocess.run(
         [sys.executable, __file__, "--worker", name, "--repeat", str(repeat)],
         capture_output=True,
@@ -244,13 +246,30 @@ def _run_worker(name, repeat, pythonpath):
 def against(baseline, repeat):
     """Each workload timed with this checkout and with ``baseline``, alternately."""
     print(f"\nAgainst the checkout in {baseline} (best of {repeat}, a fresh process each):")
-    print(f"  {'workload':<42}{'earlier':>9}{'now':>9}{'ratio':>8}  identical")
+    print(f"  {'workload':<42}{'earlier':>9}{'now':>9}{'ratio':>8}  identical  confidence")
     for name in WORKLOADS:
         earlier = _run_worker(name, repeat, Path(baseline).resolve())
-        now = _run_worker(name, repeat, None)
+        now = _run_worker(name, repeat, _THIS_CHECKOUT)
         ratio = now["seconds"] / earlier["seconds"]
         same = "yes" if now["digest"] == earlier["digest"] else "NO"
-        print(f"  {name:<42}{earlier['seconds']:8.3f}s{now['seconds']:8.3f}s{ratio:7.2f}x  {same}")
+        print(
+            f"  {name:<42}{earlier['seconds']:8.3f}s{now['seconds']:8.3f}s{ratio:7.2f}x"
+            f"  {same:<9}  {_confidence_difference(earlier, now)}"
+        )
+
+
+def _confidence_difference(earlier, now):
+    """The largest difference of the two runs' confidences (finite where both are), or "-"
+    without per-query outcomes; the workers' files are removed."""
+    if not (earlier["confidence"] and now["confidence"]):
+        return "-"
+    a, b = np.load(earlier["confidence"]), np.load(now["confidence"])
+    for path in (earlier["confidence"], now["confidence"]):
+        os.remove(path)
+    if a.shape != b.shape or not np.array_equal(np.isfinite(a), np.isfinite(b)):
+        return "NO (shape or infinities differ)"
+    finite = np.isfinite(a)
+    return f"max diff {np.abs(a[finite] - b[finite]).max(initial=0.0):.2g}"
 
 
 def growth(repeat):
