@@ -59,18 +59,28 @@ def best_and_strength(scores, exclusion):
     its score minus the best score farther than ``exclusion`` candidates from it (its
     hypothesis strength; ``+inf`` where every candidate lies that close), in float32.
 
-    ``scores`` is a 2-D float32 array of candidate rows; it is overwritten.
+    ``scores`` is a 2-D float32 array of candidate rows; it may be overwritten.
     """
     n_rows, n_candidates = scores.shape
     chosen = scores.argmax(axis=-1)
     starts = np.arange(n_rows) * n_candidates
     flat = scores.reshape(-1)
     best_score = flat[starts + chosen]
-    # Mask around each best candidate by flat indexing (several times faster than
-    # put_along_axis).
-    near = np.arange(-exclusion, exclusion + 1)
-    flat[(starts[:, None] + np.clip(chosen[:, None] + near, 0, n_candidates - 1))] = -np.inf
-    return chosen, best_score, best_score - scores.max(axis=-1)
+    # No candidate is farther than n_candidates - 1 from the best: a wider zone means the
+    # same, and must not size the mask below (exclusion=50000 asked for gigabytes).
+    exclusion = min(int(exclusion), n_candidates - 1)
+    if 2 * exclusion + 1 <= n_candidates // 4:
+        # Mask around each best candidate by flat indexing (several times faster than
+        # put_along_axis), for zones much narrower than the row.
+        near = np.arange(-exclusion, exclusion + 1)
+        flat[(starts[:, None] + np.clip(chosen[:, None] + near, 0, n_candidates - 1))] = -np.inf
+        rival = scores.max(axis=-1)
+    else:
+        # Wide zones: compare the columns with the zone's ends instead, one bool per score.
+        columns = np.arange(n_candidates)
+        far = (columns < (chosen - exclusion)[:, None]) | (columns > (chosen + exclusion)[:, None])
+        rival = scores.max(axis=-1, where=far, initial=-np.inf)
+    return chosen, best_score, best_score - rival
 
 
 def _best_and_strength(windows, exclusion):

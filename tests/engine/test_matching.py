@@ -160,10 +160,12 @@ def test_issue18_memory_layout_changes_no_similarity():
         np.testing.assert_array_equal(c_order.similarity(), f_order.similarity())
 
 
-@pytest.mark.parametrize("exclusion", [0, 1, 3])
+# Zones narrow (masked cell by cell) and wide (masked by comparing columns), up to wider
+# than the row, which leaves no rival.
+@pytest.mark.parametrize("exclusion", [0, 1, 3, 4, 5, 20, 39, 40, 10**12])
 def test_best_and_strength_follow_their_definition(exclusion):
     rng = np.random.default_rng(7)
-    scores = rng.integers(0, 4, size=(50, 9)).astype(np.float32)  # exact ties
+    scores = rng.integers(0, 4, size=(50, 40)).astype(np.float32)  # exact ties
     expected = []
     for row in scores:
         best = int(np.flatnonzero(row == row.max())[0])  # ties to the smallest

@@ -1,3 +1,5 @@
+import tracemalloc
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -534,6 +536,44 @@ def test_per_query_outcomes_match_the_definition(oracle, alignment, metric, excl
     # The recall table is the mean over each chunk's queries, exactly.
     np.testing.assert_array_equal(sweep.recall, sweep.correct.mean(axis=1))
     assert sweep.exclusion == exclusion and sweep.per_query
+
+
+@pytest.mark.parametrize(("size", "step"), [(20, 5), (100, 2)])  # window by window; sliding
+def test_an_exclusion_wider_than_the_window_means_the_window_and_costs_no_more(size, step):
+    # No candidate lies farther than its window's width from the match, so any wider
+    # exclusion leaves no rival (+inf strength) and must not size the masks: 50000 on 600
+    # frames peaked at 4.4 GiB.
+    query, reference = noisy_route(300, 300, 8, seed=5)
+    ground_truth = ground_truth_from_tolerance(300, tolerance=1)
+    chunks = make_chunks(300, size=size, step=step)
+
+    def run(exclusion):
+        tracemalloc.start()
+        try:
+            sweep = sequence_sweep(
+                query,
+                reference,
+                ground_truth,
+                chunks,
+                lengths=LENGTHS,
+                per_query=True,
+                exclusion=exclusion,
+                progress=False,
+            )
+            return sweep, tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    usual, usual_peak = run(2)
+    window, _ = run(chunks.reference_size)
+    assert np.isinf(window.confidence).all() and np.isfinite(usual.confidence).any()
+    for exclusion in (chunks.reference_size + 1, 5000, 10**12):
+        wide, peak = run(exclusion)
+        assert wide.exclusion == exclusion
+        np.testing.assert_array_equal(wide.correct, window.correct)
+        np.testing.assert_array_equal(wide.confidence, window.confidence)
+        np.testing.assert_array_equal(wide.rank, window.rank)
+        assert peak < 1.5 * usual_peak, (exclusion, peak, usual_peak)
 
 
 @settings(max_examples=30)

@@ -2,6 +2,7 @@
 loops of the Definitions page (def-online): windows, velocities, slopes, contrast, selectors."""
 
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -205,6 +206,34 @@ def test_jumping_windows_of_any_size_match_the_loops(metric, oracle):
     best, confidence, _ = oracle_run(similarity, windows, lengths)
     np.testing.assert_array_equal(result.reference, best)
     np.testing.assert_allclose(result.confidence, confidence, rtol=1e-5, atol=1e-5)
+
+
+def test_an_exclusion_wider_than_the_window_means_the_window_and_costs_no_more():
+    # No candidate lies farther than its window's width from the match: any wider exclusion
+    # leaves no rival (+inf confidence), and must not size the mask (10**12 asked for
+    # terabytes).
+    query, reference = walk(120, 10, seed=6)
+    rng = np.random.default_rng(8)
+    start = np.clip(np.arange(120) + rng.integers(-20, 20, size=120), 0, 110)
+    windows = np.c_[start, np.minimum(start + rng.integers(1, 40, size=120), 120)]
+
+    def run(exclusion):
+        localizer = OnlineLocalizer(reference, length=5, exclusion=exclusion)
+        tracemalloc.start()
+        try:
+            return localizer.localize(query, windows), tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    usual, usual_peak = run(2)
+    window, _ = run(39)  # the widest window holds 39 candidates: none farther than 38
+    assert np.isinf(window.confidence).all() and np.isfinite(usual.confidence).any()
+    for exclusion in (40, 5000, 10**12):
+        wide, peak = run(exclusion)
+        np.testing.assert_array_equal(wide.reference, usual.reference)
+        np.testing.assert_array_equal(wide.confidence, window.confidence)
+        np.testing.assert_array_equal(wide.score, usual.score)
+        assert peak < 1.5 * usual_peak, (exclusion, peak, usual_peak)
 
 
 def sped_up(n_query, ref_scale, n_features=16, seed=10, noise=0.6):
