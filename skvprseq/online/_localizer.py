@@ -86,7 +86,8 @@ class OnlineLocalizer:
         Frame similarity: cosine similarity, or negative Euclidean distance.
     exclusion : int, default=2
         Candidates within ``exclusion`` frames of the best one are not its rivals in the
-        confidence (SeqSLAM's uniqueness; ``QueryAdaptiveLength`` uses it).
+        confidence (SeqSLAM's uniqueness; ``QueryAdaptiveLength`` uses it). Any exclusion of
+        at least a window's width leaves no rival (``+inf``), and costs no more.
     velocities : sequence of float, default=(1.0,)
         Relative speeds of the reference traverse to search, as in :func:`sequence_sweep`.
     ref_scale : float, default=1.0
