@@ -94,3 +94,33 @@ def test_every_public_name_of_the_core_subpackages_is_importable_from_skvprseq()
         assert kept_apart, module.__name__
         for name in kept_apart:
             assert not hasattr(skvprseq, name), name
+
+
+def test_the_version_is_written_once():
+    # pyproject.toml reads the version from skvprseq.__version__, a literal setuptools reads
+    # without importing the package: the metadata of a build and the package say the same.
+    import ast
+    import tomllib
+    from pathlib import Path
+
+    from packaging.version import Version
+
+    import skvprseq
+
+    root = Path(__file__).resolve().parent.parent
+    pyproject = tomllib.loads((root / "pyproject.toml").read_text())
+    assert "version" not in pyproject["project"] and "version" in pyproject["project"]["dynamic"]
+    assert pyproject["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "skvprseq.__version__"}
+    literals = [
+        node.value.value
+        for node in ast.parse((root / "skvprseq" / "__init__.py").read_text()).body
+        if isinstance(node, ast.Assign)
+        and [getattr(target, "id", None) for target in node.targets] == ["__version__"]
+        and isinstance(node.value, ast.Constant)
+    ]
+    assert literals == [skvprseq.__version__]
+    assert str(Version(skvprseq.__version__)) == skvprseq.__version__
+    # And setuptools, where installed (it builds the package), expands it to that.
+    pyprojecttoml = pytest.importorskip("setuptools.config.pyprojecttoml")
+    expanded = pyprojecttoml.read_configuration(root / "pyproject.toml", expand=True)
+    assert expanded["project"]["version"] == skvprseq.__version__
