@@ -1,120 +1,85 @@
 """``skvprseq benchmark CONFIG.toml``: the paper's protocol on every pair of a TOML file,
 fanned out over Dask, into an output folder that an interrupted run resumes.
 
-The folder differs from the other commands' in one rule: the finished pairs
+The folder is an :class:`OutputFolder` with one more rule: the finished pairs
 (``pairs/<name>/``) are kept whatever happens, since they are what a resumed run
-(``--resume``) starts from; everything else a failed or interrupted run wrote goes.
+(``--resume``) starts from; what else a failed, interrupted or killed run wrote goes, and
+what it did not write (a user's notes) stays.
 """
 
 import logging
 import os
 import shutil
 import sys
-import time
 from contextlib import contextmanager
-from pathlib import Path
 
 from ._errors import CommandError
-from ._output import MARKER, _owner_gone, _owner_pid, _owner_text, _signals_held
+from ._output import MARKER, OutputFolder, _Taken
 
+CONFIG = "benchmark.toml"
+TABLES = ("benchmark.json", "benchmark.md", "benchmark.csv")
 FIGURES = {
     "delta_sects.png": "Ours minus Fixed (Match Len), Sects % per pair (paper Fig. 4 top)",
     "delta_length.png": "Fixed (Match Sects) minus Ours, median length per pair (Fig. 4 bottom)",
 }
+# What a benchmark run writes beside pairs/: a failed run removes these, and only these.
+WRITTEN = (CONFIG, *TABLES, *FIGURES)
 PAIRS = "pairs"
 # How long to wait for an existing scheduler before saying it cannot be reached.
 CONNECT_TIMEOUT = "10s"
 
 
-class BenchmarkFolder:
-    """Claim a benchmark's output folder; on failure, keep only the finished pairs.
+class BenchmarkFolder(OutputFolder):
+    """Claim a benchmark's output folder; on failure, keep the finished pairs.
 
     Without ``resume`` the folder must be new or empty, as for the other commands. With it,
     the folder may hold an earlier benchmark run (its ``pairs/`` folder), whose finished
-    pairs the run keeps. A marker file, created exclusively, keeps a second run out while
-    one writes; a marker whose process is gone is taken over.
+    pairs the run keeps, or be the folder of a run that was killed, which is taken over
+    (the finished pairs kept).
     """
 
+    TAKE_OVER = "its finished pairs are kept"
+
     def __init__(self, requested, resume):
-        self.requested, self.resume = requested, resume
-        self.folder, self._created = None, []
+        super().__init__(requested, "benchmark")
+        self.resume = resume
 
     def __enter__(self):
         if self.resume and self.requested is None:
             raise CommandError("--resume needs --out DIR, the folder of the run to resume")
-        folder = Path(self.requested or f"skvprseq-benchmark-{time.strftime('%Y%m%d-%H%M%S')}")
-        missing = [path for path in (folder, *folder.parents) if not path.exists()]
-        if missing:
-            try:
-                folder.mkdir(parents=True)
-            except OSError as error:
-                raise CommandError(f"cannot create the output folder {folder}: {error}") from None
-            self._created = missing
-        elif not folder.is_dir():
-            raise CommandError(f"--out {folder} is a file, not a folder")
-        elif not self.resume and any(folder.iterdir()):
-            raise CommandError(
+        return super().__enter__()
+
+    def _claim_existing(self, folder):
+        # A run without --resume must not take up an earlier run's pairs, marked or not.
+        if not self.resume and folder.is_dir() and any(folder.iterdir()):
+            raise _Taken(
                 f"output folder {folder} already exists and is not empty; give --resume to "
-                "continue the benchmark run in it, or choose another --out"
+                "continue the benchmark run in it"
             )
-        elif self.resume and any(folder.iterdir()) and not (folder / PAIRS).is_dir():
-            if not (folder / MARKER).exists():
-                raise CommandError(
-                    f"--resume: {folder} holds no benchmark run (no {PAIRS}/ folder); "
-                    "choose the --out of the run to resume"
-                )
-        self.folder = folder
+        super()._claim_existing(folder)
+
+    def _claim_unmarked(self, folder):
+        if self.resume and any(folder.iterdir()) and not (folder / PAIRS).is_dir():
+            raise CommandError(
+                f"--resume: {folder} holds no benchmark run (no {PAIRS}/ folder); "
+                "choose the --out of the run to resume"
+            )
         self._mark()
-        return folder
 
-    def _mark(self):
-        marker = self.folder / MARKER
-        try:
-            descriptor = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            owner = marker.read_text(encoding="utf-8")
-            if not _owner_gone(owner):
-                raise CommandError(
-                    f"output folder {self.folder} is in use: another run (process "
-                    f"{_owner_pid(owner)}) is writing it (if no run is, remove {marker})"
-                ) from None
-            print(
-                f"skvprseq benchmark: taking over {self.folder} from process "
-                f"{_owner_pid(owner)}, which is gone; its finished pairs are kept",
-                file=sys.stderr,
-            )
-            marker.unlink()
-            return self._mark()
-        with os.fdopen(descriptor, "w", encoding="utf-8") as file:
-            file.write(_owner_text())
-
-    def __exit__(self, kind, error, traceback):
-        with _signals_held():
-            if kind is not None:
-                self._keep_finished_pairs()
-            (self.folder / MARKER).unlink(missing_ok=True)
-            if kind is not None and self._created and not any(self.folder.iterdir()):
-                self.folder.rmdir()
-                for parent in self._created[1:]:
-                    try:
-                        parent.rmdir()  # only while empty
-                    except OSError:
-                        break
-        return False
-
-    def _keep_finished_pairs(self):
-        """Remove what the run wrote besides the finished pairs (and a pair half written)."""
-        for item in self.folder.iterdir():
-            if item.name in (PAIRS, MARKER):
-                continue
-            shutil.rmtree(item) if item.is_dir() and not item.is_symlink() else item.unlink()
+    def _remove_partial_output(self):
+        """What a run wrote besides the finished pairs (a pair half written is
+        :func:`paper_benchmark`'s to remove)."""
+        for name in WRITTEN:
+            (self.folder / name).unlink(missing_ok=True)
         pairs = self.folder / PAIRS
-        if pairs.is_dir():
-            for item in pairs.iterdir():
-                if item.name.startswith("."):
-                    shutil.rmtree(item, ignore_errors=True)
-            if not any(pairs.iterdir()):
-                pairs.rmdir()
+        if pairs.is_dir() and not any(pairs.iterdir()):
+            pairs.rmdir()
+
+    def _remove_output(self):
+        self._remove_partial_output()
+        (self.folder / MARKER).unlink(missing_ok=True)
+        if self._created and not any(self.folder.iterdir()):
+            super()._remove_output()  # the folder, and the parents it created
 
 
 def _distributed():
@@ -184,7 +149,7 @@ def _figures(out, result):
     from ..plotting import BenchmarkDeltaDisplay
 
     written = []
-    for name, kind in (("delta_sects.png", "sects"), ("delta_length.png", "length")):
+    for name, kind in zip(FIGURES, ("sects", "length")):
         display = BenchmarkDeltaDisplay.from_benchmark(result, kind=kind)
         display.figure_.savefig(out / name, dpi=150, bbox_inches="tight")
         plt.close(display.figure_)
@@ -198,7 +163,8 @@ def run_benchmark(args):
     # Every pair is checked before the folder is claimed or a worker started.
     pairs = load_benchmark_config(args.config)
     with BenchmarkFolder(args.out, args.resume) as out, _client(args, len(pairs)) as client:
-        shutil.copyfile(args.config, out / "benchmark.toml")
+        args.kept_in = out  # what an interruption leaves: the finished pairs, in out
+        shutil.copyfile(args.config, out / CONFIG)
         result = paper_benchmark(
             pairs,
             client=client,
@@ -206,10 +172,11 @@ def run_benchmark(args):
             n_jobs=args.n_jobs,
             progress=False if args.no_progress else None,
         )
-        result.to_json(out / "benchmark.json")
-        (out / "benchmark.md").write_text(result.to_markdown(), encoding="utf-8")
-        result.to_csv(out / "benchmark.csv")
-        written = ["benchmark.json", "benchmark.md", "benchmark.csv", *_figures(out, result)]
+        json_table, markdown_table, csv_table = TABLES
+        result.to_json(out / json_table)
+        (out / markdown_table).write_text(result.to_markdown(), encoding="utf-8")
+        result.to_csv(out / csv_table)
+        written = [*TABLES, *_figures(out, result)]
     print(result)
     for pair in result.pairs:
         for warning in pair.warnings:

@@ -21,6 +21,7 @@ from pathlib import Path
 import sklearn
 
 from .._compat import InvalidParameterError
+from ._benchmark import PAIRS
 from ._commands import RUNS
 from ._errors import CommandError
 from ._options import build_parser
@@ -30,8 +31,6 @@ from ._options import build_parser
 _PACKAGE = Path(__file__).resolve().parent.parent
 _SKLEARN = Path(sklearn.__file__).resolve().parent
 _DEBUG_HINT = "--debug or SKVPRSEQ_DEBUG=1 shows the traceback"
-# What an interrupted command leaves: nothing, except the finished pairs of a benchmark.
-_LEFT_BEHIND = {"benchmark": "finished pairs kept: run it again with --resume --out DIR"}
 
 
 class Terminated(BaseException):
@@ -43,6 +42,15 @@ class Terminated(BaseException):
     def __init__(self, signum):
         super().__init__(signum)
         self.signum = signum
+
+
+def _left_behind(args):
+    """What an interrupted command leaves: nothing, but the finished pairs of a benchmark
+    (whose folder it notes in ``args.kept_in``)."""
+    kept = getattr(args, "kept_in", None)
+    if kept is None or not (kept / PAIRS).is_dir():
+        return "nothing written"
+    return f"finished pairs kept: run it again with --resume --out {kept}"
 
 
 def _terminate(signum, frame):
@@ -121,13 +129,11 @@ def main(argv=None):
         try:
             return RUNS[args.command](args)
         except KeyboardInterrupt:
-            left = _LEFT_BEHIND.get(args.command, "nothing written")
-            print(f"{command}: interrupted; {left}", file=sys.stderr)
+            print(f"{command}: interrupted; {_left_behind(args)}", file=sys.stderr)
             return 128 + signal.SIGINT
         except Terminated as terminated:
             name = signal.Signals(terminated.signum).name
-            left = _LEFT_BEHIND.get(args.command, "nothing written")
-            print(f"{command}: terminated ({name}); {left}", file=sys.stderr)
+            print(f"{command}: terminated ({name}); {_left_behind(args)}", file=sys.stderr)
             return 128 + terminated.signum
         except MemoryError:
             if debugging(args):

@@ -75,6 +75,10 @@ class OutputFolder:
     interrupted, everything written in the folder goes, and so do the folder and the
     parents it created, so that a run leaves a complete result or nothing.
 
+    A command whose folder keeps more (the benchmark's finished pairs) subclasses it and
+    says which folders it claims (:meth:`_claim_unmarked`) and what a failed or killed run
+    leaves (:meth:`_remove_output`, :meth:`_remove_partial_output`).
+
     Parameters
     ----------
     requested : path or None
@@ -82,6 +86,9 @@ class OutputFolder:
         taken) in the working folder.
     command : str
     """
+
+    # What taking over a killed run's folder does with what it wrote, as the run says it.
+    TAKE_OVER = "removing its partial output"
 
     def __init__(self, requested, command):
         self.requested, self.command = requested, command
@@ -107,7 +114,7 @@ class OutputFolder:
     def __exit__(self, kind, error, traceback):
         with _signals_held():
             if kind is not None:
-                self._remove_everything()
+                self._remove_output()
             else:
                 (self.folder / MARKER).unlink(missing_ok=True)
         return False
@@ -132,7 +139,7 @@ class OutputFolder:
             raise _Taken(f"another run claimed output folder {self.folder} first") from None
         except OSError as error:
             if self._created:
-                self._remove_everything()
+                self._remove_output()
             raise CommandError(
                 f"cannot write in the output folder {self.folder}: {error}"
             ) from None
@@ -146,9 +153,7 @@ class OutputFolder:
         try:
             owner = marker.read_text(encoding="utf-8")
         except FileNotFoundError:
-            if any(folder.iterdir()):
-                raise _Taken(f"output folder {folder} already exists and is not empty") from None
-            self._mark()
+            self._claim_unmarked(folder)
             return
         if not _owner_gone(owner):
             process = f" (process {_owner_pid(owner)})" if _owner_pid(owner) else ""
@@ -157,6 +162,12 @@ class OutputFolder:
                 f"no run is, remove {marker})"
             )
         self._take_over(folder, marker, owner)
+
+    def _claim_unmarked(self, folder):
+        """Claim an existing folder that no run marked: only an empty one."""
+        if any(folder.iterdir()):
+            raise _Taken(f"output folder {folder} already exists and is not empty")
+        self._mark()
 
     def _take_over(self, folder, marker, owner):
         """Move the stale marker aside, atomically: of two runs taking over, one wins."""
@@ -170,12 +181,21 @@ class OutputFolder:
             # marker back.
             os.rename(aside, marker)
             raise _Taken(f"output folder {folder} is in use: another run is writing it")
+        try:
+            # While no marker is there, a run may claim the folder as unmarked: then this
+            # one is second.
+            self._mark()
+        finally:
+            aside.unlink()
         print(
             f"skvprseq {self.command}: taking over {folder} from process {_owner_pid(owner)}, "
-            "which is gone; removing its partial output",
+            f"which is gone; {self.TAKE_OVER}",
             file=sys.stderr,
         )
-        self._mark()
+        self._remove_partial_output()
+
+    def _remove_partial_output(self):
+        """What a killed run wrote in the folder this run took over: all of it."""
         self._remove_contents(keep=MARKER)
 
     def _remove_contents(self, keep=None):
@@ -184,7 +204,8 @@ class OutputFolder:
                 continue
             shutil.rmtree(item) if item.is_dir() and not item.is_symlink() else item.unlink()
 
-    def _remove_everything(self):
+    def _remove_output(self):
+        """What a failed run leaves: nothing, not even the folder and parents it created."""
         if not self._created:
             self._remove_contents()
             return

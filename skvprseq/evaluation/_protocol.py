@@ -137,10 +137,15 @@ def _check_sweep_and_windows(sweep, windows):
             f"windows has {len(windows)} chunks but the sweep has {len(sweep.recall)}; pass "
             "sweep.chunks.reference_windows(reference)"
         )
-    if sweep.lengths[0] != 1:
+    check_starts_at_one(sweep.lengths)
+
+
+def check_starts_at_one(lengths):
+    """Refuse a grid of lengths (checked by :func:`check_lengths`) that lacks length 1."""
+    if lengths[0] != 1:
         raise ValueError(
             f"the protocol compares with single-frame matching (No Seq): the sweep's lengths "
-            f"must start at 1, got {sweep.lengths.tolist()}"
+            f"must start at 1, got {list(map(int, lengths))}"
         )
 
 

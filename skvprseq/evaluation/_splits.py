@@ -48,15 +48,21 @@ def paper_split(n_chunks, fractions=(0.3, 0.2, 0.5)):
     >>> int(valid[0]), int(test[0])
     (229, 382)
     """
+    fractions = check_fractions(fractions)
+    n_train = math.floor(fractions[0] * n_chunks + _FLOOR_TOLERANCE)
+    n_first_two = math.floor((fractions[0] + fractions[1]) * n_chunks + _FLOOR_TOLERANCE)
+    indices = np.arange(n_chunks, dtype=np.int64)
+    return indices[:n_train], indices[n_train:n_first_two], indices[n_first_two:]
+
+
+def check_fractions(fractions):
+    """``fractions`` of :func:`paper_split` as 3 floats in [0, 1] summing to 1."""
     if len(fractions) != 3:
         raise ValueError(f"fractions must hold 3 numbers (train, valid, test), got {fractions!r}")
     fractions = [check_real(f, "fractions", low=0.0, high=1.0) for f in fractions]
     if not math.isclose(sum(fractions), 1.0, abs_tol=1e-9):
         raise ValueError(f"fractions must sum to 1, got {fractions} (sum {sum(fractions):g})")
-    n_train = math.floor(fractions[0] * n_chunks + _FLOOR_TOLERANCE)
-    n_first_two = math.floor((fractions[0] + fractions[1]) * n_chunks + _FLOOR_TOLERANCE)
-    indices = np.arange(n_chunks, dtype=np.int64)
-    return indices[:n_train], indices[n_train:n_first_two], indices[n_first_two:]
+    return fractions
 
 
 @validate_params({"chunks": [Chunks]}, prefer_skip_nested_validation=True)

@@ -128,15 +128,14 @@ def test_a_failing_pair_is_one_line_and_the_others_are_written(tmp_path, capsys,
     config = write_config(
         tmp_path,
         ("good", 0),
-        extra='\n[[pairs]]\nname = "bad"\nlengths = [3, 5]\n'
-        "synthetic = { n_frames = 500, n_features = 64 }\n",
+        extra='\n[[pairs]]\nname = "bad"\nsynthetic = { n_frames = 45, n_features = 64 }\n',
     )
     out = tmp_path / "out"
     status, text, err = run(
         ["benchmark", config, "--out", out, "--workers", "0", "--no-progress"], capsys
     )
     assert status == 1
-    assert "pair 'bad' failed: ValueError: the protocol compares with single-frame" in err
+    assert "pair 'bad' failed: ValueError: 4 chunks are too few for the train" in err
     assert f"1 of 2 pairs failed; fix them and run again with --resume --out {out}" in err
     assert [p.name for p in (out / "pairs").iterdir()] == ["good"]
     assert "- bad: ValueError" in (out / "benchmark.md").read_text()

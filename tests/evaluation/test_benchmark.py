@@ -149,15 +149,16 @@ def test_on_dask_the_results_are_the_sequential_ones(quick, monkeypatch):
 
 
 def test_a_failing_pair_is_reported_and_the_others_finish(quick, tmp_path):
-    broken = synthetic("broken", 0, {**quick, "lengths": [3, 5]})
+    # Too short a route for the split: known only once its chunks are cut.
+    broken = BenchmarkPair("broken", 0.7, synthetic={"n_frames": 45}, options=quick)
     result = paper_benchmark([synthetic("good", 0, quick), broken], out=tmp_path, progress=False)
     assert result.names == ["good"]
     (failure,) = result.failures
-    assert failure.name == "broken" and "must start at 1" in failure.error
+    assert failure.name == "broken" and "4 chunks are too few" in failure.error
     assert "Traceback" in failure.traceback
     assert (tmp_path / "pairs" / "good" / "pair.json").is_file()
     assert not (tmp_path / "pairs" / "broken").exists()
-    assert "- broken: ValueError: the protocol compares" in str(result)
+    assert "- broken: ValueError: 4 chunks are too few for the train" in str(result)
 
 
 def test_an_interrupted_run_resumes_where_it_stopped(quick, tmp_path, monkeypatch):

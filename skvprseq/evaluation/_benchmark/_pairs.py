@@ -15,9 +15,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._validation import check_int, check_real, check_target_recall
+from ..._compat import InvalidParameterError, validate_parameter_constraints
+from ..._validation import check_int, check_lengths, check_real, check_target_recall
+from ...engine._chunks import make_chunks
 from ...engine._ground_truth import as_ground_truth
-from .._protocol import _PROTOCOL_OPTIONS, _SWEEP_OPTIONS, paper_protocol
+from ...engine._sweep import sequence_sweep
+from .._matching import check_enhance_setting, check_velocities_setting
+from .._protocol import (
+    _PROTOCOL_OPTIONS,
+    _SWEEP_OPTIONS,
+    check_starts_at_one,
+    paper_protocol,
+    protocol_from_sweep,
+)
+from .._splits import check_fractions
 
 # What a pair's ``options`` may hold: the keywords of paper_protocol, less those the pair
 # sets itself (its data, its name) and those of the run (threads, progress bars).
@@ -30,6 +41,9 @@ PROTOCOL_OPTIONS = frozenset(
     | _SWEEP_OPTIONS
     | _PROTOCOL_OPTIONS
 ) - {"target_recall", "query_xy", "reference_xy", "similarity", "name", "n_jobs", "progress"}
+# The functions whose constraints check a pair's options, in the order paper_protocol takes
+# them: its own parameters, then those it forwards to the sweep and to protocol_from_sweep.
+_CHECKED_BY = (paper_protocol, sequence_sweep, protocol_from_sweep)
 # Pair names become folder names of the output: letters, digits and a few separators.
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9 _.,+()\-]*")
 
@@ -142,11 +156,7 @@ class BenchmarkPair:
             check_target_recall(self.target_recall)
         except (TypeError, ValueError) as error:
             raise type(error)(f"pair {self.name!r}, {error}") from None
-        unknown = sorted(set(self.options) - PROTOCOL_OPTIONS)
-        if unknown:
-            raise self._error(
-                unknown[0], f"unknown option; paper_protocol takes {sorted(PROTOCOL_OPTIONS)}"
-            )
+        self._check_options()
         n_query, n_reference = self._frame_counts()
         cut = {
             "query_frames": self._frames("query_frames", n_query),
@@ -155,16 +165,72 @@ class BenchmarkPair:
         if self.synthetic is None:
             self._check_ground_truth(n_query, n_reference)
         xy = self._positions(n_query, n_reference)
-        windows = self.options.get("windows", "linear")
-        if windows == "positions" and xy is None:
+        if self._option("windows") == "positions" and xy is None:
             raise self._error(
                 "windows", "'positions' needs query_positions and reference_positions"
             )
         start, stop = cut["query_frames"]
-        size = self.options.get("chunk_size", 75)
+        size = self._option("chunk_size")
         if stop - start < size:
             key = "query_frames" if self.query_frames is not None else "query"
             raise self._error(key, f"{stop - start} query frames, fewer than one chunk of {size}")
+        reference_start, reference_stop = cut["reference_frames"]
+        self._check_geometry(stop - start, reference_stop - reference_start)
+
+    def _option(self, key):
+        """The pair's option ``key``, else paper_protocol's default."""
+        if key in self.options:
+            return self.options[key]
+        return inspect.signature(paper_protocol).parameters[key].default
+
+    def _check_options(self):
+        """The options' types and ranges by the constraints of the functions that take them
+        (scikit-learn's validator, as when the protocol runs on a Dask worker), then the
+        values inside them by those functions' own checks."""
+        unknown = sorted(set(self.options) - PROTOCOL_OPTIONS)
+        if unknown:
+            raise self._error(
+                unknown[0], f"unknown option; paper_protocol takes {sorted(PROTOCOL_OPTIONS)}"
+            )
+        for key, value in self.options.items():
+            function = next(f for f in _CHECKED_BY if key in f._skl_parameter_constraints)
+            try:
+                validate_parameter_constraints(
+                    function._skl_parameter_constraints, {key: value}, function.__qualname__
+                )
+            except InvalidParameterError as error:
+                raise InvalidParameterError(f"pair {self.name!r}, {key}: {error}") from None
+        checks = {
+            "lengths": lambda lengths: check_starts_at_one(check_lengths(lengths)),
+            "velocities": check_velocities_setting,
+            "fractions": check_fractions,
+        }
+        for key in checks.keys() & set(self.options):
+            self._checked(key, checks[key], self.options[key])
+
+    def _checked(self, key, check, *args):
+        try:
+            return check(*args)
+        except (TypeError, ValueError) as error:
+            raise type(error)(f"pair {self.name!r}, {key}: {error}") from None
+
+    def _check_geometry(self, n_query, n_reference):
+        """What the options say about the traverses: the contrast window fits the reference
+        traverse, and the chunks from the frame rates lie inside both."""
+        if "enhance" in self.options:
+            self._checked("enhance", check_enhance_setting, self.options["enhance"], n_reference)
+        if self._option("windows") != "linear":
+            return  # placed by the ground truth or positions: the protocol checks them
+        self._checked(
+            "chunk_size, step and ref_scale",
+            lambda: make_chunks(
+                n_query,
+                size=self._option("chunk_size"),
+                step=self._option("step"),
+                n_reference=n_reference,
+                ref_scale=self._option("ref_scale"),
+            ),
+        )
 
     def _check_name(self):
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
@@ -402,12 +468,20 @@ def check_pairs(pairs):
     pairs = tuple(pairs)
     if not pairs:
         raise ValueError("pairs must hold at least one BenchmarkPair")
-    seen = set()
-    for pair in pairs:
+    seen = {}
+    for index, pair in enumerate(pairs):
         if not isinstance(pair, BenchmarkPair):
             raise TypeError(f"pairs must hold BenchmarkPair objects, got {type(pair).__name__}")
-        if pair.name in seen:
-            raise ValueError(f"pair {pair.name!r}, name: two pairs have this name")
-        seen.add(pair.name)
         pair.check()
+        # Names that differ only in case are one folder on macOS and Windows file systems.
+        first = seen.setdefault(pair.name.casefold(), index)
+        if first != index:
+            other = pairs[first].name
+            problem = (
+                "two pairs have this name"
+                if other == pair.name
+                else f"pair {other!r} differs only in case, and their output folders would be "
+                "one on a case-insensitive file system (macOS, Windows)"
+            )
+            raise ValueError(f"pair {pair.name!r}, name: {problem}")
     return pairs

@@ -2,6 +2,7 @@
 cluster; each finished pair is kept in the output folder, so that a run resumes where it
 stopped."""
 
+import hashlib
 import json
 import os
 import shutil
@@ -27,6 +28,7 @@ STAGES = ("queued", "reading", "protocol", "metrics", "done")
 # Where the finished pairs are kept in the output folder, one folder per pair.
 PAIRS_FOLDER = "pairs"
 RECORD = "pair.json"
+REPORT = "report.md"
 
 
 def fingerprint(pair):
@@ -86,37 +88,106 @@ def run_pair(pair, fingerprint, *, n_jobs=None, notify=None):
 class ResultFolder:
     """The finished pairs of a benchmark, one folder each under ``out/pairs/``.
 
-    A pair's folder (``pair.json``, ``report.md``) is written under a temporary name and
-    renamed into place, so that it holds a complete result or does not exist: an
-    interrupted run leaves only finished pairs behind.
+    A new pair's folder (``pair.json``, ``report.md``) is written under a temporary name and
+    renamed into place, so that it holds a complete result or does not exist; a pair run
+    again replaces those two files in its folder, the record last, and leaves whatever else
+    is there (a user's notes). The record carries a checksum of itself: a kept result that
+    was changed or damaged since is run again, not trusted.
     """
 
     def __init__(self, out):
         self.folder = Path(out) / PAIRS_FOLDER
 
+    def prepare(self):
+        """Refuse a ``pairs`` that is not a folder; remove the pairs a killed run left half
+        written (one run at a time per folder)."""
+        if self.folder.exists() and not self.folder.is_dir():
+            raise ValueError(
+                f"out: {self.folder} is not a folder; a benchmark keeps its finished pairs "
+                "there: move it, or choose another out"
+            )
+        for item in self.folder.glob(f".*{_PARTIAL}*"):
+            shutil.rmtree(item, ignore_errors=True)
+
     def finished(self, name, fingerprint):
-        """The kept result of pair ``name``, or None (none kept, or one of another
-        definition)."""
+        """The kept result of pair ``name``, or None: none kept, one of another definition,
+        or one changed or damaged since it was written (warned: the pair runs again).
+
+        Raises
+        ------
+        ValueError
+            When the pair's folder is a file: its result could not be kept.
+        """
+        folder = self.folder / name
+        if folder.exists() and not folder.is_dir():
+            raise ValueError(
+                f"pair {name!r}: {folder} is not a folder; the benchmark keeps the pair's "
+                "result there: move it"
+            )
+        path = folder / RECORD
         try:
-            record = json.loads((self.folder / name / RECORD).read_text(encoding="utf-8"))
-        except (FileNotFoundError, NotADirectoryError, json.JSONDecodeError):
+            record = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
             return None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            return _damaged(name, path, f"it cannot be read: {error}")
+        if not isinstance(record, dict):
+            return _damaged(name, path, "it holds no record")
         if record.get("fingerprint") != fingerprint:
-            return None
+            return None  # the pair's definition or files changed: it runs again
+        checksum = record.pop("checksum", None)
+        if checksum != _checksum(record):
+            return _damaged(name, path, "its checksum does not match its content")
         return PairResult.from_dict(record)
 
     def save(self, result):
+        """Keep ``result`` in its pair's folder."""
+        record = result.to_dict()
+        # The record last: a resumed run trusts the folder by it.
+        files = {
+            REPORT: result.markdown,
+            RECORD: json.dumps({**record, "checksum": _checksum(record)}) + "\n",
+        }
         self.folder.mkdir(parents=True, exist_ok=True)
-        partial = self.folder / f".{result.name}.partial-{os.getpid()}"
-        shutil.rmtree(partial, ignore_errors=True)
-        partial.mkdir()
-        (partial / RECORD).write_text(json.dumps(result.to_dict()) + "\n", encoding="utf-8")
-        (partial / "report.md").write_text(result.markdown, encoding="utf-8")
-        final, old = self.folder / result.name, self.folder / f".{result.name}.old-{os.getpid()}"
-        if final.exists():
-            final.rename(old)
-        partial.rename(final)
-        shutil.rmtree(old, ignore_errors=True)
+        partial = self.folder / f".{result.name}{_PARTIAL}{os.getpid()}"
+        final = self.folder / result.name
+        try:
+            partial.mkdir()
+            for file_name, text in files.items():
+                (partial / file_name).write_text(text, encoding="utf-8")
+            if not final.exists():
+                partial.rename(final)
+                return
+            # Until the record is replaced, the folder holds the earlier one, of another
+            # fingerprint: a resumed run runs the pair again.
+            for file_name in files:
+                os.replace(partial / file_name, final / file_name)
+            partial.rmdir()
+        except BaseException:
+            shutil.rmtree(partial, ignore_errors=True)
+            raise
+
+
+# The temporary folder of a pair being saved: ``.<name>.partial-<pid>`` (a pair's name
+# cannot start with a dot).
+_PARTIAL = ".partial-"
+
+
+def _checksum(record):
+    """A hash of a record's JSON, keys sorted: JSON reads back the floats it wrote."""
+    text = json.dumps(record, sort_keys=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _damaged(name, path, problem):
+    """Warn that a kept result cannot be trusted; None, as for no result."""
+    warnings.warn(
+        f"pair {name!r}: the kept result {path} was changed or damaged since the run wrote "
+        f"it ({problem}); the pair runs again",
+        UserWarning,
+        stacklevel=3,
+    )
+    return None
 
 
 class _Bars:
@@ -218,7 +289,9 @@ def _check_client(client):
         "n_jobs": N_JOBS,
         "progress": ["boolean", None],
     },
-    prefer_skip_nested_validation=True,
+    # The functions a pair runs check their parameters as they do on a Dask worker, where
+    # this function's skipping would not reach: both modes refuse alike.
+    prefer_skip_nested_validation=False,
 )
 def paper_benchmark(pairs, *, client=None, out=None, n_jobs=None, progress=None):
     """The paper's protocol on every traverse pair, and the table over them (Table II).
@@ -272,6 +345,7 @@ def paper_benchmark(pairs, *, client=None, out=None, n_jobs=None, progress=None)
     store = None if out is None else ResultFolder(out)
     results, failures = {}, {}
     if store is not None:
+        store.prepare()
         for pair in pairs:
             kept = store.finished(pair.name, fingerprints[pair.name])
             if kept is not None:
