@@ -2,6 +2,8 @@
 frame indices (traverses recorded at known rates) or from noisy positions (GPS, odometry), and
 the thinning of a traverse to one frame per distance travelled."""
 
+import math
+
 import numpy as np
 from scipy.spatial import KDTree
 
@@ -269,6 +271,12 @@ def resample_by_distance(positions, spacing):
     kept : ndarray of int64, shape (n_kept,)
         Increasing frame indices, starting with 0.
 
+    Raises
+    ------
+    ValueError
+        When ``spacing`` is below the float64 resolution of the path's length (such as
+        ``1e-12`` on a path 20,000 units long): distances that close cannot be told apart.
+
     Examples
     --------
     >>> import numpy as np
@@ -284,7 +292,24 @@ def resample_by_distance(positions, spacing):
             f"{positions.shape}"
         )
     spacing = float(spacing)
+    # Distances square the coordinates, and differences of coordinates near the largest
+    # float overflow: positions and spacing are scaled by one power of two (exactly, so the
+    # frames kept do not change) to a largest coordinate about 1.
+    exponent = -math.frexp(np.abs(positions).max())[1]
+    positions = np.ldexp(positions, exponent)
+    with np.errstate(over="ignore"):  # a spacing beyond the largest float keeps frame 0 only
+        spacing = float(np.ldexp(spacing, exponent))
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(positions, axis=0), axis=1))])
+    # Past the point where floats are further apart than the spacing, the next frame kept
+    # would be the last one again: refused, as the search below would never end.
+    resolution = float(np.spacing(along[-1]))
+    if spacing < resolution:
+        raise ValueError(
+            f"spacing={math.ldexp(spacing, -exponent):g} is below the resolution of the path "
+            f"length: along the {len(along):,} frames, {math.ldexp(along[-1], -exponent):g} "
+            f"long, float64 tells apart distances only "
+            f"{math.ldexp(resolution, -exponent):.3g} apart; pass a larger spacing"
+        )
     kept = [0]
     # Each next frame kept is the first at least `spacing` further along: a binary search.
     while True:

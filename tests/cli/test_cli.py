@@ -1,5 +1,6 @@
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from skvprseq.cli import FIGURES, build_parser, main
+from skvprseq.cli._options import COMMANDS
 from skvprseq.datasets import make_traverse_pair
 
 ROWS = [
@@ -235,8 +237,15 @@ def test_help_lists_every_command():
         [sys.executable, "-m", "skvprseq.cli", "--help"], capture_output=True, text=True
     )
     assert result.returncode == 0
-    for command in ("demo", "evaluate", "sweep"):
+    for command in COMMANDS:
         assert command in result.stdout
+
+
+def test_the_package_docstring_names_every_command():
+    import skvprseq.cli
+
+    for command in COMMANDS:
+        assert re.search(rf"\b{command}\b", skvprseq.cli.__doc__), command
 
 
 # Issue 11: too few demo frames, unbounded lengths.

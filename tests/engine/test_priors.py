@@ -1,8 +1,10 @@
 """Position priors: windows from frame indices and from positions, and the thinning of a
 traverse by distance, against plain loops over their definitions."""
 
+import contextlib
 import itertools
 import math
+import signal
 
 import numpy as np
 import pytest
@@ -147,6 +149,60 @@ def test_resample_by_distance_matches_the_loop(steps, spacing):
     kept = resample_by_distance(positions, spacing)
     assert kept.dtype == np.int64
     assert kept.tolist() == oracle_resampled(positions, spacing)
+
+
+@contextlib.contextmanager
+def returns_within(seconds):
+    """Fail, rather than hang, when the block does not finish within ``seconds``."""
+
+    def stop(signum, frame):
+        raise AssertionError(f"did not return within {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def test_resample_by_distance_refuses_a_spacing_below_the_path_resolution():
+    # 20,000 unit steps: past 2**12 along the path, floats are further apart than 1e-12, so
+    # "the first frame 1e-12 further on" is the frame itself there.
+    positions = np.c_[np.arange(20_000.0), np.zeros(20_000)]
+    with returns_within(10), pytest.raises(ValueError) as error:
+        resample_by_distance(positions, 1e-12)
+    message = str(error.value)
+    assert "spacing=1e-12 is below the resolution of the path length" in message
+    assert "along the 20,000 frames, 19999 long" in message
+    # The smallest spacing the rule takes at that length keeps every frame.
+    smallest = float(np.spacing(19_999.0))
+    assert resample_by_distance(positions, smallest).tolist() == list(range(20_000))
+    with returns_within(10), pytest.raises(ValueError, match="below the resolution"):
+        resample_by_distance(positions, smallest / 2)
+
+
+def test_resample_by_distance_of_huge_and_tiny_coordinates():
+    # Squares of 1e200 overflow: the path length is measured in a rescaled unit (by a power
+    # of two, exactly), so that the frames kept are those of the same path at any scale.
+    steps = np.random.default_rng(3).integers(0, 4, size=300).astype(float)
+    x = np.concatenate([[0.0], np.cumsum(steps)])
+    positions = np.c_[x, 0.5 * x]
+    expected = oracle_resampled(positions, 2.5)
+    for scale in (2.0**670, 1e200, 2.0**-1000, 1e-300):
+        with returns_within(10):
+            kept = resample_by_distance(positions * scale, 2.5 * scale)
+        assert kept.tolist() == expected, scale
+    # The scaled coordinates' own spacing is still refused below their resolution.
+    with returns_within(10), pytest.raises(ValueError, match="below the resolution"):
+        resample_by_distance(positions * 1e200, 1.0)
+    # Coordinates near the largest float: their differences would overflow.
+    edge = np.array([[-1.5e308, 0.0], [1.5e308, 0.0], [1.5e308, 1e308]])
+    with returns_within(10):
+        assert resample_by_distance(edge, 1e308).tolist() == [0, 1, 2]
+    # Tiny coordinates, a huge spacing: the first frame only.
+    assert resample_by_distance(positions * 1e-300, 1e300).tolist() == [0]
 
 
 def test_resample_by_distance_checks_its_arguments():
