@@ -4,6 +4,8 @@ Arrays go to the library as they were loaded: in the file's own dtype, memory-ma
 the file allows, so that the command line and the Python API give the same answers.
 """
 
+import warnings
+
 from ._errors import CommandError
 
 
@@ -143,6 +145,7 @@ def ground_truth(args, n_query, n_reference, xy=None, kept=None):
     """The one ground truth of evaluate and sweep: a file, a tolerance or the positions ``xy``
     with --radius (``n_query`` and ``n_reference`` count the frames before --resample)."""
     from ..engine import ground_truth_from_positions
+    from ..engine._ground_truth import EVERY_PAIR_WITHIN
 
     given = [args.ground_truth is not None, args.tolerance is not None, args.radius is not None]
     if sum(given) != 1:
@@ -155,7 +158,16 @@ def ground_truth(args, n_query, n_reference, xy=None, kept=None):
         return truth
     if xy is None:
         raise CommandError("--radius needs --query-positions and --reference-positions")
-    return ground_truth_from_positions(*xy, radius=args.radius)
+    with warnings.catch_warnings():
+        # Refused below, as a tolerance past both traverses is: not also warned.
+        warnings.filterwarnings("ignore", f".*{EVERY_PAIR_WITHIN}", UserWarning)
+        truth = ground_truth_from_positions(*xy, radius=args.radius)
+    if truth.nnz == truth.shape[0] * truth.shape[1] > 1:
+        raise CommandError(
+            f"--radius {args.radius:g} {EVERY_PAIR_WITHIN}: every reference would match every "
+            "query"
+        )
+    return truth
 
 
 def windows_kind(args, xy):

@@ -380,6 +380,10 @@ def check_positions(query_xy, reference_xy):
     return query_xy, reference_xy
 
 
+# What a radius that makes every pair correct does (a warning the command line refuses on).
+EVERY_PAIR_WITHIN = "reaches every reference position from every query position"
+
+
 @validate_params(
     {"query_xy": ["array-like"], "reference_xy": ["array-like"], "radius": [POSITIVE_REAL]},
     prefer_skip_nested_validation=True,
@@ -421,4 +425,13 @@ def ground_truth_from_positions(query_xy, reference_xy, *, radius):
     pairs = KDTree(query_xy).sparse_distance_matrix(
         KDTree(reference_xy), math.ldexp(radius, exponent), output_type="ndarray"
     )
-    return _csr(pairs["i"], pairs["j"], len(query_xy), len(reference_xy))
+    n_query, n_reference = len(query_xy), len(reference_xy)
+    if len(pairs) == n_query * n_reference > 1:
+        warnings.warn(
+            f"radius={radius:g} {EVERY_PAIR_WITHIN} ({n_query} query and {n_reference} "
+            "reference frames): every reference is a correct match for every query",
+            UserWarning,
+            stacklevel=3,  # past the validate_params wrapper, to the caller
+        )
+    return _csr(pairs["i"], pairs["j"], n_query, n_reference)
+

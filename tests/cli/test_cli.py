@@ -464,6 +464,25 @@ def test_position_files_must_count_the_frames(pair_files, tmp_path, capsys, comm
     assert "traverses have 900 and 900 frames" in err
 
 
+@pytest.mark.parametrize("command", ["sweep", "evaluate"])
+def test_a_radius_that_makes_every_pair_correct_is_refused_as_a_tolerance_is(
+    pair_files, tmp_path, capsys, command
+):
+    xy = np.c_[np.arange(900.0), np.zeros(900)]
+    np.savetxt(tmp_path / "xy.csv", xy, delimiter=",", header="x,y", comments="")
+    args = [command, "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--query-positions", tmp_path / "xy.csv"]
+    args += ["--reference-positions", tmp_path / "xy.csv", "--radius", 100000]
+    args += ["--target-recall", 0.7, "--out", tmp_path / "out"]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1, err
+    assert (
+        f"skvprseq {command}: error: --radius 100000 reaches every reference position from "
+        "every query position: every reference would match every query" in err
+    )
+    assert not (tmp_path / "out").exists()
+
+
 # Issue 18: termination signals, stale markers, huge numbers, output folders.
 
 # A run of evaluate whose protocol writes a partial file in the output folder, says so, and

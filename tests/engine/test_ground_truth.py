@@ -154,6 +154,7 @@ def test_tolerance_defaults_to_square():
         ground_truth_from_tolerance(5, tolerance=1.5)
 
 
+@pytest.mark.filterwarnings("ignore:radius=.* reaches every reference position:UserWarning")
 @given(
     st.integers(1, 25),
     st.integers(1, 25),
@@ -168,6 +169,26 @@ def test_positions_match_definition(oracle, n_query, n_reference, radius, seed):
     check_csr(matrix, (n_query, n_reference))
     expected = oracle.within_radius(query_xy, reference_xy, radius)
     np.testing.assert_array_equal(matrix.toarray(), expected)
+
+
+def test_a_radius_that_reaches_every_reference_warns_as_a_tolerance_does():
+    xy = np.c_[np.arange(600.0), np.zeros(600)]
+    with pytest.warns(UserWarning) as record:
+        matrix = ground_truth_from_positions(xy, xy, radius=1e5)
+    (warning,) = record
+    assert str(warning.message) == (
+        "radius=100000 reaches every reference position from every query position (600 query "
+        "and 600 reference frames): every reference is a correct match for every query"
+    )
+    assert warning.filename == __file__
+    assert matrix.nnz == 600 * 600
+    # The farthest pair, 599 apart: a radius just short of it leaves that pair out, silently.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert ground_truth_from_positions(xy, xy, radius=598.9).nnz == 600 * 600 - 2
+        ground_truth_from_positions(xy[:1], xy[:1], radius=1e5)  # one pair: nothing to say
+    with pytest.warns(UserWarning, match="every reference is a correct match"):
+        ground_truth_from_positions(xy, xy, radius=599.0)
 
 
 def test_positions_utm_scale():
