@@ -93,6 +93,65 @@ def _distributed():
     return distributed
 
 
+# Where a user's --scheduler is not a Dask scheduler: the usual mix-up, and what to give.
+_WHICH_PORT = (
+    "is it a Dask scheduler's address (the scheduler's port, 8786 by default; the dashboard's, "
+    "8787, serves web pages)?"
+)
+
+
+def check_scheduler(address):
+    """Refuse, in one line and within twice :data:`CONNECT_TIMEOUT`, an ``address`` where no
+    Dask scheduler listens.
+
+    Dask bounds the connection but not its handshake: a web server (a dashboard's port)
+    reads the handshake and answers nothing, which a client waits for forever, and another
+    service's bytes read as a frame length of exbibytes. The connection, the handshake and
+    a request for the service's identity get the connection's bound again here.
+    """
+    import asyncio
+
+    from dask.utils import parse_timedelta
+    from distributed.comm import CommClosedError, connect
+
+    seconds = parse_timedelta(CONNECT_TIMEOUT)
+    unreachable = f"cannot reach the Dask scheduler at {address}"
+
+    async def identity():
+        comm = await connect(address, timeout=seconds)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(identity(), 2 * seconds))
+    except TimeoutError:  # connected, then silent (an OSError, so caught first)
+        raise CommandError(
+            f"{unreachable}: what listens there gave no Dask handshake within {seconds:g} s; "
+            f"{_WHICH_PORT}"
+        ) from None
+    except CommClosedError:
+        raise CommandError(
+            f"{unreachable}: what listens there closed the connection without a Dask "
+            f"handshake; {_WHICH_PORT}"
+        ) from None
+    except OSError as error:  # refused, or no connection within the bound
+        raise CommandError(f"{unreachable}: {error}") from None
+    except Exception as error:  # a garbage frame: MemoryError, a decoding error
+        raise CommandError(
+            f"{unreachable}: what listens there answered in no Dask protocol "
+            f"({type(error).__name__}: {error}); {_WHICH_PORT}"
+        ) from None
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise CommandError(
+            f"{unreachable}: what listens there is a Dask {kind or 'service'}, not a "
+            "scheduler; give the scheduler's address (the one its workers were started with)"
+        )
+
+
 @contextmanager
 def _client(args, n_pairs):
     """The Dask client of --scheduler, of a local cluster of --workers, or None (--workers 0)."""
@@ -100,6 +159,7 @@ def _client(args, n_pairs):
         raise CommandError("give --workers (a local cluster) or --scheduler, not both")
     if args.scheduler is not None:
         distributed = _distributed()
+        check_scheduler(args.scheduler)
         try:
             client = distributed.Client(args.scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as error:

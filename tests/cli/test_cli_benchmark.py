@@ -2,8 +2,14 @@
 for --resume, and bad input refused in one line before any work; the VPR metrics of
 ``skvprseq sweep``."""
 
+import contextlib
+import http.server
 import json
+import signal
 import socket
+import socketserver
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -171,6 +177,96 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
     (line,) = err.strip().splitlines()
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in line
     assert not out.exists()
+
+
+class _Quiet(http.server.BaseHTTPRequestHandler):
+    def log_message(self, *args):
+        pass  # not into the command's captured stderr
+
+
+class _Garbage(socketserver.BaseRequestHandler):
+    def handle(self):
+        self.request.sendall(b"\xff" * 64)  # a frame "length" of 2**64 - 1 bytes
+        self.request.recv(1 << 16)
+
+
+class _Hangs(socketserver.BaseRequestHandler):
+    def handle(self):
+        self.request.recv(1 << 16)
+        time.sleep(30)  # reads what Dask sends, and says nothing
+
+
+@contextlib.contextmanager
+def serving(handler):
+    """A TCP server of ``handler`` on a free local port, in a thread: its address."""
+    server_type = http.server.ThreadingHTTPServer if handler is _Quiet else None
+    server = (server_type or socketserver.ThreadingTCPServer)(("127.0.0.1", 0), handler)
+    server.daemon_threads = True
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://127.0.0.1:{server.server_address[1]}"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+@contextlib.contextmanager
+def returns_within(seconds):
+    """Fail, rather than hang, when the block does not finish within ``seconds``."""
+
+    def stop(signum, frame):
+        raise AssertionError(f"did not return within {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@pytest.mark.parametrize(
+    ("handler", "why"),
+    [
+        (_Quiet, "gave no Dask handshake within 0.5 s"),  # a web server: a dashboard's port
+        (_Hangs, "gave no Dask handshake within 0.5 s"),
+        (_Garbage, "answered in no Dask protocol (ValueError"),
+    ],
+)
+def test_a_service_that_is_not_a_dask_scheduler_is_one_line_at_once(
+    tmp_path, capsys, monkeypatch, handler, why
+):
+    pytest.importorskip("dask.distributed")
+    monkeypatch.setattr(_benchmark, "CONNECT_TIMEOUT", "0.5s")
+    config = write_config(tmp_path, ("a", 0))
+    out = tmp_path / "out"
+    with serving(handler) as address, returns_within(20):
+        began = time.perf_counter()
+        status, _, err = run(["benchmark", config, "--out", out, "--scheduler", address], capsys)
+        elapsed = time.perf_counter() - began
+    assert status == 1
+    (line,) = err.strip().splitlines()
+    assert f"cannot reach the Dask scheduler at {address}: what listens there {why}" in line
+    assert "the scheduler's port, 8786 by default" in line
+    assert elapsed < 5  # the connection's bound, then the handshake's: 1 s here
+    assert not out.exists()
+
+
+def test_a_scheduler_is_told_from_a_worker():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        _benchmark.check_scheduler(cluster.scheduler_address)  # no error
+        (worker,) = [w.address for w in cluster.workers.values()]
+        with pytest.raises(_benchmark.CommandError) as error:
+            _benchmark.check_scheduler(worker)
+    assert str(error.value) == (
+        f"cannot reach the Dask scheduler at {worker}: what listens there is a Dask Worker, "
+        "not a scheduler; give the scheduler's address (the one its workers were started with)"
+    )
 
 
 def test_the_folder_rules(tmp_path, capsys):
