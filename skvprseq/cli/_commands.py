@@ -10,7 +10,7 @@ from ..evaluation._methods import ADAPTIVE
 from . import _inputs
 from ._benchmark import run_benchmark
 from ._errors import CommandError
-from ._models import MODELS_FOLDER, localize_command, save_models
+from ._models import MODELS_FOLDER, check_savable, localize_command, save_models
 from ._options import PROTOCOL
 from ._output import OutputFolder
 
@@ -182,6 +182,8 @@ def _report_to_folder(args, inputs):
     saving = getattr(args, "save_models", False)
     with OutputFolder(args.out, args.command) as out:
         given = inputs()
+        if saving:
+            check_savable(args, len(given["reference"]))
         report = _protocol(args, **given)
         report.to_json(out / "report.json")
         (out / "report.md").write_text(report.to_markdown(), encoding="utf-8")

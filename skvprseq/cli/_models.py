@@ -2,6 +2,7 @@
 for ``skvprseq localize --model``, and the command line of the one the report recommends."""
 
 import copy
+import math
 import re
 import shlex
 import warnings
@@ -14,6 +15,7 @@ from ..evaluation._methods import (
     OURS,
     OURS_CALIBRATED,
 )
+from ._errors import CommandError
 
 MODELS_FOLDER = "models"
 # The methods whose rule was fitted on the calibration chunks alone: the others (No Seq, and
@@ -27,6 +29,38 @@ DEPLOYABLE = (
     OURS_CALIBRATED,
     ADAPTIVE_CALIBRATED,
 )
+
+
+def longest_savable(n_reference, velocities, ref_scale):
+    """The longest sequence an :class:`OnlineLocalizer` takes on a reference of
+    ``n_reference`` frames: the oldest frame of a longer one, at the smallest slope
+    ``ref_scale x min(velocities)``, lies behind the reference for every candidate."""
+    slope = ref_scale * min(velocities)
+    return math.floor((n_reference - 0.5) / slope) + 1
+
+
+def check_savable(args, n_reference):
+    """Refuse, before the protocol runs, ``--lengths`` the saved localizers would refuse at
+    the save, after the whole protocol: each setting ``--velocities`` may choose must hold
+    the longest length."""
+    from ..evaluation._matching import AUTO, candidates
+
+    velocities = args.velocities or AUTO  # the protocol's commands choose unless told
+    longest = max(args.lengths)
+    for option, _ in candidates(velocities, None):
+        limit = longest_savable(n_reference, option, args.ref_scale)
+        if longest > limit:
+            chosen = ", of the straight sequences --velocities auto may choose" * (
+                velocities == AUTO
+            )
+            slope = args.ref_scale * min(option)
+            raise CommandError(
+                f"--save-models: the saved localizers would match sequences of up to "
+                f"{longest} frames (--lengths), longer than the {limit} a reference of "
+                f"{n_reference} frames holds at a slope of {slope:g} reference frame per "
+                f"query frame (--ref-scale x the slowest velocity{chosen}): give --lengths "
+                f"up to {limit}, or leave out --save-models"
+            )
 
 
 def folder_name(method):

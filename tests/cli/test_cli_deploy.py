@@ -189,6 +189,67 @@ def test_save_models_needs_descriptors(pair, tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.fixture
+def protocol_runs(monkeypatch):
+    """Stand in for the protocol: a run that got past the command's checks says so."""
+    import skvprseq.evaluation
+
+    def protocol(*args, **kwargs):
+        raise KeyboardInterrupt  # stops the command at once, as Ctrl-C would
+
+    monkeypatch.setattr(skvprseq.evaluation, "paper_protocol", protocol)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (
+            ["--velocities", 1],
+            "--save-models: the saved localizers would match sequences of up to 901 frames "
+            "(--lengths), longer than the 900 a reference of 900 frames holds at a slope of 1 "
+            "reference frame per query frame (--ref-scale x the slowest velocity): give "
+            "--lengths up to 900",
+        ),
+        (
+            ["--velocities", "auto"],
+            "longer than the 900 a reference of 900 frames holds at a slope of 1 reference "
+            "frame per query frame (--ref-scale x the slowest velocity, of the straight "
+            "sequences --velocities auto may choose): give --lengths up to 900",
+        ),
+    ],
+)
+def test_save_models_refuses_lengths_the_localizers_cannot_hold_before_any_work(
+    pair, tmp_path, capsys, protocol_runs, extra, message
+):
+    folder, _, _ = pair
+    args = ["evaluate", *traverses(folder), *PROTOCOL, "--lengths", "1,3,901", *extra]
+    status, _, err = run([*args, "--save-models", "--out", tmp_path / "out"], capsys)
+    assert status == 1 and err.count("\n") == 1, err
+    assert message in err
+    assert not (tmp_path / "out").exists()
+    # At a slope of 0.5 the reference holds 1800 frames: the protocol runs (and is stopped).
+    args += ["--ref-scale", 0.5, "--save-models", "--out", tmp_path / "slower"]
+    status, _, err = run(args, capsys)
+    assert status == 130 and "--save-models" not in err
+    # Without --save-models, nothing is saved: the lengths are the sweep's to take.
+    status, _, err = run([*args[:-3], "--out", tmp_path / "unsaved"], capsys)
+    assert status == 130
+
+
+@pytest.mark.parametrize("n_reference", [1, 2, 7, 900])
+@pytest.mark.parametrize("velocities", [(1.0,), (0.6, 1.6), (1.25,), (3.0,)])
+@pytest.mark.parametrize("ref_scale", [1.0, 0.37, 2.0])
+def test_the_longest_savable_length_is_the_localizers(n_reference, velocities, ref_scale):
+    from skvprseq.cli._models import longest_savable
+
+    reference = np.ones((n_reference, 1), dtype=np.float32)
+    limit = longest_savable(n_reference, velocities, ref_scale)
+    settings = {"velocities": velocities, "ref_scale": ref_scale, "lengths": [1]}
+    OnlineLocalizer(reference, length=limit, **settings)
+    with pytest.raises(ValueError, match="longer than the"):
+        OnlineLocalizer(reference, length=limit + 1, **settings)
+
+
 @pytest.fixture(scope="module")
 def models(pair, tmp_path_factory):
     """An evaluate-like output folder holding two saved localizers, and a save_modulator
