@@ -82,12 +82,21 @@ def check_lengths(lengths, name="lengths"):
         raise ValueError(
             f"{name} must be a non-empty 1-D sequence of integers, got {shown(lengths)}"
         )
+    # A list mixing booleans and integers becomes an integer array: True is not a length.
+    if array.dtype.kind == "b" or (
+        array.dtype.kind in "iuO" and any(isinstance(v, (bool, np.bool_)) for v in lengths)
+    ):
+        given = lengths.tolist() if isinstance(lengths, np.ndarray) else list(lengths)
+        given = [v.item() if isinstance(v, np.generic) else v for v in given]
+        raise TypeError(f"{name} must hold integers, not booleans, got {given!r}")
     if array.dtype.kind not in "iu":
         integral = array.dtype.kind == "f" and np.all(
             np.isfinite(array) & (array == np.round(array))
         )
         if not integral:
             raise TypeError(f"{name} must hold integers, got {shown(lengths)}")
+        if np.any(np.abs(array) >= 2.0**62):  # would not convert to int64
+            raise ValueError(f"{name} must be below 2**62, got {shown(lengths)}")
     array = array.astype(np.int64)
     if array[0] < 1 or np.any(np.diff(array) <= 0):
         raise ValueError(

@@ -164,8 +164,7 @@ def ground_truth(args, n_query, n_reference, xy=None, kept=None):
         truth = ground_truth_from_positions(*xy, radius=args.radius)
     if truth.nnz == truth.shape[0] * truth.shape[1] > 1:
         raise CommandError(
-            f"--radius {args.radius:g} {EVERY_PAIR_WITHIN}: every reference would match every "
-            "query"
+            f"--radius {args.radius:g} {EVERY_PAIR_WITHIN}: every reference would match every query"
         )
     return truth
 

@@ -434,4 +434,3 @@ def ground_truth_from_positions(query_xy, reference_xy, *, radius):
             stacklevel=3,  # past the validate_params wrapper, to the caller
         )
     return _csr(pairs["i"], pairs["j"], n_query, n_reference)
-

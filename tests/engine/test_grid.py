@@ -226,6 +226,12 @@ def test_issue11_snap_to_grid_names_raw_lengths(raw, error, message):
     [
         ([[1], [1, 2]], ValueError, r"lengths must be a non-empty 1-D sequence of integers"),
         ([np.float64(1.5), np.float64(2.0)], TypeError, r"must hold integers, got \[1.5, 2.0\]"),
+        # A boolean among integers is not a length, though numpy makes it 1.
+        ([True, 3], TypeError, r"must hold integers, not booleans, got \[True, 3\]"),
+        ([np.True_, np.int64(5)], TypeError, r"not booleans, got \[True, 5\]"),
+        (np.array([True, False]), TypeError, r"not booleans, got \[True, False\]"),
+        # Integral floats past int64 would convert to garbage.
+        ([1.0, 1e300], ValueError, r"lengths must be below 2\*\*62, got \[1.0, 1e\+300\]"),
     ],
 )
 def test_issue11_bad_grids_are_named_with_plain_numbers(lengths, error, message):

@@ -347,11 +347,14 @@ def test_bad_arguments_are_named(quick):
             "a", 0.7, query=np.ones(100), reference=np.ones((100, 4)), tolerance=1
         ).check()
     with pytest.raises(
-        ValueError, match="pair 'a', query_frames: 20 query frames, fewer than one chunk of 30"
+        ValueError,
+        match="pair 'a', query_frames and chunk_size: 20 query frames, fewer than one chunk of 30",
     ):
         synthetic("a", 0, quick, query_frames=(0, 20)).check()
     short = BenchmarkPair("a", 0.7, query=np.ones((50, 4)), reference=np.ones((50, 4)), tolerance=1)
-    with pytest.raises(ValueError, match="pair 'a', query: 50 query frames, fewer than one chunk"):
+    with pytest.raises(
+        ValueError, match="pair 'a', query and chunk_size: 50 query frames, fewer than"
+    ):
         short.check()
 
 

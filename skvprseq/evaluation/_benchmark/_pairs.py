@@ -44,6 +44,8 @@ PROTOCOL_OPTIONS = frozenset(
 # The functions whose constraints check a pair's options, in the order paper_protocol takes
 # them: its own parameters, then those it forwards to the sweep and to protocol_from_sweep.
 _CHECKED_BY = (paper_protocol, sequence_sweep, protocol_from_sweep)
+# The start of scikit-learn's message for a parameter out of its constraints.
+_PARAMETER_OF = re.compile(r"^The '\w+' parameter of [\w.]+ must be")
 # Pair names become folder names of the output: letters, digits and a few separators.
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9 _.,+()\-]*")
 
@@ -173,7 +175,10 @@ class BenchmarkPair:
         size = self._option("chunk_size")
         if stop - start < size:
             key = "query_frames" if self.query_frames is not None else "query"
-            raise self._error(key, f"{stop - start} query frames, fewer than one chunk of {size}")
+            raise self._error(
+                f"{key} and chunk_size",
+                f"{stop - start} query frames, fewer than one chunk of {size}",
+            )
         reference_start, reference_stop = cut["reference_frames"]
         self._check_geometry(stop - start, reference_stop - reference_start)
 
@@ -194,12 +199,24 @@ class BenchmarkPair:
             )
         for key, value in self.options.items():
             function = next(f for f in _CHECKED_BY if key in f._skl_parameter_constraints)
+            constraints = function._skl_parameter_constraints[key]
+            # scikit-learn's integers admit True and False (random_state=True is seed 1): in a
+            # file, true where a number is asked is a mistake, not a seed.
+            if isinstance(value, (bool, np.bool_)) and "boolean" not in constraints:
+                raise InvalidParameterError(
+                    f"pair {self.name!r}, {key}: true or false is not a value of {key} (only "
+                    f"of switches such as ablation), got {value!r}"
+                )
             try:
                 validate_parameter_constraints(
                     function._skl_parameter_constraints, {key: value}, function.__qualname__
                 )
             except InvalidParameterError as error:
-                raise InvalidParameterError(f"pair {self.name!r}, {key}: {error}") from None
+                # "must be ...", without "The 'key' parameter of <function>", which a
+                # caller's validate_params would rename to itself (load_benchmark_config):
+                # the pair and the key say where, in every mode alike.
+                rule = _PARAMETER_OF.sub("must be", str(error), count=1)
+                raise InvalidParameterError(f"pair {self.name!r}, {key}: {rule}") from None
         checks = {
             "lengths": lambda lengths: check_starts_at_one(check_lengths(lengths)),
             "velocities": check_velocities_setting,
@@ -219,6 +236,8 @@ class BenchmarkPair:
         traverse, and the chunks from the frame rates lie inside both."""
         if "enhance" in self.options:
             self._checked("enhance", check_enhance_setting, self.options["enhance"], n_reference)
+        if "lengths" in self.options:
+            self._checked("lengths", _check_longest, self.options["lengths"], n_query + n_reference)
         if self._option("windows") != "linear":
             return  # placed by the ground truth or positions: the protocol checks them
         self._checked(
@@ -273,6 +292,7 @@ class BenchmarkPair:
                     "unknown argument of "
                     f"make_traverse_pair; it takes {sorted(_synthetic_keywords())}",
                 )
+            self._check_synthetic()
             n_frames = check_int(
                 self.synthetic.get("n_frames", 3000),
                 f"pair {self.name!r}, synthetic.n_frames",
@@ -280,6 +300,23 @@ class BenchmarkPair:
             )
             return n_frames, n_frames
         return self._frame_count("query"), self._frame_count("reference")
+
+    def _check_synthetic(self):
+        """The world's arguments by the constraints of make_traverse_pair, which builds it
+        only where the pair runs."""
+        from ...datasets import make_traverse_pair
+
+        constraints = make_traverse_pair._skl_parameter_constraints
+        for key, value in self.synthetic.items():
+            try:
+                validate_parameter_constraints(
+                    {key: constraints[key]}, {key: value}, "make_traverse_pair"
+                )
+            except InvalidParameterError as error:
+                rule = _PARAMETER_OF.sub("must be", str(error), count=1)
+                raise InvalidParameterError(
+                    f"pair {self.name!r}, synthetic.{key}: {rule}"
+                ) from None
 
     def _frame_count(self, key):
         value = getattr(self, key)
@@ -445,6 +482,16 @@ class BenchmarkPair:
                     (f.name, f.stat().st_size, f.stat().st_mtime_ns) for f in files
                 ]
         return stamps
+
+
+def _check_longest(lengths, longest):
+    """The sweep's bound on its lengths: a sequence longer than both traverses together adds
+    no frame of either."""
+    if check_lengths(lengths)[-1] > longest:
+        raise ValueError(
+            f"lengths must be at most n_query + n_reference = {longest} frames of the pair's "
+            f"traverses (a longer sequence adds no frame of either), got {max(lengths)}"
+        )
 
 
 # A stop beyond any traverse: slicing clips it.
