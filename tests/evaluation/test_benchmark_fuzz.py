@@ -9,6 +9,7 @@ strings, booleans, arrays, tables), filtered by that predicate, and from the edg
 range.
 """
 
+import itertools
 import math
 import string
 import tempfile
@@ -81,7 +82,7 @@ def certainly_refused_lengths(value):
     if not value or not all(is_real(v) and math.isfinite(v) and v == int(v) for v in value):
         return True
     lengths = [int(v) for v in value]
-    increasing = all(a < b for a, b in zip(lengths, lengths[1:], strict=False))
+    increasing = all(a < b for a, b in itertools.pairwise(lengths))
     return lengths[0] != 1 or not increasing or lengths[-1] > 2 * N_FRAMES
 
 
@@ -221,8 +222,8 @@ def test_every_option_of_a_file_is_fuzzed():
 
 
 @st.composite
-def refused(draw, keys=tuple(sorted(OPTIONS))):
-    key = draw(st.sampled_from(keys))
+def refused(draw, keys=None):
+    key = draw(st.sampled_from(sorted(keys or OPTIONS)))
     _, certainly_refused, edges = OPTIONS[key]
     value = draw(st.one_of(edges, anything.filter(certainly_refused)))
     return key, value, draw(choice("defaults", "pair"))
@@ -302,13 +303,14 @@ def unchecked_pairs(text, folder):
 
 
 @FEW
-@given(refused(keys=tuple(sorted(set(OPTIONS) - {"tune"}))))  # tune is the file's, not a pair's
+@given(refused(keys=set(OPTIONS) - {"tune"}))  # tune is the file's, not a pair's
 def test_both_modes_refuse_alike_before_any_work(cluster, case):
     dask_cluster, client = cluster
     key, value, where = case
     text, pair = document(key, value, where)
     with pytest.raises((TypeError, ValueError)) as loaded:
         load_benchmark_config(written(text))
+    assert_names(loaded.value, pair, key)
     folder = Path(tempfile.mkdtemp())
     pairs = unchecked_pairs(text, folder)
     ran = []
