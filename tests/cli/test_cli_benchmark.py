@@ -111,7 +111,7 @@ def test_an_interrupted_benchmark_keeps_its_finished_pairs_and_resumes(
     monkeypatch.setattr(_run, "paper_protocol", interrupted_on_b)
     status, _, err = run(args, capsys)
     assert status == 130
-    assert "interrupted; finished pairs kept: run it again with --resume" in err
+    assert f"interrupted; finished pairs kept: run it again with --resume --out {out}" in err
     assert {p.name for p in out.iterdir()} == {"pairs"}
     assert [p.name for p in (out / "pairs").iterdir()] == ["a"]
 

@@ -191,6 +191,62 @@ def test_an_interrupted_run_resumes_where_it_stopped(quick, tmp_path, monkeypatc
     assert again["c"].report["test_chunks"] != complete["c"].report["test_chunks"]
 
 
+def test_a_pair_run_again_keeps_the_files_it_did_not_write(quick, tmp_path):
+    paper_benchmark([synthetic("a", 0, quick)], out=tmp_path, progress=False)
+    folder = tmp_path / "pairs" / "a"
+    (folder / "notes.txt").write_text("mine")
+    first = json.loads((folder / "pair.json").read_text())
+    # Its definition changed: the pair runs again, into the same folder.
+    changed = synthetic("a", 0, {**quick, "chunk_size": 40})
+    again = paper_benchmark([changed], out=tmp_path, progress=False)
+    assert again.resumed == ()
+    assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "pair.json", "report.md"]
+    assert (folder / "notes.txt").read_text() == "mine"
+    record = json.loads((folder / "pair.json").read_text())
+    assert record["fingerprint"] != first["fingerprint"]
+    assert (folder / "report.md").read_text() == again["a"].markdown
+    # A folder without pair.json (a user's, or a record deleted): the pair runs into it.
+    (folder / "pair.json").unlink()
+    paper_benchmark([changed], out=tmp_path, progress=False)
+    assert (folder / "notes.txt").read_text() == "mine" and (folder / "pair.json").is_file()
+    assert sorted(p.name for p in (tmp_path / "pairs").iterdir()) == ["a"]  # no leftovers
+
+
+@pytest.mark.parametrize(
+    ("damage", "problem"),
+    [
+        (lambda record: {**record, "report": {}}, "its checksum does not match its content"),
+        (lambda record: {**record, "name": "renamed"}, "its checksum does not match"),
+        (lambda record: [record], "it holds no record"),
+        (None, "it cannot be read"),
+    ],
+)
+def test_a_kept_result_changed_since_is_run_again(quick, tmp_path, damage, problem):
+    pairs = [synthetic("a", 0, quick), synthetic("b", 1, quick)]
+    complete = paper_benchmark(pairs, out=tmp_path, progress=False)
+    path = tmp_path / "pairs" / "a" / "pair.json"
+    record = json.loads(path.read_text())
+    path.write_text("{not json" if damage is None else json.dumps(damage(record)))
+    with pytest.warns(UserWarning) as warned:
+        resumed = paper_benchmark(pairs, out=tmp_path, progress=False)
+    (warning,) = [w for w in warned if "kept result" in str(w.message)]
+    assert str(warning.message).startswith(f"pair 'a': the kept result {path} was changed")
+    assert problem in str(warning.message) and "the pair runs again" in str(warning.message)
+    assert resumed.resumed == ("b",) and resumed.names == ["a", "b"]
+    assert resumed["a"].report == complete["a"].report
+    # Written again, it is trusted again.
+    assert paper_benchmark(pairs, out=tmp_path, progress=False).resumed == ("a", "b")
+
+
+def test_names_that_differ_only_in_case_are_refused(quick):
+    with pytest.raises(ValueError) as error:
+        paper_benchmark([synthetic("Winter", 0, quick), synthetic("winter", 1, quick)])
+    assert str(error.value).startswith(
+        "pair 'winter', name: pair 'Winter' differs only in case, and their output folders "
+        "would be one on a case-insensitive file system"
+    )
+
+
 def test_stretches_cut_the_traverses_the_ground_truth_and_the_positions(files):
     folder, pair = files
     stretch = BenchmarkPair(
