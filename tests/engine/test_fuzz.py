@@ -10,6 +10,7 @@ import math
 import warnings
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 from fuzzing import (
     EXPONENTS,
@@ -181,6 +182,8 @@ def test_fuzz_ground_truth_from_tolerance(oracle, n_query, n_reference, toleranc
     np.testing.assert_array_equal(result.toarray(), expected)
 
 
+# Small worlds often lie within the radius whole: the warning says so, the result is exact.
+@pytest.mark.filterwarnings("ignore:radius=.* reaches every reference position:UserWarning")
 @FUZZ
 @given(
     data=st.data(),
