@@ -257,7 +257,11 @@ def test_a_service_that_is_not_a_dask_scheduler_is_one_line_at_once(
 def test_a_scheduler_is_told_from_a_worker():
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+        # Its web server on a free port: the default, 8787, warns when another run has it.
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        dashboard_address=":0",
     ) as cluster:
         _benchmark.check_scheduler(cluster.scheduler_address)  # no error
         (worker,) = [w.address for w in cluster.workers.values()]

@@ -249,6 +249,7 @@ def assert_names(error, pair, key):
     assert key in message.split(":")[0], message  # the key, before the reason
 
 
+@pytest.mark.slow
 @FUZZ
 @given(refused())
 def test_a_wrong_value_is_refused_naming_the_pair_and_the_key(case):
@@ -285,7 +286,11 @@ def cluster():
     distributed = pytest.importorskip("dask.distributed")
     with (
         distributed.LocalCluster(
-            n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+            # Its web server on a free port: the default, 8787, warns when another run has it.
+            n_workers=1,
+            threads_per_worker=1,
+            processes=False,
+            dashboard_address=":0",
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
