@@ -257,10 +257,10 @@ def test_a_service_that_is_not_a_dask_scheduler_is_one_line_at_once(
 def test_a_scheduler_is_told_from_a_worker():
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(
-        # Its web server on a free port: the default, 8787, warns when another run has it.
         n_workers=1,
         threads_per_worker=1,
         processes=False,
+        # Its web server on a free port: the default, 8787, warns when another run has it.
         dashboard_address=":0",
     ) as cluster:
         _benchmark.check_scheduler(cluster.scheduler_address)  # no error

@@ -286,10 +286,10 @@ def cluster():
     distributed = pytest.importorskip("dask.distributed")
     with (
         distributed.LocalCluster(
-            # Its web server on a free port: the default, 8787, warns when another run has it.
             n_workers=1,
             threads_per_worker=1,
             processes=False,
+            # Its web server on a free port: the default, 8787, warns when another run has it.
             dashboard_address=":0",
         ) as cluster,
         distributed.Client(cluster) as client,
