@@ -113,12 +113,15 @@ def check_scheduler(address):
 
     from dask.utils import parse_timedelta
     from distributed.comm import CommClosedError, connect
+    from distributed.security import Security
 
     seconds = parse_timedelta(CONNECT_TIMEOUT)
     unreachable = f"cannot reach the Dask scheduler at {address}"
+    # The TLS settings of Dask's configuration, as the client's connection takes them.
+    connection_args = Security().get_connection_args("client")
 
     async def identity():
-        comm = await connect(address, timeout=seconds)
+        comm = await connect(address, timeout=seconds, **connection_args)
         try:
             await comm.write({"op": "identity", "reply": True})
             return await comm.read()
