@@ -1,5 +1,6 @@
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from skvprseq.cli import FIGURES, build_parser, main
+from skvprseq.cli._options import COMMANDS
 from skvprseq.datasets import make_traverse_pair
 
 ROWS = [
@@ -235,8 +237,15 @@ def test_help_lists_every_command():
         [sys.executable, "-m", "skvprseq.cli", "--help"], capture_output=True, text=True
     )
     assert result.returncode == 0
-    for command in ("demo", "evaluate", "sweep"):
+    for command in COMMANDS:
         assert command in result.stdout
+
+
+def test_the_package_docstring_names_every_command():
+    import skvprseq.cli
+
+    for command in COMMANDS:
+        assert re.search(rf"\b{command}\b", skvprseq.cli.__doc__), command
 
 
 # Issue 11: too few demo frames, unbounded lengths.
@@ -453,6 +462,25 @@ def test_position_files_must_count_the_frames(pair_files, tmp_path, capsys, comm
     assert status == 1 and err.count("\n") == 1
     assert "the position files give 899 query and 900 reference positions, but the " in err
     assert "traverses have 900 and 900 frames" in err
+
+
+@pytest.mark.parametrize("command", ["sweep", "evaluate"])
+def test_a_radius_that_makes_every_pair_correct_is_refused_as_a_tolerance_is(
+    pair_files, tmp_path, capsys, command
+):
+    xy = np.c_[np.arange(900.0), np.zeros(900)]
+    np.savetxt(tmp_path / "xy.csv", xy, delimiter=",", header="x,y", comments="")
+    args = [command, "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--query-positions", tmp_path / "xy.csv"]
+    args += ["--reference-positions", tmp_path / "xy.csv", "--radius", 100000]
+    args += ["--target-recall", 0.7, "--out", tmp_path / "out"]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1, err
+    assert (
+        f"skvprseq {command}: error: --radius 100000 reaches every reference position from "
+        "every query position: every reference would match every query" in err
+    )
+    assert not (tmp_path / "out").exists()
 
 
 # Issue 18: termination signals, stale markers, huge numbers, output folders.

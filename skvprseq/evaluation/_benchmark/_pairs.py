@@ -15,9 +15,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._validation import check_int, check_real, check_target_recall
+from ..._compat import InvalidParameterError, validate_parameter_constraints
+from ..._validation import check_int, check_lengths, check_real, check_target_recall
+from ...engine._chunks import make_chunks
 from ...engine._ground_truth import as_ground_truth
-from .._protocol import _PROTOCOL_OPTIONS, _SWEEP_OPTIONS, paper_protocol
+from ...engine._sweep import sequence_sweep
+from .._matching import check_enhance_setting, check_velocities_setting
+from .._protocol import (
+    _PROTOCOL_OPTIONS,
+    _SWEEP_OPTIONS,
+    check_starts_at_one,
+    paper_protocol,
+    protocol_from_sweep,
+)
+from .._splits import check_fractions
 
 # What a pair's ``options`` may hold: the keywords of paper_protocol, less those the pair
 # sets itself (its data, its name) and those of the run (threads, progress bars).
@@ -30,6 +41,11 @@ PROTOCOL_OPTIONS = frozenset(
     | _SWEEP_OPTIONS
     | _PROTOCOL_OPTIONS
 ) - {"target_recall", "query_xy", "reference_xy", "similarity", "name", "n_jobs", "progress"}
+# The functions whose constraints check a pair's options, in the order paper_protocol takes
+# them: its own parameters, then those it forwards to the sweep and to protocol_from_sweep.
+_CHECKED_BY = (paper_protocol, sequence_sweep, protocol_from_sweep)
+# The start of scikit-learn's message for a parameter out of its constraints.
+_PARAMETER_OF = re.compile(r"^The '\w+' parameter of [\w.]+ must be")
 # Pair names become folder names of the output: letters, digits and a few separators.
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9 _.,+()\-]*")
 
@@ -142,11 +158,7 @@ class BenchmarkPair:
             check_target_recall(self.target_recall)
         except (TypeError, ValueError) as error:
             raise type(error)(f"pair {self.name!r}, {error}") from None
-        unknown = sorted(set(self.options) - PROTOCOL_OPTIONS)
-        if unknown:
-            raise self._error(
-                unknown[0], f"unknown option; paper_protocol takes {sorted(PROTOCOL_OPTIONS)}"
-            )
+        self._check_options()
         n_query, n_reference = self._frame_counts()
         cut = {
             "query_frames": self._frames("query_frames", n_query),
@@ -155,16 +167,89 @@ class BenchmarkPair:
         if self.synthetic is None:
             self._check_ground_truth(n_query, n_reference)
         xy = self._positions(n_query, n_reference)
-        windows = self.options.get("windows", "linear")
-        if windows == "positions" and xy is None:
+        if self._option("windows") == "positions" and xy is None:
             raise self._error(
                 "windows", "'positions' needs query_positions and reference_positions"
             )
         start, stop = cut["query_frames"]
-        size = self.options.get("chunk_size", 75)
+        size = self._option("chunk_size")
         if stop - start < size:
             key = "query_frames" if self.query_frames is not None else "query"
-            raise self._error(key, f"{stop - start} query frames, fewer than one chunk of {size}")
+            raise self._error(
+                f"{key} and chunk_size",
+                f"{stop - start} query frames, fewer than one chunk of {size}",
+            )
+        reference_start, reference_stop = cut["reference_frames"]
+        self._check_geometry(stop - start, reference_stop - reference_start)
+
+    def _option(self, key):
+        """The pair's option ``key``, else paper_protocol's default."""
+        if key in self.options:
+            return self.options[key]
+        return inspect.signature(paper_protocol).parameters[key].default
+
+    def _check_options(self):
+        """The options' types and ranges by the constraints of the functions that take them
+        (scikit-learn's validator, as when the protocol runs on a Dask worker), then the
+        values inside them by those functions' own checks."""
+        unknown = sorted(set(self.options) - PROTOCOL_OPTIONS)
+        if unknown:
+            raise self._error(
+                unknown[0], f"unknown option; paper_protocol takes {sorted(PROTOCOL_OPTIONS)}"
+            )
+        for key, value in self.options.items():
+            function = next(f for f in _CHECKED_BY if key in f._skl_parameter_constraints)
+            constraints = function._skl_parameter_constraints[key]
+            # scikit-learn's integers admit True and False (random_state=True is seed 1): in a
+            # file, true where a number is asked is a mistake, not a seed.
+            if isinstance(value, (bool, np.bool_)) and "boolean" not in constraints:
+                raise InvalidParameterError(
+                    f"pair {self.name!r}, {key}: true or false is not a value of {key} (only "
+                    f"of switches such as ablation), got {value!r}"
+                )
+            try:
+                validate_parameter_constraints(
+                    function._skl_parameter_constraints, {key: value}, function.__qualname__
+                )
+            except InvalidParameterError as error:
+                # "must be ...", without "The 'key' parameter of <function>", which a
+                # caller's validate_params would rename to itself (load_benchmark_config):
+                # the pair and the key say where, in every mode alike.
+                rule = _PARAMETER_OF.sub("must be", str(error), count=1)
+                raise InvalidParameterError(f"pair {self.name!r}, {key}: {rule}") from None
+        checks = {
+            "lengths": lambda lengths: check_starts_at_one(check_lengths(lengths)),
+            "velocities": check_velocities_setting,
+            "fractions": check_fractions,
+        }
+        for key in checks.keys() & set(self.options):
+            self._checked(key, checks[key], self.options[key])
+
+    def _checked(self, key, check, *args):
+        try:
+            return check(*args)
+        except (TypeError, ValueError) as error:
+            raise type(error)(f"pair {self.name!r}, {key}: {error}") from None
+
+    def _check_geometry(self, n_query, n_reference):
+        """What the options say about the traverses: the contrast window fits the reference
+        traverse, and the chunks from the frame rates lie inside both."""
+        if "enhance" in self.options:
+            self._checked("enhance", check_enhance_setting, self.options["enhance"], n_reference)
+        if "lengths" in self.options:
+            self._checked("lengths", _check_longest, self.options["lengths"], n_query + n_reference)
+        if self._option("windows") != "linear":
+            return  # placed by the ground truth or positions: the protocol checks them
+        self._checked(
+            "chunk_size, step and ref_scale",
+            lambda: make_chunks(
+                n_query,
+                size=self._option("chunk_size"),
+                step=self._option("step"),
+                n_reference=n_reference,
+                ref_scale=self._option("ref_scale"),
+            ),
+        )
 
     def _check_name(self):
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
@@ -207,6 +292,7 @@ class BenchmarkPair:
                     "unknown argument of "
                     f"make_traverse_pair; it takes {sorted(_synthetic_keywords())}",
                 )
+            self._check_synthetic()
             n_frames = check_int(
                 self.synthetic.get("n_frames", 3000),
                 f"pair {self.name!r}, synthetic.n_frames",
@@ -214,6 +300,23 @@ class BenchmarkPair:
             )
             return n_frames, n_frames
         return self._frame_count("query"), self._frame_count("reference")
+
+    def _check_synthetic(self):
+        """The world's arguments by the constraints of make_traverse_pair, which builds it
+        only where the pair runs."""
+        from ...datasets import make_traverse_pair
+
+        constraints = make_traverse_pair._skl_parameter_constraints
+        for key, value in self.synthetic.items():
+            try:
+                validate_parameter_constraints(
+                    {key: constraints[key]}, {key: value}, "make_traverse_pair"
+                )
+            except InvalidParameterError as error:
+                rule = _PARAMETER_OF.sub("must be", str(error), count=1)
+                raise InvalidParameterError(
+                    f"pair {self.name!r}, synthetic.{key}: {rule}"
+                ) from None
 
     def _frame_count(self, key):
         value = getattr(self, key)
@@ -381,6 +484,16 @@ class BenchmarkPair:
         return stamps
 
 
+def _check_longest(lengths, longest):
+    """The sweep's bound on its lengths: a sequence longer than both traverses together adds
+    no frame of either."""
+    if check_lengths(lengths)[-1] > longest:
+        raise ValueError(
+            f"lengths must be at most n_query + n_reference = {longest} frames of the pair's "
+            f"traverses (a longer sequence adds no frame of either), got {max(lengths)}"
+        )
+
+
 # A stop beyond any traverse: slicing clips it.
 _LARGE = 2**62
 
@@ -402,12 +515,20 @@ def check_pairs(pairs):
     pairs = tuple(pairs)
     if not pairs:
         raise ValueError("pairs must hold at least one BenchmarkPair")
-    seen = set()
-    for pair in pairs:
+    seen = {}
+    for index, pair in enumerate(pairs):
         if not isinstance(pair, BenchmarkPair):
             raise TypeError(f"pairs must hold BenchmarkPair objects, got {type(pair).__name__}")
-        if pair.name in seen:
-            raise ValueError(f"pair {pair.name!r}, name: two pairs have this name")
-        seen.add(pair.name)
         pair.check()
+        # Names that differ only in case are one folder on macOS and Windows file systems.
+        first = seen.setdefault(pair.name.casefold(), index)
+        if first != index:
+            other = pairs[first].name
+            problem = (
+                "two pairs have this name"
+                if other == pair.name
+                else f"pair {other!r} differs only in case, and their output folders would be "
+                "one on a case-insensitive file system (macOS, Windows)"
+            )
+            raise ValueError(f"pair {pair.name!r}, name: {problem}")
     return pairs
