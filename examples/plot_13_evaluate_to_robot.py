@@ -44,7 +44,7 @@ traverses = ["--query", folder / "query.npy", "--reference", folder / "reference
 # %%
 # Calibrate with trailing sequences, and save the rules
 # -----------------------------------------------------
-# A robot has no frames after the current one: calibrated on centred sequences (the default
+# A robot has no frames after the current one: calibrated on centered sequences (the default
 # of ``evaluate``, the paper's offline setting), the lengths would be measured with future
 # frames, and the saves would say so with a warning. ``--alignment trailing`` calibrates on
 # the sequences the robot will match.
@@ -79,7 +79,7 @@ print(manifest["localizer"], manifest["calibration"])
 # ---------------------
 # The same traverses here, so that the online run can be compared with the report; on the
 # robot, ``--query`` is the new drive. ``--window 75`` gives each frame the 75 reference
-# frames centred on it.
+# frames centered on it.
 online = folder / "online"
 main(
     [
@@ -101,7 +101,7 @@ correct = np.array([int(row["correct"]) for row in matches], dtype=bool)
 # %%
 # What the protocol predicted, frame by frame
 # -------------------------------------------
-# The centre query of each test chunk has the chunk's own reference window as its centred
+# The centre query of each test chunk has the chunk's own reference window as its centered
 # window: there, the online length is the one the protocol's test part gave that query.
 starts = np.array(report["test_chunks"]["query_start"])
 centres = starts + 75 // 2

@@ -7,6 +7,13 @@ which names the function or estimator, the parameter, the rule and the value::
 
     The 'n_query' parameter of make_chunks must be an int in the range [1, inf). Got 0 instead.
 
+The classes and functions that are not estimators declare them too: :class:`Chunks` and
+:class:`OnlineLocalizer` in a ``_parameter_constraints`` dict checked by scikit-learn's
+``validate_parameter_constraints``, the Displays' ``from_*`` constructors with
+``validate_params``; the command line builds its argument types from them, and the values
+inside a sequence or a file are checked against them by
+:func:`skvprseq._validation.check_value`. So each range is written once.
+
 Checks that a constraint cannot express (shapes, dtypes, finiteness of arrays, the forms of
 a ground truth, the order of a grid of lengths, a parameter that depends on another) stay in
 :mod:`skvprseq._validation` and in the functions themselves.
@@ -21,9 +28,10 @@ from numbers import Integral, Real
 
 import numpy as np
 
-from ._compat import Interval
+from ._compat import HasMethods, Interval
 
 __all__ = [
+    "CONFIDENCE_LEVEL",
     "FRACTION",
     "HOLDOUT_FRACTION",
     "LENGTHS",
@@ -34,6 +42,7 @@ __all__ = [
     "POSITIVE_INT",
     "POSITIVE_REAL",
     "TARGET_RECALL",
+    "HasAttributes",
     "StrictInterval",
 ]
 
@@ -47,7 +56,8 @@ class StrictInterval(Interval):
       (``FixedSeqLength(length=True)`` would be a length-1 baseline).
     - An infinite real: an unbounded side takes ``inf`` (``Interval(Real, 0, None,
       closed="neither")`` takes a radius of ``inf``). Every real here must be finite; NaN
-      is refused by ``Interval`` already.
+      is refused by ``Interval`` already. Its description says so: "a finite float in the
+      range (0.0, inf)", so that "Got inf instead." does not read as a contradiction.
 
     Being an ``Interval``, it is accepted wherever scikit-learn takes constraints, and
     scikit-learn's ``generate_invalid_param_val`` and ``generate_valid_param`` (the tests of
@@ -60,8 +70,9 @@ class StrictInterval(Interval):
     >>> count = StrictInterval(Integral, 1, None, closed="left")
     >>> count.is_satisfied_by(3), count.is_satisfied_by(True), str(count)
     (True, False, 'an int in the range [1, inf)')
-    >>> StrictInterval(Real, 0, None, closed="neither").is_satisfied_by(float("inf"))
-    False
+    >>> radius = StrictInterval(Real, 0, None, closed="neither")
+    >>> radius.is_satisfied_by(float("inf")), str(radius)
+    (False, 'a finite float in the range (0.0, inf)')
     """
 
     def is_satisfied_by(self, val):
@@ -69,6 +80,41 @@ class StrictInterval(Interval):
             return False
         # Integers are finite; math.isfinite would overflow on a huge Python int.
         return isinstance(val, Integral) or math.isfinite(val)
+
+    def __str__(self):
+        text = super().__str__()
+        if self.type is not Integral and (self.left is None or self.right is None):
+            return text.replace("a float", "a finite float", 1)
+        return text
+
+
+class HasAttributes(HasMethods):
+    """An object with these attributes, described as what it stands for.
+
+    The Displays' ``from_*`` constructors read a result (a sweep, a report) by its
+    attributes, so that stand-ins work; anything else is refused before it fails with an
+    AttributeError that names neither the parameter nor what it should be. A
+    ``HasMethods``, so that scikit-learn's validator and test helpers take it.
+
+    Examples
+    --------
+    >>> from skvprseq._constraints import HasAttributes
+    >>> sweep = HasAttributes("a SweepResult", ["recall", "lengths"])
+    >>> sweep.is_satisfied_by("x"), str(sweep)
+    (False, 'a SweepResult (an object with recall and lengths)')
+    """
+
+    def __init__(self, name, attributes):
+        super().__init__(list(attributes))
+        self.name = name
+
+    def is_satisfied_by(self, val):
+        return all(hasattr(val, attribute) for attribute in self.methods)
+
+    def __str__(self):
+        *first, last = self.methods
+        listed = f"{', '.join(first)} and {last}" if first else last
+        return f"{self.name} (an object with {listed})"
 
 
 # Counts: frames, windows, layers, seeds.

@@ -5,7 +5,8 @@ A parameter's type and range are constraints (:mod:`skvprseq._constraints`), che
 ``validate_params`` and ``_parameter_constraints``. What stays here is what a constraint
 cannot say: the shape, dtype and finiteness of arrays, the forms of a recall table or of
 per-query outcomes, the order of a grid of lengths, and the values inside a sequence or a
-loaded file (each layer of ``hidden_layer_sizes``, a saved setting).
+loaded file (each layer of ``hidden_layer_sizes``, a saved setting), which
+:func:`check_value` checks against the parameters' own constraints.
 """
 
 import numbers
@@ -13,48 +14,31 @@ import numbers
 import numpy as np
 
 
-def check_int(value, name, *, minimum=None):
-    """Return ``value`` as a Python int, rejecting bools, floats and values below ``minimum``.
+def check_value(value, constraint, name):
+    """Return ``value``, one value inside a sequence or a loaded file, as the Python number
+    that ``constraint`` (a :mod:`skvprseq._constraints` interval) takes.
 
-    For a value inside a sequence or a loaded file; a parameter has a constraint instead.
+    The same rule, and the same words, as a parameter's: a layer of
+    ``hidden_layer_sizes`` is a :data:`~skvprseq._constraints.POSITIVE_INT` as the number of
+    networks is. A value of the wrong type (a bool, a string) is a TypeError, one out of the
+    range a ValueError, each naming ``name``.
+
+    Examples
+    --------
+    >>> from skvprseq._constraints import POSITIVE_REAL
+    >>> from skvprseq._validation import check_value
+    >>> check_value(2, POSITIVE_REAL, "each velocity")
+    2.0
+    >>> check_value(float("inf"), POSITIVE_REAL, "each velocity")
+    Traceback (most recent call last):
+    ...
+    ValueError: each velocity must be a finite float in the range (0.0, inf), got inf
     """
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer, got {value!r} ({type(value).__name__})")
-    value = int(value)
-    if minimum is not None and value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return value
-
-
-def check_real(value, name, *, low=None, high=None, low_open=False, high_open=False):
-    """Return ``value`` as a finite float inside the given interval.
-
-    For a value inside a sequence or a loaded file; a parameter has a constraint instead.
-    """
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
-    value = float(value)
-    inside = np.isfinite(value)
-    if low is not None:
-        inside &= value > low if low_open else value >= low
-    if high is not None:
-        inside &= value < high if high_open else value <= high
-    if not inside:
-        left = "(" if low_open else "["
-        right = ")" if high_open else "]"
-        lo = "-inf" if low is None else f"{low:g}"
-        hi = "inf" if high is None else f"{high:g}"
-        raise ValueError(f"{name} must be in {left}{lo}, {hi}{right}, got {value!r}")
-    return value
-
-
-def check_target_recall(target_recall):
-    """A target Recall@1 is a fraction in (0, 1].
-
-    For the functions not yet validated by ``validate_params``; the others declare
-    :data:`skvprseq._constraints.TARGET_RECALL`.
-    """
-    return check_real(target_recall, "target_recall", low=0.0, high=1.0, low_open=True)
+    if constraint.is_satisfied_by(value):
+        return int(value) if constraint.type is numbers.Integral else float(value)
+    wrong_type = isinstance(value, (bool, np.bool_)) or not isinstance(value, constraint.type)
+    error = TypeError if wrong_type else ValueError
+    raise error(f"{name} must be {constraint}, got {shown(value)}")
 
 
 def shown(values):
@@ -72,12 +56,14 @@ def check_lengths(lengths, name="lengths"):
     :data:`skvprseq._constraints.LENGTHS` admits a sequence or one length; this checks the
     values of the sequence.
     """
-    if isinstance(lengths, numbers.Integral) and not isinstance(lengths, bool):
+    if isinstance(lengths, numbers.Integral) and not isinstance(lengths, (bool, np.bool_)):
         lengths = [lengths]
     try:
         array = np.asarray(lengths)
     except (TypeError, ValueError):
         array = np.empty(0)  # ragged: reported below
+    if _holds_bools(lengths, array):
+        raise TypeError(f"{name} must hold integers, not booleans, got {shown(lengths)}")
     if array.ndim != 1 or array.size == 0:
         raise ValueError(
             f"{name} must be a non-empty 1-D sequence of integers, got {shown(lengths)}"
@@ -94,6 +80,18 @@ def check_lengths(lengths, name="lengths"):
             f"{name} must be strictly increasing positive integers, got {array.tolist()}"
         )
     return array
+
+
+def _holds_bools(values, array):
+    """Whether ``values`` (as ``array``) hold a bool: ``[True, 3]`` becomes the integers
+    ``[1, 3]`` in numpy, so the entries of a sequence are looked at before."""
+    if array.dtype == bool:
+        return True
+    if array.dtype == object:
+        return any(isinstance(value, (bool, np.bool_)) for value in array.ravel())
+    return isinstance(values, (list, tuple)) and any(
+        isinstance(value, (bool, np.bool_)) for value in values
+    )
 
 
 def check_saved_grid(saved, lengths, name="lengths_"):

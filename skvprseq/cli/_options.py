@@ -394,7 +394,7 @@ GROUPS = (
                 commands={"localize"},
                 type=_integer(1),
                 metavar="M",
-                help="a window of M reference frames centred on each query's index-aligned "
+                help="a window of M reference frames centered on each query's index-aligned "
                 "reference frame floor(i * ref_scale), shifted to stay inside the reference "
                 "traverse near its ends (the paper's windows hold 75)",
             ),

@@ -7,7 +7,8 @@ import numpy as np
 
 from .._compat import validate_params
 from .._constraints import PATH, POSITIVE_REAL
-from .._validation import check_finite, check_int
+from .._constraints import NON_NEGATIVE_INT
+from .._validation import check_finite, check_value
 from ..engine._ground_truth import ground_truth_from_positions
 from ._files import existing_file, extension
 from ._tables import find_column, read_table
@@ -18,7 +19,7 @@ WGS84_E2 = 6.69437999014e-3
 
 
 def _geodetic_to_ecef(latitude, longitude):
-    """Earth-centred coordinates in metres of points on the WGS84 ellipsoid."""
+    """Earth-centered coordinates in metres of points on the WGS84 ellipsoid."""
     lat, lon = np.radians(latitude), np.radians(longitude)
     radius = WGS84_A / np.sqrt(1.0 - WGS84_E2 * np.sin(lat) ** 2)
     return np.column_stack(
@@ -43,7 +44,7 @@ def load_positions(path, *, columns=None):
       ``utm_northing``/``utm_n``), in any order: returned as ``(x, y)`` =
       ``(easting, northing)``;
     - ``lat``/``latitude`` and ``lon``/``lng``/``long``/``longitude``, in degrees: returned as
-      Earth-centred (ECEF, WGS84) coordinates ``(X, Y, Z)`` in metres, whose Euclidean
+      Earth-centered (ECEF, WGS84) coordinates ``(X, Y, Z)`` in metres, whose Euclidean
       distances are metric at any place on Earth and need no common projection. Latitudes
       must lie in [-90, 90], longitudes in [-180, 360] (both conventions).
 
@@ -86,7 +87,7 @@ def _check_columns(columns):
     if isinstance(columns, (str, bytes)) or not hasattr(columns, "__len__") or len(columns) != 2:
         raise ValueError(f"columns must be a pair (x column, y column), got {columns!r}")
     return [
-        column if isinstance(column, str) else check_int(column, "columns", minimum=0)
+        column if isinstance(column, str) else check_value(column, NON_NEGATIVE_INT, "columns")
         for column in columns
     ]
 

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-from .._compat import validate_params
+from .._compat import validate_parameter_constraints, validate_params
 from .._constraints import POSITIVE_INT, POSITIVE_REAL
-from .._validation import check_int, check_numeric_array, check_real, read_only
+from .._validation import check_numeric_array, read_only
 from ._ground_truth import as_ground_truth, check_positions
 
 
@@ -54,11 +54,27 @@ class Chunks:
     n_reference: int
     ref_scale: float = 1.0
 
+    # Checked as an estimator's parameters are (a class attribute, not a field).
+    _parameter_constraints = {
+        "query_start": ["array-like"],
+        "reference_start": ["array-like"],
+        "query_size": [POSITIVE_INT],
+        "reference_size": [POSITIVE_INT],
+        "n_query": [POSITIVE_INT],
+        "n_reference": [POSITIVE_INT],
+        "ref_scale": [POSITIVE_REAL],
+    }
+
     def __post_init__(self):
+        validate_parameter_constraints(
+            self._parameter_constraints,
+            {name: getattr(self, name) for name in self._parameter_constraints},
+            caller_name=type(self).__name__,
+        )
+        # Python numbers: numpy's would overflow in the products of the windows' ends.
         for name in ("query_size", "reference_size", "n_query", "n_reference"):
-            object.__setattr__(self, name, check_int(getattr(self, name), name, minimum=1))
-        ref_scale = check_real(self.ref_scale, "ref_scale", low=0.0, low_open=True)
-        object.__setattr__(self, "ref_scale", ref_scale)
+            object.__setattr__(self, name, int(getattr(self, name)))
+        object.__setattr__(self, "ref_scale", float(self.ref_scale))
         for name, size, n_frames in (
             ("query_start", self.query_size, self.n_query),
             ("reference_start", self.reference_size, self.n_reference),
@@ -218,11 +234,17 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     if size > n_query:
         raise ValueError(f"size={size} is larger than the query traverse (n_query={n_query})")
     scaled_size = size * ref_scale
-    if not scaled_size <= n_reference + 0.5:
-        # Also before rounding: an overflowing product has no integer to round to.
+    # Compared before rounding too: an overflowing product has no integer to round to.
+    if not (scaled_size <= n_reference + 0.5 and round(scaled_size) <= n_reference):
+        largest = largest_size(n_query, n_reference, ref_scale)
+        fix = (
+            f"pass a smaller size, at most {largest} at this ref_scale"
+            if largest
+            else "not even one query frame's window fits: pass a smaller ref_scale"
+        )
         raise ValueError(
             f"size * ref_scale = {size} * {ref_scale:g} reference frames per window is more than "
-            f"the reference traverse (n_reference={n_reference}); pass a smaller ref_scale"
+            f"the reference traverse (n_reference={n_reference}); {fix}"
         )
     reference_size = round(scaled_size)
     if reference_size < 1:
@@ -243,6 +265,23 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     )
 
 
+def largest_size(n_query, n_reference, ref_scale):
+    """The largest window ``size`` that fits both traverses: ``size`` query frames, and
+    ``round(size * ref_scale)`` reference frames (0 when not even one frame does).
+
+    Examples
+    --------
+    >>> from skvprseq.engine._chunks import largest_size
+    >>> largest_size(1000, 60, 1.0), largest_size(1000, 60, 2.0), largest_size(50, 60, 1.0)
+    (60, 30, 50)
+    """
+    bound = (n_reference + 0.5) / ref_scale  # inf for a tiny ref_scale: no floor of it
+    size = n_query if bound >= n_query else math.floor(bound)
+    while size > 0 and round(size * ref_scale) > n_reference:
+        size -= 1  # once at most: a half rounded up
+    return size
+
+
 def _query_starts(n_query, size, step):
     size, step = int(size), int(step)
     if size > n_query:
@@ -250,8 +289,8 @@ def _query_starts(n_query, size, step):
     return np.arange(0, n_query - size + 1, step, dtype=np.int64), size
 
 
-def _centred_windows(query_start, size, centres, n_query, n_reference, reference_size, ref_scale):
-    """Chunks whose reference windows of ``reference_size`` frames are centred on ``centres``
+def _centered_windows(query_start, size, centres, n_query, n_reference, reference_size, ref_scale):
+    """Chunks whose reference windows of ``reference_size`` frames are centered on ``centres``
     (one per chunk), clipped inside the reference traverse."""
     reference_size = size if reference_size is None else int(reference_size)
     if reference_size > n_reference:
@@ -283,7 +322,7 @@ def chunks_from_ground_truth(ground_truth, *, size=75, step=5, reference_size=No
     """Windows where the route is, by the ground truth: for traverses that are not aligned.
 
     Query windows start at ``0, step, 2 * step, ...`` (as :func:`make_chunks`); a chunk's
-    reference window of ``reference_size`` frames is centred on ``floor(median)`` of the
+    reference window of ``reference_size`` frames is centered on ``floor(median)`` of the
     correct references of all correct pairs whose query lies in the chunk, clipped inside the
     reference traverse. A chunk whose queries have no correct reference takes its centre
     interpolated linearly from its neighbours' (held constant beyond the first and last).
@@ -354,7 +393,7 @@ def chunks_from_ground_truth(ground_truth, *, size=75, step=5, reference_size=No
             "reference in ground_truth: there is no route to centre the windows on"
         )
     centres = np.floor(np.interp(np.arange(len(centres)), known, centres[known])).astype(np.int64)
-    return _centred_windows(
+    return _centered_windows(
         query_start, size, centres, n_query, n_reference, reference_size, ref_scale
     )
 
@@ -375,7 +414,7 @@ def chunks_from_positions(
 
     As :func:`chunks_from_ground_truth`, with each query's nearest reference frame by
     position (ties to the first) in place of its correct references: a chunk's reference
-    window is centred on ``floor(median)`` of its queries' nearest reference frames, clipped
+    window is centered on ``floor(median)`` of its queries' nearest reference frames, clipped
     inside the reference traverse. The nearest frames come from a k-d tree, as in
     :func:`windows_from_positions`.
 
@@ -409,7 +448,7 @@ def chunks_from_positions(
     nearest, _ = nearest_references(query_xy, reference_xy)
     windows = np.lib.stride_tricks.sliding_window_view(nearest, size)[query_start]
     centres = np.floor(np.median(windows, axis=1)).astype(np.int64)
-    return _centred_windows(
+    return _centered_windows(
         query_start, size, centres, len(query_xy), len(reference_xy), reference_size, ref_scale
     )
 

@@ -8,14 +8,17 @@ online localizer applies it frame by frame, the sweep to its bands, through the 
 
 import numpy as np
 
-from .._validation import check_int
+from .._constraints import POSITIVE_INT
+from .._validation import check_value
 
 
 def check_enhance(enhance, n_reference):
-    """``enhance`` as None or an int radius in ``[1, n_reference - 1]``."""
+    """``enhance`` as None or an int radius in ``[1, n_reference - 1]``: the parameter's
+    constraint again (a caller that skips nested validation would let 0 through), and the
+    bound that depends on the reference."""
     if enhance is None:
         return None
-    enhance = check_int(enhance, "enhance", minimum=1)
+    enhance = check_value(enhance, POSITIVE_INT, "enhance")
     if enhance >= n_reference:
         raise ValueError(
             f"enhance must be shorter than the reference traverse ({n_reference} frames), "

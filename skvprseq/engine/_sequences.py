@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import check_real
+from .._constraints import POSITIVE_REAL
+from .._validation import check_value
 
 ALIGNMENTS = ("centered", "trailing")
 
@@ -69,7 +70,7 @@ def check_velocities(velocities):
     if not values:
         raise ValueError("velocities must hold at least one velocity, got none")
     values = np.array(
-        [check_real(v, "velocities", low=0.0, low_open=True) for v in values], dtype=np.float64
+        [check_value(v, POSITIVE_REAL, "each of velocities") for v in values], dtype=np.float64
     )
     if len(np.unique(values)) < len(values):
         raise ValueError(f"velocities must not repeat a value, got {values.tolist()}")

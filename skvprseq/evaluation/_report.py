@@ -373,7 +373,7 @@ class ProtocolReport:
             line += f"; chosen by the {choice['criterion']} ({tried})"
         return (line + ".",)
 
-    def vpr_metrics(self, *, n_values=DEFAULT_N_VALUES, queries="centred"):
+    def vpr_metrics(self, *, n_values=DEFAULT_N_VALUES, queries="centered"):
         """Recall@N, AUC-PR and recall at 100 % precision on the test chunks, per length
         (:func:`vpr_metrics`); None when the sweep kept no per-query outcomes."""
         sweep = self.sweep
@@ -383,7 +383,7 @@ class ProtocolReport:
         test = np.arange(len(sweep.recall) - len(self.query_start), len(sweep.recall))
         if not np.array_equal(sweep.chunks.query_start[test], self.query_start):
             return None
-        return vpr_metrics(sweep, n_values=n_values, queries=queries, chunks=test)
+        return vpr_metrics(sweep, n_values=n_values, queries=queries, chunk_indices=test)
 
     def _vpr_lines(self, markdown):
         metrics = self.vpr_metrics()

@@ -1,16 +1,18 @@
 """Splits that respect the order of the chunks: the paper's contiguous split, blocked K-fold."""
 
 import math
-from numbers import Integral
+from numbers import Integral, Real
 
 import numpy as np
 from sklearn.model_selection import BaseCrossValidator
 
-from .._compat import validate_params
-from .._constraints import StrictInterval
-from .._validation import check_int, check_real, n_samples
+from .._compat import validate_parameter_constraints, validate_params
+from .._constraints import NON_NEGATIVE_INT, StrictInterval
+from .._validation import check_value, n_samples
 from ..engine._chunks import Chunks
 
+# The share of the chunks in one part of a split, which may be none or all of them.
+_PART = StrictInterval(Real, 0, 1, closed="both")
 # Fractions such as 0.3 * 1170 land a hair below an integer in floating point
 # (350.99999999999994); the split must still give the paper's 351.
 _FLOOR_TOLERANCE = 1e-9
@@ -50,7 +52,7 @@ def paper_split(n_chunks, fractions=(0.3, 0.2, 0.5)):
     """
     if len(fractions) != 3:
         raise ValueError(f"fractions must hold 3 numbers (train, valid, test), got {fractions!r}")
-    fractions = [check_real(f, "fractions", low=0.0, high=1.0) for f in fractions]
+    fractions = [check_value(f, _PART, "each of fractions") for f in fractions]
     if not math.isclose(sum(fractions), 1.0, abs_tol=1e-9):
         raise ValueError(f"fractions must sum to 1, got {fractions} (sum {sum(fractions):g})")
     n_train = math.floor(fractions[0] * n_chunks + _FLOOR_TOLERANCE)
@@ -130,13 +132,23 @@ class BlockedKFold(BaseCrossValidator):
     [0, 1, 2, 3, 4] [6, 7, 8]
     """
 
+    _parameter_constraints = {
+        "n_splits": [StrictInterval(Integral, 2, None, closed="left")],
+        "gap": [NON_NEGATIVE_INT],
+    }
+
     def __init__(self, n_splits=5, *, gap=0):
         self.n_splits = n_splits
         self.gap = gap
 
     def _check_params(self):
-        n_splits = check_int(self.n_splits, "n_splits", minimum=2)
-        return n_splits, check_int(self.gap, "gap", minimum=0)
+        # When used, not in __init__, as an estimator's parameters are.
+        validate_parameter_constraints(
+            self._parameter_constraints,
+            {"n_splits": self.n_splits, "gap": self.gap},
+            caller_name=type(self).__name__,
+        )
+        return int(self.n_splits), int(self.gap)
 
     def get_n_splits(self, X=None, y=None, groups=None):
         """The number of folds, ``n_splits``."""

@@ -2,10 +2,10 @@
 precision), per sequence length, from the per-query outcomes of a sweep.
 
 A query of a route lies in several overlapping chunks, each searching its own reference
-window, so "the outcome of a query" needs a rule. ``queries="centred"`` (the default) takes
-each query once, from the chunk whose query window is centred nearest on it (ties: the
+window, so "the outcome of a query" needs a rule. ``queries="centered"`` (the default) takes
+each query once, from the chunk whose query window is centered nearest on it (ties: the
 earlier chunk): every query is searched in a prior window around itself, as a coarse GPS
-prior centred on the robot would place it, and each query counts once, as in VPR-Bench.
+prior centered on the robot would place it, and each query counts once, as in VPR-Bench.
 ``queries="window"`` takes every query of every chunk, as the sweep defines the outcomes and
 as Recall@1 per chunk (and Sects %) averages them: a frame counts once per chunk holding it.
 """
@@ -23,27 +23,28 @@ from .._constraints import LENGTHS
 from .._validation import check_lengths, read_only
 from ..engine._sweep import SweepResult
 
-QUERY_RULES = ("centred", "window")
+QUERY_RULES = ("centered", "window")
 DEFAULT_N_VALUES = (1, 5, 10)
 
 
-def _check_sweep(sweep, chunks):
-    """The chunks to count, from a sweep :func:`vpr_metrics`' constraints typed already."""
+def _check_sweep(sweep, chunk_indices):
+    """The indices of the chunks to count, from a sweep :func:`vpr_metrics`' constraints
+    typed already."""
     if not sweep.per_query:
         raise ValueError("the VPR metrics need the per-query outcomes: sweep with per_query=True")
     n_chunks = len(sweep.recall)
-    if chunks is None:
+    if chunk_indices is None:
         return np.arange(n_chunks)
-    chunks = np.asarray(chunks)
-    if chunks.ndim != 1 or chunks.size == 0 or chunks.dtype.kind not in "iu":
-        raise ValueError("chunks must be a non-empty 1-D array of chunk indices")
-    if chunks.min() < 0 or chunks.max() >= n_chunks or len(np.unique(chunks)) != len(chunks):
-        raise ValueError(f"chunks must be distinct chunk indices in [0, {n_chunks})")
-    return chunks
+    indices = np.asarray(chunk_indices)
+    if indices.ndim != 1 or indices.size == 0 or indices.dtype.kind not in "iu":
+        raise ValueError("chunk_indices must be a non-empty 1-D array of chunk indices")
+    if indices.min() < 0 or indices.max() >= n_chunks or len(np.unique(indices)) != len(indices):
+        raise ValueError(f"chunk_indices must be distinct chunk indices in [0, {n_chunks})")
+    return indices
 
 
-def centred_windows(query_start, query_size):
-    """For each query frame covered by the windows, the window centred nearest on it.
+def centered_windows(query_start, query_size):
+    """For each query frame covered by the windows, the window centered nearest on it.
 
     Window ``c`` holds the frames ``query_start[c] .. query_start[c] + query_size - 1``, its
     centre half-way. Ties go to the window that starts first.
@@ -102,7 +103,7 @@ class VPRMetrics:
     lengths : ndarray of int, shape (n_lengths,)
     n_values : ndarray of int
         The ``N`` of Recall@N.
-    queries : {"centred", "window"}
+    queries : {"centered", "window"}
         Which outcomes count (see :func:`vpr_metrics`).
     recall_at_n : ndarray of float, shape (n_lengths, len(n_values))
         The share of the queries whose best correct candidate ranks ``N`` or better
@@ -114,7 +115,7 @@ class VPRMetrics:
         The largest recall of the curve at precision 1: the share of the correct matches
         accepted above the strongest wrong one (NaN where no match is correct).
     correct : ndarray of bool, shape (n_queries, n_lengths)
-        The outcomes that count, one row per query (``queries="centred"``) or per query of
+        The outcomes that count, one row per query (``queries="centered"``) or per query of
         each chunk (``"window"``).
     confidence : ndarray of float32, shape (n_queries, n_lengths)
         Their hypothesis strengths.
@@ -216,7 +217,7 @@ class VPRMetrics:
     def describe(self):
         """What the numbers count, in one sentence."""
         which = {
-            "centred": "each query once, in the window centred nearest on it",
+            "centered": "each query once, in the window centered nearest on it",
             "window": "every query of every window",
         }[self.queries]
         return (
@@ -230,11 +231,11 @@ class VPRMetrics:
         "sweep": [SweepResult],
         "n_values": LENGTHS,
         "queries": [StrOptions(set(QUERY_RULES))],
-        "chunks": ["array-like", None],
+        "chunk_indices": ["array-like", None],
     },
     prefer_skip_nested_validation=True,
 )
-def vpr_metrics(sweep, *, n_values=DEFAULT_N_VALUES, queries="centred", chunks=None):
+def vpr_metrics(sweep, *, n_values=DEFAULT_N_VALUES, queries="centered", chunk_indices=None):
     """Recall@N, the precision-recall curve, AUC-PR and recall at 100 % precision of a sweep,
     at every sequence length.
 
@@ -248,14 +249,16 @@ def vpr_metrics(sweep, *, n_values=DEFAULT_N_VALUES, queries="centred", chunks=N
         A sweep with ``per_query=True``.
     n_values : sequence of int, default=(1, 5, 10)
         The ``N`` of Recall@N, strictly increasing.
-    queries : {"centred", "window"}, default="centred"
+    queries : {"centered", "window"}, default="centered"
         Which outcomes count, since a query lies in several overlapping chunks:
-        ``"centred"`` each query once, from the chunk whose query window is centred nearest
+        ``"centered"`` each query once, from the chunk whose query window is centered nearest
         on it (ties: the earlier chunk), as VPR-Bench counts queries, each searched in a
         prior window around itself; ``"window"`` every query of every chunk, as the sweep
         and the per-chunk recall count them.
-    chunks : array-like of int, optional
-        The chunks to count (e.g. the test part of a protocol's split); all by default.
+    chunk_indices : array-like of int, optional
+        The indices of the chunks to count, rows of the sweep's ``recall`` (e.g. the test
+        part of a protocol's split); all by default. Indices, not a :class:`Chunks`: the
+        outcomes are the sweep's, chunk by chunk.
 
     Returns
     -------
@@ -286,10 +289,10 @@ def vpr_metrics(sweep, *, n_values=DEFAULT_N_VALUES, queries="centred", chunks=N
     >>> bool(metrics.auc_pr[1] > metrics.auc_pr[0])
     True
     """
-    chunks = _check_sweep(sweep, chunks)
+    chunks = _check_sweep(sweep, chunk_indices)
     n_values = check_lengths(n_values, name="n_values")
-    if queries == "centred":
-        window, position = centred_windows(
+    if queries == "centered":
+        window, position = centered_windows(
             sweep.chunks.query_start[chunks], sweep.chunks.query_size
         )
 

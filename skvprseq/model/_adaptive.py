@@ -8,7 +8,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from .._compat import Interval, StrOptions, _fit_context
-from .._constraints import TARGET_RECALL
+from .._constraints import LENGTHS, TARGET_RECALL
 from .._validation import (
     check_lengths,
     check_numeric_array,
@@ -231,6 +231,7 @@ class QueryAdaptiveLength(BaseEstimator):
         # inf is a threshold: always the longest length.
         "threshold": [Interval(Real, 0, None, closed="left"), None],
         "target_recall": [TARGET_RECALL],
+        "lengths": LENGTHS,
         **COVERAGE_CONSTRAINTS,
         "evidence": [StrOptions({"mean", "sum"})],
     }

@@ -13,7 +13,7 @@ from sklearn.utils import get_tags
 from sklearn.utils.validation import check_is_fitted
 
 from .._compat import HasMethods, _fit_context, validate_params
-from .._constraints import POSITIVE_INT, TARGET_RECALL
+from .._constraints import LENGTHS, POSITIVE_INT, TARGET_RECALL
 from .._validation import (
     check_lengths,
     check_recall_table,
@@ -252,10 +252,10 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     True
     """
 
-    # ``lengths`` is checked by check_lengths, as everywhere else.
     _parameter_constraints = {
         "estimator": [HasMethods(["fit", "predict"]), None],
         "target_recall": [TARGET_RECALL],
+        "lengths": LENGTHS,
         **COVERAGE_CONSTRAINTS,
         "cv": ["cv_object"],
     }
@@ -466,6 +466,7 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
     _parameter_constraints = {
         "length": [POSITIVE_INT, None],
         "target_recall": [TARGET_RECALL],
+        "lengths": LENGTHS,
         **COVERAGE_CONSTRAINTS,
     }
 

@@ -5,7 +5,7 @@ import math
 import signal
 import threading
 from contextlib import contextmanager
-from numbers import Integral
+from numbers import Integral, Real
 
 import numpy as np
 import torch
@@ -25,9 +25,12 @@ from .._constraints import (
     NON_NEGATIVE_REAL,
     POSITIVE_INT,
     POSITIVE_REAL,
+    StrictInterval,
 )
-from .._validation import check_int, check_real
+from .._validation import check_value
 
+# The saved mean of the targets: any finite number.
+_FINITE = StrictInterval(Real, None, None, closed="neither")
 # The largest training history a load reads (JSON; a few kilobytes per hundred epochs).
 _MAX_HISTORY_BYTES = 64 * 2**20
 
@@ -163,7 +166,7 @@ class LeakyReLUMSELoss(torch.nn.Module):
 def _layer_sizes(hidden_layer_sizes):
     """The widths of the hidden layers as a tuple of positive ints: a check of each value of a
     sequence, which a parameter constraint cannot make."""
-    return tuple(check_int(h, "hidden_layer_sizes", minimum=1) for h in hidden_layer_sizes)
+    return tuple(check_value(h, POSITIVE_INT, "each of hidden_layer_sizes") for h in hidden_layer_sizes)
 
 
 class SeqLengthMLP(torch.nn.Module):
@@ -556,10 +559,10 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         the ``device`` parameter), checking every field, and each network's tensors against
         the layer sizes before the network is built."""
         self.set_params(device=_loading_device(storage.device))
-        n_features = check_int(state["n_features_in_"], "n_features_in_", minimum=1)
-        n_iter = check_int(state["n_iter_"], "n_iter_", minimum=0)
-        mean = check_real(state["target_mean_"], "target_mean_")
-        scale = check_real(state["target_scale_"], "target_scale_", low=0.0, low_open=True)
+        n_features = check_value(state["n_features_in_"], POSITIVE_INT, "n_features_in_")
+        n_iter = check_value(state["n_iter_"], NON_NEGATIVE_INT, "n_iter_")
+        mean = check_value(state["target_mean_"], _FINITE, "target_mean_")
+        scale = check_value(state["target_scale_"], POSITIVE_REAL, "target_scale_")
         files = state["nets_"]
         if not isinstance(files, list) or len(files) != self.n_networks:
             raise ValueError(

@@ -9,7 +9,9 @@ import numpy as np
 from sklearn.utils.validation import check_is_fitted
 from tqdm.auto import tqdm
 
-from .._validation import check_finite, check_int, check_lengths, check_numeric_array, check_real
+from .._compat import HasMethods, StrOptions, validate_parameter_constraints
+from .._constraints import LENGTHS, NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL
+from .._validation import check_finite, check_lengths, check_numeric_array
 from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
 from ..engine._matching import best_and_strength
@@ -128,6 +130,26 @@ class OnlineLocalizer:
     (119, 5)
     """
 
+    # Checked once, in __init__ (the settings are read-only); step, the hot path, checks only
+    # its frame and window.
+    _parameter_constraints = {
+        "reference": ["array-like"],
+        "length": [POSITIVE_INT, None],
+        "selector": [HasMethods(["predict"]), None],
+        "lengths": LENGTHS,
+        "metric": [StrOptions(set(METRICS))],
+        "exclusion": [NON_NEGATIVE_INT],
+        "velocities": ["array-like", POSITIVE_REAL],
+        "ref_scale": [POSITIVE_REAL],
+        "enhance": [POSITIVE_INT, None],
+    }
+    _localize_constraints = {
+        "queries": ["array-like"],
+        "windows": ["array-like"],
+        "reset": ["boolean"],
+        "progress": ["boolean", None],
+    }
+
     def __init__(
         self,
         reference,
@@ -141,14 +163,27 @@ class OnlineLocalizer:
         ref_scale=1.0,
         enhance=None,
     ):
+        validate_parameter_constraints(
+            self._parameter_constraints,
+            {
+                "reference": reference,
+                "length": length,
+                "selector": selector,
+                "lengths": lengths,
+                "metric": metric,
+                "exclusion": exclusion,
+                "velocities": velocities,
+                "ref_scale": ref_scale,
+                "enhance": enhance,
+            },
+            caller_name=type(self).__name__,
+        )
         reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
         if reference.shape[0] == 0 or reference.shape[1] == 0:
             raise ValueError(
                 f"reference must hold at least one frame and one feature, got shape "
                 f"{reference.shape}"
             )
-        if metric not in METRICS:
-            raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
         lengths = check_lengths(lengths)
         if (length is None) == (selector is None):
             raise ValueError(
@@ -156,13 +191,13 @@ class OnlineLocalizer:
                 "SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength)"
             )
         self._reference, self._metric, self._lengths = reference, metric, lengths
-        self._exclusion = check_int(exclusion, "exclusion", minimum=0)
+        self._exclusion = int(exclusion)
         self._velocities = check_velocities(velocities)
-        self._ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
+        self._ref_scale = float(ref_scale)
         self._enhance = check_enhance(enhance, len(reference))
         self._selector = selector
         if length is not None:
-            self._length = check_int(length, "length", minimum=1)
+            self._length = int(length)
             self._mode = "fixed"
             # Terms are added in the order a sweep over the grid adds them.
             plan_lengths = [*lengths[lengths < self._length].tolist(), self._length]
@@ -221,11 +256,6 @@ class OnlineLocalizer:
     n_seen = property(lambda self: self._seen, doc="Query frames seen since the last reset.")
 
     def _check_selector(self, selector, lengths):
-        if not hasattr(selector, "predict"):
-            raise TypeError(
-                "selector must be a fitted SeqLengthModulator, FixedSeqLength or "
-                f"QueryAdaptiveLength, got {type(selector).__name__}"
-            )
         check_is_fitted(selector)
         grid = getattr(selector, "lengths_", None)
         if grid is None:
@@ -331,6 +361,11 @@ class OnlineLocalizer:
         result : LocalizationResult
             ``reference``, ``length``, ``confidence`` and ``score``, one per query.
         """
+        validate_parameter_constraints(
+            self._localize_constraints,
+            {"queries": queries, "windows": windows, "reset": reset, "progress": progress},
+            caller_name=f"{type(self).__name__}.localize",
+        )
         queries = check_numeric_array(queries, "queries", ndim=2, finite=False)
         n_queries, n_features = queries.shape
         if n_features != self._reference.shape[1]:
@@ -339,10 +374,6 @@ class OnlineLocalizer:
                 f"{self._reference.shape[1]}"
             )
         windows = self._check_windows(windows, n_queries)
-        if not isinstance(reset, (bool, np.bool_)):
-            raise TypeError(f"reset must be True or False, got {reset!r}")
-        if progress is not None and not isinstance(progress, (bool, np.bool_)):
-            raise TypeError(f"progress must be True, False or None, got {progress!r}")
         if reset:
             self.reset()
         reference = np.empty(n_queries, dtype=np.int64)

@@ -6,7 +6,8 @@ from pathlib import Path
 
 from .._compat import StrOptions, validate_params
 from .._constraints import PATH
-from .._validation import check_int, check_lengths, check_numeric_array
+from .._constraints import POSITIVE_INT
+from .._validation import check_lengths, check_numeric_array, check_value
 from ..engine._sequences import ALIGNMENTS
 from ..model._persistence import check_loaded_rule, read_save, write_save
 from ._localizer import OnlineLocalizer
@@ -55,7 +56,7 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
         Replace the files of an earlier save in ``path``.
     alignment : {"centered", "trailing"} or None, default=None
         The sequence alignment of the sweep the selector was calibrated on. The localizer
-        always matches trailing sequences; lengths measured with centred ones (which look
+        always matches trailing sequences; lengths measured with centered ones (which look
         at future frames) may fall short online, and whoever deploys the save should be
         told. None records nothing.
 
@@ -153,7 +154,7 @@ def load_localizer(path, reference, *, device="cpu"):
         # The history holds the longest sequence: bound it before anything is allocated.
         longest = check_lengths(settings["lengths"])[-1]
         if settings["length"] is not None:
-            longest = max(longest, check_int(settings["length"], "length", minimum=1))
+            longest = max(longest, check_value(settings["length"], POSITIVE_INT, "length"))
         if longest > MAX_SEQUENCE_LENGTH:
             raise ValueError(
                 f"a sequence of {longest} frames is longer than a localizer's can be "

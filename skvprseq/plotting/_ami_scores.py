@@ -2,9 +2,10 @@
 
 import numpy as np
 
-from .._validation import check_real
+from .._compat import StrOptions
+from .._constraints import NON_NEGATIVE_REAL
 from ..model._tree import find_estimator
-from ._base import HEADROOM, Display, bars, vector
+from ._base import AXES, HEADROOM, NAME, Display, bars, validated, vector
 
 
 def _is_fitted_selector(estimator):
@@ -53,6 +54,14 @@ class AMIScoresDisplay(Display):
         self.support = support
         self.name = name
 
+    @validated(
+        {
+            "ax": AXES,
+            "order": [StrOptions({"descending", "feature"})],
+            "selected_color": "no_validation",
+            "other_color": "no_validation",
+        }
+    )
     def plot(
         self,
         ax=None,
@@ -79,8 +88,6 @@ class AMIScoresDisplay(Display):
         -------
         display : AMIScoresDisplay
         """
-        if order not in ("descending", "feature"):
-            raise ValueError(f"order must be 'descending' or 'feature', got {order!r}")
         ax = self._axes(ax)
         from matplotlib.patches import Patch
 
@@ -114,6 +121,8 @@ class AMIScoresDisplay(Display):
         return self._finish(ax)
 
     @classmethod
+    # The estimator is searched for a fitted selector; the search's error says what it needs.
+    @validated({"estimator": "no_validation", "ax": AXES})
     def from_estimator(cls, estimator, *, ax=None, **kwargs):
         """Draw the scores of a fitted :class:`~skvprseq.AMIFeatureSelector`.
 
@@ -149,6 +158,15 @@ class AMIScoresDisplay(Display):
         )
 
     @classmethod
+    @validated(
+        {
+            "scores": ["array-like"],
+            "alpha": [NON_NEGATIVE_REAL],
+            "support": ["array-like", None],
+            "name": NAME,
+            "ax": AXES,
+        }
+    )
     def from_predictions(cls, scores, *, alpha, support=None, name=None, ax=None, **kwargs):
         """Draw given scores.
 
@@ -171,7 +189,7 @@ class AMIScoresDisplay(Display):
         display : AMIScoresDisplay
         """
         scores = vector(scores, "scores")
-        alpha = check_real(alpha, "alpha", low=0.0)
+        alpha = float(alpha)
         if support is None:
             support = scores > alpha
         else:

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from .._compat import _validate_style_kwargs
+from .._compat import _validate_style_kwargs, validate_params
+from .._constraints import HasAttributes
 from .._optional import import_optional
 from .._validation import check_lengths, check_numeric_array
 from ..engine._grid import grid_columns
@@ -52,18 +53,17 @@ TARGET_STYLE = {"color": "black", "linestyle": ":", "linewidth": 1.5, "zorder": 
 HEADROOM = 1.3
 
 
-def expect(value, name, expected, attributes):
-    """TypeError naming the ``expected`` type unless ``value`` has every one of ``attributes``.
+# The constraints the displays' methods share: the axes to draw on (matplotlib's, by what a
+# display uses of them; None for a new figure) and the title.
+AXES = [HasAttributes("a matplotlib Axes", ["plot", "figure"]), None]
+NAME = [str, None]
 
-    The ``from_*`` constructors read results by their attributes (so that stand-ins work);
-    anything else would fail with an AttributeError that names neither the argument nor
-    what it should be.
-    """
-    missing = [attribute for attribute in attributes if not hasattr(value, attribute)]
-    if missing:
-        raise TypeError(
-            f"{name} must be {expected}, got {type(value).__name__} (without {', '.join(missing)})"
-        )
+
+def validated(constraints):
+    """scikit-learn's ``validate_params`` for the displays' methods, nested checks kept: a
+    ``from_*`` passes the caller's values on (to another ``from_*``, to ``plot``), whose
+    constraints must still see them."""
+    return validate_params(constraints, prefer_skip_nested_validation=False)
 
 
 def length_scale(lengths, cmap):

@@ -5,14 +5,16 @@ import math
 
 import numpy as np
 
-from .._compat import _validate_style_kwargs
-from ._base import Display, expect
+from .._compat import StrOptions, _validate_style_kwargs
+from .._constraints import HasAttributes
+from ._base import AXES, NAME, Display, validated
 
 # What each kind of delta compares, and its axis label.
 KINDS = {
     "sects": "Ours - Fixed (Match Len), Sects % (points)",
     "length": "Fixed (Match Sects) - Ours, median length (frames)",
 }
+KIND = [StrOptions(set(KINDS))]
 GAIN, LOSS = "tab:green", "tab:red"
 
 
@@ -89,6 +91,13 @@ class BenchmarkDeltaDisplay(Display):
         return self._finish(ax)
 
     @classmethod
+    @validated(
+        {
+            "result": [HasAttributes("a BenchmarkResult", ["names", "deltas"])],
+            "kind": KIND,
+            "ax": AXES,
+        }
+    )
     def from_benchmark(cls, result, *, kind="sects", ax=None, **kwargs):
         """Draw the deltas of a :class:`~skvprseq.BenchmarkResult`.
 
@@ -107,11 +116,12 @@ class BenchmarkDeltaDisplay(Display):
         -------
         display : BenchmarkDeltaDisplay
         """
-        expect(result, "result", "a BenchmarkResult", ("names", "deltas"))
-        _check_kind(kind)
         return cls.from_predictions(result.names, result.deltas()[kind], kind=kind, ax=ax, **kwargs)
 
     @classmethod
+    @validated(
+        {"names": ["array-like"], "deltas": ["array-like"], "kind": KIND, "name": NAME, "ax": AXES}
+    )
     def from_predictions(cls, names, deltas, *, kind="sects", name=None, ax=None, **kwargs):
         """Draw given deltas.
 
@@ -132,7 +142,6 @@ class BenchmarkDeltaDisplay(Display):
         -------
         display : BenchmarkDeltaDisplay
         """
-        _check_kind(kind)
         if isinstance(names, str) or not all(isinstance(n, str) for n in names):
             raise TypeError(f"names must be a sequence of strings, got {names!r}")
         names = list(names)
@@ -144,8 +153,3 @@ class BenchmarkDeltaDisplay(Display):
         if np.isinf(deltas).any():
             raise ValueError("deltas must be finite, or NaN where there is nothing to compare")
         return cls(names=names, deltas=deltas, kind=kind, name=name).plot(ax=ax, **kwargs)
-
-
-def _check_kind(kind):
-    if kind not in KINDS:
-        raise ValueError(f"kind must be one of {tuple(KINDS)}, got {kind!r}")

@@ -2,25 +2,35 @@
 
 import numpy as np
 
-from .._validation import check_lengths, check_outcomes, check_target_recall
+from .._compat import HasMethods
+from .._constraints import LENGTHS, TARGET_RECALL, HasAttributes
+from .._validation import check_lengths, check_outcomes
 from ..engine._grid import _recall_at, _recall_table, _required_columns, _snap, grid_columns
 from ..evaluation._methods import OURS
 from ..model._tree import grid_settings
 from ._base import (
+    AXES,
     HEADROOM,
     LENGTH_LABEL,
+    NAME,
     RECALL_LABEL,
     TARGET_STYLE,
     Display,
     bars,
     chunk_lengths,
     colorbar,
-    expect,
     length_grid,
     length_scale,
     length_ticks,
     route_positions,
+    validated,
     vector,
+)
+
+# What from_report reads of a report.
+_REPORT = HasAttributes(
+    "a ProtocolReport",
+    ["test_recall", "lengths", "target_recall", "query_start", "required_lengths"],
 )
 
 
@@ -178,6 +188,16 @@ class LengthProfileDisplay(Display):
         return self._finish(ax)
 
     @classmethod
+    @validated(
+        {
+            "modulator": [HasMethods(["predict"])],
+            # What the modulator's predict accepts, which checks it.
+            "X": "no_validation",
+            "Y": ["array-like"],
+            "positions": ["array-like", None],
+            "ax": AXES,
+        }
+    )
     def from_estimator(cls, modulator, X, Y, *, positions=None, ax=None, **kwargs):
         """Predict the lengths of ``X`` with a fitted modulator and draw them.
 
@@ -210,6 +230,7 @@ class LengthProfileDisplay(Display):
         )
 
     @classmethod
+    @validated({"report": [_REPORT], "method": [str], "ax": AXES})
     def from_report(cls, report, *, method=OURS, ax=None, **kwargs):
         """Draw the lengths a method of a protocol report uses on the test chunks.
 
@@ -231,8 +252,6 @@ class LengthProfileDisplay(Display):
         -------
         display : LengthProfileDisplay
         """
-        needed = ("test_recall", "lengths", "target_recall", "query_start", "required_lengths")
-        expect(report, "report", "a ProtocolReport", needed)
         kwargs.setdefault("name", getattr(report, "name", None) or None)
         available = getattr(report, "test_lengths", {}) or {OURS: report.predicted_lengths}
         if method not in available:
@@ -270,6 +289,18 @@ class LengthProfileDisplay(Display):
         )
 
     @classmethod
+    @validated(
+        {
+            "predicted_lengths": ["array-like"],
+            "recall_at_predicted": ["array-like"],
+            "positions": ["array-like", None],
+            "target_recall": [TARGET_RECALL, None],
+            "required_lengths": ["array-like", None],
+            "lengths": [*LENGTHS, None],
+            "name": NAME,
+            "ax": AXES,
+        }
+    )
     def from_predictions(
         cls,
         predicted_lengths,
@@ -325,7 +356,7 @@ class LengthProfileDisplay(Display):
             recall_at_predicted=recall,
             lengths=lengths,
             positions=None if positions is None else vector(positions, "positions", n_chunks),
-            target_recall=None if target_recall is None else check_target_recall(target_recall),
+            target_recall=None if target_recall is None else float(target_recall),
             required_lengths=required_lengths,
             name=name,
         )

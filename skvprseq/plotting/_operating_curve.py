@@ -1,11 +1,17 @@
 """OperatingCurveDisplay: Sects % of every fixed length and the learned points."""
 
+from numbers import Real
+
 import numpy as np
 
 from .._compat import _validate_style_kwargs
-from .._validation import check_lengths, check_numeric_array, check_real
+from .._constraints import LENGTHS, POSITIVE_REAL, HasAttributes, StrictInterval
+from .._validation import check_lengths, check_numeric_array, check_value
 from ..evaluation._methods import ABLATION, FIXED_TRAIN_LEN, OURS
-from ._base import SECTS_LABEL, Display, expect, length_ticks, vector
+from ._base import AXES, NAME, SECTS_LABEL, Display, length_ticks, validated, vector
+
+# A Sects %: the percentage of chunks meeting the target.
+_PERCENT = StrictInterval(Real, 0, 100, closed="both")
 
 
 def _point(value, name):
@@ -13,19 +19,20 @@ def _point(value, name):
     point = check_numeric_array(value, name, dtype=np.float64)
     if point.shape != (2,):
         raise ValueError(f"{name} must be a pair (median_length, sects), got {value!r}")
-    check_real(point[0], f"{name}'s median_length", low=0.0, low_open=True)
-    check_real(point[1], f"{name}'s sects", low=0.0, high=100.0)
-    return float(point[0]), float(point[1])
+    return (
+        check_value(point[0], POSITIVE_REAL, f"{name}'s median_length"),
+        check_value(point[1], _PERCENT, f"{name}'s sects"),
+    )
 
 
 def _promise(value):
     """A coverage promise: ``{"asked": Sects %, "label": str, "bounds": {name: point}}``."""
-    if not isinstance(value, dict) or not {"asked", "bounds"} <= set(value):
+    if not {"asked", "bounds"} <= set(value):
         raise TypeError(
             f"promise must be a dict with 'asked' (Sects %) and 'bounds' (label to "
             f"(median_length, bound)), got {value!r}"
         )
-    asked = check_real(value["asked"], "promise['asked']", low=0.0, high=100.0)
+    asked = check_value(value["asked"], _PERCENT, "promise['asked']")
     if not isinstance(value["bounds"], dict):
         raise TypeError(f"promise['bounds'] must be a dict, got {value['bounds']!r}")
     bounds = {
@@ -231,6 +238,14 @@ class OperatingCurveDisplay(Display):
             )
 
     @classmethod
+    @validated(
+        {
+            "report": [HasAttributes("a ProtocolReport", ["lengths", "operating_curve", "row"])],
+            "baselines": ["array-like"],
+            "others": [dict, None],
+            "ax": AXES,
+        }
+    )
     def from_report(cls, report, *, baselines=(FIXED_TRAIN_LEN,), others=None, ax=None, **kwargs):
         """Draw the operating curve of a protocol report, with every method's point.
 
@@ -262,7 +277,6 @@ class OperatingCurveDisplay(Display):
         -------
         display : OperatingCurveDisplay
         """
-        expect(report, "report", "a ProtocolReport", ("lengths", "operating_curve", "row"))
         kwargs.setdefault("name", getattr(report, "name", None) or None)
         fitted = [m for m in getattr(report, "test_lengths", {}) if m not in (OURS, ABLATION)]
         owners = dict.fromkeys([*baselines, *fitted], report)
@@ -289,6 +303,18 @@ class OperatingCurveDisplay(Display):
         )
 
     @classmethod
+    @validated(
+        {
+            "lengths": LENGTHS,
+            "fixed_sects": ["array-like"],
+            "ours": ["array-like"],
+            "others": [dict, None],
+            "curves": [dict, None],
+            "promise": [dict, None],
+            "name": NAME,
+            "ax": AXES,
+        }
+    )
     def from_predictions(
         cls,
         lengths,
@@ -338,17 +364,9 @@ class OperatingCurveDisplay(Display):
             )
         if fixed_sects.min() < 0 or fixed_sects.max() > 100:
             raise ValueError("fixed_sects must hold percentages in [0, 100]")
-        if others is not None and not isinstance(others, dict):
-            raise TypeError(
-                f"others must be a dict of label to (median_length, sects), got {others!r}"
-            )
         others = {
             str(name): _point(point, f"others[{name!r}]") for name, point in (others or {}).items()
         }
-        if curves is not None and not isinstance(curves, dict):
-            raise TypeError(
-                f"curves must be a dict of label to (median lengths, Sects %), got {curves!r}"
-            )
         display = cls(
             lengths=lengths,
             fixed_sects=fixed_sects,

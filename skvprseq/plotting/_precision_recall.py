@@ -3,10 +3,11 @@ sequence length."""
 
 import numpy as np
 
-from .._compat import _validate_style_kwargs
+from .._compat import StrOptions, _validate_style_kwargs
+from .._constraints import LENGTHS, HasAttributes
 from .._validation import check_lengths, check_numeric_array
-from ..evaluation._vpr_metrics import pr_curve, vpr_metrics
-from ._base import LENGTH_LABEL, Display, colorbar, expect, length_scale
+from ..evaluation._vpr_metrics import QUERY_RULES, pr_curve, vpr_metrics
+from ._base import AXES, LENGTH_LABEL, NAME, Display, colorbar, length_scale, validated
 
 
 def _outcomes(correct, confidence, lengths):
@@ -119,7 +120,20 @@ class LengthPrecisionRecallDisplay(Display):
         return self._finish(ax)
 
     @classmethod
-    def from_sweep(cls, sweep, *, lengths=None, queries="centred", chunks=None, ax=None, **kwargs):
+    @validated(
+        {
+            "sweep": [
+                HasAttributes("a SweepResult", ["correct", "confidence", "rank", "lengths"])
+            ],
+            "lengths": [*LENGTHS, None],
+            "queries": [StrOptions(set(QUERY_RULES))],
+            "chunk_indices": ["array-like", None],
+            "ax": AXES,
+        }
+    )
+    def from_sweep(
+        cls, sweep, *, lengths=None, queries="centered", chunk_indices=None, ax=None, **kwargs
+    ):
         """Draw the curves of a sweep with per-query outcomes.
 
         Parameters
@@ -128,10 +142,10 @@ class LengthPrecisionRecallDisplay(Display):
             From :func:`~skvprseq.sequence_sweep` with ``per_query=True``.
         lengths : sequence of int, optional
             The lengths to draw, of the sweep's grid; all by default.
-        queries : {"centred", "window"}, default="centred"
+        queries : {"centered", "window"}, default="centered"
             Which outcomes count (see :func:`~skvprseq.vpr_metrics`).
-        chunks : array-like of int, optional
-            The chunks to count; all by default.
+        chunk_indices : array-like of int, optional
+            The indices of the chunks to count; all by default.
         ax : matplotlib Axes, default=None
         **kwargs
             ``name``, the title of the axes, and the keyword arguments of :meth:`plot`.
@@ -140,8 +154,7 @@ class LengthPrecisionRecallDisplay(Display):
         -------
         display : LengthPrecisionRecallDisplay
         """
-        expect(sweep, "sweep", "a SweepResult", ("correct", "confidence", "rank", "lengths"))
-        metrics = vpr_metrics(sweep, queries=queries, chunks=chunks)
+        metrics = vpr_metrics(sweep, queries=queries, chunk_indices=chunk_indices)
         return cls.from_predictions(
             metrics.correct,
             metrics.confidence,
@@ -152,6 +165,16 @@ class LengthPrecisionRecallDisplay(Display):
         )
 
     @classmethod
+    @validated(
+        {
+            "correct": ["array-like"],
+            "confidence": ["array-like"],
+            "lengths": LENGTHS,
+            "shown": [*LENGTHS, None],
+            "name": NAME,
+            "ax": AXES,
+        }
+    )
     def from_predictions(
         cls, correct, confidence, *, lengths, shown=None, name=None, ax=None, **kwargs
     ):

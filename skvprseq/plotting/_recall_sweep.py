@@ -2,21 +2,24 @@
 
 import numpy as np
 
-from .._compat import _validate_style_kwargs
-from .._validation import check_int, check_lengths, check_recall_table, check_target_recall
+from .._compat import StrOptions, _validate_style_kwargs
+from .._constraints import LENGTHS, POSITIVE_INT, TARGET_RECALL, HasAttributes
+from .._validation import check_lengths, check_recall_table
 from ..engine._grid import _required_columns
 from ._base import (
+    AXES,
     HEADROOM,
     INDEX_LABEL,
     LENGTH_LABEL,
+    NAME,
     POSITION_LABEL,
     RECALL_LABEL,
     TARGET_STYLE,
     Display,
     colorbar,
-    expect,
     length_scale,
     length_ticks,
+    validated,
     vector,
 )
 
@@ -87,6 +90,14 @@ class RecallSweepDisplay(Display):
         self.positions = positions
         self.name = name
 
+    @validated(
+        {
+            "ax": AXES,
+            "color_by": [StrOptions({"required_length", "position"}), None],
+            "max_lines": [POSITIVE_INT, None],
+            "cmap": "no_validation",
+        }
+    )
     def plot(self, ax=None, *, color_by=None, max_lines=500, cmap="viridis", **kwargs):
         """Draw the sweep.
 
@@ -112,13 +123,11 @@ class RecallSweepDisplay(Display):
         """
         if color_by is None:
             color_by = "position" if self.required_lengths is None else "required_length"
-        if color_by not in ("required_length", "position"):
-            raise ValueError(f"color_by must be 'required_length' or 'position', got {color_by!r}")
         if color_by == "required_length" and self.required_lengths is None:
             raise ValueError("color_by='required_length' needs a target_recall")
         n_chunks = len(self.recall)
         self.shown_ = np.arange(n_chunks)
-        if max_lines is not None and n_chunks > check_int(max_lines, "max_lines", minimum=1):
+        if max_lines is not None and n_chunks > max_lines:
             self.shown_ = np.unique(np.linspace(0, n_chunks - 1, max_lines).round().astype(int))
         ax = self._axes(ax)
         from matplotlib.collections import LineCollection
@@ -165,6 +174,13 @@ class RecallSweepDisplay(Display):
         return self._finish(ax)
 
     @classmethod
+    @validated(
+        {
+            "sweep": [HasAttributes("a SweepResult", ["recall", "lengths", "chunks"])],
+            "target_recall": [TARGET_RECALL, None],
+            "ax": AXES,
+        }
+    )
     def from_sweep(cls, sweep, *, target_recall=None, ax=None, **kwargs):
         """Draw a :class:`~skvprseq.SweepResult`.
 
@@ -184,7 +200,6 @@ class RecallSweepDisplay(Display):
         -------
         display : RecallSweepDisplay
         """
-        expect(sweep, "sweep", "a SweepResult", ("recall", "lengths", "chunks"))
         return cls.from_predictions(
             sweep.recall,
             sweep.lengths,
@@ -195,6 +210,16 @@ class RecallSweepDisplay(Display):
         )
 
     @classmethod
+    @validated(
+        {
+            "recall": ["array-like"],
+            "lengths": LENGTHS,
+            "target_recall": [TARGET_RECALL, None],
+            "positions": ["array-like", None],
+            "name": NAME,
+            "ax": AXES,
+        }
+    )
     def from_predictions(
         cls, recall, lengths, *, target_recall=None, positions=None, name=None, ax=None, **kwargs
     ):
@@ -226,7 +251,7 @@ class RecallSweepDisplay(Display):
             raise ValueError("recall must hold at least one chunk, got 0 rows")
         required = None
         if target_recall is not None:
-            target_recall = check_target_recall(target_recall)
+            target_recall = float(target_recall)
             required = lengths[_required_columns(recall, target_recall)]
         if positions is not None:
             positions = vector(positions, "positions", len(recall))

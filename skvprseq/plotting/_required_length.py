@@ -2,19 +2,21 @@
 
 import numpy as np
 
-from .._validation import check_target_recall
+from .._constraints import LENGTHS, TARGET_RECALL, HasAttributes
 from ._base import (
+    AXES,
     HEADROOM,
     LENGTH_LABEL,
+    NAME,
     Display,
     bars,
     chunk_lengths,
     colorbar,
-    expect,
     length_grid,
     length_scale,
     length_ticks,
     route_positions,
+    validated,
     vector,
 )
 
@@ -98,6 +100,13 @@ class RequiredLengthDisplay(Display):
         return self._finish(ax)
 
     @classmethod
+    @validated(
+        {
+            "sweep": [HasAttributes("a SweepResult", ["required_lengths", "lengths", "chunks"])],
+            "target_recall": [TARGET_RECALL],
+            "ax": AXES,
+        }
+    )
     def from_sweep(cls, sweep, *, target_recall, ax=None, **kwargs):
         """Draw the lengths a :class:`~skvprseq.SweepResult` requires for ``target_recall``.
 
@@ -116,7 +125,6 @@ class RequiredLengthDisplay(Display):
         -------
         display : RequiredLengthDisplay
         """
-        expect(sweep, "sweep", "a SweepResult", ("required_lengths", "lengths", "chunks"))
         return cls.from_predictions(
             sweep.required_lengths(target_recall),
             positions=getattr(sweep.chunks, "query_start", None),
@@ -127,6 +135,16 @@ class RequiredLengthDisplay(Display):
         )
 
     @classmethod
+    @validated(
+        {
+            "required_lengths": ["array-like"],
+            "positions": ["array-like", None],
+            "lengths": [*LENGTHS, None],
+            "target_recall": [TARGET_RECALL, None],
+            "name": NAME,
+            "ax": AXES,
+        }
+    )
     def from_predictions(
         cls,
         required_lengths,
@@ -166,7 +184,7 @@ class RequiredLengthDisplay(Display):
         if positions is not None:
             positions = vector(positions, "positions", len(required))
         if target_recall is not None:
-            target_recall = check_target_recall(target_recall)
+            target_recall = float(target_recall)
         display = cls(
             required_lengths=required,
             lengths=lengths,

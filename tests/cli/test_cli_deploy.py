@@ -91,7 +91,7 @@ def test_evaluate_trailing_then_localize_gives_the_protocols_test_part(pair, tmp
     n_test = report["split_sizes"]["test"]
     test = np.arange(len(chunks) - n_test, len(chunks))
     # Online, each query has one window; a test chunk's centre query has the chunk's own
-    # reference window as its centred window (--window CHUNK), so it is compared there. The
+    # reference window as its centered window (--window CHUNK), so it is compared there. The
     # localizer runs the whole query traverse: the test part's sequences start in the
     # calibration part, as the sweep's do.
     centre = CHUNK // 2
@@ -139,7 +139,7 @@ def test_evaluate_trailing_then_localize_gives_the_protocols_test_part(pair, tmp
 
 
 @pytest.mark.slow
-def test_centred_calibration_is_saved_with_a_warning_and_the_calibrated_rows(
+def test_centered_calibration_is_saved_with_a_warning_and_the_calibrated_rows(
     pair, tmp_path, capsys
 ):
     folder, _, reference = pair

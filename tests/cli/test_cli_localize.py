@@ -275,7 +275,7 @@ def test_help_explains_the_window():
     )
     assert result.returncode == 0
     text = " ".join(result.stdout.split())
-    assert "a window of M reference frames centred on each query's index-aligned" in text
+    assert "a window of M reference frames centered on each query's index-aligned" in text
     assert "trailing sequence" in text
 
 

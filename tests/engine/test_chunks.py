@@ -169,8 +169,8 @@ def test_issue11_chunks_are_checked_at_construction(arguments, error, message):
         Chunks(np.array(query_start), np.array(reference_start), *sizes)
 
 
-def oracle_centred_chunks(centre_of, n_query, n_reference, size, step, reference_size):
-    """Query windows every ``step``; each reference window centred on ``centre_of(s)`` (None
+def oracle_centered_chunks(centre_of, n_query, n_reference, size, step, reference_size):
+    """Query windows every ``step``; each reference window centered on ``centre_of(s)`` (None
     where a window has no centre: then interpolated from its neighbours), clipped inside."""
     starts = list(range(0, n_query - size + 1, step))
     centres = [centre_of(s) for s in starts]
@@ -233,7 +233,7 @@ def test_chunks_from_ground_truth_follow_the_definition(
     chunks = chunks_from_ground_truth(
         matrix, size=size, step=step, reference_size=reference_size, ref_scale=1.5
     )
-    query_start, reference_start = oracle_centred_chunks(
+    query_start, reference_start = oracle_centered_chunks(
         centre_of, n_query, n_reference, size, step, expected_size
     )
     assert chunks.query_start.tolist() == query_start
@@ -286,7 +286,7 @@ def test_chunks_from_positions_follow_the_definition(
     chunks = chunks_from_positions(
         query_xy, reference_xy, size=size, step=step, reference_size=reference_size
     )
-    query_start, reference_start = oracle_centred_chunks(
+    query_start, reference_start = oracle_centered_chunks(
         lambda s: floor_median(nearest[s : s + size]),
         n_query,
         n_reference,

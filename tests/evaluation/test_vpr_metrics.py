@@ -15,10 +15,10 @@ from skvprseq import (
     sequence_sweep,
     vpr_metrics,
 )
-from skvprseq.evaluation._vpr_metrics import centred_windows
+from skvprseq.evaluation._vpr_metrics import centered_windows
 
 
-def nearest_centred(query_start, size):
+def nearest_centered(query_start, size):
     """For each frame some window holds, the window whose centre is nearest (ties: the one
     that starts first), and the frame's position in it: one window at a time."""
     chosen = {}
@@ -59,7 +59,7 @@ def similarity_case(oracle):
     return similarity, truth, chunks, lengths, sweep
 
 
-def test_centred_windows_match_a_loop_over_the_windows():
+def test_centered_windows_match_a_loop_over_the_windows():
     for query_start, size in [
         ([0, 5, 10], 10),
         ([0, 7, 14, 40], 20),
@@ -67,18 +67,18 @@ def test_centred_windows_match_a_loop_over_the_windows():
         ([0, 10], 4),
         ([10, 0, 5], 9),
     ]:
-        window, position = centred_windows(query_start, size)
-        expected = nearest_centred(query_start, size)
+        window, position = centered_windows(query_start, size)
+        expected = nearest_centered(query_start, size)
         covered = sorted(expected)
         frames = np.asarray(query_start)[window] + position
         assert frames.tolist() == covered
         assert list(zip(window.tolist(), position.tolist())) == [expected[f] for f in covered]
 
 
-def test_recall_at_n_is_a_loop_over_the_ranks_of_centred_queries(oracle, similarity_case):
+def test_recall_at_n_is_a_loop_over_the_ranks_of_centered_queries(oracle, similarity_case):
     similarity, truth, chunks, lengths, sweep = similarity_case
     ranks = oracle.ranks(similarity, truth, chunks, lengths)
-    chosen = nearest_centred(chunks.query_start.tolist(), chunks.query_size)
+    chosen = nearest_centered(chunks.query_start.tolist(), chunks.query_size)
     metrics = vpr_metrics(sweep, n_values=(1, 2, 5))
     assert metrics.n_queries == len(chosen)
     for column in range(len(lengths)):
@@ -102,7 +102,7 @@ def test_window_rule_counts_every_query_of_every_chunk(oracle, similarity_case):
 def test_precision_recall_numbers_are_sklearns_on_the_same_arrays(oracle, similarity_case):
     similarity, truth, chunks, lengths, sweep = similarity_case
     correct, confidence = oracle.per_query(similarity, truth, chunks, lengths)
-    chosen = nearest_centred(chunks.query_start.tolist(), chunks.query_size)
+    chosen = nearest_centered(chunks.query_start.tolist(), chunks.query_size)
     metrics = vpr_metrics(sweep)
     for column in range(len(lengths)):
         labels = np.array([correct[c, q, column] for c, q in chosen.values()])
@@ -166,7 +166,7 @@ def test_metrics_render_as_a_table_and_plain_data(similarity_case):
     assert metrics.table(markdown=True)[0].startswith("| Len | R@1 |")
     data = metrics.to_dict()
     assert data["recall_at_n"]["5"] == pytest.approx(metrics.recall_at_n[:, 1].tolist())
-    assert data["queries"] == "centred" and data["n_queries"] == metrics.n_queries
+    assert data["queries"] == "centered" and data["n_queries"] == metrics.n_queries
     assert "each query once" in metrics.describe()
     assert isinstance(metrics, VPRMetrics)
     with pytest.raises(ValueError, match="read-only"):

@@ -49,7 +49,7 @@ def test_matches_the_trailing_sweep_on_non_overlapping_chunks(metric, paper_leng
     windows = chunk_windows(chunks)
     similarity = frame_similarity(oracle, metric, query, reference)
     # The sweep's float32 |q|^2 + |r|^2 - 2 q.r loses a few more digits than the localizer's
-    # (centred on the newest query frame): compare it to the loops, not to each other, tightly.
+    # (centered on the newest query frame): compare it to the loops, not to each other, tightly.
     tolerance = 1e-5 if metric == "cosine" else 1e-4
     for column, length in enumerate(paper_lengths):
         result = OnlineLocalizer(reference, length=int(length), metric=metric).localize(

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._validation import check_int, check_real, check_target_recall
+from ..._constraints import NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL, TARGET_RECALL
+from ..._validation import check_value
 from ...engine._ground_truth import as_ground_truth
 from .._protocol import _PROTOCOL_OPTIONS, _SWEEP_OPTIONS, paper_protocol
 
@@ -139,7 +140,7 @@ class BenchmarkPair:
         """
         self._check_name()
         try:
-            check_target_recall(self.target_recall)
+            check_value(self.target_recall, TARGET_RECALL, "target_recall")
         except (TypeError, ValueError) as error:
             raise type(error)(f"pair {self.name!r}, {error}") from None
         unknown = sorted(set(self.options) - PROTOCOL_OPTIONS)
@@ -207,10 +208,10 @@ class BenchmarkPair:
                     "unknown argument of "
                     f"make_traverse_pair; it takes {sorted(_synthetic_keywords())}",
                 )
-            n_frames = check_int(
+            n_frames = check_value(
                 self.synthetic.get("n_frames", 3000),
+                POSITIVE_INT,
                 f"pair {self.name!r}, synthetic.n_frames",
-                minimum=1,
             )
             return n_frames, n_frames
         return self._frame_count("query"), self._frame_count("reference")
@@ -246,7 +247,7 @@ class BenchmarkPair:
         if value is None:
             return 0, n_frames
         try:
-            start, stop = (check_int(part, key, minimum=0) for part in value)
+            start, stop = (check_value(part, NON_NEGATIVE_INT, key) for part in value)
         except (TypeError, ValueError):
             raise self._error(key, f"must be [start, stop], got {value!r}") from None
         if not start < stop <= n_frames:
@@ -267,9 +268,9 @@ class BenchmarkPair:
                 "with the position files",
             )
         if self.tolerance is not None:
-            check_int(self.tolerance, f"pair {self.name!r}, tolerance", minimum=0)
+            check_value(self.tolerance, NON_NEGATIVE_INT, f"pair {self.name!r}, tolerance")
         elif self.radius is not None:
-            check_real(self.radius, f"pair {self.name!r}, radius", low=0, low_open=True)
+            check_value(self.radius, POSITIVE_REAL, f"pair {self.name!r}, radius")
         else:
             try:
                 self._read_ground_truth(n_query, n_reference)

@@ -238,7 +238,7 @@ class BenchmarkResult:
                 )
         if not rows:
             return []
-        title = "VPR metrics on the test chunks (each query once, in its centred window):"
+        title = "VPR metrics on the test chunks (each query once, in its centered window):"
         return ["", title, "", *_lines(header, rows, markdown)]
 
     def _failures(self):
