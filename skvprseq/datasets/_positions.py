@@ -6,8 +6,7 @@ Every error names the file and says what was expected, in one line.
 import numpy as np
 
 from .._compat import validate_params
-from .._constraints import PATH, POSITIVE_REAL
-from .._constraints import NON_NEGATIVE_INT
+from .._constraints import NON_NEGATIVE_INT, PATH, POSITIVE_REAL
 from .._validation import check_finite, check_value
 from ..engine._ground_truth import ground_truth_from_positions
 from ._files import existing_file, extension

@@ -3,7 +3,7 @@ the online localizer's rows, and the sources a sweep reads them from.
 
 Both callers go through :func:`prepare_pair` and :meth:`PreparedPair.similarity`, so that a
 frame similarity is computed by one rule wherever it is needed: rows read in their own
-precision, made ready for a float32 product (cosine: unit rows; Euclidean: rows centred on the
+precision, made ready for a float32 product (cosine: unit rows; Euclidean: rows centered on the
 references of the call and scaled by a common power of two), and identical reference rows
 scored identically, so that their exact ties go to the smallest index.
 """
@@ -81,10 +81,10 @@ def prepare_rows(rows, metric, scale=None):
         return _unit_rows(rows), None
     scale = common_scale(rows) if scale is None else scale
     if rows.dtype == np.float32:
-        centred = rows * np.float32(1.0 / scale)  # a power of two: exact
+        centered = rows * np.float32(1.0 / scale)  # a power of two: exact
     else:
-        centred = np.asarray(rows / scale, dtype=np.float32)
-    return centred, np.einsum("ij,ij->i", centred, centred)
+        centered = np.asarray(rows / scale, dtype=np.float32)
+    return centered, np.einsum("ij,ij->i", centered, centered)
 
 
 # Rows whose float32 norm is below this (squares near float32's smallest numbers) or not

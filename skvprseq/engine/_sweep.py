@@ -93,7 +93,7 @@ class SweepResult:
     def frames(self):
         """Query frames each sequence really holds, int64 of shape (n_chunks, query_size,
         n_lengths): the length, except where the sequence reaches past the traverse's start
-        (or end, centred). ``QueryAdaptiveLength(evidence="sum")`` multiplies by it."""
+        (or end, centered). ``QueryAdaptiveLength(evidence="sum")`` multiplies by it."""
         chunks = self.chunks
         queries = chunks.query_start[:, None] + np.arange(chunks.query_size)
         return sequence_frames(queries, self.lengths, self.alignment, chunks.n_query)

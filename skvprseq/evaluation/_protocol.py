@@ -781,7 +781,7 @@ def paper_protocol(
         reference windows hold ``round(chunk_size * ref_scale)`` frames whatever places them).
     windows : {"linear", "ground-truth", "positions"}, default="linear"
         Where the reference windows are: from the frame rates (frame-aligned traverses, or
-        traverses recorded at known rates), centred where the ground truth says the route is
+        traverses recorded at known rates), centered where the ground truth says the route is
         (what sequences can do where the prior is right), or where noisy positions say
         (a GPS prior; give ``query_xy`` and ``reference_xy``).
     query_xy, reference_xy : array-like of shape (n, n_dims), optional

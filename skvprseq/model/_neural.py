@@ -166,7 +166,9 @@ class LeakyReLUMSELoss(torch.nn.Module):
 def _layer_sizes(hidden_layer_sizes):
     """The widths of the hidden layers as a tuple of positive ints: a check of each value of a
     sequence, which a parameter constraint cannot make."""
-    return tuple(check_value(h, POSITIVE_INT, "each of hidden_layer_sizes") for h in hidden_layer_sizes)
+    return tuple(
+        check_value(h, POSITIVE_INT, "each of hidden_layer_sizes") for h in hidden_layer_sizes
+    )
 
 
 class SeqLengthMLP(torch.nn.Module):

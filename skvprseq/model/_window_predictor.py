@@ -131,8 +131,8 @@ class WindowPredictor:
             selected = self._selected(window)
             # Sums about the window's mean (the pivot): no cancellation in the variance.
             pivot = selected.mean(axis=0, dtype=np.float64)
-            centred = selected - pivot
-            total, squares = centred.sum(axis=0), np.square(centred).sum(axis=0)
+            centered = selected - pivot
+            total, squares = centered.sum(axis=0), np.square(centered).sum(axis=0)
             self._sums = _Sums(start, stop, pivot, total, squares, window.dtype)
             return self._length(self._std(selected), window.dtype)
         total, squares = sums.total.copy(), sums.squares.copy()
@@ -143,9 +143,9 @@ class WindowPredictor:
             (stop, sums.stop, -1.0),  # left at the back
         ):
             if lo < hi:
-                centred = self._selected(rows(lo, hi)) - sums.pivot
-                total += sign * centred.sum(axis=0)
-                squares += sign * np.square(centred).sum(axis=0)
+                centered = self._selected(rows(lo, hi)) - sums.pivot
+                total += sign * centered.sum(axis=0)
+                squares += sign * np.square(centered).sum(axis=0)
         self._sums = _Sums(start, stop, sums.pivot, total, squares, sums.dtype, sums.moves + 1)
         variance = (squares - np.square(total) / size) / (size - self._ddof)
         return self._length(np.sqrt(np.maximum(variance, 0.0)), sums.dtype)

@@ -5,8 +5,7 @@ import json
 from pathlib import Path
 
 from .._compat import StrOptions, validate_params
-from .._constraints import PATH
-from .._constraints import POSITIVE_INT
+from .._constraints import PATH, POSITIVE_INT
 from .._validation import check_lengths, check_numeric_array, check_value
 from ..engine._sequences import ALIGNMENTS
 from ..model._persistence import check_loaded_rule, read_save, write_save

@@ -2,7 +2,6 @@
 
 import numpy as np
 
-from .._compat import HasMethods
 from .._constraints import LENGTHS, TARGET_RECALL, HasAttributes
 from .._validation import check_lengths, check_outcomes
 from ..engine._grid import _recall_at, _recall_table, _required_columns, _snap, grid_columns
@@ -190,7 +189,12 @@ class LengthProfileDisplay(Display):
     @classmethod
     @validated(
         {
-            "modulator": [HasMethods(["predict"])],
+            "modulator": [
+                HasAttributes(
+                    "a fitted SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength",
+                    ["predict"],
+                )
+            ],
             # What the modulator's predict accepts, which checks it.
             "X": "no_validation",
             "Y": ["array-like"],

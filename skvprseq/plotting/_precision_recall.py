@@ -122,9 +122,7 @@ class LengthPrecisionRecallDisplay(Display):
     @classmethod
     @validated(
         {
-            "sweep": [
-                HasAttributes("a SweepResult", ["correct", "confidence", "rank", "lengths"])
-            ],
+            "sweep": [HasAttributes("a SweepResult", ["correct", "confidence", "rank", "lengths"])],
             "lengths": [*LENGTHS, None],
             "queries": [StrOptions(set(QUERY_RULES))],
             "chunk_indices": ["array-like", None],

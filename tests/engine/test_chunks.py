@@ -111,7 +111,9 @@ def test_starts_cannot_be_changed():
 
 # scikit-learn's InvalidParameterError messages, for make_chunks's parameters.
 INT_AT_LEAST_1 = r"The '{}' parameter of make_chunks must be an int in the range \[1, inf\)\."
-POSITIVE_REAL = r"The '{}' parameter of make_chunks must be a float in the range \(0\.0, inf\)\."
+POSITIVE_REAL = (
+    r"The '{}' parameter of make_chunks must be a finite float in the range \(0\.0, inf\)\."
+)
 
 
 @pytest.mark.parametrize(
@@ -145,17 +147,21 @@ def test_reference_windows_bad_input():
         chunks.reference_windows(np.zeros((20, 2), dtype=complex))
 
 
-# Issue 11: Chunks built by hand are checked at construction, not deep inside the sweep.
+# Chunks built by hand are checked at construction, not deep inside the sweep, by the same
+# validator and in the same words as make_chunks' parameters.
+CHUNKS_COUNT = (
+    r"The '{}' parameter of Chunks must be an int in the range \[1, inf\)\. Got {} instead\."
+)
 
 
 @pytest.mark.parametrize(
     "arguments, error, message",
     [
-        (([0], [0], 0, 1, 5, 5), ValueError, "query_size must be >= 1, got 0"),
-        (([0], [0], 1, 0, 5, 5), ValueError, "reference_size must be >= 1, got 0"),
-        (([0], [0], 1, 1, 0, 5), ValueError, "n_query must be >= 1"),
-        (([0], [0], True, 1, 5, 5), TypeError, "query_size must be an integer"),
-        (([0], [0], 1.0, 1, 5, 5), TypeError, "query_size must be an integer"),
+        (([0], [0], 0, 1, 5, 5), ValueError, CHUNKS_COUNT.format("query_size", 0)),
+        (([0], [0], 1, 0, 5, 5), ValueError, CHUNKS_COUNT.format("reference_size", 0)),
+        (([0], [0], 1, 1, 0, 5), ValueError, CHUNKS_COUNT.format("n_query", 0)),
+        (([0], [0], True, 1, 5, 5), TypeError, CHUNKS_COUNT.format("query_size", True)),
+        (([0], [0], 1.0, 1, 5, 5), TypeError, CHUNKS_COUNT.format("query_size", r"1\.0")),
         (([0.5], [0], 1, 1, 5, 5), TypeError, "query_start must be a 1-D array of integer"),
         (([[0]], [0], 1, 1, 5, 5), TypeError, "query_start must be a 1-D array"),
         (([4], [0], 2, 1, 5, 5), ValueError, "query_start must place every window inside"),
@@ -316,8 +322,8 @@ def test_chunks_from_positions_follow_the_definition(
         (
             lambda: chunks_from_ground_truth(np.eye(5, dtype=bool), size=2, ref_scale=0),
             ValueError,
-            r"The 'ref_scale' parameter of chunks_from_ground_truth must be a float in the range "
-            r"\(0\.0, inf\)\. Got 0 instead\.",
+            r"The 'ref_scale' parameter of chunks_from_ground_truth must be a finite float in the "
+            r"range \(0\.0, inf\)\. Got 0 instead\.",
         ),
         (
             lambda: chunks_from_positions(np.zeros((4, 2)), np.zeros((4, 3)), size=2),

@@ -119,10 +119,10 @@ def test_precision_recall_numbers_are_sklearns_on_the_same_arrays(oracle, simila
         np.testing.assert_allclose(got_recall, recall, atol=1e-6)
 
 
-def test_chunks_restrict_the_outcomes_to_a_part_of_the_route(similarity_case):
+def test_chunk_indices_restrict_the_outcomes_to_a_part_of_the_route(similarity_case):
     *_, sweep = similarity_case
     tail = np.arange(10, len(sweep.recall))
-    part = vpr_metrics(sweep, chunks=tail, queries="window")
+    part = vpr_metrics(sweep, chunk_indices=tail, queries="window")
     np.testing.assert_array_equal(part.correct, sweep.correct[tail].reshape(-1, 3))
     np.testing.assert_array_equal(part.rank, sweep.rank[tail].reshape(-1, 3))
 
@@ -188,9 +188,22 @@ def test_metrics_render_as_a_table_and_plain_data(similarity_case):
             ValueError,
             r"The 'queries' parameter of vpr_metrics must be a str among .* Got 'all'",
         ),
-        ({"chunks": [0, 0]}, ValueError, "chunks must be distinct chunk indices"),
-        ({"chunks": [99]}, ValueError, r"chunks must be distinct chunk indices in \[0, 18\)"),
-        ({"chunks": []}, ValueError, "chunks must be a non-empty 1-D array"),
+        ({"chunk_indices": [0, 0]}, ValueError, "chunk_indices must be distinct chunk indices"),
+        (
+            {"chunk_indices": [99]},
+            ValueError,
+            r"chunk_indices must be distinct chunk indices in \[0, 18\)",
+        ),
+        ({"chunk_indices": []}, ValueError, "chunk_indices must be a non-empty 1-D array"),
+        # The parameter holds indices of the sweep's rows; ``chunks`` elsewhere is a Chunks.
+        ({"chunks": [0]}, TypeError, "unexpected keyword argument 'chunks'"),
+        # One spelling, scikit-learn's, as alignment="centered" has.
+        (
+            {"queries": "centred"},
+            ValueError,
+            r"The 'queries' parameter of vpr_metrics must be a str among .*'centered'.* "
+            r"Got 'centred'",
+        ),
     ],
 )
 def test_bad_input_is_named(similarity_case, change, error, match):
@@ -219,7 +232,7 @@ def test_the_report_gives_the_metrics_of_its_test_chunks(per_query_case, ridge_p
     metrics = report.vpr_metrics()
     n_test = report.split_sizes["test"]
     test = np.arange(len(sweep.recall) - n_test, len(sweep.recall))
-    expected = vpr_metrics(sweep, chunks=test)
+    expected = vpr_metrics(sweep, chunk_indices=test)
     np.testing.assert_array_equal(metrics.recall_at_n, expected.recall_at_n)
     np.testing.assert_array_equal(metrics.auc_pr, expected.auc_pr)
     assert report.to_dict()["vpr_metrics"] == expected.to_dict()

@@ -76,12 +76,19 @@ def test_ami_scores_needs_a_fitted_selector(estimator):
         AMIScoresDisplay.from_estimator(estimator)
 
 
+ALPHA = (
+    r"The 'alpha' parameter of AMIScoresDisplay\.from_predictions must be a finite float in the "
+    r"range \[0\.0, inf\)\. Got {} instead\."
+)
+ORDER = r"The 'order' parameter of AMIScoresDisplay\.plot must be a str among .* Got 'ascending'"
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "match"),
     [
-        ({"scores": [0.1, 0.2], "alpha": -0.1}, ValueError, r"alpha must be in \[0, inf\]"),
+        ({"scores": [0.1, 0.2], "alpha": -0.1}, ValueError, ALPHA.format(r"-0\.1")),
         ({"scores": [0.1, np.inf], "alpha": 0.1}, ValueError, "scores must be finite"),
-        ({"scores": [0.1, 0.2], "alpha": "high"}, TypeError, "alpha must be a real number"),
+        ({"scores": [0.1, 0.2], "alpha": "high"}, TypeError, ALPHA.format("'high'")),
         (
             {"scores": [0.1, 0.2], "alpha": 0.1, "support": [1, 0]},
             ValueError,
@@ -92,7 +99,7 @@ def test_ami_scores_needs_a_fitted_selector(estimator):
             ValueError,
             "support must be a boolean",
         ),
-        ({"scores": [0.1, 0.2], "alpha": 0.1, "order": "ascending"}, ValueError, "order must be"),
+        ({"scores": [0.1, 0.2], "alpha": 0.1, "order": "ascending"}, ValueError, ORDER),
     ],
 )
 def test_ami_scores_rejects_bad_input(kwargs, error, match):

@@ -110,25 +110,38 @@ def test_inputs_are_not_modified(paper_lengths, recall):
     np.testing.assert_array_equal(predicted, [3, 5, 5])
 
 
-# Issue 18, item 9: a wrong object is named, not an AttributeError.
+# A wrong object is named, with the parameter and what it should be (scikit-learn's validator,
+# as for every function of the package), not an AttributeError.
+
+
+def wrong(parameter, method, expected):
+    return f"The '{parameter}' parameter of {method} must be {expected}"
+
 
 WRONG_OBJECTS = [
-    (lambda: RecallSweepDisplay.from_sweep("x"), "sweep must be a SweepResult, got str"),
+    (
+        lambda: RecallSweepDisplay.from_sweep("x"),
+        wrong("sweep", "RecallSweepDisplay.from_sweep", "a SweepResult"),
+    ),
     (
         lambda: RequiredLengthDisplay.from_sweep("x", target_recall=0.5),
-        "sweep must be a SweepResult, got str",
+        wrong("sweep", "RequiredLengthDisplay.from_sweep", "a SweepResult"),
     ),
     (
         lambda: OperatingCurveDisplay.from_report("x"),
-        "report must be a ProtocolReport, got str",
+        wrong("report", "OperatingCurveDisplay.from_report", "a ProtocolReport"),
     ),
     (
         lambda: LengthProfileDisplay.from_report("x"),
-        "report must be a ProtocolReport, got str",
+        wrong("report", "LengthProfileDisplay.from_report", "a ProtocolReport"),
     ),
     (
         lambda: LengthProfileDisplay.from_estimator("x", None, None),
-        "use a SeqLengthModulator or a FixedSeqLength",
+        wrong(
+            "modulator",
+            "LengthProfileDisplay.from_estimator",
+            "a fitted SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength",
+        ),
     ),
     (
         lambda: AMIScoresDisplay.from_estimator("x"),
@@ -136,28 +149,33 @@ WRONG_OBJECTS = [
     ),
     (
         lambda: RecallSweepDisplay.from_predictions("x", [1, 3]),
-        "recall must hold real numbers",
+        wrong("recall", "RecallSweepDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: RequiredLengthDisplay.from_predictions("x"),
-        "required_lengths must hold real numbers",
+        wrong("required_lengths", "RequiredLengthDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: AMIScoresDisplay.from_predictions("x", alpha=0.1),
-        "scores must hold real numbers",
+        wrong("scores", "AMIScoresDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: OperatingCurveDisplay.from_predictions("x", [1.0], ours=(1, 2)),
-        "lengths must be a non-empty 1-D sequence of integers",
+        wrong("lengths", "OperatingCurveDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: LengthProfileDisplay.from_predictions("x", [[0.5]], lengths=[1], target_recall=0.5),
-        "predicted_lengths must hold real numbers",
+        wrong("predicted_lengths", "LengthProfileDisplay.from_predictions", "an array-like"),
+    ),
+    # The values of an array are still checked inside, after the constraint.
+    (
+        lambda: RecallSweepDisplay.from_predictions(["a", "b"], [1, 3]),
+        "recall must hold real numbers",
     ),
 ]
 
 
 @pytest.mark.parametrize("construct, message", WRONG_OBJECTS)
-def test_issue18_every_from_constructor_names_what_it_expected(construct, message):
+def test_every_from_constructor_names_what_it_expected(construct, message):
     with pytest.raises((TypeError, ValueError), match=re.escape(message)):
         construct()

@@ -42,8 +42,23 @@ def test_bars_are_ours_minus_the_matching_fixed_length():
 @pytest.mark.parametrize(
     ("names", "deltas", "kwargs", "error", "match"),
     [
-        (["a"], [1.0], {"kind": "len"}, ValueError, r"kind must be one of \('sects', 'length'\)"),
-        ("ab", [1.0, 2.0], {}, TypeError, "names must be a sequence of strings"),
+        (
+            ["a"],
+            [1.0],
+            {"kind": "len"},
+            ValueError,
+            r"The 'kind' parameter of BenchmarkDeltaDisplay\.from_predictions must be a str "
+            r"among .* Got 'len' instead",
+        ),
+        (
+            "ab",
+            [1.0, 2.0],
+            {},
+            TypeError,
+            r"The 'names' parameter of BenchmarkDeltaDisplay\.from_predictions must be an "
+            r"array-like\. Got 'ab'",
+        ),
+        (["a", 1], [1.0, 2.0], {}, TypeError, "names must be a sequence of strings"),
         (["a", "b"], [1.0], {}, ValueError, r"one value per pair \(2\), got shape \(1,\)"),
         ([], [], {}, ValueError, "one value per pair"),
         (["a"], [np.inf], {}, ValueError, "deltas must be finite"),
@@ -55,5 +70,9 @@ def test_bad_input_is_named(names, deltas, kwargs, error, match):
 
 
 def test_from_benchmark_needs_a_benchmark_result():
-    with pytest.raises(TypeError, match="result must be a BenchmarkResult, got SimpleNamespace"):
+    with pytest.raises(
+        TypeError,
+        match=r"The 'result' parameter of BenchmarkDeltaDisplay\.from_benchmark must be a "
+        r"BenchmarkResult \(an object with names and deltas\)\. Got namespace\(\)",
+    ):
         BenchmarkDeltaDisplay.from_benchmark(SimpleNamespace())

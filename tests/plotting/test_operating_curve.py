@@ -77,14 +77,20 @@ def test_operating_curve_from_a_real_report(real_report):
             ([1, 3], [10.0, 20.0]),
             {"ours": (3, 130)},
             ValueError,
-            r"ours's sects must be in \[0, 100\]",
+            r"ours's sects must be a float in the range \[0\.0, 100\.0\], got 130\.0",
         ),
-        (([1, 3], [10.0, 20.0]), {"ours": (0, 30)}, ValueError, "ours's median_length must be in"),
+        (
+            ([1, 3], [10.0, 20.0]),
+            {"ours": (0, 30)},
+            ValueError,
+            r"ours's median_length must be a finite float in the range \(0\.0, inf\), got 0",
+        ),
         (
             ([1, 3], [10.0, 20.0]),
             {"ours": (3, 30), "others": [(3, 30)]},
             TypeError,
-            "others must be a dict",
+            r"The 'others' parameter of OperatingCurveDisplay\.from_predictions must be an "
+            r"instance of 'dict' or None",
         ),
         (
             ([1, 3], [10.0, 20.0]),
@@ -152,9 +158,17 @@ def test_operating_curve_draws_the_coverage_promise(per_query_report):
     "promise, error, match",
     [
         ({"asked": 80.0}, TypeError, "promise must be a dict with 'asked'"),
-        ({"asked": 180.0, "bounds": {}}, ValueError, r"promise\['asked'\] must be in"),
+        (
+            {"asked": 180.0, "bounds": {}},
+            ValueError,
+            r"promise\['asked'\] must be a float in the range \[0\.0, 100\.0\], got 180",
+        ),
         ({"asked": 80.0, "bounds": [1]}, TypeError, r"promise\['bounds'\] must be a dict"),
-        ({"asked": 80.0, "bounds": {"F": (3, 120.0)}}, ValueError, "sects must be in"),
+        (
+            {"asked": 80.0, "bounds": {"F": (3, 120.0)}},
+            ValueError,
+            r"\['F'\]'s sects must be a float in",
+        ),
     ],
 )
 def test_operating_curve_rejects_a_bad_promise(promise, error, match):

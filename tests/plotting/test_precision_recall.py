@@ -64,5 +64,9 @@ def test_bad_input_is_named(correct, confidence, kwargs, error, match):
 
 
 def test_from_sweep_needs_a_sweep():
-    with pytest.raises(TypeError, match="sweep must be a SweepResult, got list"):
+    with pytest.raises(
+        TypeError,
+        match=r"The 'sweep' parameter of LengthPrecisionRecallDisplay\.from_sweep must be a "
+        r"SweepResult .* Got \[1, 2\] instead",
+    ):
         LengthPrecisionRecallDisplay.from_sweep([1, 2])

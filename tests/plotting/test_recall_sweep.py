@@ -66,6 +66,19 @@ def test_recall_sweep_passes_style_keywords_to_the_chunk_lines(paper_lengths, re
     assert display.lines_.get_alpha() == 0.9
 
 
+TARGET = (
+    r"The 'target_recall' parameter of RecallSweepDisplay\.from_predictions must be a float in "
+    r"the range \(0\.0, 1\.0\] or None\. Got {} instead\."
+)
+COLOR_BY = (
+    r"The 'color_by' parameter of RecallSweepDisplay\.plot must be a str among .* Got 'length'"
+)
+MAX_LINES = (
+    r"The 'max_lines' parameter of RecallSweepDisplay\.plot must be an int in the range "
+    r"\[1, inf\) or None\. Got {} instead\."
+)
+
+
 @pytest.mark.parametrize(
     ("recall", "lengths", "kwargs", "error", "match"),
     [
@@ -80,12 +93,12 @@ def test_recall_sweep_passes_style_keywords_to_the_chunk_lines(paper_lengths, re
         ),
         (np.zeros((0, 2)), [1, 3], {}, ValueError, "at least one chunk"),
         (np.zeros((3, 2)), [3, 1], {}, ValueError, "lengths must be strictly increasing"),
-        (np.zeros((3, 2)), [1, 3], {"target_recall": 1.5}, ValueError, "target_recall must be"),
+        (np.zeros((3, 2)), [1, 3], {"target_recall": 1.5}, ValueError, TARGET.format("1.5")),
         (np.zeros((3, 2)), [1, 3], {"positions": [0, 5]}, ValueError, "positions must hold one"),
-        (np.zeros((3, 2)), [1, 3], {"color_by": "length"}, ValueError, "color_by must be"),
+        (np.zeros((3, 2)), [1, 3], {"color_by": "length"}, ValueError, COLOR_BY),
         (np.zeros((3, 2)), [1, 3], {"color_by": "required_length"}, ValueError, "needs a target"),
-        (np.zeros((3, 2)), [1, 3], {"max_lines": 0}, ValueError, "max_lines must be >= 1"),
-        (np.zeros((3, 2)), [1, 3], {"max_lines": 2.5}, TypeError, "max_lines must be an integer"),
+        (np.zeros((3, 2)), [1, 3], {"max_lines": 0}, ValueError, MAX_LINES.format("0")),
+        (np.zeros((3, 2)), [1, 3], {"max_lines": 2.5}, TypeError, MAX_LINES.format("2.5")),
         ([["a", "b"]], [1, 3], {}, TypeError, "recall must hold real numbers"),
     ],
 )

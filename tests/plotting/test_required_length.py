@@ -54,7 +54,13 @@ def test_required_length_from_predictions_defaults(artists):
             ValueError,
             r"positions must hold one value per chunk \(2\)",
         ),
-        ([1, 3], {"target_recall": 0}, ValueError, "target_recall must be in"),
+        (
+            [1, 3],
+            {"target_recall": 0},
+            ValueError,
+            r"The 'target_recall' parameter of RequiredLengthDisplay\.from_predictions must be a "
+            r"float in the range \(0\.0, 1\.0\] or None\. Got 0 instead",
+        ),
     ],
 )
 def test_required_length_rejects_bad_input(values, kwargs, error, match):
