@@ -1,10 +1,17 @@
 """scikit-learn's common estimator checks: all of them for the 2-D estimators, the data-free
-ones for the estimators that take 3-D input (chunk windows, per-query outcomes, images)."""
+ones for the estimators that take 3-D input (chunk windows, per-query outcomes, images), and
+the parameter validation for every estimator of the package."""
+
+import importlib
+import inspect
+import pkgutil
 
 import pytest
+from sklearn.base import BaseEstimator
 from sklearn.utils import estimator_checks
-from sklearn.utils.estimator_checks import parametrize_with_checks
+from sklearn.utils.estimator_checks import check_param_validation, parametrize_with_checks
 
+import skvprseq
 from skvprseq import (
     AMIFeatureSelector,
     AppearanceVariation,
@@ -71,3 +78,38 @@ THREE_D_ESTIMATORS = [
 @pytest.mark.parametrize("check", DATA_FREE_CHECKS, ids=lambda check: check.__name__)
 def test_three_d_estimators_pass_the_data_free_checks(estimator, check):
     check(type(estimator).__name__, estimator)
+
+
+def all_estimators():
+    """Every public estimator class the package defines, found by walking its modules (as
+    imbalanced-learn's ``all_estimators``), so that a new one is checked without being listed."""
+    found = {}
+    for module in pkgutil.walk_packages(skvprseq.__path__, "skvprseq."):
+        if module.name.endswith("__main__"):  # importing it runs the command line
+            continue
+        for name, cls in inspect.getmembers(importlib.import_module(module.name), inspect.isclass):
+            public = not name.startswith("_") and not inspect.isabstract(cls)
+            if public and issubclass(cls, BaseEstimator) and cls.__module__.startswith("skvprseq"):
+                found[name] = cls
+    return [found[name] for name in sorted(found)]
+
+
+def test_every_estimator_is_found():
+    names = {cls.__name__ for cls in all_estimators()}
+    assert names == {
+        "AMIFeatureSelector",
+        "AppearanceVariation",
+        "FixedSeqLength",
+        "HOGDescriptor",
+        "PatchNormalizedThumbnail",
+        "QueryAdaptiveLength",
+        "SeqLengthModulator",
+        "SeqLengthRegressor",
+    }
+
+
+@pytest.mark.parametrize("estimator_class", all_estimators(), ids=lambda cls: cls.__name__)
+def test_check_param_validation(estimator_class):
+    # Every parameter has a constraint, and a value of the wrong type or range is refused at
+    # fit by scikit-learn's validator, naming the estimator and the parameter.
+    check_param_validation(estimator_class.__name__, estimator_class())

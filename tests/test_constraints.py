@@ -58,7 +58,7 @@ def test_messages_are_scikit_learns():
     for constraint, expected in [
         (POSITIVE_INT, "an int in the range [1, inf)"),
         (NON_NEGATIVE_INT, "an int in the range [0, inf)"),
-        (POSITIVE_REAL, "a float in the range (0.0, inf)"),
+        (POSITIVE_REAL, "a finite float in the range (0.0, inf)"),
         (FRACTION, "a float in the range (0.0, 1.0]"),
         (HOLDOUT_FRACTION, "a float in the range [0.0, 1.0)"),
     ]:

@@ -9,8 +9,14 @@ import numpy as np
 from sklearn.utils.validation import check_is_fitted
 from tqdm.auto import tqdm
 
-from .._compat import HasMethods, StrOptions, validate_parameter_constraints
-from .._constraints import LENGTHS, NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL
+from .._compat import StrOptions, validate_parameter_constraints
+from .._constraints import (
+    LENGTHS,
+    NON_NEGATIVE_INT,
+    POSITIVE_INT,
+    POSITIVE_REAL,
+    HasAttributes,
+)
 from .._validation import check_finite, check_lengths, check_numeric_array
 from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
@@ -135,7 +141,12 @@ class OnlineLocalizer:
     _parameter_constraints = {
         "reference": ["array-like"],
         "length": [POSITIVE_INT, None],
-        "selector": [HasMethods(["predict"]), None],
+        "selector": [
+            HasAttributes(
+                "a fitted SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength", ["predict"]
+            ),
+            None,
+        ],
         "lengths": LENGTHS,
         "metric": [StrOptions(set(METRICS))],
         "exclusion": [NON_NEGATIVE_INT],

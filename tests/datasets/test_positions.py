@@ -82,9 +82,9 @@ def test_issue11_nan_positions_name_the_file(tmp_path):
 @pytest.mark.parametrize(
     "columns, error, message",
     [
-        ((1.7, 0), TypeError, "columns must be an integer, got 1.7"),
-        ((True, 0), TypeError, "columns must be an integer, got True"),
-        ((-1, 0), ValueError, "columns must be >= 0"),
+        ((1.7, 0), TypeError, r"columns must be an int in the range \[0, inf\), got 1\.7"),
+        ((True, 0), TypeError, r"columns must be an int in the range \[0, inf\), got True"),
+        ((-1, 0), ValueError, r"columns must be an int in the range \[0, inf\), got -1"),
         (
             "xy",
             ValueError,

@@ -246,12 +246,12 @@ FRACTION = r"a float in the range \(0\.0, 1\.0\]"
         (
             {"mean_segment_length": 10},
             ValueError,
-            invalid("mean_segment_length", r"a float in the range \[30\.0, inf\)", "10"),
+            invalid("mean_segment_length", r"a finite float in the range \[30\.0, inf\)", "10"),
         ),
         (
             {"mean_segment_length": np.inf},
             ValueError,
-            invalid("mean_segment_length", r"a float in the range \[30\.0, inf\)", "inf"),
+            invalid("mean_segment_length", r"a finite float in the range \[30\.0, inf\)", "inf"),
         ),
         (
             {"tolerance": -1},

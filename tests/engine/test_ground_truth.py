@@ -180,7 +180,7 @@ def test_positions_utm_scale():
 
 
 POSITIVE_RADIUS = (
-    r"The 'radius' parameter of ground_truth_from_positions must be a float in the range "
+    r"The 'radius' parameter of ground_truth_from_positions must be a finite float in the range "
     r"\(0\.0, inf\)\."
 )
 

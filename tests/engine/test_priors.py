@@ -58,7 +58,7 @@ def test_a_query_with_no_reference_in_range():
 def test_windows_from_positions_checks_its_arguments():
     xy = np.zeros((4, 2))
     radius = (
-        r"The 'radius' parameter of windows_from_positions must be a float in the range "
+        r"The 'radius' parameter of windows_from_positions must be a finite float in the range "
         r"\(0\.0, inf\)\. Got {} instead"
     )
     with pytest.raises(ValueError, match=radius.format("0.0")):
@@ -152,8 +152,8 @@ def test_resample_by_distance_matches_the_loop(steps, spacing):
 def test_resample_by_distance_checks_its_arguments():
     with pytest.raises(
         ValueError,
-        match=r"The 'spacing' parameter of resample_by_distance must be a float in the range "
-        r"\(0\.0, inf\)\. Got 0\.0 instead",
+        match=r"The 'spacing' parameter of resample_by_distance must be a finite float in the "
+        r"range \(0\.0, inf\)\. Got 0\.0 instead",
     ):
         resample_by_distance(np.zeros((3, 2)), 0.0)
     with pytest.raises(ValueError, match="positions must be finite"):

@@ -360,7 +360,8 @@ def invalid(name, rule, got):
 COUNT = r"an int in the range \[1, inf\)"
 NON_NEGATIVE = r"an int in the range \[0, inf\)"
 BOOLEAN = r"an instance of 'bool' or an instance of 'numpy.bool_?'"
-VELOCITIES = r"an array-like or a float in the range \(0\.0, inf\)"
+VELOCITIES = r"an array-like or a finite float in the range \(0\.0, inf\)"
+EACH_VELOCITY = r"each of velocities must be a finite float in the range \(0\.0, inf\), got {}"
 
 
 @pytest.mark.parametrize(
@@ -369,6 +370,10 @@ VELOCITIES = r"an array-like or a float in the range \(0\.0, inf\)"
         (dict(lengths=[0, 1]), ValueError, "strictly increasing positive integers"),
         (dict(lengths=[3, 3]), ValueError, "strictly increasing positive integers"),
         (dict(lengths=[1.5]), TypeError, "lengths must hold integers"),
+        # A bool is no length, though numpy reads [True, 3] as the integers [1, 3].
+        (dict(lengths=[True, 3]), TypeError, "lengths must hold integers, not booleans"),
+        (dict(lengths=(1, np.True_)), TypeError, "lengths must hold integers, not booleans"),
+        (dict(lengths=np.array([True])), TypeError, "lengths must hold integers, not booleans"),
         (dict(lengths=[]), ValueError, "non-empty"),
         (dict(metric="manhattan"), ValueError, invalid("metric", "a str among .*", "'manhattan'")),
         (
@@ -389,15 +394,16 @@ VELOCITIES = r"an array-like or a float in the range \(0\.0, inf\)"
         (dict(chunks=[(0, 10)]), TypeError, invalid("chunks", ".*'skvprseq.*Chunks'", ".*")),
         (dict(similarity=np.zeros((60, 59))), ValueError, r"similarity must have shape"),
         (dict(similarity=np.zeros((60, 60, 1))), ValueError, "similarity must be a 2-D array"),
-        (dict(velocities=[1.0, 0.0]), ValueError, r"velocities must be in \(0, inf\]"),
-        (dict(velocities=[1.0, -2.0]), ValueError, r"velocities must be in \(0, inf\]"),
-        (dict(velocities=[1.0, np.inf]), ValueError, r"velocities must be in \(0, inf\]"),
-        (dict(velocities=[1.0, np.nan]), ValueError, r"velocities must be in \(0, inf\]"),
+        (dict(velocities=[1.0, 0.0]), ValueError, EACH_VELOCITY.format(r"0\.0")),
+        (dict(velocities=[1.0, -2.0]), ValueError, EACH_VELOCITY.format(r"-2\.0")),
+        # Said finite, so that refusing inf does not read as a contradiction.
+        (dict(velocities=[1.0, np.inf]), ValueError, EACH_VELOCITY.format("inf")),
+        (dict(velocities=[1.0, np.nan]), ValueError, EACH_VELOCITY.format("nan")),
         (dict(velocities=[0.8, 1.0, 0.8]), ValueError, "velocities must not repeat a value"),
         (dict(velocities=[]), ValueError, "velocities must hold at least one velocity"),
         (dict(velocities="fast"), TypeError, invalid("velocities", VELOCITIES, "'fast'")),
         (dict(velocities=np.inf), TypeError, invalid("velocities", VELOCITIES, "inf")),
-        (dict(velocities=[1.0, "2"]), TypeError, "velocities must be a real number"),
+        (dict(velocities=[1.0, "2"]), TypeError, EACH_VELOCITY.format("'2'")),
         (dict(velocities=None), TypeError, invalid("velocities", VELOCITIES, "None")),
         (dict(enhance=0), ValueError, invalid("enhance", rf"{COUNT} or None", "0")),
         (dict(enhance=2.5), TypeError, invalid("enhance", rf"{COUNT} or None", "2.5")),

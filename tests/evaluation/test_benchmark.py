@@ -287,7 +287,10 @@ ground_truth = "{folder}/truth.npy"
             r"pair 'a', ground_truth: .*reference",
         ),
         (PAIR.replace("target_recall = 0.7\n", ""), "pair 'a', target_recall: missing"),
-        (PAIR.replace("0.7", "1.5"), r"pair 'a', target_recall must be in \(0, 1\]"),
+        (
+            PAIR.replace("0.7", "1.5"),
+            r"pair 'a', target_recall must be a float in the range \(0\.0, 1\.0\], got 1\.5",
+        ),
         (PAIR + "query_frames = [500, 900]\n", r"pair 'a', query_frames: \[500, 900\] must"),
         (
             PAIR + "query_positions = '{folder}/short_xy.csv'\n"

@@ -50,7 +50,11 @@ def test_paper_split_follows_the_authors_rule(n, a, b):
         ({"n_chunks": 10.0}, TypeError, r"'n_chunks' parameter of paper_split must be an int"),
         ({"n_chunks": 10, "fractions": (0.5, 0.5)}, ValueError, "must hold 3 numbers"),
         ({"n_chunks": 10, "fractions": (0.5, 0.5, 0.5)}, ValueError, "must sum to 1"),
-        ({"n_chunks": 10, "fractions": (1.5, -0.5, 0.0)}, ValueError, r"fractions must be in"),
+        (
+            {"n_chunks": 10, "fractions": (1.5, -0.5, 0.0)},
+            ValueError,
+            r"each of fractions must be a float in the range \[0\.0, 1\.0\], got 1\.5",
+        ),
         ({"n_chunks": 10, "fractions": 0.3}, TypeError, "'fractions' parameter .* array-like"),
     ],
 )
@@ -104,9 +108,22 @@ def test_blocked_kfold_accepts_windows_and_works_in_sklearn():
 @pytest.mark.parametrize(
     ("cv", "error", "match"),
     [
-        (BlockedKFold(1), ValueError, "n_splits must be >= 2"),
-        (BlockedKFold(2.5), TypeError, "n_splits must be an integer"),
-        (BlockedKFold(3, gap=-1), ValueError, "gap must be >= 0"),
+        (
+            BlockedKFold(1),
+            ValueError,
+            r"The 'n_splits' parameter of BlockedKFold must be an int in the range \[2, inf\)\. "
+            r"Got 1 ",
+        ),
+        (
+            BlockedKFold(2.5),
+            TypeError,
+            r"The 'n_splits' parameter of BlockedKFold must be an int .* Got 2\.5 ",
+        ),
+        (
+            BlockedKFold(3, gap=-1),
+            ValueError,
+            r"The 'gap' parameter of BlockedKFold must be an int in the range \[0, inf\)\. Got -1 ",
+        ),
     ],
 )
 def test_blocked_kfold_rejects_bad_parameters(cv, error, match):

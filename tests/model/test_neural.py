@@ -67,7 +67,9 @@ def test_loss_refuses_to_broadcast(pred, target):
 
 @pytest.mark.parametrize("name", ["beta", "gamma"])
 def test_loss_rejects_negative_slopes(name):
-    rule = rf"The '{name}' parameter of LeakyReLUMSELoss.__init__ must be a float in the range"
+    rule = (
+        rf"The '{name}' parameter of LeakyReLUMSELoss.__init__ must be a finite float in the range"
+    )
     with pytest.raises(ValueError, match=rf"{rule} \[0\.0, inf\)\. Got -0\.1 instead\."):
         LeakyReLUMSELoss(**{name: -0.1})
     with pytest.raises(ValueError, match=rf"{rule} \[0\.0, inf\)\. Got inf instead\."):
@@ -94,7 +96,10 @@ def test_mlp_architecture_and_private_seed():
     h = torch.relu(layers[2](torch.relu(layers[0](x))))
     assert torch.equal(mlp(x), layers[4](h))
     assert SeqLengthMLP(3, (), seed=0)(torch.zeros(4, 3)).shape == (4, 1)
-    with pytest.raises(ValueError, match="hidden_layer_sizes must be >= 1"):
+    with pytest.raises(
+        ValueError,
+        match=r"each of hidden_layer_sizes must be an int in the range \[1, inf\), got 0",
+    ):
         SeqLengthMLP(3, (4, 0))
 
 
@@ -249,13 +254,19 @@ def test_progress_is_an_epoch_bar_that_keeps_the_net_picklable(capsys):
 @pytest.mark.parametrize(
     ("params", "match"),
     [
-        ({"beta": -1.0}, "'beta' parameter of SeqLengthRegressor must be a float"),
-        ({"gamma": -0.5}, "'gamma' parameter of SeqLengthRegressor must be a float"),
+        ({"beta": -1.0}, "'beta' parameter of SeqLengthRegressor must be a finite float"),
+        ({"gamma": -0.5}, "'gamma' parameter of SeqLengthRegressor must be a finite float"),
         ({"lr": 0.0}, "'lr' parameter"),
         ({"validation_fraction": 1.0}, "'validation_fraction' parameter"),
         ({"patience": 0}, "'patience' parameter"),
-        ({"hidden_layer_sizes": (8, 0)}, "hidden_layer_sizes must be >= 1"),
-        ({"hidden_layer_sizes": (8, 2.5)}, "hidden_layer_sizes must be an integer"),
+        (
+            {"hidden_layer_sizes": (8, 0)},
+            r"each of hidden_layer_sizes must be an int in the range \[1, inf\), got 0",
+        ),
+        (
+            {"hidden_layer_sizes": (8, 2.5)},
+            r"each of hidden_layer_sizes must be an int .*, got 2\.5",
+        ),
     ],
 )
 def test_bad_parameters(params, match):

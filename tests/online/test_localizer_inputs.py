@@ -1,5 +1,7 @@
 """OnlineLocalizer refuses bad steps, traverses and settings, naming the argument."""
 
+import re
+
 import numpy as np
 import pytest
 from routes import walk
@@ -11,6 +13,7 @@ from skvprseq import (
     OnlineMatch,
     QueryAdaptiveLength,
     aligned_windows,
+    make_chunks,
 )
 
 # Validation.
@@ -58,20 +61,76 @@ def test_bad_traverses_name_the_argument(small, queries, windows, error, message
         OnlineLocalizer(small, length=3).localize(queries, windows)
 
 
+def setting(name, rule, got):
+    """scikit-learn's message (a regex) when the localizer's setting ``name`` is refused."""
+    return rf"The '{name}' parameter of OnlineLocalizer must be {rule}\. Got {got} instead\."
+
+
+COUNT = r"an int in the range \[1, inf\)"
+NON_NEGATIVE = r"an int in the range \[0, inf\)"
+SCALE = r"a finite float in the range \(0\.0, inf\)"
+SELECTOR = (
+    r"a fitted SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength \(an object with "
+    r"predict\)"
+)
+NO_BOOLS = "lengths must hold integers, not booleans"
+
+
+@pytest.mark.parametrize(
+    "settings, error, message",
+    [
+        ({"metric": "manhattan"}, ValueError, setting("metric", "a str among .*", "'manhattan'")),
+        ({"exclusion": -1}, ValueError, setting("exclusion", NON_NEGATIVE, "-1")),
+        ({"length": 0}, ValueError, setting("length", f"{COUNT} or None", "0")),
+        ({"length": 2.5}, TypeError, setting("length", f"{COUNT} or None", r"2\.5")),
+        # A bool is no length (True would be a length-1 localizer).
+        ({"length": True}, TypeError, setting("length", f"{COUNT} or None", "True")),
+        # Said finite, so that refusing inf does not read as a contradiction.
+        ({"ref_scale": np.inf}, ValueError, setting("ref_scale", SCALE, "inf")),
+        ({"enhance": 0}, ValueError, setting("enhance", f"{COUNT} or None", "0")),
+        (
+            {"velocities": "fast"},
+            TypeError,
+            setting("velocities", f"an array-like or {SCALE}", "'fast'"),
+        ),
+        ({"lengths": [True, 3]}, TypeError, NO_BOOLS),
+        (
+            {"length": None, "selector": "fast"},
+            TypeError,
+            setting("selector", f"{SELECTOR} or None", "'fast'"),
+        ),
+    ],
+)
+def test_bad_settings_are_named_as_scikit_learn_names_them(small, settings, error, message):
+    with pytest.raises(error, match=message):
+        OnlineLocalizer(small, **{"length": 3, **settings})
+
+
+def test_a_bad_setting_reads_as_a_bad_parameter_of_make_chunks():
+    with pytest.raises(TypeError) as localizer:
+        OnlineLocalizer(np.ones((5, 2)), length=True)
+    with pytest.raises(TypeError) as chunks:
+        make_chunks(10, size=True)
+    shape = rf"The '\w+' parameter of \w+ must be {COUNT}( or None)?\. Got True instead\."
+    assert re.fullmatch(shape, str(localizer.value)) and re.fullmatch(shape, str(chunks.value))
+
+
+def test_bad_localize_arguments_are_named(small):
+    localizer = OnlineLocalizer(small, length=3)
+    queries, windows = small[:2], np.array([[0, 10], [0, 10]])
+    for change, name in [({"reset": "yes"}, "reset"), ({"progress": 1}, "progress")]:
+        with pytest.raises(
+            TypeError, match=rf"The '{name}' parameter of OnlineLocalizer\.localize"
+        ):
+            localizer.localize(queries, windows, **change)
+
+
 def test_bad_settings_name_the_argument(small):
     with pytest.raises(ValueError, match=r"give exactly one of length= .* and selector="):
         OnlineLocalizer(small)
     fixed = FixedSeqLength(3).fit([0], np.full((1, 11), 0.5))
     with pytest.raises(ValueError, match="give exactly one of length="):
         OnlineLocalizer(small, length=3, selector=fixed)
-    with pytest.raises(ValueError, match="metric must be one of"):
-        OnlineLocalizer(small, length=3, metric="manhattan")
-    with pytest.raises(ValueError, match="exclusion must be >= 0"):
-        OnlineLocalizer(small, length=3, exclusion=-1)
-    with pytest.raises(ValueError, match="length must be >= 1"):
-        OnlineLocalizer(small, length=0)
-    with pytest.raises(TypeError, match="length must be an integer"):
-        OnlineLocalizer(small, length=2.5)
     with pytest.raises(ValueError, match="reference must be a 2-D array"):
         OnlineLocalizer(small[0], length=3)
     with pytest.raises(ValueError, match="reference must hold at least one frame"):
@@ -82,8 +141,6 @@ def test_bad_settings_name_the_argument(small):
 
     with pytest.raises(NotFittedError):
         OnlineLocalizer(small, selector=QueryAdaptiveLength())
-    with pytest.raises(TypeError, match="selector must be a fitted"):
-        OnlineLocalizer(small, selector="fast")
 
 
 def test_a_reference_frame_holding_nan_is_named_when_a_window_reaches_it(small):
