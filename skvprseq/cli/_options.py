@@ -6,11 +6,21 @@ here, so that adding an option to several commands is one declaration in one pla
 """
 
 import argparse
-import math
 import os
 from dataclasses import dataclass
+from numbers import Integral
 from pathlib import Path
 
+from .._constraints import (
+    CONFIDENCE_LEVEL,
+    FRACTION,
+    NON_NEGATIVE_INT,
+    POSITIVE_INT,
+    POSITIVE_REAL,
+    TARGET_RECALL,
+    StrictInterval,
+)
+from ..datasets._synthetic import N_FEATURES, N_FRAMES
 from ..engine._grid import DEFAULT_LENGTHS
 
 # Commands that run the paper's protocol, that sweep lengths over chunks, that read the
@@ -35,21 +45,31 @@ class _OneLineErrors(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _integer(low, high=LARGEST_COUNT):
-    """An argparse type: an integer in ``[low, high]``."""
+def _number(constraint, high=None):
+    """An argparse type from a parameter's constraint (:mod:`skvprseq._constraints`): the
+    option refuses what the function's parameter refuses, in the same words. ``high`` caps a
+    count the function leaves unbounded (see ``LARGEST_COUNT``)."""
+    if high is not None:
+        # Counts are closed on the left; the cap is one more closed end.
+        constraint = StrictInterval(Integral, constraint.left, high, closed="both")
+    kind = int if constraint.type is Integral else float
 
     def parse(text):
         try:
-            value = int(text)
+            value = kind(text)
         except ValueError:
             value = None
-        if value is None or not low <= value <= high:
-            raise argparse.ArgumentTypeError(
-                f"expected an integer from {low} to {high}, got {text!r}"
-            )
+        if value is None or not constraint.is_satisfied_by(value):
+            raise argparse.ArgumentTypeError(f"expected {constraint}, got {text!r}")
         return value
 
+    parse.constraint = constraint
     return parse
+
+
+def _count(constraint):
+    """An argparse type: a count of ``constraint``, at most ``LARGEST_COUNT``."""
+    return _number(constraint, LARGEST_COUNT)
 
 
 def _jobs(text):
@@ -67,68 +87,53 @@ def _jobs(text):
     return value
 
 
-def _positive(text):
-    """An argparse type: a finite number above 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number above 0, got {text!r}")
-    return value
+_positive = _number(POSITIVE_REAL)
+_target_recall = _number(TARGET_RECALL)
+_coverage = _number(FRACTION)
+_confidence = _number(CONFIDENCE_LEVEL)
+_seed = _number(NON_NEGATIVE_INT, LARGEST_SEED)
 
 
-def _fraction(text):
-    """An argparse type: a number in (0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0 < value <= 1:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
-    return value
+def _listed(parse, example, other=""):
+    """An argparse type: comma-separated values, each read by ``parse``; ``other`` names what
+    else the option takes, for the message."""
+
+    def parse_all(text):
+        try:
+            return [parse(part) for part in text.split(",") if part.strip()]
+        except argparse.ArgumentTypeError:
+            raise argparse.ArgumentTypeError(
+                f"expected {other}comma-separated values such as {example}, each "
+                f"{parse.constraint}, got {text!r}"
+            ) from None
+
+    return parse_all
 
 
-def _open_fraction(text):
-    """An argparse type: a number in (0, 1)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0 < value < 1:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {text!r}")
-    return value
-
-
-def _lengths(text):
-    """An argparse type: comma-separated sequence lengths."""
-    parse = _integer(1)
-    try:
-        return [parse(part) for part in text.split(",") if part.strip()]
-    except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated integers from 1 to {LARGEST_COUNT} such as 1,3,5, "
-            f"got {text!r}"
-        ) from None
+_lengths = _listed(_count(POSITIVE_INT), "1,3,5")
+_each_velocity = _listed(_positive, "0.8,1,1.25", other="'auto' or ")
 
 
 def _velocities(text):
     """An argparse type: "auto" or comma-separated velocities above 0."""
     if text.strip() == "auto":
         return "auto"
-    try:
-        return [_positive(part) for part in text.split(",") if part.strip()]
-    except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(
-            f"expected 'auto' or comma-separated numbers above 0 such as 0.8,1,1.25, got {text!r}"
-        ) from None
+    return _each_velocity(text)
+
+
+_radius = _count(POSITIVE_INT)
 
 
 def _enhance(text):
     """An argparse type: "auto", "none" or a contrast radius of at least 1 frame."""
     if text.strip() in ("auto", "none"):
         return text.strip()
-    return _integer(1)(text)
+    try:
+        return _radius(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"expected 'auto', 'none' or {_radius.constraint}, got {text!r}"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -189,7 +194,7 @@ GROUPS = (
             option(
                 "--workers",
                 commands=BENCHMARK,
-                type=_integer(0, 4096),
+                type=_number(NON_NEGATIVE_INT, 4096),
                 metavar="N",
                 help="Dask worker processes of a local cluster, one thread each (default: one "
                 "per core, at most one per pair); 0 runs the pairs one after another in this "
@@ -211,7 +216,7 @@ GROUPS = (
             option(
                 "--frames",
                 commands={"demo"},
-                type=_integer(2),
+                type=_count(N_FRAMES),
                 default=6000,
                 metavar="N",
                 help="frames per traverse (default: 6000)",
@@ -219,7 +224,7 @@ GROUPS = (
             option(
                 "--features",
                 commands={"demo"},
-                type=_integer(64),
+                type=_count(N_FEATURES),
                 default=1024,
                 metavar="N",
                 help="descriptor size, at least 64 (default: 1024)",
@@ -234,7 +239,7 @@ GROUPS = (
             option(
                 "--pair-seed",
                 commands={"demo"},
-                type=_integer(0, LARGEST_SEED),
+                type=_seed,
                 default=0,
                 metavar="S",
                 help="random seed of the pair (default: 0)",
@@ -324,7 +329,7 @@ GROUPS = (
             option(
                 "--tolerance",
                 commands=ROUTES,
-                type=_integer(0),
+                type=_count(NON_NEGATIVE_INT),
                 metavar="T",
                 help="index-aligned traverses: query i matches references |i - j| <= T",
             ),
@@ -375,7 +380,7 @@ GROUPS = (
             option(
                 "--chunk-size",
                 commands=SWEEPING,
-                type=_integer(1),
+                type=_count(POSITIVE_INT),
                 default=75,
                 metavar="M",
                 help="query frames per coarse-position-prior window (default: 75)",
@@ -383,7 +388,7 @@ GROUPS = (
             option(
                 "--step",
                 commands=SWEEPING,
-                type=_integer(1),
+                type=_count(POSITIVE_INT),
                 default=5,
                 metavar="S",
                 help="frames between consecutive window starts (default: 5, as the paper's "
@@ -392,7 +397,7 @@ GROUPS = (
             option(
                 "--window",
                 commands={"localize"},
-                type=_integer(1),
+                type=_count(POSITIVE_INT),
                 metavar="M",
                 help="a window of M reference frames centered on each query's index-aligned "
                 "reference frame floor(i * ref_scale), shifted to stay inside the reference "
@@ -479,7 +484,7 @@ GROUPS = (
             option(
                 "--exclusion",
                 commands={"localize"},
-                type=_integer(0),
+                type=_count(NON_NEGATIVE_INT),
                 metavar="E",
                 help="candidates within E frames of the best one are not its rivals in the "
                 "confidence (default: the saved localizer's, else 2)",
@@ -502,7 +507,7 @@ GROUPS = (
             option(
                 "--length",
                 commands={"localize"},
-                type=_integer(1),
+                type=_count(POSITIVE_INT),
                 metavar="L",
                 help="a fixed sequence length, at most the query traverse's frames",
             ),
@@ -516,7 +521,7 @@ GROUPS = (
                 "--target-recall",
                 commands=SWEEPING,
                 required_by={"evaluate"},
-                type=_fraction,
+                type=_target_recall,
                 metavar="T",
                 help="target Recall@1, in (0, 1]: required by evaluate; demo uses the "
                 "synthetic pair's recommended target without it; sweep draws it and labels "
@@ -525,7 +530,7 @@ GROUPS = (
             option(
                 "--seed",
                 commands=PROTOCOL,
-                type=_integer(0, LARGEST_SEED),
+                type=_seed,
                 default=0,
                 metavar="S",
                 help="random seed of the networks (default: 0)",
@@ -556,7 +561,7 @@ GROUPS = (
             option(
                 "--coverage",
                 commands=PROTOCOL,
-                type=_fraction,
+                type=_coverage,
                 metavar="C",
                 help="also calibrate Fixed, Ours and Adaptive on the calibration chunks so that "
                 "a share C of the chunks meets the target, with confidence --confidence, and "
@@ -565,7 +570,7 @@ GROUPS = (
             option(
                 "--confidence",
                 commands=PROTOCOL,
-                type=_open_fraction,
+                type=_confidence,
                 default=0.9,
                 metavar="P",
                 help="confidence level of the --coverage promise: its lower bound on the "

@@ -328,10 +328,16 @@ def _seed_sequence(random_state):
     return np.random.SeedSequence([int(value) for value in entropy])
 
 
+# A pair's sizes (the command line's --frames and --features take the same): two frames make
+# a route, and every cell of the place grid needs two features.
+N_FRAMES = StrictInterval(Integral, 2, None, closed="left")
+N_FEATURES = StrictInterval(Integral, 2 * N_CELLS, None, closed="left")
+
+
 @validate_params(
     {
-        "n_frames": [StrictInterval(Integral, 2, None, closed="left")],
-        "n_features": [StrictInterval(Integral, 2 * N_CELLS, None, closed="left")],
+        "n_frames": [N_FRAMES],
+        "n_features": [N_FEATURES],
         "difficulty": [StrOptions(set(DIFFICULTIES))],
         "place_fraction": [FRACTION],
         "mean_segment_length": [StrictInterval(Real, MIN_SEGMENT_LENGTH, None, closed="left")],

@@ -1,14 +1,27 @@
+import argparse
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
 import sys
 import time
+from numbers import Integral
 
 import numpy as np
 import pytest
 
+from skvprseq import (
+    OnlineLocalizer,
+    SeqLengthModulator,
+    aligned_windows,
+    ground_truth_from_positions,
+    ground_truth_from_tolerance,
+    make_chunks,
+    resample_by_distance,
+)
+from skvprseq._compat import generate_invalid_param_val, generate_valid_param
 from skvprseq.cli import FIGURES, build_parser, main
 from skvprseq.datasets import make_traverse_pair
 
@@ -144,7 +157,7 @@ def test_errors_are_one_line(pair_files, tmp_path, capsys, change, message):
         status, _, err = run(args, capsys)
         assert status == 2 and err.count("\n") == 1
         assert err.startswith("skvprseq evaluate: error: argument --target-recall: expected a")
-        assert "number in (0, 1], got '1.5' (see skvprseq evaluate --help)" in err
+        assert "float in the range (0.0, 1.0], got '1.5' (see skvprseq evaluate --help)" in err
         return
     status, _, err = run(args, capsys)
     assert status == 1
@@ -271,7 +284,10 @@ def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path,
     args[args.index("--lengths") + 1] = f"1,{2**40}"
     status, _, err = run(args, capsys)
     assert status == 2 and err.count("\n") == 1
-    assert "argument --lengths: expected comma-separated integers from 1 to 2147483647" in err
+    assert (
+        "argument --lengths: expected comma-separated values such as 1,3,5, each an int in the "
+        "range [1, 2147483647]"
+    ) in err
 
 
 # Output folders and interruptions (issue 11, items 1 and 8).
@@ -377,6 +393,52 @@ def test_every_option_is_declared_once_and_reads_the_same_everywhere():
         if name == "benchmark":  # each pair of its file has its own matching options
             expected = {"--out", "--no-progress", "--debug", "--n-jobs"}
         assert expected <= set(subparser._option_string_actions), name
+
+
+def option_type(command, flag):
+    (commands,) = [a for a in build_parser()._actions if a.dest == "command"]
+    return commands.choices[command]._option_string_actions[flag].type
+
+
+@pytest.mark.parametrize(
+    "command, flag, parameter",
+    [
+        ("evaluate", "--target-recall", (SeqLengthModulator, "target_recall")),
+        ("evaluate", "--coverage", (SeqLengthModulator, "coverage")),
+        ("evaluate", "--confidence", (SeqLengthModulator, "confidence_level")),
+        ("sweep", "--ref-scale", (make_chunks, "ref_scale")),
+        ("sweep", "--chunk-size", (make_chunks, "size")),
+        ("sweep", "--step", (make_chunks, "step")),
+        ("sweep", "--radius", (ground_truth_from_positions, "radius")),
+        ("sweep", "--tolerance", (ground_truth_from_tolerance, "tolerance")),
+        ("localize", "--exclusion", (OnlineLocalizer, "exclusion")),
+        ("sweep", "--resample", (resample_by_distance, "spacing")),
+        ("localize", "--length", (OnlineLocalizer, "length")),
+        ("localize", "--window", (aligned_windows, "size")),
+        ("demo", "--frames", (make_traverse_pair, "n_frames")),
+        ("demo", "--features", (make_traverse_pair, "n_features")),
+    ],
+)
+def test_option_types_are_the_parameters_constraints(command, flag, parameter):
+    # One rule, written once: the option refuses what the parameter refuses, in its words.
+    owner, name = parameter
+    constraints = getattr(owner, "_parameter_constraints", None)
+    if constraints is None:
+        constraints = owner._skl_parameter_constraints
+    (constraint,) = [c for c in constraints[name] if c is not None]
+    parse = option_type(command, flag)
+    valid, invalid = generate_valid_param(constraint), generate_invalid_param_val(constraint)
+    assert parse(str(valid)) == valid
+    # A count the function leaves unbounded is capped on the command line (LARGEST_COUNT).
+    if constraint.type is Integral:
+        expected = f"expected an int in the range [{constraint.left}, "
+    else:
+        expected = f"expected {constraint}, got"
+    with pytest.raises(argparse.ArgumentTypeError, match=re.escape(expected)):
+        parse(str(invalid))
+    for text in ("nan", "inf", "True", "x"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            parse(text)
 
 
 @pytest.mark.slow
@@ -546,19 +608,39 @@ HUGE = "1" + "0" * 30
 @pytest.mark.parametrize(
     "command, change, status, message",
     [
-        ("sweep", ["--tolerance", HUGE], 2, "argument --tolerance: expected an integer from 0"),
-        ("sweep", ["--tolerance", "1e30"], 2, "argument --tolerance: expected an integer"),
+        (
+            "sweep",
+            ["--tolerance", HUGE],
+            2,
+            "argument --tolerance: expected an int in the range [0,",
+        ),
+        ("sweep", ["--tolerance", "1e30"], 2, "argument --tolerance: expected an int"),
         ("sweep", ["--tolerance", 900], 1, "--tolerance 900 is not below the 900 frames"),
         ("sweep", ["--n-jobs", 1000000], 2, "argument --n-jobs: expected -1 (every core) or"),
-        ("sweep", ["--ref-scale", "inf"], 2, "argument --ref-scale: expected a finite number"),
-        ("demo", ["--features", "1e30"], 2, "argument --features: expected an integer from 64"),
-        ("demo", ["--features", HUGE], 2, "argument --features: expected an integer from 64"),
-        ("demo", ["--frames", 10**12], 2, "argument --frames: expected an integer from 2 to"),
+        ("sweep", ["--ref-scale", "inf"], 2, "argument --ref-scale: expected a finite float"),
+        (
+            "demo",
+            ["--features", "1e30"],
+            2,
+            "argument --features: expected an int in the range [64,",
+        ),
+        ("demo", ["--features", HUGE], 2, "argument --features: expected an int in the range [64,"),
+        ("demo", ["--frames", 10**12], 2, "argument --frames: expected an int in the range [2,"),
         ("demo", ["--frames", 2 * 10**9], 1, "GiB for its two float32 traverses, more than"),
-        ("demo", ["--pair-seed", 2**32], 2, "argument --pair-seed: expected an integer from 0"),
-        ("localize", ["--length", "1e30"], 2, "argument --length: expected an integer from 1"),
+        (
+            "demo",
+            ["--pair-seed", 2**32],
+            2,
+            "argument --pair-seed: expected an int in the range [0,",
+        ),
+        (
+            "localize",
+            ["--length", "1e30"],
+            2,
+            "argument --length: expected an int in the range [1,",
+        ),
         ("localize", ["--length", 10**7], 1, "--length 10000000 is longer than the query"),
-        ("localize", ["--exclusion", HUGE], 2, "argument --exclusion: expected an integer"),
+        ("localize", ["--exclusion", HUGE], 2, "argument --exclusion: expected an int"),
     ],
 )
 def test_issue18_huge_numbers_are_one_named_line_at_once(
@@ -669,4 +751,4 @@ def test_confidence_is_a_level_in_the_open_unit_interval(pair_files, tmp_path, c
     args = evaluate_args(pair_files, tmp_path / "out", "--coverage", "0.8", "--confidence", value)
     status, _, err = run(args, capsys)
     assert status == 2 and err.count("\n") == 1
-    assert f"argument --confidence: expected a number in (0, 1), got '{value}'" in err
+    assert f"argument --confidence: expected a float in the range (0.0, 1.0), got '{value}'" in err

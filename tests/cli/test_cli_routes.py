@@ -216,7 +216,11 @@ def test_localize_with_velocities_and_contrast_equals_the_api(route_files, tmp_p
         ("sweep", ["--tolerance", "2", "--resample", "2"], "--resample thins the traverses"),
         ("sweep", ["--tolerance", "2", "--windows", "positions"], "--windows positions needs"),
         ("sweep", ["--tolerance", "2", "--velocities", "1,-1"], "expected 'auto' or"),
-        ("sweep", ["--tolerance", "2", "--enhance", "0"], "expected an integer from 1"),
+        (
+            "sweep",
+            ["--tolerance", "2", "--enhance", "0"],
+            "expected 'auto', 'none' or an int in the range [1,",
+        ),
         ("sweep", ["--radius", "2", "--resample", "900"], "keeps 1 of the 600 query frames"),
         ("localize", ["--length", "3", "--windows", "ground-truth"], "no ground-truth windows"),
     ],
