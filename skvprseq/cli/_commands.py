@@ -115,6 +115,9 @@ def _route(args, *, need_reference):
             f"resampled every {args.resample:g}: {len(kept[0])} of {n_query} query and "
             f"{len(kept[1])} of {n_reference} reference frames kept"
         )
+    _inputs.check_window_fits(
+        args, *(similarity.shape if similarity is not None else (len(query), len(reference)))
+    )
     return {
         "query": query,
         "reference": reference,

@@ -158,6 +158,27 @@ def ground_truth(args, n_query, n_reference, xy=None, kept=None):
     return ground_truth_from_positions(*xy, radius=args.radius)
 
 
+def check_window_fits(args, n_query, n_reference):
+    """Refuse windows of ``--chunk-size`` query frames whose ``round(chunk_size * ref_scale)``
+    reference frames the reference traverse cannot hold, naming the options: the library
+    would name its parameters (``size``), which the command line spells otherwise."""
+    from ..engine._chunks import largest_size, window_fits
+
+    size, scale = args.chunk_size, args.ref_scale
+    if size > n_query or window_fits(size, n_reference, scale):
+        return  # fits, or the query side's own message says what is wrong
+    largest = largest_size(n_query, n_reference, scale)
+    fix = (
+        f"give a --chunk-size of at most {largest}"
+        if largest
+        else "not even one query frame's window fits: give a smaller --ref-scale"
+    )
+    raise CommandError(
+        f"--chunk-size {size} at --ref-scale {scale:g} asks for {size * scale:g} reference "
+        f"frames per window, more than the reference traverse's {n_reference}; {fix}"
+    )
+
+
 def windows_kind(args, xy):
     """``--windows``, checked against the inputs; by default linear (localize: positions when
     position files are given)."""

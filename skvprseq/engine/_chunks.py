@@ -234,8 +234,7 @@ def make_chunks(n_query, *, size=75, step=5, n_reference=None, ref_scale=1.0):
     if size > n_query:
         raise ValueError(f"size={size} is larger than the query traverse (n_query={n_query})")
     scaled_size = size * ref_scale
-    # Compared before rounding too: an overflowing product has no integer to round to.
-    if not (scaled_size <= n_reference + 0.5 and round(scaled_size) <= n_reference):
+    if not window_fits(size, n_reference, ref_scale):
         largest = largest_size(n_query, n_reference, ref_scale)
         fix = (
             f"pass a smaller size, at most {largest} at this ref_scale"
@@ -276,10 +275,19 @@ def largest_size(n_query, n_reference, ref_scale):
     (60, 30, 50)
     """
     bound = (n_reference + 0.5) / ref_scale  # inf for a tiny ref_scale: no floor of it
-    size = n_query if bound >= n_query else math.floor(bound)
-    while size > 0 and round(size * ref_scale) > n_reference:
-        size -= 1  # once at most: a half rounded up
+    # The division rounds either way: start one above its floor and step down to the first
+    # size whose window make_chunks takes (a step or two at most).
+    size = n_query if bound >= n_query else min(n_query, math.floor(bound) + 1)
+    while size > 0 and not window_fits(size, n_reference, ref_scale):
+        size -= 1
     return size
+
+
+def window_fits(size, n_reference, ref_scale):
+    """Whether ``round(size * ref_scale)`` reference frames fit the reference traverse;
+    compared before rounding too, since an overflowing product has no integer to round to."""
+    scaled = size * ref_scale
+    return scaled <= n_reference + 0.5 and round(scaled) <= n_reference
 
 
 def _query_starts(n_query, size, step):

@@ -661,6 +661,33 @@ def test_issue18_huge_numbers_are_one_named_line_at_once(
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize(
+    "command, change, fix",
+    [
+        # 500 query frames at 2 reference frames each: the reference's 900 hold 450.
+        ("sweep", ["--chunk-size", 500, "--ref-scale", 2], "give a --chunk-size of at most 450"),
+        ("evaluate", ["--chunk-size", 75, "--ref-scale", 13], "give a --chunk-size of at most 69"),
+        (
+            "sweep",
+            ["--chunk-size", 5, "--ref-scale", 1000],
+            "not even one query frame's window fits: give a smaller --ref-scale",
+        ),
+    ],
+)
+def test_a_window_too_long_for_the_reference_names_the_option_to_change(
+    pair_files, tmp_path, capsys, command, change, fix
+):
+    args = [command, *change, "--tolerance", 2, "--out", tmp_path / "out"]
+    args += ["--query", pair_files / "query.npy", "--reference", pair_files / "reference.npy"]
+    if command == "evaluate":
+        args += ["--target-recall", 0.7]
+    status, _, err = run(args, capsys)
+    assert status == 1 and err.count("\n") == 1, err
+    assert "reference frames per window, more than the reference traverse's 900" in err
+    assert f"; {fix} (" in err and "size" not in err.replace("--chunk-size", "")
+    assert not (tmp_path / "out").exists()
+
+
 def test_issue18_a_failed_run_removes_the_parents_it_created(pair_files, tmp_path, capsys):
     out = tmp_path / "made" / "for" / "this" / "run"
     args = evaluate_args(pair_files, out)

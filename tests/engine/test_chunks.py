@@ -6,6 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from skvprseq import Chunks, chunks_from_ground_truth, chunks_from_positions, make_chunks
+from skvprseq.engine._chunks import largest_size
 
 
 @given(
@@ -345,3 +346,48 @@ def test_windows_where_the_route_is_check_their_arguments(call, error, match):
 def test_ground_truth_without_a_correct_pair_gives_no_route_to_centre_on():
     with pytest.raises(ValueError, match="ground_truth holds no correct pair"):
         chunks_from_ground_truth(np.zeros((40, 40), dtype=bool), size=10, step=5)
+
+
+def largest_fitting_size(n_query, n_reference, ref_scale):
+    """The largest window of query frames whose reference window fits, one size at a time."""
+    fitting = [
+        size
+        for size in range(1, n_query + 1)
+        if size * ref_scale <= n_reference + 0.5 and round(size * ref_scale) <= n_reference
+    ]
+    return max(fitting, default=0)
+
+
+@given(
+    n_query=st.integers(1, 300),
+    n_reference=st.integers(1, 300),
+    ref_scale=st.floats(0.01, 400.0),
+)
+def test_largest_size_is_a_loop_over_the_sizes(n_query, n_reference, ref_scale):
+    expected = largest_fitting_size(n_query, n_reference, ref_scale)
+    assert largest_size(n_query, n_reference, ref_scale) == expected
+    if expected and round(expected * ref_scale) >= 1:
+        # The size it names is one make_chunks takes (one window: later ones start further
+        # along the reference, which is the traverse's length, not the window's).
+        chunks = make_chunks(
+            n_query, size=expected, step=n_query, n_reference=n_reference, ref_scale=ref_scale
+        )
+        assert chunks.reference_size <= n_reference
+
+
+@pytest.mark.parametrize(
+    "size, n_reference, ref_scale, fix",
+    [
+        # The window is too long for the reference at this scale: the fix is the size.
+        (100, 60, 1.0, "pass a smaller size, at most 60 at this ref_scale"),
+        (100, 300, 4.0, "pass a smaller size, at most 75 at this ref_scale"),
+        # 41 * 1.5 = 61.5 is within half a frame of 61 but rounds to 62 frames.
+        (41, 61, 1.5, "pass a smaller size, at most 40 at this ref_scale"),
+        # Not even one query frame's window fits: then the scale is what is wrong.
+        (5, 60, 100.0, "not even one query frame's window fits: pass a smaller ref_scale"),
+    ],
+)
+def test_a_window_too_long_for_the_reference_names_the_fix(size, n_reference, ref_scale, fix):
+    with pytest.raises(ValueError, match="more than the reference traverse") as error:
+        make_chunks(1000, size=size, n_reference=n_reference, ref_scale=ref_scale)
+    assert str(error.value).endswith(fix)
