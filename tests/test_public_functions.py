@@ -138,3 +138,45 @@ def test_the_error_is_a_value_and_a_type_error_with_scikit_learns_message():
     for error in (ValueError, TypeError):
         with pytest.raises(error, match=message):
             make_chunks(0)
+
+
+def _spelled(where):
+    """Call ``where`` with the British spelling of "centered"; the message it raises."""
+    descriptors = np.random.default_rng(0).random((12, 4), dtype=np.float32)
+    sweep = skvprseq.sequence_sweep(
+        descriptors,
+        descriptors,
+        np.eye(12, dtype=bool),
+        make_chunks(12, size=6, step=3),
+        lengths=[1, 3],
+        per_query=True,
+    )
+    calls = {
+        "vpr_metrics": lambda: skvprseq.vpr_metrics(sweep, queries="centred"),
+        "sequence_sweep": lambda: skvprseq.sequence_sweep(
+            np.ones((12, 4)),
+            np.ones((12, 4)),
+            np.eye(12, dtype=bool),
+            make_chunks(12, size=6),
+            alignment="centred",
+        ),
+        "save_localizer": lambda: skvprseq.save_localizer(
+            OnlineLocalizer(np.ones((5, 2)), length=1), "unused", alignment="centred"
+        ),
+        "LengthPrecisionRecallDisplay.from_sweep": lambda: pytest.importorskip(
+            "skvprseq.plotting"
+        ).LengthPrecisionRecallDisplay.from_sweep(sweep, queries="centred"),
+    }
+    with pytest.raises(InvalidParameterError) as error:
+        calls[where]()
+    return str(error.value)
+
+
+@pytest.mark.parametrize(
+    "where",
+    ["vpr_metrics", "sequence_sweep", "save_localizer", "LengthPrecisionRecallDisplay.from_sweep"],
+)
+def test_one_spelling_centered_is_scikit_learns_and_centred_is_refused_naming_it(where):
+    message = _spelled(where)
+    assert f"parameter of {where} must be a str among" in message
+    assert "'centered'" in message and message.endswith("Got 'centred' instead.")

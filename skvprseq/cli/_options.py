@@ -22,6 +22,7 @@ from .._constraints import (
 )
 from ..datasets._synthetic import N_FEATURES, N_FRAMES
 from ..engine._grid import DEFAULT_LENGTHS
+from ..engine._sequences import ALIGNMENTS
 
 # Commands that run the paper's protocol, that sweep lengths over chunks, that read the
 # user's traverses, and all of them.
@@ -449,7 +450,7 @@ GROUPS = (
             option(
                 "--alignment",
                 commands=SWEEPING,
-                choices=["centered", "trailing"],
+                choices=list(ALIGNMENTS),
                 default="centered",
                 help="centered sequences (offline evaluation, the default) or trailing ones "
                 "(only past frames, as online use)",

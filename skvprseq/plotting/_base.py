@@ -57,6 +57,8 @@ HEADROOM = 1.3
 # display uses of them; None for a new figure) and the title.
 AXES = [HasAttributes("a matplotlib Axes", ["plot", "figure"]), None]
 NAME = [str, None]
+# A colormap, its name or a matplotlib Colormap: matplotlib checks which.
+CMAP = "no_validation"
 
 
 def validated(constraints):

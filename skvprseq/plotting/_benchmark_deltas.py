@@ -61,6 +61,7 @@ class BenchmarkDeltaDisplay(Display):
         self.kind = kind
         self.name = name
 
+    @validated({"ax": AXES})
     def plot(self, ax=None, **kwargs):
         """Draw the bars.
 

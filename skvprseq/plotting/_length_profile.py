@@ -9,6 +9,7 @@ from ..evaluation._methods import OURS
 from ..model._tree import grid_settings
 from ._base import (
     AXES,
+    CMAP,
     HEADROOM,
     LENGTH_LABEL,
     NAME,
@@ -114,6 +115,7 @@ class LengthProfileDisplay(Display):
         self.required_lengths = required_lengths
         self.name = name
 
+    @validated({"ax": AXES, "cmap": CMAP, "show_required": ["boolean"]})
     def plot(self, ax=None, *, cmap="viridis", show_required=True, **kwargs):
         """Draw the profile.
 

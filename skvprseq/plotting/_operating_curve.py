@@ -128,6 +128,7 @@ class OperatingCurveDisplay(Display):
         self.promise = promise
         self.name = name
 
+    @validated({"ax": AXES, "shade": ["boolean"]})
     def plot(self, ax=None, *, shade=True, **kwargs):
         """Draw the operating curve and the points.
 

@@ -7,7 +7,7 @@ from .._compat import StrOptions, _validate_style_kwargs
 from .._constraints import LENGTHS, HasAttributes
 from .._validation import check_lengths, check_numeric_array
 from ..evaluation._vpr_metrics import QUERY_RULES, pr_curve, vpr_metrics
-from ._base import AXES, LENGTH_LABEL, NAME, Display, colorbar, length_scale, validated
+from ._base import AXES, CMAP, LENGTH_LABEL, NAME, Display, colorbar, length_scale, validated
 
 
 def _outcomes(correct, confidence, lengths):
@@ -81,6 +81,7 @@ class LengthPrecisionRecallDisplay(Display):
         self.lengths = lengths
         self.name = name
 
+    @validated({"ax": AXES, "cmap": CMAP})
     def plot(self, ax=None, *, cmap="viridis", **kwargs):
         """Draw the curves.
 

@@ -8,6 +8,7 @@ from .._validation import check_lengths, check_recall_table
 from ..engine._grid import _required_columns
 from ._base import (
     AXES,
+    CMAP,
     HEADROOM,
     INDEX_LABEL,
     LENGTH_LABEL,
@@ -95,7 +96,7 @@ class RecallSweepDisplay(Display):
             "ax": AXES,
             "color_by": [StrOptions({"required_length", "position"}), None],
             "max_lines": [POSITIVE_INT, None],
-            "cmap": "no_validation",
+            "cmap": CMAP,
         }
     )
     def plot(self, ax=None, *, color_by=None, max_lines=500, cmap="viridis", **kwargs):

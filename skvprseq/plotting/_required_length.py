@@ -5,6 +5,7 @@ import numpy as np
 from .._constraints import LENGTHS, TARGET_RECALL, HasAttributes
 from ._base import (
     AXES,
+    CMAP,
     HEADROOM,
     LENGTH_LABEL,
     NAME,
@@ -66,6 +67,7 @@ class RequiredLengthDisplay(Display):
         self.target_recall = target_recall
         self.name = name
 
+    @validated({"ax": AXES, "cmap": CMAP})
     def plot(self, ax=None, *, cmap="viridis", **kwargs):
         """Draw the required lengths.
 

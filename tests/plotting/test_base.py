@@ -179,3 +179,40 @@ WRONG_OBJECTS = [
 def test_every_from_constructor_names_what_it_expected(construct, message):
     with pytest.raises((TypeError, ValueError), match=re.escape(message)):
         construct()
+
+
+def _display_methods():
+    import inspect
+
+    import skvprseq.plotting
+
+    for name in sorted(skvprseq.plotting.__all__):
+        display = getattr(skvprseq.plotting, name)
+        if inspect.isclass(display) and issubclass(display, Display):
+            for method in sorted(vars(display)):
+                if method == "plot" or method.startswith("from_"):
+                    yield pytest.param(getattr(display, method), id=f"{name}.{method}")
+
+
+DISPLAY_METHODS = list(_display_methods())
+
+
+def test_every_display_is_found():
+    assert len(DISPLAY_METHODS) >= 21
+
+
+@pytest.mark.parametrize("method", DISPLAY_METHODS)
+def test_every_display_method_declares_a_constraint_for_each_parameter(method):
+    # The Displays' parameters are checked by scikit-learn's validator, as the functions' are:
+    # each named parameter has a constraint (the style keywords go on to matplotlib).
+    import inspect
+
+    constraints = getattr(method, "_skl_parameter_constraints", None)
+    assert constraints is not None, "not decorated with validated(...)"
+    named = [
+        parameter.name
+        for parameter in inspect.signature(method).parameters.values()
+        if parameter.kind not in (parameter.VAR_KEYWORD, parameter.VAR_POSITIONAL)
+        and parameter.name not in ("self", "cls")
+    ]
+    assert sorted(constraints) == sorted(named)
