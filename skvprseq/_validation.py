@@ -63,7 +63,7 @@ def check_lengths(lengths, name="lengths"):
     except (TypeError, ValueError):
         array = np.empty(0)  # ragged: reported below
     if _holds_bools(lengths, array):
-        raise TypeError(f"{name} must hold integers, not booleans, got {shown(lengths)}")
+        raise TypeError(f"{name} must hold integers, not booleans, got {_as_given(lengths)}")
     if array.ndim != 1 or array.size == 0:
         raise ValueError(
             f"{name} must be a non-empty 1-D sequence of integers, got {shown(lengths)}"
@@ -80,6 +80,14 @@ def check_lengths(lengths, name="lengths"):
             f"{name} must be strictly increasing positive integers, got {array.tolist()}"
         )
     return array
+
+
+def _as_given(values):
+    """``values`` for an error message with their entries' own types (``[True, 3]``, which
+    :func:`shown` would show as numpy reads it, ``[1, 3]``)."""
+    if isinstance(values, (list, tuple)):
+        return repr([value.item() if isinstance(value, np.generic) else value for value in values])
+    return shown(values)
 
 
 def _holds_bools(values, array):

@@ -371,9 +371,13 @@ EACH_VELOCITY = r"each of velocities must be a finite float in the range \(0\.0,
         (dict(lengths=[3, 3]), ValueError, "strictly increasing positive integers"),
         (dict(lengths=[1.5]), TypeError, "lengths must hold integers"),
         # A bool is no length, though numpy reads [True, 3] as the integers [1, 3].
-        (dict(lengths=[True, 3]), TypeError, "lengths must hold integers, not booleans"),
-        (dict(lengths=(1, np.True_)), TypeError, "lengths must hold integers, not booleans"),
-        (dict(lengths=np.array([True])), TypeError, "lengths must hold integers, not booleans"),
+        (
+            dict(lengths=[True, 3]),
+            TypeError,
+            r"lengths must hold integers, not booleans, got \[True, 3\]",
+        ),
+        (dict(lengths=(1, np.True_)), TypeError, r"not booleans, got \[1, True\]"),
+        (dict(lengths=np.array([True])), TypeError, r"not booleans, got \[True\]"),
         (dict(lengths=[]), ValueError, "non-empty"),
         (dict(metric="manhattan"), ValueError, invalid("metric", "a str among .*", "'manhattan'")),
         (
