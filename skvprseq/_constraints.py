@@ -7,12 +7,12 @@ which names the function or estimator, the parameter, the rule and the value::
 
     The 'n_query' parameter of make_chunks must be an int in the range [1, inf). Got 0 instead.
 
-The classes and functions that are not estimators declare them too: :class:`Chunks` and
-:class:`OnlineLocalizer` in a ``_parameter_constraints`` dict checked by scikit-learn's
-``validate_parameter_constraints``, the Displays' ``from_*`` constructors with
-``validate_params``; the command line builds its argument types from them, and the values
-inside a sequence or a file are checked against them by
-:func:`skvprseq._validation.check_value`. So each range is written once.
+The classes that are not estimators declare them too: :class:`Chunks`, :class:`BlockedKFold`
+and :class:`OnlineLocalizer` in a ``_parameter_constraints`` dict checked by scikit-learn's
+``validate_parameter_constraints``, the Displays' ``from_*`` and ``plot`` methods with
+``validate_params``; the command line builds its number types from them
+(``skvprseq.cli._options``), and the values inside a sequence or a file are checked against
+them by :func:`skvprseq._validation.check_value`. So each range is written once.
 
 Checks that a constraint cannot express (shapes, dtypes, finiteness of arrays, the forms of
 a ground truth, the order of a grid of lengths, a parameter that depends on another) stay in
