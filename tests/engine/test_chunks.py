@@ -6,6 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from skvprseq import Chunks, chunks_from_ground_truth, chunks_from_positions, make_chunks
+from skvprseq.engine._chunks import largest_size
 
 
 @given(
@@ -111,7 +112,9 @@ def test_starts_cannot_be_changed():
 
 # scikit-learn's InvalidParameterError messages, for make_chunks's parameters.
 INT_AT_LEAST_1 = r"The '{}' parameter of make_chunks must be an int in the range \[1, inf\)\."
-POSITIVE_REAL = r"The '{}' parameter of make_chunks must be a float in the range \(0\.0, inf\)\."
+POSITIVE_REAL = (
+    r"The '{}' parameter of make_chunks must be a finite float in the range \(0\.0, inf\)\."
+)
 
 
 @pytest.mark.parametrize(
@@ -145,17 +148,21 @@ def test_reference_windows_bad_input():
         chunks.reference_windows(np.zeros((20, 2), dtype=complex))
 
 
-# Issue 11: Chunks built by hand are checked at construction, not deep inside the sweep.
+# Chunks built by hand are checked at construction, not deep inside the sweep, by the same
+# validator and in the same words as make_chunks' parameters.
+CHUNKS_COUNT = (
+    r"The '{}' parameter of Chunks must be an int in the range \[1, inf\)\. Got {} instead\."
+)
 
 
 @pytest.mark.parametrize(
     "arguments, error, message",
     [
-        (([0], [0], 0, 1, 5, 5), ValueError, "query_size must be >= 1, got 0"),
-        (([0], [0], 1, 0, 5, 5), ValueError, "reference_size must be >= 1, got 0"),
-        (([0], [0], 1, 1, 0, 5), ValueError, "n_query must be >= 1"),
-        (([0], [0], True, 1, 5, 5), TypeError, "query_size must be an integer"),
-        (([0], [0], 1.0, 1, 5, 5), TypeError, "query_size must be an integer"),
+        (([0], [0], 0, 1, 5, 5), ValueError, CHUNKS_COUNT.format("query_size", 0)),
+        (([0], [0], 1, 0, 5, 5), ValueError, CHUNKS_COUNT.format("reference_size", 0)),
+        (([0], [0], 1, 1, 0, 5), ValueError, CHUNKS_COUNT.format("n_query", 0)),
+        (([0], [0], True, 1, 5, 5), TypeError, CHUNKS_COUNT.format("query_size", True)),
+        (([0], [0], 1.0, 1, 5, 5), TypeError, CHUNKS_COUNT.format("query_size", r"1\.0")),
         (([0.5], [0], 1, 1, 5, 5), TypeError, "query_start must be a 1-D array of integer"),
         (([[0]], [0], 1, 1, 5, 5), TypeError, "query_start must be a 1-D array"),
         (([4], [0], 2, 1, 5, 5), ValueError, "query_start must place every window inside"),
@@ -169,8 +176,8 @@ def test_issue11_chunks_are_checked_at_construction(arguments, error, message):
         Chunks(np.array(query_start), np.array(reference_start), *sizes)
 
 
-def oracle_centred_chunks(centre_of, n_query, n_reference, size, step, reference_size):
-    """Query windows every ``step``; each reference window centred on ``centre_of(s)`` (None
+def oracle_centered_chunks(centre_of, n_query, n_reference, size, step, reference_size):
+    """Query windows every ``step``; each reference window centered on ``centre_of(s)`` (None
     where a window has no centre: then interpolated from its neighbours), clipped inside."""
     starts = list(range(0, n_query - size + 1, step))
     centres = [centre_of(s) for s in starts]
@@ -233,7 +240,7 @@ def test_chunks_from_ground_truth_follow_the_definition(
     chunks = chunks_from_ground_truth(
         matrix, size=size, step=step, reference_size=reference_size, ref_scale=1.5
     )
-    query_start, reference_start = oracle_centred_chunks(
+    query_start, reference_start = oracle_centered_chunks(
         centre_of, n_query, n_reference, size, step, expected_size
     )
     assert chunks.query_start.tolist() == query_start
@@ -286,7 +293,7 @@ def test_chunks_from_positions_follow_the_definition(
     chunks = chunks_from_positions(
         query_xy, reference_xy, size=size, step=step, reference_size=reference_size
     )
-    query_start, reference_start = oracle_centred_chunks(
+    query_start, reference_start = oracle_centered_chunks(
         lambda s: floor_median(nearest[s : s + size]),
         n_query,
         n_reference,
@@ -316,8 +323,8 @@ def test_chunks_from_positions_follow_the_definition(
         (
             lambda: chunks_from_ground_truth(np.eye(5, dtype=bool), size=2, ref_scale=0),
             ValueError,
-            r"The 'ref_scale' parameter of chunks_from_ground_truth must be a float in the range "
-            r"\(0\.0, inf\)\. Got 0 instead\.",
+            r"The 'ref_scale' parameter of chunks_from_ground_truth must be a finite float in the "
+            r"range \(0\.0, inf\)\. Got 0 instead\.",
         ),
         (
             lambda: chunks_from_positions(np.zeros((4, 2)), np.zeros((4, 3)), size=2),
@@ -339,3 +346,48 @@ def test_windows_where_the_route_is_check_their_arguments(call, error, match):
 def test_ground_truth_without_a_correct_pair_gives_no_route_to_centre_on():
     with pytest.raises(ValueError, match="ground_truth holds no correct pair"):
         chunks_from_ground_truth(np.zeros((40, 40), dtype=bool), size=10, step=5)
+
+
+def largest_fitting_size(n_query, n_reference, ref_scale):
+    """The largest window of query frames whose reference window fits, one size at a time."""
+    fitting = [
+        size
+        for size in range(1, n_query + 1)
+        if size * ref_scale <= n_reference + 0.5 and round(size * ref_scale) <= n_reference
+    ]
+    return max(fitting, default=0)
+
+
+@given(
+    n_query=st.integers(1, 300),
+    n_reference=st.integers(1, 300),
+    ref_scale=st.floats(0.01, 400.0),
+)
+def test_largest_size_is_a_loop_over_the_sizes(n_query, n_reference, ref_scale):
+    expected = largest_fitting_size(n_query, n_reference, ref_scale)
+    assert largest_size(n_query, n_reference, ref_scale) == expected
+    if expected and round(expected * ref_scale) >= 1:
+        # The size it names is one make_chunks takes (one window: later ones start further
+        # along the reference, which is the traverse's length, not the window's).
+        chunks = make_chunks(
+            n_query, size=expected, step=n_query, n_reference=n_reference, ref_scale=ref_scale
+        )
+        assert chunks.reference_size <= n_reference
+
+
+@pytest.mark.parametrize(
+    "size, n_reference, ref_scale, fix",
+    [
+        # The window is too long for the reference at this scale: the fix is the size.
+        (100, 60, 1.0, "pass a smaller size, at most 60 at this ref_scale"),
+        (100, 300, 4.0, "pass a smaller size, at most 75 at this ref_scale"),
+        # 41 * 1.5 = 61.5 is within half a frame of 61 but rounds to 62 frames.
+        (41, 61, 1.5, "pass a smaller size, at most 40 at this ref_scale"),
+        # Not even one query frame's window fits: then the scale is what is wrong.
+        (5, 60, 100.0, "not even one query frame's window fits: pass a smaller ref_scale"),
+    ],
+)
+def test_a_window_too_long_for_the_reference_names_the_fix(size, n_reference, ref_scale, fix):
+    with pytest.raises(ValueError, match="more than the reference traverse") as error:
+        make_chunks(1000, size=size, n_reference=n_reference, ref_scale=ref_scale)
+    assert str(error.value).endswith(fix)

@@ -15,10 +15,10 @@ from skvprseq import (
     sequence_sweep,
     vpr_metrics,
 )
-from skvprseq.evaluation._vpr_metrics import centred_windows
+from skvprseq.evaluation._vpr_metrics import centered_windows
 
 
-def nearest_centred(query_start, size):
+def nearest_centered(query_start, size):
     """For each frame some window holds, the window whose centre is nearest (ties: the one
     that starts first), and the frame's position in it: one window at a time."""
     chosen = {}
@@ -59,7 +59,7 @@ def similarity_case(oracle):
     return similarity, truth, chunks, lengths, sweep
 
 
-def test_centred_windows_match_a_loop_over_the_windows():
+def test_centered_windows_match_a_loop_over_the_windows():
     for query_start, size in [
         ([0, 5, 10], 10),
         ([0, 7, 14, 40], 20),
@@ -67,18 +67,18 @@ def test_centred_windows_match_a_loop_over_the_windows():
         ([0, 10], 4),
         ([10, 0, 5], 9),
     ]:
-        window, position = centred_windows(query_start, size)
-        expected = nearest_centred(query_start, size)
+        window, position = centered_windows(query_start, size)
+        expected = nearest_centered(query_start, size)
         covered = sorted(expected)
         frames = np.asarray(query_start)[window] + position
         assert frames.tolist() == covered
         assert list(zip(window.tolist(), position.tolist())) == [expected[f] for f in covered]
 
 
-def test_recall_at_n_is_a_loop_over_the_ranks_of_centred_queries(oracle, similarity_case):
+def test_recall_at_n_is_a_loop_over_the_ranks_of_centered_queries(oracle, similarity_case):
     similarity, truth, chunks, lengths, sweep = similarity_case
     ranks = oracle.ranks(similarity, truth, chunks, lengths)
-    chosen = nearest_centred(chunks.query_start.tolist(), chunks.query_size)
+    chosen = nearest_centered(chunks.query_start.tolist(), chunks.query_size)
     metrics = vpr_metrics(sweep, n_values=(1, 2, 5))
     assert metrics.n_queries == len(chosen)
     for column in range(len(lengths)):
@@ -102,7 +102,7 @@ def test_window_rule_counts_every_query_of_every_chunk(oracle, similarity_case):
 def test_precision_recall_numbers_are_sklearns_on_the_same_arrays(oracle, similarity_case):
     similarity, truth, chunks, lengths, sweep = similarity_case
     correct, confidence = oracle.per_query(similarity, truth, chunks, lengths)
-    chosen = nearest_centred(chunks.query_start.tolist(), chunks.query_size)
+    chosen = nearest_centered(chunks.query_start.tolist(), chunks.query_size)
     metrics = vpr_metrics(sweep)
     for column in range(len(lengths)):
         labels = np.array([correct[c, q, column] for c, q in chosen.values()])
@@ -119,10 +119,10 @@ def test_precision_recall_numbers_are_sklearns_on_the_same_arrays(oracle, simila
         np.testing.assert_allclose(got_recall, recall, atol=1e-6)
 
 
-def test_chunks_restrict_the_outcomes_to_a_part_of_the_route(similarity_case):
+def test_chunk_indices_restrict_the_outcomes_to_a_part_of_the_route(similarity_case):
     *_, sweep = similarity_case
     tail = np.arange(10, len(sweep.recall))
-    part = vpr_metrics(sweep, chunks=tail, queries="window")
+    part = vpr_metrics(sweep, chunk_indices=tail, queries="window")
     np.testing.assert_array_equal(part.correct, sweep.correct[tail].reshape(-1, 3))
     np.testing.assert_array_equal(part.rank, sweep.rank[tail].reshape(-1, 3))
 
@@ -166,7 +166,7 @@ def test_metrics_render_as_a_table_and_plain_data(similarity_case):
     assert metrics.table(markdown=True)[0].startswith("| Len | R@1 |")
     data = metrics.to_dict()
     assert data["recall_at_n"]["5"] == pytest.approx(metrics.recall_at_n[:, 1].tolist())
-    assert data["queries"] == "centred" and data["n_queries"] == metrics.n_queries
+    assert data["queries"] == "centered" and data["n_queries"] == metrics.n_queries
     assert "each query once" in metrics.describe()
     assert isinstance(metrics, VPRMetrics)
     with pytest.raises(ValueError, match="read-only"):
@@ -188,9 +188,22 @@ def test_metrics_render_as_a_table_and_plain_data(similarity_case):
             ValueError,
             r"The 'queries' parameter of vpr_metrics must be a str among .* Got 'all'",
         ),
-        ({"chunks": [0, 0]}, ValueError, "chunks must be distinct chunk indices"),
-        ({"chunks": [99]}, ValueError, r"chunks must be distinct chunk indices in \[0, 18\)"),
-        ({"chunks": []}, ValueError, "chunks must be a non-empty 1-D array"),
+        ({"chunk_indices": [0, 0]}, ValueError, "chunk_indices must be distinct chunk indices"),
+        (
+            {"chunk_indices": [99]},
+            ValueError,
+            r"chunk_indices must be distinct chunk indices in \[0, 18\)",
+        ),
+        ({"chunk_indices": []}, ValueError, "chunk_indices must be a non-empty 1-D array"),
+        # The parameter holds indices of the sweep's rows; ``chunks`` elsewhere is a Chunks.
+        ({"chunks": [0]}, TypeError, "unexpected keyword argument 'chunks'"),
+        # One spelling, scikit-learn's, as alignment="centered" has.
+        (
+            {"queries": "centred"},
+            ValueError,
+            r"The 'queries' parameter of vpr_metrics must be a str among .*'centered'.* "
+            r"Got 'centred'",
+        ),
     ],
 )
 def test_bad_input_is_named(similarity_case, change, error, match):
@@ -219,7 +232,7 @@ def test_the_report_gives_the_metrics_of_its_test_chunks(per_query_case, ridge_p
     metrics = report.vpr_metrics()
     n_test = report.split_sizes["test"]
     test = np.arange(len(sweep.recall) - n_test, len(sweep.recall))
-    expected = vpr_metrics(sweep, chunks=test)
+    expected = vpr_metrics(sweep, chunk_indices=test)
     np.testing.assert_array_equal(metrics.recall_at_n, expected.recall_at_n)
     np.testing.assert_array_equal(metrics.auc_pr, expected.auc_pr)
     assert report.to_dict()["vpr_metrics"] == expected.to_dict()

@@ -110,25 +110,38 @@ def test_inputs_are_not_modified(paper_lengths, recall):
     np.testing.assert_array_equal(predicted, [3, 5, 5])
 
 
-# Issue 18, item 9: a wrong object is named, not an AttributeError.
+# A wrong object is named, with the parameter and what it should be (scikit-learn's validator,
+# as for every function of the package), not an AttributeError.
+
+
+def wrong(parameter, method, expected):
+    return f"The '{parameter}' parameter of {method} must be {expected}"
+
 
 WRONG_OBJECTS = [
-    (lambda: RecallSweepDisplay.from_sweep("x"), "sweep must be a SweepResult, got str"),
+    (
+        lambda: RecallSweepDisplay.from_sweep("x"),
+        wrong("sweep", "RecallSweepDisplay.from_sweep", "a SweepResult"),
+    ),
     (
         lambda: RequiredLengthDisplay.from_sweep("x", target_recall=0.5),
-        "sweep must be a SweepResult, got str",
+        wrong("sweep", "RequiredLengthDisplay.from_sweep", "a SweepResult"),
     ),
     (
         lambda: OperatingCurveDisplay.from_report("x"),
-        "report must be a ProtocolReport, got str",
+        wrong("report", "OperatingCurveDisplay.from_report", "a ProtocolReport"),
     ),
     (
         lambda: LengthProfileDisplay.from_report("x"),
-        "report must be a ProtocolReport, got str",
+        wrong("report", "LengthProfileDisplay.from_report", "a ProtocolReport"),
     ),
     (
         lambda: LengthProfileDisplay.from_estimator("x", None, None),
-        "use a SeqLengthModulator or a FixedSeqLength",
+        wrong(
+            "modulator",
+            "LengthProfileDisplay.from_estimator",
+            "a fitted SeqLengthModulator, FixedSeqLength or QueryAdaptiveLength",
+        ),
     ),
     (
         lambda: AMIScoresDisplay.from_estimator("x"),
@@ -136,28 +149,70 @@ WRONG_OBJECTS = [
     ),
     (
         lambda: RecallSweepDisplay.from_predictions("x", [1, 3]),
-        "recall must hold real numbers",
+        wrong("recall", "RecallSweepDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: RequiredLengthDisplay.from_predictions("x"),
-        "required_lengths must hold real numbers",
+        wrong("required_lengths", "RequiredLengthDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: AMIScoresDisplay.from_predictions("x", alpha=0.1),
-        "scores must hold real numbers",
+        wrong("scores", "AMIScoresDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: OperatingCurveDisplay.from_predictions("x", [1.0], ours=(1, 2)),
-        "lengths must be a non-empty 1-D sequence of integers",
+        wrong("lengths", "OperatingCurveDisplay.from_predictions", "an array-like"),
     ),
     (
         lambda: LengthProfileDisplay.from_predictions("x", [[0.5]], lengths=[1], target_recall=0.5),
-        "predicted_lengths must hold real numbers",
+        wrong("predicted_lengths", "LengthProfileDisplay.from_predictions", "an array-like"),
+    ),
+    # The values of an array are still checked inside, after the constraint.
+    (
+        lambda: RecallSweepDisplay.from_predictions(["a", "b"], [1, 3]),
+        "recall must hold real numbers",
     ),
 ]
 
 
 @pytest.mark.parametrize("construct, message", WRONG_OBJECTS)
-def test_issue18_every_from_constructor_names_what_it_expected(construct, message):
+def test_every_from_constructor_names_what_it_expected(construct, message):
     with pytest.raises((TypeError, ValueError), match=re.escape(message)):
         construct()
+
+
+def _display_methods():
+    import inspect
+
+    import skvprseq.plotting
+
+    for name in sorted(skvprseq.plotting.__all__):
+        display = getattr(skvprseq.plotting, name)
+        if inspect.isclass(display) and issubclass(display, Display):
+            for method in sorted(vars(display)):
+                if method == "plot" or method.startswith("from_"):
+                    yield pytest.param(getattr(display, method), id=f"{name}.{method}")
+
+
+DISPLAY_METHODS = list(_display_methods())
+
+
+def test_every_display_is_found():
+    assert len(DISPLAY_METHODS) >= 21
+
+
+@pytest.mark.parametrize("method", DISPLAY_METHODS)
+def test_every_display_method_declares_a_constraint_for_each_parameter(method):
+    # The Displays' parameters are checked by scikit-learn's validator, as the functions' are:
+    # each named parameter has a constraint (the style keywords go on to matplotlib).
+    import inspect
+
+    constraints = getattr(method, "_skl_parameter_constraints", None)
+    assert constraints is not None, "not decorated with validated(...)"
+    named = [
+        parameter.name
+        for parameter in inspect.signature(method).parameters.values()
+        if parameter.kind not in (parameter.VAR_KEYWORD, parameter.VAR_POSITIONAL)
+        and parameter.name not in ("self", "cls")
+    ]
+    assert sorted(constraints) == sorted(named)
