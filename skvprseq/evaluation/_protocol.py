@@ -3,14 +3,15 @@
 Calibrate on the start of the route (contiguous 30 % train, 20 % validation), report on the
 rest (50 % test): No Seq, Ours, the fixed-length baselines, the operating curve of every fixed
 length, and the ablation without feature selection. Each step is a small function; the
-:class:`_Route` they share holds the sweep, the windows and the split.
+:class:`Route` they share holds the sweep, the windows and the split. The report
+(:mod:`._report`) presents what the fitted models do on the test part.
 """
 
 import inspect
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from numbers import Real
 from types import MappingProxyType
 
@@ -30,24 +31,15 @@ from .._constraints import (
 )
 from .._validation import check_numeric_array
 from ..engine._chunks import WINDOWS, chunks_by
-from ..engine._grid import (
-    _margin,
-    _offset_trade_off,
-    _operating_curve,
-    _sects,
-    _snap,
-    grid_columns,
-)
+from ..engine._grid import _offset_trade_off, grid_columns
 from ..engine._sweep import SweepResult, sequence_sweep
 from ..model._adaptive import QueryAdaptiveLength, evidence_of, threshold_trade_off
-from ..model._coverage import RULE, stretch_count
 from ..model._modulation import (
     FixedSeqLength,
     SeqLengthModulator,
     paper_pipeline,
     precomputed_head,
 )
-from ._forward import forward_check
 from ._matching import AUTO, check_enhance_setting, check_velocities_setting
 from ._matching import choose as choose_matching
 from ._methods import (
@@ -56,17 +48,15 @@ from ._methods import (
     ADAPTIVE_CALIBRATED,
     ADAPTIVE_THRESHOLD_CURVE,
     FIXED_CALIBRATED,
-    FIXED_MATCH_LEN,
-    FIXED_MATCH_SECTS,
     FIXED_TRAIN_LEN,
-    NO_SEQ,
     OURS,
     OURS_CALIBRATED,
     OURS_OFFSET_CURVE,
 )
 from ._metrics import neg_median_length_scorer, operating_margin_scorer, sects_scorer
-from ._report import ProtocolReport, ReportRow, ReportRows
-from ._splits import BlockedKFold, chunk_gap, paper_split
+from ._report import ProtocolReport, build_report
+from ._route import Route
+from ._splits import PAPER_FRACTIONS, BlockedKFold, chunk_gap, paper_split
 
 # Blocked folds of the calibration chunks for tuning (5 chose gamma better than 3 on the
 # synthetic routes of benchmarks/bench_protocol.py); with fewer training chunks per fold
@@ -85,63 +75,6 @@ DEFAULT_N_NETWORKS = 3
 # per frame. On the real Nordland half and the synthetic worlds it lies further above the
 # fixed lengths than the per-frame gap (the user guide's adaptive page has the numbers).
 ADAPTIVE_EVIDENCE = "sum"
-
-
-@dataclass(frozen=True, eq=False)
-class _Route:
-    """A sweep, its reference windows and the contiguous train/validation/test split."""
-
-    sweep: SweepResult
-    windows: object
-    train: np.ndarray
-    valid: np.ndarray
-    test: np.ndarray
-
-    @classmethod
-    def split(cls, sweep, windows, fractions):
-        _check_sweep_and_windows(sweep, windows)
-        parts = paper_split(len(sweep.recall), fractions)
-        if min(len(part) for part in parts) == 0 or len(parts[0]) < 2:
-            sizes = "/".join(str(len(part)) for part in parts)
-            raise ValueError(
-                f"{len(sweep.recall)} chunks are too few for the train/validation/test split "
-                f"(got {sizes}); use a longer route, or smaller chunks or step"
-            )
-        return cls(sweep, windows, *parts)
-
-    @property
-    def lengths(self):
-        return self.sweep.lengths
-
-    @property
-    def calibration(self):
-        return np.concatenate([self.train, self.valid])
-
-    def windows_of(self, part):
-        # Parts are contiguous: a slice keeps a strided view a view.
-        return self.windows[part[0] : part[-1] + 1]
-
-    def recall_of(self, part):
-        return self.sweep.recall[part]
-
-    @property
-    def split_sizes(self):
-        return {"train": len(self.train), "valid": len(self.valid), "test": len(self.test)}
-
-
-def _check_sweep_and_windows(sweep, windows):
-    if not isinstance(sweep, SweepResult):
-        raise TypeError(f"sweep must be a SweepResult, got {type(sweep).__name__}")
-    if len(windows) != len(sweep.recall):
-        raise ValueError(
-            f"windows has {len(windows)} chunks but the sweep has {len(sweep.recall)}; pass "
-            "sweep.chunks.reference_windows(reference)"
-        )
-    if sweep.lengths[0] != 1:
-        raise ValueError(
-            f"the protocol compares with single-frame matching (No Seq): the sweep's lengths "
-            f"must start at 1, got {sweep.lengths.tolist()}"
-        )
 
 
 def _calibration_notes(route, target_recall):
@@ -182,22 +115,38 @@ def _fewest_for_folds(gap):
     return n_chunks
 
 
+# What a calibration part too short for blocked folds leaves out, filled in by
+# _calibration_folds: why (shortfall), the folds' gap, and how many chunks would do (fewest).
+_NOT_TUNED = (
+    "Not tuned: {shortfall} (gap {gap}; tuning needs at least {fewest} calibration chunks); "
+    "the model keeps its own hyperparameters."
+)
+_NOT_CALIBRATED = (
+    f"{OURS_CALIBRATED} not fitted: {{shortfall}} (gap {{gap}}) for its out-of-fold offset; "
+    "it needs at least {fewest} calibration chunks."
+)
+
+
+def _calibration_folds(n_chunks, gap, note):
+    """Blocked folds of ``n_chunks`` calibration chunks and no notes, or None and ``note``
+    (``_NOT_TUNED`` or ``_NOT_CALIBRATED``) saying why not."""
+    folds = _blocked_folds(n_chunks, gap)
+    if folds is not None:
+        return folds, []
+    shortfall = (
+        f"{n_chunks} calibration chunks leave fewer than {MIN_TUNING_CHUNKS} training chunks "
+        f"in {TUNING_FOLDS} blocked folds"
+    )
+    return None, [note.format(shortfall=shortfall, gap=gap, fewest=_fewest_for_folds(gap))]
+
+
 def _tuning_folds(route, param_grid, cv):
     """The folds to tune on, or None (and why not) when the calibration part is too short."""
     if param_grid is None:
         return None, []
     if cv is not None:
         return cv, []
-    gap, n_calibration = chunk_gap(route.sweep.chunks), len(route.calibration)
-    cv = _blocked_folds(n_calibration, gap)
-    if cv is None:
-        return None, [
-            f"Not tuned: {n_calibration} calibration chunks leave fewer than "
-            f"{MIN_TUNING_CHUNKS} training chunks in {TUNING_FOLDS} blocked folds (gap "
-            f"{gap}; tuning needs at least {_fewest_for_folds(gap)} calibration chunks); the "
-            "model keeps its own hyperparameters."
-        ]
-    return cv, []
+    return _calibration_folds(len(route.calibration), chunk_gap(route.sweep.chunks), _NOT_TUNED)
 
 
 def _silenced(model):
@@ -275,20 +224,12 @@ def _fit_models(model, route, ablation, coverage, confidence_level):
     gap = chunk_gap(sweep.chunks)
     # A block of the bootstrap spans the chunks that share frames with one window.
     promise = {"coverage": coverage, "confidence_level": confidence_level, "block_size": gap + 1}
-    notes = []
     with warnings.catch_warnings():
         # The report says, per method, whether the coverage can be promised.
         warnings.filterwarnings("ignore", message="coverage=.* cannot be promised")
         models[FIXED_CALIBRATED] = FixedSeqLength(**grid, **promise).fit(windows, recall)
-        folds = _blocked_folds(len(part), gap)
-        if folds is None:
-            notes.append(
-                f"{OURS_CALIBRATED} not fitted: {len(part)} calibration chunks leave fewer than "
-                f"{MIN_TUNING_CHUNKS} training chunks in {TUNING_FOLDS} blocked folds (gap "
-                f"{gap}) for its out-of-fold offset; it needs at least "
-                f"{_fewest_for_folds(gap)} calibration chunks."
-            )
-        else:
+        folds, notes = _calibration_folds(len(part), gap, _NOT_CALIBRATED)
+        if folds is not None:
             calibrated = clone(model).set_params(**promise, cv=folds)
             models[OURS_CALIBRATED] = calibrated.fit(windows, recall)
         if sweep.per_query:
@@ -302,52 +243,6 @@ def _lengths_on(model, route, part):
     if isinstance(model, QueryAdaptiveLength):
         return model.predict(route.sweep.confidence[part], frames=route.sweep.frames[part])
     return np.asarray(model.predict(route.windows_of(part)))
-
-
-def _sects_on(lengths, route, part, target_recall):
-    """Sects % of per-chunk lengths (on the recall table) or per-query lengths (outcomes)."""
-    outcomes = route.sweep.correct[part] if lengths.ndim == 2 else route.recall_of(part)
-    return _sects(outcomes, grid_columns(lengths, route.lengths), target_recall)
-
-
-def _row(name, lengths, route, target_recall, curve):
-    """A method's report row on the test chunks, from the lengths it uses there."""
-    sects = _sects_on(lengths, route, route.test, target_recall)
-    median, mean = float(np.median(lengths)), float(lengths.mean())
-    return ReportRow(
-        name,
-        sects,
-        median,
-        mean_length=mean,
-        margin=_margin(sects, curve, route.lengths, median),
-        mean_margin=_margin(sects, curve, route.lengths, mean),
-    )
-
-
-def _fixed_row(name, length, curve, lengths):
-    sects = float(curve[lengths == length][0])
-    return ReportRow(name, sects, length, mean_length=float(length), margin=0.0, mean_margin=0.0)
-
-
-def _paper_rows(ours, fixed_length, curve, lengths):
-    """No Seq, Fixed (Train Len), Fixed (Match Len) and Fixed (Match Sects) around ``ours``."""
-    reaching = np.flatnonzero(curve >= ours.sects)
-    if reaching.size:
-        match_sects = _fixed_row(FIXED_MATCH_SECTS, int(lengths[reaching[0]]), curve, lengths)
-    else:
-        match_sects = ReportRow(FIXED_MATCH_SECTS, math.nan, math.nan)
-    return (
-        _fixed_row(NO_SEQ, int(lengths[0]), curve, lengths),
-        ours,
-        _fixed_row(FIXED_TRAIN_LEN, fixed_length, curve, lengths),
-        _match_len(ours, curve, lengths),
-        match_sects,
-    )
-
-
-def _match_len(row, curve, lengths):
-    """The fixed length nearest a learned length's median (ties to the longer)."""
-    return _fixed_row(FIXED_MATCH_LEN, int(_snap(row.median_length, lengths)), curve, lengths)
 
 
 def _method_curves(models, test_lengths, route, target_recall):
@@ -376,159 +271,21 @@ def _method_curves(models, test_lengths, route, target_recall):
     return curves
 
 
-def _coverage_summary(models, route, coverage, confidence_level):
-    """What each calibrated method promised on the calibration chunks, on how many
-    independent windows, and how the promise did on the forward steps.
-
-    Per method: the Sects % on the calibration chunks (out of fold for Ours, whose own
-    fit saw them), its lower ``bound``, the Sects % of its ``worst_stretch`` and the smaller
-    of the two (``criterion``), whether they ``supported`` the coverage, the
-    ``forward`` check and whether the method ``promised`` it (supported, and kept on every
-    forward step); the test part's Sects % is added by :func:`_coverage_notes`.
-    """
-    summary, record = {}, None
-    for name in (FIXED_CALIBRATED, OURS_CALIBRATED, ADAPTIVE_CALIBRATED):
-        if name not in models:
-            continue
-        record = models[name].coverage_
-        chosen = record["chosen"]
-        forward = forward_check(record, coverage)
-        kept = forward is None or forward["kept"] == forward["n_steps"]
-        summary[name] = {
-            "calibration": float(record["sects"][chosen]),
-            "bound": float(record["bound"][chosen]),
-            "worst_stretch": float(record["worst_stretch"][chosen]),
-            "criterion": float(record["criterion"][chosen]),
-            "supported": record["supported"],
-            "forward": forward,
-            "promised": bool(record["supported"] and kept),
-        }
-    return {
-        "asked": coverage,
-        "confidence_level": confidence_level,
-        "rule": RULE if confidence_level is not None else "point estimate",
-        "calibration_chunks": len(route.calibration),
-        "block_size": record["block_size"],
-        "n_windows": record["n_windows"],
-        "n_stretches": record["n_stretches"],
-        "methods": summary,
-    }
-
-
-def _coverage_notes(summary, rows, route, target_recall):
-    """Say how far the coverage promise held, and why not where it did not."""
-    asked = 100.0 * summary["asked"]
-    notes = []
-    level = summary["confidence_level"]
-    at = "" if level is None else f" at confidence {level:g}"
-    for name, found in summary["methods"].items():
-        forward = found["forward"]
-        if not found["supported"]:
-            notes.append(
-                f"{name}: coverage {summary['asked']:g} cannot be promised{at}: no setting "
-                f"has a lower bound and a worst stretch of at least {asked:g} % on the "
-                f"calibration chunks (at best {found['criterion']:.1f} %; about "
-                f"{summary['n_windows']:.1f} independent windows, "
-                f"{stretch_count(summary['n_stretches'])}); it uses its safest setting."
-            )
-        elif forward is not None and forward["kept"] < forward["n_steps"]:
-            notes.append(
-                f"{name}: coverage {summary['asked']:g} is not promised: calibrated on the "
-                f"stretches so far, it kept it on only {forward['kept']} of "
-                f"{forward['n_steps']} forward steps inside the calibration part."
-            )
-    best_test = float(_operating_curve(route.recall_of(route.test), target_recall).max())
-    best_calibration = float(
-        _operating_curve(route.recall_of(route.calibration), target_recall).max()
-    )
-    if best_calibration < asked:
-        notes.append(
-            f"Coverage {summary['asked']:g} asked, but no fixed length meets the target in more "
-            f"than {best_calibration:.1f} % of the calibration chunks: the calibrated methods "
-            "fall back to their highest Sects % there."
-        )
-    if best_test < asked:
-        notes.append(
-            f"On the test part no fixed length meets the target in more than "
-            f"{best_test:.1f} % of the chunks (calibration: {best_calibration:.1f} %): the test "
-            "part is harder than the calibration part."
-        )
-    for name, achieved in summary["methods"].items():
-        achieved["test"] = rows[name].sects
-    return notes
-
-
-def _report(
-    models,
-    route,
-    target_recall,
-    *,
-    coverage=None,
-    confidence_level=None,
-    name="",
-    notes=(),
-    tuning=None,
-):
-    """The report of fitted models on the test part of ``route``."""
-    lengths, test = route.lengths, route.test
-    recall = route.recall_of(test)
-    curve = _operating_curve(recall, target_recall)
+def _test_report(models, route, target_recall, **report):
+    """Run the fitted ``models`` on the test part of ``route`` and report what they did
+    (``report``: the keyword arguments of :func:`build_report`)."""
     test_lengths = {
-        method: _lengths_on(model, route, test)
+        method: _lengths_on(model, route, route.test)
         for method, model in models.items()
         if method != FIXED_TRAIN_LEN
     }
-    ours = _row(OURS, test_lengths[OURS], route, target_recall, curve)
-    rows = _paper_rows(ours, int(models[FIXED_TRAIN_LEN].length_), curve, lengths)
-    extra = [m for m in test_lengths if m not in (OURS, ABLATION)]
-    rows = ReportRows(
-        (*rows, *(_row(m, test_lengths[m], route, target_recall, curve) for m in extra))
-    )
-    ablation = None
-    if ABLATION in test_lengths:
-        row = _row(ABLATION, test_lengths[ABLATION], route, target_recall, curve)
-        ablation = ReportRows((row, _match_len(row, curve, lengths)))
-    notes = list(notes)
-    summary = None
-    if coverage is not None:
-        summary = _coverage_summary(models, route, coverage, confidence_level)
-        notes += _coverage_notes(summary, rows, route, target_recall)
-    if math.isnan(rows[FIXED_MATCH_SECTS].sects):
-        notes.append(
-            f"No fixed length reaches Ours' {ours.sects:.1f} % of chunks on the test part: "
-            "Fixed (Match Sects) does not exist."
-        )
-    if not (recall >= target_recall).any():
-        notes.append(
-            f"No test chunk reaches the target {target_recall:g} at any length: every method "
-            "scores 0 %. Choose a lower target from the sweep (skvprseq sweep)."
-        )
-    sweep = route.sweep
-    return ProtocolReport(
-        rows=rows,
-        ablation=ablation,
-        lengths=lengths,
-        operating_curve=curve,
-        target_recall=target_recall,
-        split_sizes=route.split_sizes,
-        query_start=sweep.chunks.query_start[test],
-        test_recall=recall,
-        models=models,
+    return build_report(
+        models,
+        route,
+        target_recall,
         test_lengths=test_lengths,
-        notes=tuple(notes),
-        name=name,
-        tuning=tuning,
-        sweep=sweep,
-        test_correct=None if not sweep.per_query else sweep.correct[test],
         method_curves=_method_curves(models, test_lengths, route, target_recall),
-        coverage=summary,
-        matching={
-            "metric": sweep.metric,
-            "alignment": sweep.alignment,
-            "ref_scale": sweep.chunks.ref_scale,
-            "velocities": sweep.velocities.tolist(),
-            "enhance": sweep.enhance,
-        },
+        **report,
     )
 
 
@@ -561,7 +318,7 @@ def protocol_from_sweep(
     estimator=None,
     param_grid=DEFAULT_PARAM_GRID,
     cv=None,
-    fractions=(0.3, 0.2, 0.5),
+    fractions=PAPER_FRACTIONS,
     ablation=True,
     coverage=None,
     confidence_level=0.9,
@@ -647,7 +404,7 @@ def protocol_from_sweep(
     -------
     report : ProtocolReport
     """
-    route = _Route.split(sweep, windows, fractions)
+    route = Route.split(sweep, windows, fractions)
     notes = _calibration_notes(route, target_recall)
     if estimator is None:
         estimator = _default_estimator(route, random_state, progress)
@@ -659,7 +416,7 @@ def protocol_from_sweep(
         tuning = _tune(model, route, param_grid, cv, n_jobs)
         model.set_params(**tuning["best_params"])
     models, not_fitted = _fit_models(model, route, ablation, coverage, confidence_level)
-    return _report(
+    return _test_report(
         models,
         route,
         target_recall,
@@ -681,7 +438,7 @@ def protocol_from_sweep(
     },
     prefer_skip_nested_validation=False,
 )
-def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name=""):
+def transfer_protocol(report, sweep, windows, *, fractions=PAPER_FRACTIONS, name=""):
     """Test the models of ``report``, fitted on one traverse pair, on another one (Table IV).
 
     The models are not refitted: Ours, Fixed (Train Len), the ablation and the other
@@ -706,7 +463,7 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
     -------
     report : ProtocolReport
     """
-    route = _Route.split(sweep, windows, fractions)
+    route = Route.split(sweep, windows, fractions)
     if not np.array_equal(sweep.lengths, report.lengths):
         raise ValueError(
             f"the sweep's lengths {sweep.lengths.tolist()} differ from the report's "
@@ -719,7 +476,7 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
     }
     # The calibrated rows keep their calibration on the first pair; the coverage summary,
     # which compares calibration with test chunks of one pair, does not apply.
-    return _report(models, route, report.target_recall, name=name)
+    return _test_report(models, route, report.target_recall, name=name)
 
 
 @validate_params(
@@ -855,7 +612,7 @@ def paper_protocol(
         step=step,
         ref_scale=ref_scale,
     )
-    fractions = options.get("fractions", (0.3, 0.2, 0.5))
+    fractions = options.get("fractions", PAPER_FRACTIONS)
     train, valid, _ = paper_split(len(chunks), fractions)
     choice_options = {k: v for k, v in sweep_options.items() if k != "per_query"}
     velocities, enhance, choice = choose_matching(

@@ -1,4 +1,8 @@
-"""The protocol's report: Tables II-IV for one traverse pair, as text, Markdown and JSON."""
+"""The protocol's report: Tables II-IV for one traverse pair, as text, Markdown and JSON.
+
+:func:`build_report` turns what the protocol did on the test part (the lengths each method
+used there, its fitted models) into the rows, the coverage summary and the notes.
+"""
 
 import json
 import math
@@ -7,10 +11,29 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validation import read_only
-from ..engine._grid import _curve_at, _required_columns
-from ..model._coverage import stretch_count
+from ..engine._grid import (
+    _curve_at,
+    _margin,
+    _operating_curve,
+    _required_columns,
+    _sects,
+    _snap,
+    grid_columns,
+)
+from ..model._coverage import RULE, stretch_count
+from ._forward import forward_check
 from ._matching import describe
-from ._methods import ABLATION, FIXED_CALIBRATED, FIXED_TRAIN_LEN, OURS
+from ._methods import (
+    ABLATION,
+    ADAPTIVE_CALIBRATED,
+    FIXED_CALIBRATED,
+    FIXED_MATCH_LEN,
+    FIXED_MATCH_SECTS,
+    FIXED_TRAIN_LEN,
+    NO_SEQ,
+    OURS,
+    OURS_CALIBRATED,
+)
 from ._vpr_metrics import DEFAULT_N_VALUES, vpr_metrics
 
 # Per-chunk arrays of a report, frozen read-only.
@@ -460,6 +483,230 @@ class ProtocolReport:
             with open(path, "w", encoding="utf-8") as file:
                 file.write(text + "\n")
         return text
+
+
+def build_report(
+    models,
+    route,
+    target_recall,
+    *,
+    test_lengths,
+    method_curves,
+    coverage=None,
+    confidence_level=None,
+    name="",
+    notes=(),
+    tuning=None,
+):
+    """The report of fitted ``models`` on the test part of ``route``.
+
+    Parameters
+    ----------
+    models : dict of str to estimator
+        The fitted methods by row name; "Ours" and "Fixed (Train Len)" at least.
+    route : Route
+        The sweep and its split.
+    target_recall : float
+    test_lengths : dict of str to ndarray
+        The lengths each method but Fixed (Train Len) uses on the test chunks, per chunk or
+        per query, in the order of the report's rows.
+    method_curves : dict of str to (ndarray, ndarray)
+        Each adaptive method's own operating curve on the test chunks.
+    coverage, confidence_level : float or None
+        The coverage asked (None: no coverage summary) and the level it was judged at.
+    name : str
+    notes : sequence of str
+        What the protocol has to say, before the notes of the rows and the coverage.
+    tuning : dict or None
+
+    Returns
+    -------
+    report : ProtocolReport
+        Its rows, coverage summary and notes follow from the arguments, which are not
+        changed.
+    """
+    lengths, test = route.lengths, route.test
+    recall = route.recall_of(test)
+    curve = _operating_curve(recall, target_recall)
+    ours = _row(OURS, test_lengths[OURS], route, target_recall, curve)
+    rows = _paper_rows(ours, int(models[FIXED_TRAIN_LEN].length_), curve, lengths)
+    extra = [m for m in test_lengths if m not in (OURS, ABLATION)]
+    rows = ReportRows(
+        (*rows, *(_row(m, test_lengths[m], route, target_recall, curve) for m in extra))
+    )
+    ablation = None
+    if ABLATION in test_lengths:
+        row = _row(ABLATION, test_lengths[ABLATION], route, target_recall, curve)
+        ablation = ReportRows((row, _match_len(row, curve, lengths)))
+    notes = list(notes)
+    summary = None
+    if coverage is not None:
+        summary = _coverage_summary(models, rows, route, coverage, confidence_level)
+        notes += _coverage_notes(summary, route, target_recall)
+    if math.isnan(rows[FIXED_MATCH_SECTS].sects):
+        notes.append(
+            f"No fixed length reaches Ours' {ours.sects:.1f} % of chunks on the test part: "
+            "Fixed (Match Sects) does not exist."
+        )
+    if not (recall >= target_recall).any():
+        notes.append(
+            f"No test chunk reaches the target {target_recall:g} at any length: every method "
+            "scores 0 %. Choose a lower target from the sweep (skvprseq sweep)."
+        )
+    sweep = route.sweep
+    return ProtocolReport(
+        rows=rows,
+        ablation=ablation,
+        lengths=lengths,
+        operating_curve=curve,
+        target_recall=target_recall,
+        split_sizes=route.split_sizes,
+        query_start=sweep.chunks.query_start[test],
+        test_recall=recall,
+        models=models,
+        test_lengths=test_lengths,
+        notes=tuple(notes),
+        name=name,
+        tuning=tuning,
+        sweep=sweep,
+        test_correct=None if not sweep.per_query else sweep.correct[test],
+        method_curves=method_curves,
+        coverage=summary,
+        matching={
+            "metric": sweep.metric,
+            "alignment": sweep.alignment,
+            "ref_scale": sweep.chunks.ref_scale,
+            "velocities": sweep.velocities.tolist(),
+            "enhance": sweep.enhance,
+        },
+    )
+
+
+def _sects_on(lengths, route, part, target_recall):
+    """Sects % of per-chunk lengths (on the recall table) or per-query lengths (outcomes)."""
+    outcomes = route.sweep.correct[part] if lengths.ndim == 2 else route.recall_of(part)
+    return _sects(outcomes, grid_columns(lengths, route.lengths), target_recall)
+
+
+def _row(name, lengths, route, target_recall, curve):
+    """A method's report row on the test chunks, from the lengths it uses there."""
+    sects = _sects_on(lengths, route, route.test, target_recall)
+    median, mean = float(np.median(lengths)), float(lengths.mean())
+    return ReportRow(
+        name,
+        sects,
+        median,
+        mean_length=mean,
+        margin=_margin(sects, curve, route.lengths, median),
+        mean_margin=_margin(sects, curve, route.lengths, mean),
+    )
+
+
+def _fixed_row(name, length, curve, lengths):
+    sects = float(curve[lengths == length][0])
+    return ReportRow(name, sects, length, mean_length=float(length), margin=0.0, mean_margin=0.0)
+
+
+def _paper_rows(ours, fixed_length, curve, lengths):
+    """No Seq, Fixed (Train Len), Fixed (Match Len) and Fixed (Match Sects) around ``ours``."""
+    reaching = np.flatnonzero(curve >= ours.sects)
+    if reaching.size:
+        match_sects = _fixed_row(FIXED_MATCH_SECTS, int(lengths[reaching[0]]), curve, lengths)
+    else:
+        match_sects = ReportRow(FIXED_MATCH_SECTS, math.nan, math.nan)
+    return (
+        _fixed_row(NO_SEQ, int(lengths[0]), curve, lengths),
+        ours,
+        _fixed_row(FIXED_TRAIN_LEN, fixed_length, curve, lengths),
+        _match_len(ours, curve, lengths),
+        match_sects,
+    )
+
+
+def _match_len(row, curve, lengths):
+    """The fixed length nearest a learned length's median (ties to the longer)."""
+    return _fixed_row(FIXED_MATCH_LEN, int(_snap(row.median_length, lengths)), curve, lengths)
+
+
+def _coverage_summary(models, rows, route, coverage, confidence_level):
+    """What each calibrated method promised on the calibration chunks, on how many
+    independent windows, and how the promise did on the forward steps.
+
+    Per method: the Sects % on the calibration chunks (out of fold for Ours, whose own
+    fit saw them), its lower ``bound``, the Sects % of its ``worst_stretch`` and the smaller
+    of the two (``criterion``), whether they ``supported`` the coverage, the
+    ``forward`` check and whether the method ``promised`` it (supported, and kept on every
+    forward step), and its Sects % on the ``test`` chunks (its row of ``rows``).
+    """
+    summary, record = {}, None
+    for name in (FIXED_CALIBRATED, OURS_CALIBRATED, ADAPTIVE_CALIBRATED):
+        if name not in models:
+            continue
+        record = models[name].coverage_
+        chosen = record["chosen"]
+        forward = forward_check(record, coverage)
+        kept = forward is None or forward["kept"] == forward["n_steps"]
+        summary[name] = {
+            "calibration": float(record["sects"][chosen]),
+            "bound": float(record["bound"][chosen]),
+            "worst_stretch": float(record["worst_stretch"][chosen]),
+            "criterion": float(record["criterion"][chosen]),
+            "supported": record["supported"],
+            "forward": forward,
+            "promised": bool(record["supported"] and kept),
+            "test": rows[name].sects,
+        }
+    return {
+        "asked": coverage,
+        "confidence_level": confidence_level,
+        "rule": RULE if confidence_level is not None else "point estimate",
+        "calibration_chunks": len(route.calibration),
+        "block_size": record["block_size"],
+        "n_windows": record["n_windows"],
+        "n_stretches": record["n_stretches"],
+        "methods": summary,
+    }
+
+
+def _coverage_notes(summary, route, target_recall):
+    """The notes on how far the coverage promise held, and why not where it did not."""
+    asked = 100.0 * summary["asked"]
+    notes = []
+    level = summary["confidence_level"]
+    at = "" if level is None else f" at confidence {level:g}"
+    for name, found in summary["methods"].items():
+        forward = found["forward"]
+        if not found["supported"]:
+            notes.append(
+                f"{name}: coverage {summary['asked']:g} cannot be promised{at}: no setting "
+                f"has a lower bound and a worst stretch of at least {asked:g} % on the "
+                f"calibration chunks (at best {found['criterion']:.1f} %; about "
+                f"{summary['n_windows']:.1f} independent windows, "
+                f"{stretch_count(summary['n_stretches'])}); it uses its safest setting."
+            )
+        elif forward is not None and forward["kept"] < forward["n_steps"]:
+            notes.append(
+                f"{name}: coverage {summary['asked']:g} is not promised: calibrated on the "
+                f"stretches so far, it kept it on only {forward['kept']} of "
+                f"{forward['n_steps']} forward steps inside the calibration part."
+            )
+    best_test = float(_operating_curve(route.recall_of(route.test), target_recall).max())
+    best_calibration = float(
+        _operating_curve(route.recall_of(route.calibration), target_recall).max()
+    )
+    if best_calibration < asked:
+        notes.append(
+            f"Coverage {summary['asked']:g} asked, but no fixed length meets the target in more "
+            f"than {best_calibration:.1f} % of the calibration chunks: the calibrated methods "
+            "fall back to their highest Sects % there."
+        )
+    if best_test < asked:
+        notes.append(
+            f"On the test part no fixed length meets the target in more than "
+            f"{best_test:.1f} % of the chunks (calibration: {best_calibration:.1f} %): the test "
+            "part is harder than the calibration part."
+        )
+    return notes
 
 
 def recommend(report, methods):

@@ -11,6 +11,8 @@ from .._constraints import StrictInterval
 from .._validation import check_int, check_real, n_samples
 from ..engine._chunks import Chunks
 
+# The authors' split of the chunk list, in route order: 30 % train, 20 % validation, 50 % test.
+PAPER_FRACTIONS = (0.3, 0.2, 0.5)
 # Fractions such as 0.3 * 1170 land a hair below an integer in floating point
 # (350.99999999999994); the split must still give the paper's 351.
 _FLOOR_TOLERANCE = 1e-9
@@ -20,7 +22,7 @@ _FLOOR_TOLERANCE = 1e-9
     {"n_chunks": [StrictInterval(Integral, 3, None, closed="left")], "fractions": ["array-like"]},
     prefer_skip_nested_validation=True,
 )
-def paper_split(n_chunks, fractions=(0.3, 0.2, 0.5)):
+def paper_split(n_chunks, fractions=PAPER_FRACTIONS):
     """Cut ``n_chunks`` ordered chunks into contiguous train, validation and test parts.
 
     The authors' rule: ``n_train = int(f_train * n)``, ``n_valid = int((f_train + f_valid) *
