@@ -1,3 +1,4 @@
+import copy
 import dataclasses
 import json
 import math
@@ -7,7 +8,9 @@ import pytest
 
 from skvprseq import ProtocolReport, ReportRow, protocol_from_sweep
 from skvprseq.evaluation._methods import ABLATION, FIXED_MATCH_SECTS, OURS
-from skvprseq.evaluation._report import ReportRows, recommend
+from skvprseq.evaluation._report import ReportRows, _coverage_notes, recommend
+from skvprseq.evaluation._route import Route
+from skvprseq.evaluation._splits import PAPER_FRACTIONS
 
 # The arrays a report is given, and those it derives from them.
 GIVEN = ("lengths", "operating_curve", "query_start", "test_recall")
@@ -203,3 +206,22 @@ def test_a_fixed_length_is_recommended_when_no_learned_rule_beats_it(report):
     assert recommend(with_margins(report, tied), DEPLOYABLE[:2])[0] == "Fixed (Train Len)"
     with pytest.raises(ValueError, match="methods must name at least one row"):
         recommend(report, [])
+
+
+def test_the_coverage_notes_leave_the_summary_as_they_found_it(case, ridge_pipeline):
+    # The report is built from the protocol's results by functions that only return.
+    _, _, _, sweep, windows = case
+    report = protocol_from_sweep(
+        sweep,
+        windows,
+        target_recall=0.6,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        ablation=False,
+        coverage=0.99,
+    )
+    summary = copy.deepcopy(report.coverage)
+    notes = _coverage_notes(summary, Route.split(sweep, windows, PAPER_FRACTIONS), 0.6)
+    assert summary == report.coverage
+    assert notes and set(notes) <= set(report.notes)
+    assert any("cannot be promised" in note for note in notes)
