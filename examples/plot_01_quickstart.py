@@ -93,11 +93,11 @@ LengthProfileDisplay.from_estimator(
 # %%
 # Keep the model
 # --------------
-# :func:`~skvprseq.save_modulator` writes the fitted modulator as JSON, ``.npz`` and
+# :func:`~skvprseq.save_length_rule` writes the fitted modulator as JSON, ``.npz`` and
 # safetensors files, which, unlike a pickle, run no code when loaded.
 import tempfile
 
 with tempfile.TemporaryDirectory() as folder:
-    sv.save_modulator(modulator, folder)
-    loaded = sv.load_modulator(folder)
+    sv.save_length_rule(modulator, folder)
+    loaded = sv.load_length_rule(folder)
 print("same predictions after loading:", np.array_equal(loaded.predict(X_test), predicted))

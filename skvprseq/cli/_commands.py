@@ -379,7 +379,7 @@ def _not_a_model(folder):
         listed = ", ".join(str(path) for path in inside)
         return CommandError(f"--model {folder} holds saved models, not one: give one of {listed}")
     return CommandError(
-        f"--model {folder} is not a folder from save_localizer or save_modulator (evaluate "
+        f"--model {folder} is not a folder from save_localizer or save_length_rule (evaluate "
         f"--save-models writes them in its output folder's {MODELS_FOLDER}/)"
     )
 
@@ -399,12 +399,12 @@ def _calibration_line(folder, selector, alignment):
 
 
 def _modulator_localizer(args, reference, settings):
-    """The localizer of a save_modulator folder, with the command line's settings."""
-    from ..model import load_modulator
+    """The localizer of a save_length_rule folder, with the command line's settings."""
+    from ..model import load_length_rule
     from ..online import OnlineLocalizer
 
     try:
-        selector = load_modulator(args.model)
+        selector = load_length_rule(args.model)
     except FileNotFoundError:
         raise _not_a_model(args.model) from None
     # A modulator reads the windows' reference frames: their features must be its own.

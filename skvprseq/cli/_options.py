@@ -496,7 +496,7 @@ GROUPS = (
                 type=Path,
                 metavar="DIR",
                 help="a folder from save_localizer (its selector and settings, e.g. "
-                "models/<method> of evaluate --save-models), or from save_modulator (a "
+                "models/<method> of evaluate --save-models), or from save_length_rule (a "
                 "SeqLengthModulator or FixedSeqLength, with --metric and --exclusion)",
             ),
             option(

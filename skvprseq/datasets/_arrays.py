@@ -4,26 +4,16 @@ HDF5 files.
 Every error names the file and says what was expected, in one line.
 """
 
-import math
-import zipfile
-import zlib
-
 import numpy as np
 from scipy.sparse import issparse
 
 from .._compat import validate_params
 from .._constraints import PATH
 from .._optional import import_optional
+from .._store import NpzArchive, pickle_error
 from ._files import existing_file, extension
 
 DESCRIPTOR_EXTENSIONS = (".npy", ".npz", ".mat", ".h5", ".hdf5")
-
-
-def _pickle_error(path):
-    return ValueError(
-        f"{path} holds a pickled object array; loading a pickle can execute arbitrary code, "
-        "so pass allow_pickle=True only for a file you trust"
-    )
 
 
 def _choose(path, names, key):
@@ -52,86 +42,13 @@ def _read_npy(path, allow_pickle, mmap):
         return np.load(path, mmap_mode="r" if mmap else None, allow_pickle=allow_pickle)
     except ValueError as error:
         if "allow_pickle" in str(error):
-            raise _pickle_error(path) from error
+            raise pickle_error(path) from error
         if mmap and "memory-mapped" in str(error):
             # An object array cannot be memory-mapped: read it instead.
             return _read_npy(path, allow_pickle, mmap=False)
         raise ValueError(f"cannot read {path} as a .npy file: {error}") from error
     except (OSError, EOFError) as error:
         raise ValueError(f"cannot read {path} as a .npy file: {error}") from error
-
-
-# What reading a member of an .npz archive can raise for a corrupt or foreign file: a failed
-# checksum or a truncated stream (BadZipFile, zlib.error, EOFError), a compression method
-# Python lacks (NotImplementedError), a bad .npy header (ValueError).
-_ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, ValueError, OSError)
-
-
-class NpzArchive:
-    """The arrays of an ``.npz`` archive, each read only when asked for, in bounded memory.
-
-    Unlike :func:`numpy.load`, every member must be an array (an ``.npy`` member), an
-    array's header is checked against the member's size before anything is allocated, and
-    every failure is a ``ValueError`` naming the file. Use as a context manager.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        The archive.
-    """
-
-    def __init__(self, path):
-        self.path = path
-        try:
-            self._zip = zipfile.ZipFile(path)
-        except _ZIP_ERRORS as error:
-            raise ValueError(f"cannot read {path} as a .npz file: {error}") from error
-        self.names = []
-        for info in self._zip.infolist():
-            if info.is_dir() or not info.filename.endswith(".npy"):
-                self._zip.close()
-                raise ValueError(
-                    f"{path} holds {info.filename!r}, which is not an array (an .npy member): "
-                    "not an .npz archive of arrays"
-                )
-            self.names.append(info.filename.removesuffix(".npy"))
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc_info):
-        self._zip.close()
-
-    def read(self, name, *, allow_pickle=False, max_bytes=None):
-        """The array ``name``, refused unread if it holds more than ``max_bytes`` bytes."""
-        info = self._zip.getinfo(f"{name}.npy")
-        if max_bytes is not None and info.file_size > max_bytes:
-            raise ValueError(
-                f"{self.path}: {name!r} holds {info.file_size} bytes, larger than the "
-                f"{max_bytes} an array here can be"
-            )
-        try:
-            with self._zip.open(info) as member:
-                version = np.lib.format.read_magic(member)
-                if version == (1, 0):
-                    shape, _, dtype = np.lib.format.read_array_header_1_0(member)
-                else:
-                    shape, _, dtype = np.lib.format.read_array_header_2_0(member)
-            if dtype.hasobject and not allow_pickle:
-                raise _pickle_error(self.path)
-            # The header may claim any shape: the data must be in the member.
-            claimed = math.prod(shape) * dtype.itemsize
-            if not dtype.hasobject and claimed > info.file_size:
-                raise ValueError(
-                    f"its header claims {claimed} bytes of data, but the member holds "
-                    f"{info.file_size} bytes"
-                )
-            with self._zip.open(info) as member:
-                return np.lib.format.read_array(member, allow_pickle=allow_pickle)
-        except _ZIP_ERRORS as error:
-            if "pickled object array" in str(error):
-                raise
-            raise ValueError(f"{self.path}: {name!r} cannot be read: {error}") from error
 
 
 def _read_npz(path, key, allow_pickle):

@@ -11,7 +11,7 @@ import importlib
 from ._adaptive import QueryAdaptiveLength
 from ._ami import AMIFeatureSelector, feature_ami_scores
 from ._modulation import FixedSeqLength, SeqLengthModulator, paper_pipeline
-from ._persistence import load_length_rule, load_modulator, save_length_rule, save_modulator
+from ._persistence import load_length_rule, save_length_rule
 from ._variation import AppearanceVariation
 
 _NEURAL = ("LeakyReLUMSELoss", "SeqLengthMLP", "SeqLengthRegressor")
@@ -27,10 +27,8 @@ __all__ = [
     "SeqLengthRegressor",
     "feature_ami_scores",
     "load_length_rule",
-    "load_modulator",
     "paper_pipeline",
     "save_length_rule",
-    "save_modulator",
 ]
 
 

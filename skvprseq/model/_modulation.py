@@ -232,7 +232,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
     .. warning::
        Persisting a fitted modulator with :mod:`pickle` or :func:`joblib.dump` works, but
        loading a pickle runs arbitrary code: load only files you trust.
-       :func:`save_modulator` and :func:`load_modulator` store the network weights as
+       :func:`save_length_rule` and :func:`load_length_rule` store the network weights as
        safetensors and the rest as JSON and ``.npz``, without pickle.
 
     Examples

@@ -6,9 +6,10 @@ from pathlib import Path
 
 from .._compat import StrOptions, validate_params
 from .._constraints import PATH
+from .._store import read_save, write_save
 from .._validation import check_int, check_lengths, check_numeric_array
 from ..engine._sequences import ALIGNMENTS
-from ..model._persistence import check_loaded_rule, read_save, write_save
+from ..model._persistence import RULE_CLASSES, check_loaded_rule
 from ._localizer import OnlineLocalizer
 
 __all__ = ["load_localizer", "save_localizer"]
@@ -91,10 +92,12 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     return write_save(
         localizer.selector,
         path,
-        overwrite=overwrite,
+        classes=RULE_CLASSES,
         manifest=_MANIFEST,
         format=_FORMAT,
         key="selector",
+        saver="save_localizer",
+        overwrite=overwrite,
         localizer=settings,
         **calibration,
     )
@@ -128,7 +131,12 @@ def load_localizer(path, reference, *, device="cpu"):
     """
     manifest_path = Path(path) / _MANIFEST
     selector, contents = read_save(
-        path, manifest=_MANIFEST, format=_FORMAT, saver="save_localizer", device=device
+        path,
+        classes=RULE_CLASSES,
+        manifest=_MANIFEST,
+        format=_FORMAT,
+        saver="save_localizer",
+        device=device,
     )
     if selector is not None:
         check_loaded_rule(selector, manifest_path)
@@ -143,8 +151,16 @@ def load_localizer(path, reference, *, device="cpu"):
             f"and may have {sorted(optional)}"
         )
     settings = {**optional, **settings}
+    n_features = settings["n_features"]
+    # JSON keeps the type it was written with: a count written as "64" or 64.0 was not
+    # written by save_localizer, and comparing it with the reference would mislead.
+    if isinstance(n_features, bool) or not isinstance(n_features, int):
+        raise ValueError(
+            f"{manifest_path}: the localizer setting n_features must be an integer, got "
+            f"{n_features!r} ({type(n_features).__name__})"
+        )
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
-    if reference.shape[1] != settings["n_features"]:
+    if reference.shape[1] != n_features:
         raise ValueError(
             f"reference has {reference.shape[1]} features but the localizer was saved for "
             f"{settings['n_features']}"

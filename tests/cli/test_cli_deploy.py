@@ -15,8 +15,8 @@ from skvprseq import (
     ground_truth_from_tolerance,
     make_chunks,
     paper_pipeline,
+    save_length_rule,
     save_localizer,
-    save_modulator,
     sequence_sweep,
 )
 from skvprseq.cli import main
@@ -191,7 +191,7 @@ def test_save_models_needs_descriptors(pair, tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def models(pair, tmp_path_factory):
-    """An evaluate-like output folder holding two saved localizers, and a save_modulator
+    """An evaluate-like output folder holding two saved localizers, and a save_length_rule
     folder of a paper model fitted on 32 features."""
     reference = pair[2]
     evaluated = tmp_path_factory.mktemp("evaluated")
@@ -203,7 +203,7 @@ def models(pair, tmp_path_factory):
     model = paper_pipeline(regress__max_epochs=1, regress__progress=False, select__alpha=0.0)
     recall = np.random.default_rng(0).random((len(windows), 11))
     modulator = SeqLengthModulator(model, target_recall=0.5).fit(windows, recall)
-    return evaluated, save_modulator(modulator, evaluated / "modulator")
+    return evaluated, save_length_rule(modulator, evaluated / "modulator")
 
 
 @pytest.mark.parametrize(
@@ -227,7 +227,7 @@ def models(pair, tmp_path_factory):
         ),
         (
             lambda evaluated, _: evaluated / "report.json",
-            "--model {e}/report.json is not a folder from save_localizer or save_modulator",
+            "--model {e}/report.json is not a folder from save_localizer or save_length_rule",
         ),
     ],
     ids=["output folder", "models folder", "localizer features", "modulator features", "file"],
@@ -244,7 +244,7 @@ def test_a_model_of_another_kind_is_one_line(pair, models, tmp_path, capsys, mod
 
 def test_a_save_without_its_alignment_says_so(pair, tmp_path, capsys):
     folder = pair[0]
-    model = save_modulator(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "fixed")
+    model = save_length_rule(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "fixed")
     args = ["localize", "--model", model, *traverses(folder), "--window", CHUNK]
     status, printed, err = run([*args, "--out", tmp_path / "out"], capsys)
     assert status == 0, err

@@ -16,8 +16,8 @@ from skvprseq import (
     aligned_windows,
     ground_truth_from_tolerance,
     make_chunks,
+    save_length_rule,
     save_localizer,
-    save_modulator,
     sequence_sweep,
     windows_from_positions,
 )
@@ -160,7 +160,7 @@ def test_nordland_with_a_saved_modulator_and_a_fixed_length(
     nordland, nordland_folder, tmp_path, capsys
 ):
     query, reference, truth, _ = nordland
-    model = save_modulator(FixedSeqLength(9).fit([0], np.ones((1, 11))), tmp_path / "fixed")
+    model = save_length_rule(FixedSeqLength(9).fit([0], np.ones((1, 11))), tmp_path / "fixed")
     outputs = {}
     for name, option in (("model", ["--model", model]), ("length", ["--length", 9])):
         outputs[name] = tmp_path / name

@@ -380,7 +380,7 @@ def test_bad_n_networks(n_networks):
 
 def test_ensemble_save_and_load(tmp_path):
     pytest.importorskip("safetensors")
-    from skvprseq import SeqLengthModulator, load_modulator, paper_pipeline, save_modulator
+    from skvprseq import SeqLengthModulator, load_length_rule, paper_pipeline, save_length_rule
 
     rng = np.random.default_rng(0)
     windows = rng.standard_normal((90, 12, 16)).astype(np.float32)
@@ -394,10 +394,10 @@ def test_ensemble_save_and_load(tmp_path):
         regress__random_state=0,
     )
     modulator = SeqLengthModulator(model, target_recall=0.6).fit(windows, Y)
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     weights = sorted(path.name for path in directory.glob("*.safetensors"))
     assert weights == [f"modulator.estimator_.regress.nets_.{i}.safetensors" for i in range(3)]
-    loaded = load_modulator(directory)
+    loaded = load_length_rule(directory)
     regress = loaded.estimator_["regress"]
     assert len(regress.nets_) == 3 and regress.net_ is regress.nets_[0]
     assert regress.n_networks == 3

@@ -18,10 +18,8 @@ from skvprseq import (
     SeqLengthModulator,
     load_length_rule,
     load_localizer,
-    load_modulator,
     paper_pipeline,
     save_length_rule,
-    save_modulator,
 )
 
 pytest.importorskip("safetensors")
@@ -64,7 +62,7 @@ def test_pickle_and_joblib_round_trips(fitted, tmp_path):
 
 def test_save_and_load_without_pickle(fitted, tmp_path):
     modulator, windows, Y = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     names = sorted(path.name for path in directory.iterdir())
     assert names == [
         "modulator.estimator_.regress.nets_.0.history.json",
@@ -81,7 +79,7 @@ def test_save_and_load_without_pickle(fitted, tmp_path):
         np.testing.assert_array_equal(
             arrays["modulator.estimator_.scale.scale_"], modulator.estimator_["scale"].scale_
         )
-    loaded = load_modulator(directory)
+    loaded = load_length_rule(directory)
     _same_predictions(modulator, loaded, windows)
     assert loaded.score(windows, Y) == modulator.score(windows, Y)
     assert loaded.get_params()["estimator__regress__hidden_layer_sizes"] == (16, 8)
@@ -102,12 +100,12 @@ def test_save_and_load_default_and_fixed(tmp_path):
     windows = rng.standard_normal((40, 6, 5))
     Y = np.sort(rng.random((40, 11)), axis=1)
     fixed = FixedSeqLength(target_recall=0.4).fit(windows, Y)
-    loaded = load_modulator(save_modulator(fixed, tmp_path / "fixed"))
+    loaded = load_length_rule(save_length_rule(fixed, tmp_path / "fixed"))
     assert loaded.length_ == fixed.length_ and isinstance(loaded, FixedSeqLength)
     np.testing.assert_array_equal(loaded.lengths_, fixed.lengths_)
     with pytest.warns(UserWarning, match="no feature has an AMI score above alpha"):
         default = SeqLengthModulator(target_recall=0.4).fit(windows, Y)
-    loaded = load_modulator(save_modulator(default, tmp_path / "default"))
+    loaded = load_length_rule(save_length_rule(default, tmp_path / "default"))
     assert loaded.estimator is None
     _same_predictions(default, loaded, windows)
 
@@ -117,7 +115,7 @@ def test_feature_names_are_stored_as_strings(fitted, tmp_path):
     copy = pickle.loads(pickle.dumps(modulator))
     names = np.array([f"f{j}" for j in range(16)], dtype=object)
     copy.estimator_["select"].feature_names_in_ = names
-    loaded = load_modulator(save_modulator(copy, tmp_path / "named"))
+    loaded = load_length_rule(save_length_rule(copy, tmp_path / "named"))
     restored = loaded.estimator_["select"].feature_names_in_
     assert restored.dtype == object and restored.tolist() == names.tolist()
 
@@ -127,33 +125,33 @@ def test_unsupported_and_unfitted_models(tmp_path):
     Y = np.sort(np.random.default_rng(0).random((10, 11)), axis=1)
     knn = SeqLengthModulator(KNeighborsRegressor(n_neighbors=1)).fit(X, Y)
     with pytest.raises(TypeError, match=r"got a KNeighborsRegressor at 'modulator\.estimator'"):
-        save_modulator(knn, tmp_path / "knn")
+        save_length_rule(knn, tmp_path / "knn")
     with pytest.raises(NotFittedError):
-        save_modulator(SeqLengthModulator(), tmp_path / "unfitted")
+        save_length_rule(SeqLengthModulator(), tmp_path / "unfitted")
     with pytest.raises(
         TypeError,
-        match=r"The 'modulator' parameter of save_modulator must be an instance of "
+        match=r"The 'rule' parameter of save_length_rule must be an instance of "
         r"'skvprseq\.model\._modulation\.SeqLengthModulator', an instance of "
         r"'skvprseq\.model\._modulation\.FixedSeqLength' or an instance of "
         r"'skvprseq\.model\._adaptive\.QueryAdaptiveLength'\. Got Pipeline",
     ):
-        save_modulator(paper_pipeline(), tmp_path / "pipeline")
+        save_length_rule(paper_pipeline(), tmp_path / "pipeline")
 
 
 def test_load_rejects_foreign_files(tmp_path):
     fixed = FixedSeqLength().fit([0, 0], np.full((2, 11), 0.7))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     manifest = json.loads((directory / "modulator.json").read_text())
     manifest["estimator"]["class"] = "os.system"
     (directory / "modulator.json").write_text(json.dumps(manifest))
     with pytest.raises(ValueError, match=r"unknown estimator class .os.system."):
-        load_modulator(directory)
+        load_length_rule(directory)
     manifest["format"] = "something-else"
     (directory / "modulator.json").write_text(json.dumps(manifest))
     with pytest.raises(ValueError, match="is not a skvprseq-modulator version 1 or 2 manifest"):
-        load_modulator(directory)
-    with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
-        load_modulator(tmp_path / "missing")
+        load_length_rule(directory)
+    with pytest.raises(FileNotFoundError, match="not a directory from save_length_rule"):
+        load_length_rule(tmp_path / "missing")
 
 
 def test_an_existing_directory_is_not_overwritten_unless_asked(tmp_path):
@@ -162,12 +160,14 @@ def test_an_existing_directory_is_not_overwritten_unless_asked(tmp_path):
     folder.mkdir()
     (folder / "notes.txt").write_text("mine")
     with pytest.raises(FileExistsError, match="not an empty directory"):
-        save_modulator(fixed, folder)
+        save_length_rule(fixed, folder)
     assert [p.name for p in folder.iterdir()] == ["notes.txt"]
-    save_modulator(fixed, tmp_path / "saved")
+    save_length_rule(fixed, tmp_path / "saved")
     with pytest.raises(FileExistsError):
-        save_modulator(fixed, tmp_path / "saved")
-    assert load_modulator(save_modulator(fixed, tmp_path / "saved", overwrite=True)).length_ == 1
+        save_length_rule(fixed, tmp_path / "saved")
+    assert (
+        load_length_rule(save_length_rule(fixed, tmp_path / "saved", overwrite=True)).length_ == 1
+    )
     assert (folder / "notes.txt").read_text() == "mine"
 
 
@@ -180,7 +180,7 @@ def test_issue11_saving_onto_a_file_names_it(tmp_path):
     path.write_text("{}")
     for overwrite in (False, True):
         with pytest.raises(FileExistsError, match=f"{path} is a file: save_length_rule writes a"):
-            save_modulator(fixed, path, overwrite=overwrite)
+            save_length_rule(fixed, path, overwrite=overwrite)
     assert path.read_text() == "{}"
 
 
@@ -206,11 +206,11 @@ def test_query_adaptive_length_and_its_calibration_dict_round_trip(tmp_path):
 def test_manifests_without_mappings_still_load(tmp_path):
     # Files written before fitted dicts were stored have no "mappings" entries.
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     manifest = json.loads((directory / "modulator.json").read_text())
     del manifest["estimator"]["mappings"]
     (directory / "modulator.json").write_text(json.dumps(manifest))
-    assert load_modulator(directory).length_ == 5
+    assert load_length_rule(directory).length_ == 5
 
 
 # Saves are atomic and never follow links; loads trust nothing (issue 11, items 6 and 7).
@@ -226,20 +226,20 @@ def _rewrite(directory, manifest):
 
 def test_an_interrupted_overwrite_leaves_the_earlier_save(fitted, tmp_path, monkeypatch):
     modulator, windows, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     before = sorted(p.name for p in tmp_path.iterdir())
     fixed = FixedSeqLength(target_recall=0.5).fit([0, 0], np.full((2, 11), 0.6))
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("skvprseq.model._persistence.np.savez", interrupted)
+    monkeypatch.setattr("skvprseq._store.np.savez", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        save_modulator(fixed, directory, overwrite=True)
+        save_length_rule(fixed, directory, overwrite=True)
     monkeypatch.undo()
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # no staging folder left
-    _same_predictions(modulator, load_modulator(directory), windows)
-    assert load_modulator(save_modulator(fixed, directory, overwrite=True)).length_ == 1
+    _same_predictions(modulator, load_length_rule(directory), windows)
+    assert load_length_rule(save_length_rule(fixed, directory, overwrite=True)).length_ == 1
 
 
 def test_saves_never_follow_links_nor_replace_foreign_files(fitted, tmp_path):
@@ -249,16 +249,16 @@ def test_saves_never_follow_links_nor_replace_foreign_files(fitted, tmp_path):
     link = tmp_path / "link"
     link.symlink_to(elsewhere, target_is_directory=True)
     with pytest.raises(FileExistsError, match="symbolic link"):
-        save_modulator(modulator, link, overwrite=True)
+        save_length_rule(modulator, link, overwrite=True)
     assert not any(elsewhere.iterdir())
     # A link planted inside an earlier save, pointing outside it.
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     outside = tmp_path / "precious.txt"
     outside.write_text("keep me")
     (directory / "state.npz").unlink()
     (directory / "state.npz").symlink_to(outside)
     with pytest.raises(FileExistsError, match=r"state.npz, which is not part of an earlier save"):
-        save_modulator(modulator, directory, overwrite=True)
+        save_length_rule(modulator, directory, overwrite=True)
     assert outside.read_text() == "keep me"
     # overwrite=True replaces a save, not a folder of the user's.
     folder = tmp_path / "mine"
@@ -266,14 +266,14 @@ def test_saves_never_follow_links_nor_replace_foreign_files(fitted, tmp_path):
     (folder / "modulator.json").write_text("{}")
     (folder / "thesis.tex").write_text("years of work")
     with pytest.raises(FileExistsError, match=r"modulator.json lists no files of its save"):
-        save_modulator(modulator, folder, overwrite=True)
+        save_length_rule(modulator, folder, overwrite=True)
     assert (folder / "thesis.tex").read_text() == "years of work"
 
 
 @pytest.mark.parametrize("name", ["/etc/passwd", "../outside.safetensors", "sub/dir.safetensors"])
 def test_file_names_in_a_manifest_stay_inside_the_folder(fitted, tmp_path, name):
     modulator, _, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     (tmp_path / "outside.safetensors").write_bytes(b"")
     manifest = _manifest(directory)
     regressor = manifest["estimator"]["children"]["estimator_"]["steps"][3][1]
@@ -282,28 +282,28 @@ def test_file_names_in_a_manifest_stay_inside_the_folder(fitted, tmp_path, name)
     with pytest.raises(
         ValueError, match=r"modulator.json: .*must be a file name inside the folder"
     ):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 def test_a_fifo_in_a_save_is_refused_not_read(fitted, tmp_path):
     modulator, _, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     (directory / "state.npz").unlink()
     os.mkfifo(directory / "state.npz")  # reading it would block forever
     with pytest.raises(ValueError, match=r"state.npz .the arrays. is not a regular file"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 def test_layer_sizes_are_checked_against_the_weights_before_allocation(fitted, tmp_path):
     modulator, _, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     manifest = _manifest(directory)
     regressor = manifest["estimator"]["children"]["estimator_"]["steps"][3][1]
     regressor["params"]["hidden_layer_sizes"] = [100_000, 100_000]  # ~40 GB if built
     _rewrite(directory, manifest)
     start = time.perf_counter()
     with pytest.raises(ValueError, match=r"holds tensors .* but the saved layer sizes"):
-        load_modulator(directory)
+        load_length_rule(directory)
     assert time.perf_counter() - start < 5
 
 
@@ -323,26 +323,26 @@ def test_layer_sizes_are_checked_against_the_weights_before_allocation(fitted, t
 )
 def test_a_tampered_manifest_names_the_file(fitted, tmp_path, tamper, match):
     modulator, _, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     (directory / "modulator.json").write_text(tamper(_manifest(directory)))
     with pytest.raises(ValueError, match=match) as caught:
-        load_modulator(directory)
+        load_length_rule(directory)
     assert "modulator.json" in str(caught.value)
 
 
 def test_tampered_arrays_fail_at_load(fitted, tmp_path):
     modulator, _, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     with np.load(directory / "state.npz") as arrays:
         contents = {key: arrays[key] for key in arrays.files}
     key = next(k for k in contents if k.endswith("scale.mean_"))
     contents[key] = contents[key][:-1]  # one feature short
     np.savez(directory / "state.npz", **contents)
     with pytest.raises(ValueError, match=r"modulator.json: cannot load the saved model"):
-        load_modulator(directory)
+        load_length_rule(directory)
     (directory / "state.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match=r"modulator.json: .*state.npz as a .npz file"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 # Issue 14, item 5: one pair saves and loads each of the three length rules; each class
@@ -385,7 +385,7 @@ def test_every_length_rule_round_trips_through_one_pair(tmp_path, name):
     np.testing.assert_array_equal(loaded.lengths_, rule.lengths_)
     assert_same_coverage(loaded.coverage_, rule.coverage_)
     # The old names are the same pair.
-    again = load_modulator(save_modulator(rule, tmp_path / "old names"))
+    again = load_length_rule(save_length_rule(rule, tmp_path / "old names"))
     np.testing.assert_array_equal(again.predict(X), rule.predict(X))
 
 
@@ -514,27 +514,27 @@ def test_issue18_cuda_model_loads_on_cpu(fitted, tmp_path, device):
     # A model fitted with device="cuda" is saved with that parameter; its weights are plain
     # safetensors (the tensors are moved to the CPU when written), as the CPU model's are.
     modulator, windows, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     manifest = _manifest(directory)
     _regressor_spec(manifest)["params"]["device"] = device
     _rewrite(directory, manifest)
-    loaded = load_modulator(directory)
+    loaded = load_length_rule(directory)
     assert loaded.estimator_["regress"].device == "cpu"
     _same_predictions(modulator, loaded, windows)
 
 
 def test_issue18_unusable_devices_are_named(fitted, tmp_path):
     modulator, _, _ = fitted
-    directory = save_modulator(modulator, tmp_path / "model")
+    directory = save_length_rule(modulator, tmp_path / "model")
     with pytest.raises(ValueError, match=r"device='meta' holds no data"):
-        load_modulator(directory, device="meta")
+        load_length_rule(directory, device="meta")
     with pytest.raises(ValueError, match=r"device='warp-drive' is not a torch device"):
-        load_modulator(directory, device="warp-drive")
+        load_length_rule(directory, device="warp-drive")
     import torch
 
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match=r"device='cuda' cannot be used here"):
-            load_modulator(directory, device="cuda")
+            load_length_rule(directory, device="cuda")
 
 
 def _find_and_flip(path, needle):
@@ -547,10 +547,10 @@ def _find_and_flip(path, needle):
 
 def test_issue18_a_flipped_byte_in_state_npz_names_the_manifest(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     _find_and_flip(directory / "state.npz", np.arange(1, 22, 2).astype("<i8").tobytes())
     with pytest.raises(ValueError, match=r"modulator.json: .*state.npz.*(CRC|corrupt)"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 def _rewrite_npz(path, members):
@@ -572,13 +572,13 @@ def _members(path):
 
 def test_issue18_a_non_array_member_in_state_npz_is_named(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     members = _members(directory / "state.npz")
     name = next(name for name in members if "lengths_" in name)
     members[name.removesuffix(".npy")] = members.pop(name)  # the same bytes, not an .npy member
     _rewrite_npz(directory / "state.npz", members)
     with pytest.raises(ValueError, match=r"modulator.json: .*state.npz.* not an array"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 def _set_compression_method(path, method):
@@ -594,24 +594,24 @@ def _set_compression_method(path, method):
 
 def test_issue18_an_unknown_zip_method_names_the_manifest(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     _set_compression_method(directory / "state.npz", 99)
     with pytest.raises(ValueError, match=r"modulator.json: .*compression method"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 def test_issue18_a_manifest_without_a_model_is_refused(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     _rewrite(directory, {**_manifest(directory), "estimator": None})
     with pytest.raises(ValueError, match=r"modulator.json holds no model"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 @pytest.mark.parametrize("where", ["top", "estimator"])
 def test_issue18_deeply_nested_json_is_refused(tmp_path, where):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     nested = "[" * 100_000 + "]" * 100_000
     if where == "top":
         text = json.dumps(_manifest(directory))[:-1] + f', "deep": {nested}}}'
@@ -624,17 +624,17 @@ def test_issue18_deeply_nested_json_is_refused(tmp_path, where):
         text = json.dumps({**_manifest(directory), "estimator": "@"}).replace('"@"', spec)
     (directory / "modulator.json").write_text(text)
     with pytest.raises(ValueError, match=r"modulator.json.* nested"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 @pytest.mark.parametrize("value", ["1e30", "1" + "0" * 30, "-5", "4", "3.7", "true"])
 def test_issue18_fitted_lengths_off_the_grid_are_refused(tmp_path, value):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     text = (directory / "modulator.json").read_text().replace('"length_": 5', f'"length_": {value}')
     (directory / "modulator.json").write_text(text)
     with pytest.raises(ValueError, match=r"modulator.json: .*length_=.* is not one of lengths_"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 @pytest.mark.parametrize("value", ["NaN", "-1.0", '"high"'])
@@ -655,32 +655,32 @@ def test_issue18_a_tampered_threshold_is_refused(tmp_path, value):
 
 def test_issue18_overwrite_keeps_files_the_save_did_not_write(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     for name in ("weights.safetensors", "run.history.json"):
         (directory / name).write_text("the user's")
         with pytest.raises(FileExistsError, match=f"holds {name}, which is not part of"):
-            save_modulator(fixed, directory, overwrite=True)
+            save_length_rule(fixed, directory, overwrite=True)
         assert (directory / name).read_text() == "the user's"
         (directory / name).unlink()
-    assert load_modulator(save_modulator(fixed, directory, overwrite=True)).length_ == 5
+    assert load_length_rule(save_length_rule(fixed, directory, overwrite=True)).length_ == 5
 
 
 def test_issue18_unreferenced_members_of_state_npz_are_never_read(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
+    directory = save_length_rule(fixed, tmp_path / "fixed")
     members = _members(directory / "state.npz")
     # A member that cannot be read (its checksum fails), which the manifest never names.
     _rewrite_npz(directory / "state.npz", {**members, "junk.npy": b"JUNK" * 1000})
     _find_and_flip(directory / "state.npz", b"JUNK" * 1000)
-    assert load_modulator(directory).length_ == 5
+    assert load_length_rule(directory).length_ == 5
 
 
 def test_issue18_a_member_larger_than_a_model_is_refused_unread(tmp_path, monkeypatch):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
-    directory = save_modulator(fixed, tmp_path / "fixed")
-    monkeypatch.setattr("skvprseq.model._persistence._MAX_ARRAY_BYTES", 64)
+    directory = save_length_rule(fixed, tmp_path / "fixed")
+    monkeypatch.setattr("skvprseq._store._MAX_ARRAY_BYTES", 64)
     with pytest.raises(ValueError, match=r"modulator.json: .*lengths_.* larger than"):
-        load_modulator(directory)
+        load_length_rule(directory)
 
 
 @pytest.mark.parametrize(("field", "value"), [("length", 10**12), ("lengths", [1, 3, 10**12])])

@@ -12,11 +12,11 @@ from skvprseq import (
     QueryAdaptiveLength,
     SeqLengthModulator,
     aligned_windows,
+    load_length_rule,
     load_localizer,
-    load_modulator,
     make_chunks,
+    save_length_rule,
     save_localizer,
-    save_modulator,
     sequence_sweep,
 )
 from skvprseq.online._persistence import saved_alignment
@@ -47,10 +47,10 @@ def test_save_and_load_a_fixed_length_localizer(tmp_path, small):
         save_localizer(localizer, directory)
     with pytest.raises(FileNotFoundError, match="not a directory from save_localizer"):
         load_localizer(
-            save_modulator(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "m"), small
+            save_length_rule(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "m"), small
         )
-    with pytest.raises(FileNotFoundError, match="not a directory from save_modulator"):
-        load_modulator(directory)
+    with pytest.raises(FileNotFoundError, match="not a directory from save_length_rule"):
+        load_length_rule(directory)
     with pytest.raises(
         TypeError,
         match=r"The 'localizer' parameter of save_localizer must be an instance of "
@@ -158,3 +158,18 @@ def test_issue18_duplicate_reference_frames_tie_to_the_first_copy_offline_and_on
         result = OnlineLocalizer(reference, length=length, lengths=[1, 3, 7], metric=metric)
         matched = result.localize(query, np.array([0, 160])).reference
         np.testing.assert_array_equal(matched, np.arange(20, 60))
+
+
+@pytest.mark.parametrize("n_features", ["6", 6.0, True, None])
+def test_a_feature_count_of_the_wrong_type_is_refused_as_such(tmp_path, small, n_features):
+    directory = save_localizer(OnlineLocalizer(small, length=5), tmp_path / "fixed")
+    manifest = json.loads((directory / "localizer.json").read_text())
+    manifest["localizer"]["n_features"] = n_features
+    (directory / "localizer.json").write_text(json.dumps(manifest))
+    shown = type(n_features).__name__
+    with pytest.raises(
+        ValueError,
+        match=rf"localizer.json: the localizer setting n_features must be an integer, "
+        rf"got .*\({shown}\)",
+    ):
+        load_localizer(directory, small)
