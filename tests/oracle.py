@@ -249,6 +249,20 @@ def curve_at(curve, lengths, length):
             return low + (high - low) * (length - left) / (right - left)
 
 
+def envelope(curve):
+    """The running maximum of a curve: at each grid length, the best value at it or before."""
+    best, out = -float("inf"), []
+    for value in curve:
+        best = max(best, value)
+        out.append(best)
+    return out
+
+
+def envelope_at(curve, lengths, length):
+    """The envelope of a curve interpolated at ``length``: the best fixed length no longer."""
+    return curve_at(envelope(curve), lengths, length)
+
+
 def median(values):
     """The middle value, or the mean of the two middle ones."""
     ordered = sorted(values)
@@ -257,9 +271,9 @@ def median(values):
 
 
 def margin(Y, predicted, lengths, target):
-    """Sects % minus the operating curve at the median predicted length."""
+    """Sects % minus the envelope of the operating curve at the median predicted length."""
     curve = operating_curve(Y, lengths, target)
-    return sects(Y, predicted, lengths, target) - curve_at(curve, lengths, median(predicted))
+    return sects(Y, predicted, lengths, target) - envelope_at(curve, lengths, median(predicted))
 
 
 def fixed_train_length(Y, lengths, target):
@@ -304,3 +318,18 @@ def oracle_run(similarity, windows, lengths, exclusion=2):
     ]
     reference, confidence, score = (np.array(column) for column in zip(*matches))
     return reference, confidence, score
+
+
+def enough_for_a_promise(n_chunks, block_size):
+    """Whether a calibration part of ``n_chunks`` chunks may promise a coverage: at least 8
+    independent windows (chunks / block size) in 4 stretches of at least 2 blocks each."""
+    n_stretches = max(1, min(4, n_chunks // (2 * block_size)))
+    return n_chunks / block_size >= 8 and n_stretches >= 4
+
+
+def coverage_criterion(bound, worst, n_stretches, level):
+    """What a setting's coverage is judged by: the lower bound, and the worst stretch too
+    where there is a level and more than one stretch (one stretch is no check)."""
+    if level is None or n_stretches == 1:
+        return list(bound)
+    return [min(b, w) for b, w in zip(bound, worst)]

@@ -200,7 +200,7 @@ def _report_to_folder(args, inputs):
 
 def _print_models(args, report, saved):
     """The saved models, and last the localize line of the one the report recommends."""
-    from ..evaluation._report import recommend
+    from ..evaluation._report import how_it_fared, recommend
 
     print(
         f"\nModels for skvprseq localize --model, calibrated with {report.matching['alignment']}"
@@ -214,7 +214,9 @@ def _print_models(args, report, saved):
             "chunks, for a promise rather than the best trade-off)"
         )
     method, reason = recommend(report, list(saved))
-    print(f"Recommended: {method}, because {reason}. To localize with it:")
+    print(f"Recommended: {method}, because {reason}.")
+    print(f"On the test part, which the choice did not see: {how_it_fared(report, method)}.")
+    print("To localize with it:")
     print(f"  {localize_command(args, saved[method], report)}")
 
 

@@ -234,19 +234,28 @@ def _operating_curve(outcomes, target_recall):
     return 100.0 * (_recall_table(outcomes) >= target_recall).mean(axis=0)
 
 
+def _envelope(curve):
+    """The running maximum of an operating curve along the grid: at each length, the best
+    Sects % of the fixed lengths no longer than it. Real curves are not monotone (88.6 % at
+    13, 77.3 % at 15), and a rule using 15 frames must beat the 13 it could have used."""
+    return np.maximum.accumulate(np.asarray(curve, dtype=np.float64), axis=-1)
+
+
 def _curve_at(curve, lengths, length):
-    """The operating curve linearly interpolated at ``length`` (flat beyond the grid)."""
-    return float(np.interp(length, lengths, curve))
+    """The envelope of the operating curve (:func:`_envelope`) linearly interpolated at
+    ``length`` (flat beyond the grid)."""
+    return float(np.interp(length, lengths, _envelope(curve)))
 
 
 def _margin(sects, curve, lengths, length):
-    """Points by which ``sects`` lies above the operating curve at ``length``.
+    """Points by which ``sects`` lies above the envelope of the operating curve at ``length``
+    (the running maximum of the curve, interpolated linearly between grid lengths).
 
     Above 0, a better trade-off between meeting the target and sequence length than any
-    fixed length offers. ``sects`` and ``length`` broadcast (one per candidate setting);
-    scalars give a float.
+    fixed length no longer than ``length`` offers. ``sects`` and ``length`` broadcast (one
+    per candidate setting); scalars give a float.
     """
-    margin = np.subtract(sects, np.interp(length, lengths, curve))
+    margin = np.subtract(sects, np.interp(length, lengths, _envelope(curve)))
     return float(margin) if margin.ndim == 0 else margin
 
 

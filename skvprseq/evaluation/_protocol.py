@@ -279,12 +279,19 @@ def _test_report(models, route, target_recall, **report):
         for method, model in models.items()
         if method != FIXED_TRAIN_LEN
     }
+    # What the recommendation is chosen from: the deployable methods on the calibration part.
+    calibration_lengths = {
+        method: _lengths_on(model, route, route.calibration)
+        for method, model in models.items()
+        if method not in (FIXED_TRAIN_LEN, ABLATION)
+    }
     return build_report(
         models,
         route,
         target_recall,
         test_lengths=test_lengths,
         method_curves=_method_curves(models, test_lengths, route, target_recall),
+        calibration_lengths=calibration_lengths,
         **report,
     )
 

@@ -20,8 +20,8 @@ from ..engine._grid import (
     _snap,
     grid_columns,
 )
-from ..model._coverage import RULE, stretch_count
-from ._forward import forward_check
+from ..model._coverage import RULE, shortfall_text, stretch_count
+from ._forward import FORWARD_TOLERANCE, forward_check
 from ._matching import describe
 from ._methods import (
     ABLATION,
@@ -210,7 +210,12 @@ class ProtocolReport:
         ``supported`` the coverage, the ``forward`` check (steps calibrated on the
         stretches so far and checked on the next; None on a short calibration part),
         whether it ``promised`` the coverage (supported and kept on every forward step) and
-        its Sects % on the ``test`` chunks.
+        its Sects % on the ``test`` chunks. Where the calibration part is too short for any
+        promise, ``shortfall`` says by how much (else None): its ``n_windows`` and
+        ``n_stretches``, the ``min_windows`` and ``min_stretches`` a promise needs, the
+        ``chunks_needed`` in the calibration part, the ``more_chunks`` it lacks, and
+        ``more_route_chunks`` and ``more_frames``, how much longer the whole route would
+        have to be (None where the chunks are not evenly spaced).
     matching : dict
         How the sweep matched: ``metric``, ``alignment``, ``ref_scale``, ``velocities`` and
         ``enhance``; from :func:`paper_protocol`, also ``windows`` (how the reference
@@ -223,10 +228,16 @@ class ProtocolReport:
         Ours' length on each test chunk: ``test_lengths["Ours"]``.
     required_lengths : ndarray of int, shape (n_test,)
         The length each test chunk requires (:func:`required_lengths` of ``test_recall``).
+    calibration_rows : ReportRows or None
+        The deployable methods' rows on the calibration part ("Fixed (Train Len)", "Ours",
+        "Adaptive (query)" and the calibrated rows), against the calibration part's own
+        operating curve: what :func:`recommend` chooses from, without the test part. The
+        learned rules were fitted there, so their rows are in sample.
     curve_at_ours : float
-        The operating curve linearly interpolated at Ours' median length.
+        The envelope of the operating curve (its running maximum: the best fixed length no
+        longer) linearly interpolated at Ours' median length.
     above_curve : bool
-        Whether Ours' Sects % exceeds ``curve_at_ours``.
+        Whether Ours' Sects % exceeds ``curve_at_ours``: Ours' ``margin`` is above 0.
 
     Notes
     -----
@@ -251,6 +262,7 @@ class ProtocolReport:
     method_curves: dict = field(repr=False, default_factory=dict)
     coverage: dict | None = None
     matching: dict = field(default_factory=dict)
+    calibration_rows: ReportRows | None = None
 
     def __post_init__(self):
         for name in _ARRAYS:
@@ -260,6 +272,9 @@ class ProtocolReport:
         frozen = {
             "rows": ReportRows(self.rows),
             "ablation": None if self.ablation is None else ReportRows(self.ablation),
+            "calibration_rows": (
+                None if self.calibration_rows is None else ReportRows(self.calibration_rows)
+            ),
             "test_lengths": {k: read_only(v) for k, v in self.test_lengths.items()},
             "method_curves": {
                 k: tuple(read_only(part) for part in curve)
@@ -346,30 +361,39 @@ class ProtocolReport:
         if coverage is None:
             return ()
         level = coverage["confidence_level"]
+        stretches = (
+            "one stretch, so no worst-stretch check"
+            if coverage["n_stretches"] == 1
+            else f"the worst of {stretch_count(coverage['n_stretches'])}"
+        )
         how = (
             "by the calibration Sects % itself (no confidence level)"
             if level is None
             else f"at confidence {level:g} by a moving-block bootstrap lower bound (blocks of "
-            f"{coverage['block_size']}) and by the worst of "
-            f"{stretch_count(coverage['n_stretches'])}"
+            f"{coverage['block_size']}) and by {stretches}"
         )
         lines = [
             f"Coverage asked: {100 * coverage['asked']:g} % of chunks, judged {how}, on "
             f"{coverage['calibration_chunks']} calibration chunks (about "
             f"{coverage['n_windows']:.1f} independent windows)."
         ]
+        if coverage.get("shortfall") is not None:
+            lines.append(
+                "  No method can promise it: the calibration part is too short (see the notes)."
+            )
         for name, found in coverage["methods"].items():
             forward = found["forward"]
             steps = (
-                "too few chunks for a forward check"
+                "no forward check (too few stretches), which counts as not kept"
                 if forward is None
                 else f"kept on {forward['kept']} of {forward['n_steps']} forward steps"
             )
             verdict = "promised" if found["promised"] else "not promised"
+            worst = found["worst_stretch"]
+            worst = "no worst stretch" if worst is None else f"worst stretch {worst:.1f} %"
             lines.append(
-                f"  {name}: {verdict}; bound {found['bound']:.1f} %, worst stretch "
-                f"{found['worst_stretch']:.1f} % (calibration {found['calibration']:.1f} %), "
-                f"{steps}; test {found['test']:.1f} %."
+                f"  {name}: {verdict}; bound {found['bound']:.1f} %, {worst} (calibration "
+                f"{found['calibration']:.1f} %), {steps}; test {found['test']:.1f} %."
             )
         return tuple(lines)
 
@@ -455,6 +479,11 @@ class ProtocolReport:
             "split_sizes": dict(self.split_sizes),
             "rows": [row.to_dict() for row in self.rows],
             "ablation": None if self.ablation is None else [r.to_dict() for r in self.ablation],
+            "calibration_rows": (
+                None
+                if self.calibration_rows is None
+                else [r.to_dict() for r in self.calibration_rows]
+            ),
             "operating_curve": self.operating_curve.tolist(),
             "curve_at_ours": self.curve_at_ours,
             "above_curve": bool(self.above_curve),
@@ -492,6 +521,7 @@ def build_report(
     *,
     test_lengths,
     method_curves,
+    calibration_lengths=None,
     coverage=None,
     confidence_level=None,
     name="",
@@ -512,6 +542,9 @@ def build_report(
         per query, in the order of the report's rows.
     method_curves : dict of str to (ndarray, ndarray)
         Each adaptive method's own operating curve on the test chunks.
+    calibration_lengths : dict of str to ndarray or None
+        The lengths the deployable methods use on the calibration chunks, for the
+        ``calibration_rows`` the recommendation is made from.
     coverage, confidence_level : float or None
         The coverage asked (None: no coverage summary) and the level it was judged at.
     name : str
@@ -528,21 +561,24 @@ def build_report(
     lengths, test = route.lengths, route.test
     recall = route.recall_of(test)
     curve = _operating_curve(recall, target_recall)
-    ours = _row(OURS, test_lengths[OURS], route, target_recall, curve)
+    ours = _row(OURS, test_lengths[OURS], route, test, target_recall, curve)
     rows = _paper_rows(ours, int(models[FIXED_TRAIN_LEN].length_), curve, lengths)
     extra = [m for m in test_lengths if m not in (OURS, ABLATION)]
     rows = ReportRows(
-        (*rows, *(_row(m, test_lengths[m], route, target_recall, curve) for m in extra))
+        (*rows, *(_row(m, test_lengths[m], route, test, target_recall, curve) for m in extra))
     )
     ablation = None
     if ABLATION in test_lengths:
-        row = _row(ABLATION, test_lengths[ABLATION], route, target_recall, curve)
+        row = _row(ABLATION, test_lengths[ABLATION], route, test, target_recall, curve)
         ablation = ReportRows((row, _match_len(row, curve, lengths)))
     notes = list(notes)
     summary = None
     if coverage is not None:
         summary = _coverage_summary(models, rows, route, coverage, confidence_level)
         notes += _coverage_notes(summary, route, target_recall)
+    calibration_rows = None
+    if calibration_lengths is not None:
+        calibration_rows = _calibration_rows(models, calibration_lengths, route, target_recall)
     if math.isnan(rows[FIXED_MATCH_SECTS].sects):
         notes.append(
             f"No fixed length reaches Ours' {ours.sects:.1f} % of chunks on the test part: "
@@ -572,6 +608,7 @@ def build_report(
         test_correct=None if not sweep.per_query else sweep.correct[test],
         method_curves=method_curves,
         coverage=summary,
+        calibration_rows=calibration_rows,
         matching={
             "metric": sweep.metric,
             "alignment": sweep.alignment,
@@ -588,9 +625,10 @@ def _sects_on(lengths, route, part, target_recall):
     return _sects(outcomes, grid_columns(lengths, route.lengths), target_recall)
 
 
-def _row(name, lengths, route, target_recall, curve):
-    """A method's report row on the test chunks, from the lengths it uses there."""
-    sects = _sects_on(lengths, route, route.test, target_recall)
+def _row(name, lengths, route, part, target_recall, curve):
+    """A method's report row on the chunks ``part`` (against ``curve``, their operating
+    curve), from the lengths it uses there."""
+    sects = _sects_on(lengths, route, part, target_recall)
     median, mean = float(np.median(lengths)), float(lengths.mean())
     return ReportRow(
         name,
@@ -603,8 +641,13 @@ def _row(name, lengths, route, target_recall, curve):
 
 
 def _fixed_row(name, length, curve, lengths):
+    """A fixed length's row: on the curve, so its margin is 0 unless a shorter fixed length
+    does better (the curve is not monotone)."""
     sects = float(curve[lengths == length][0])
-    return ReportRow(name, sects, length, mean_length=float(length), margin=0.0, mean_margin=0.0)
+    margin = _margin(sects, curve, lengths, length)
+    return ReportRow(
+        name, sects, length, mean_length=float(length), margin=margin, mean_margin=margin
+    )
 
 
 def _paper_rows(ours, fixed_length, curve, lengths):
@@ -628,6 +671,34 @@ def _match_len(row, curve, lengths):
     return _fixed_row(FIXED_MATCH_LEN, int(_snap(row.median_length, lengths)), curve, lengths)
 
 
+def _calibration_rows(models, calibration_lengths, route, target_recall):
+    """The deployable methods' rows on the calibration part, against its operating curve."""
+    part = route.calibration
+    curve = _operating_curve(route.recall_of(part), target_recall)
+    fixed = int(models[FIXED_TRAIN_LEN].length_)
+    rows = [_fixed_row(FIXED_TRAIN_LEN, fixed, curve, route.lengths)]
+    rows += [
+        _row(name, lengths, route, part, target_recall, curve)
+        for name, lengths in calibration_lengths.items()
+        if name != FIXED_TRAIN_LEN
+    ]
+    return ReportRows(rows)
+
+
+def _route_shortfall(shortfall, route):
+    """A coverage record's ``shortfall`` with how much longer the whole route would have to
+    be: ``more_route_chunks`` and, where the chunks are evenly spaced, ``more_frames``."""
+    if shortfall is None:
+        return None
+    n_chunks = len(route.sweep.recall)
+    # The calibration part keeps its share of a longer route's chunks.
+    share = len(route.calibration) / n_chunks
+    more_chunks = max(math.ceil(shortfall["chunks_needed"] / share - 1e-9) - n_chunks, 0)
+    steps = np.unique(np.diff(route.sweep.chunks.query_start))
+    more_frames = int(more_chunks * steps[0]) if len(steps) == 1 else None
+    return {**shortfall, "more_route_chunks": int(more_chunks), "more_frames": more_frames}
+
+
 def _coverage_summary(models, rows, route, coverage, confidence_level):
     """What each calibrated method promised on the calibration chunks, on how many
     independent windows, and how the promise did on the forward steps.
@@ -645,11 +716,13 @@ def _coverage_summary(models, rows, route, coverage, confidence_level):
         record = models[name].coverage_
         chosen = record["chosen"]
         forward = forward_check(record, coverage)
-        kept = forward is None or forward["kept"] == forward["n_steps"]
+        # A forward check that cannot run is not passed.
+        kept = forward is not None and forward["kept"] == forward["n_steps"]
+        worst = float(record["worst_stretch"][chosen])
         summary[name] = {
             "calibration": float(record["sects"][chosen]),
             "bound": float(record["bound"][chosen]),
-            "worst_stretch": float(record["worst_stretch"][chosen]),
+            "worst_stretch": None if math.isnan(worst) else worst,
             "criterion": float(record["criterion"][chosen]),
             "supported": record["supported"],
             "forward": forward,
@@ -664,6 +737,7 @@ def _coverage_summary(models, rows, route, coverage, confidence_level):
         "block_size": record["block_size"],
         "n_windows": record["n_windows"],
         "n_stretches": record["n_stretches"],
+        "shortfall": _route_shortfall(record.get("shortfall"), route),
         "methods": summary,
     }
 
@@ -674,8 +748,20 @@ def _coverage_notes(summary, route, target_recall):
     notes = []
     level = summary["confidence_level"]
     at = "" if level is None else f" at confidence {level:g}"
+    shortfall = summary.get("shortfall")
+    if shortfall is not None:
+        route_more = f"about {shortfall['more_route_chunks']} more chunks of route"
+        if shortfall["more_frames"] is not None:
+            route_more += f" ({shortfall['more_frames']} more frames)"
+        notes.append(
+            f"No coverage promise{at}: the {summary['calibration_chunks']} calibration chunks "
+            f"hold {shortfall_text(shortfall)}; {route_more} would give the calibration part "
+            "enough. The calibrated methods use their safest setting."
+        )
     for name, found in summary["methods"].items():
         forward = found["forward"]
+        if shortfall is not None:
+            continue
         if not found["supported"]:
             notes.append(
                 f"{name}: coverage {summary['asked']:g} cannot be promised{at}: no setting "
@@ -684,7 +770,13 @@ def _coverage_notes(summary, route, target_recall):
                 f"{summary['n_windows']:.1f} independent windows, "
                 f"{stretch_count(summary['n_stretches'])}); it uses its safest setting."
             )
-        elif forward is not None and forward["kept"] < forward["n_steps"]:
+        elif forward is None:
+            notes.append(
+                f"{name}: coverage {summary['asked']:g} is not promised: the calibration part "
+                f"has too few stretches ({summary['n_stretches']}) for a forward check, and a "
+                "check that cannot run is not passed."
+            )
+        elif forward["kept"] < forward["n_steps"]:
             notes.append(
                 f"{name}: coverage {summary['asked']:g} is not promised: calibrated on the "
                 f"stretches so far, it kept it on only {forward['kept']} of "
@@ -710,15 +802,18 @@ def _coverage_notes(summary, route, target_recall):
 
 
 def recommend(report, methods):
-    """The one of ``methods`` to deploy, and why, in a sentence.
+    """The one of ``methods`` to deploy, and why, in a sentence, from the calibration part.
 
-    Where the report's coverage summary says per method whether its coverage was
-    ``promised`` (held on the calibration part), only the methods that promised it compete.
-    Among the competitors, the one furthest above the fixed-length curve on the test part
-    wins, ties to the earlier of ``methods``: its margin is the smaller of the report's
-    "vs curve" (at its median length) and "at mean" (at its mean length, the same cost),
-    since per-query lengths are skewed and their median alone flatters them. A fixed
-    length's margin is 0: a learned rule must beat the fixed lengths to be recommended.
+    A robot deploying the rule has no test part, so neither has the choice: it reads the
+    report's ``calibration_rows`` (each method on the calibration chunks, against their own
+    operating curve) and the coverage summary's ``promised``, which the calibration part
+    decided; :func:`how_it_fared` then says how the choice fared on the test part. Where the
+    summary says per method whether its coverage was promised, only the methods that
+    promised it compete. Among the competitors, the one furthest above the envelope of the
+    fixed-length curve wins, ties to the earlier of ``methods``: its margin is the smaller of
+    the margins at its median and at its mean length (the same cost), since per-query
+    lengths are skewed and their median alone flatters them. A fixed length's margin is 0:
+    a learned rule must beat the fixed lengths to be recommended.
 
     Parameters
     ----------
@@ -734,36 +829,61 @@ def recommend(report, methods):
     methods = list(methods)
     if not methods:
         raise ValueError("methods must name at least one row of the report")
+    rows = report.calibration_rows
+    if rows is None:
+        raise ValueError(
+            "the report has no rows on the calibration part to recommend from; make it with "
+            "paper_protocol, protocol_from_sweep or transfer_protocol"
+        )
     coverage = report.coverage or {}
     found = coverage.get("methods", {})
     promised = [name for name in methods if found.get(name, {}).get("promised")]
     judged = any("promised" in values for values in found.values())
 
     def margin(name):
-        margins = (report.rows[name].margin, report.rows[name].mean_margin)
+        if name not in rows:
+            return -math.inf
+        margins = (rows[name].margin, rows[name].mean_margin)
         return -math.inf if any(map(math.isnan, margins)) else min(margins)
 
     best = max(promised or methods, key=margin)
-    row = report.rows[best]
+    if best not in rows:
+        raise ValueError(f"no row named {best!r} on the calibration part; rows are {rows.names}")
+    row = rows[best]
     where = (
         f"{margin(best):+.1f} points at least, at its median and at its mean length; "
-        f"{row.sects:.1f} % of test chunks meet the target"
+        f"{row.sects:.1f} % of calibration chunks meet the target"
     )
     if promised:
         return best, (
             f"its coverage promise ({100 * coverage['asked']:g} % of chunks) held on the "
             "calibration part, and of the methods whose promise held it lies furthest above "
-            f"the fixed-length curve on the test part ({where})"
+            f"the fixed-length curve there ({where})"
         )
     prefix = "no method's coverage promise held on the calibration part; " if judged else ""
     if best in (FIXED_TRAIN_LEN, FIXED_CALIBRATED):
         return best, (
-            f"{prefix}no learned rule lies above the fixed-length curve on the test part, so "
-            f"the fixed length chosen on the calibration part ({row.median_length:g}) is "
-            f"the simplest rule that does as well ({row.sects:.1f} % of test chunks meet the "
-            "target)"
+            f"{prefix}no learned rule lies above the fixed-length curve on the calibration "
+            f"part, so the fixed length chosen there ({row.median_length:g}) is the simplest "
+            f"rule that does as well ({row.sects:.1f} % of calibration chunks meet the target)"
         )
     return best, (
-        f"{prefix}it lies furthest above the fixed-length curve on the test part ({where}, "
-        f"median length {row.median_length:g}, mean {row.mean_length:.1f})"
+        f"{prefix}it lies furthest above the fixed-length curve on the calibration part "
+        f"({where}, median length {row.median_length:g}, mean {row.mean_length:.1f})"
     )
+
+
+def how_it_fared(report, method):
+    """How ``method``, chosen by :func:`recommend` without the test part, fared there."""
+    row = report.rows[method]
+    text = (
+        f"{row.sects:.1f} % of test chunks meet the target at median length "
+        f"{row.median_length:g} ({_format(row.margin, '+.1f')} points against the fixed "
+        f"lengths there, {_format(row.mean_margin, '+.1f')} at its mean length)"
+    )
+    found = (report.coverage or {}).get("methods", {}).get(method)
+    if found is not None and found.get("promised"):
+        asked = 100 * report.coverage["asked"]
+        held = "kept" if found["test"] >= asked - FORWARD_TOLERANCE - 1e-9 else "broken"
+        text += f"; its promise of {asked:g} % was {held} (within {FORWARD_TOLERANCE:g} points)"
+    return text

@@ -35,6 +35,16 @@ MIN_WINDOWS = 2
 # Consecutive stretches of the calibration part that must each reach the coverage, each of
 # at least MIN_WINDOWS blocks (fewer, down to one, on a short calibration part).
 STRETCHES = 4
+# No promise on less: the calibration part must hold at least MIN_PROMISE_WINDOWS
+# independent windows (chunks / block size) in MIN_PROMISE_STRETCHES stretches. On short
+# routes made from the project's data (benchmarks/bench_promise.py: the synthetic pair cut
+# to 200-400 frames, the corridor pair, Nordland stretches) the rule broke 25 of 68 promises
+# on 1.7 to 7.2 windows in 1 to 3 stretches (every stretch passing is no evidence when there
+# are three), and none from 8 windows in 4 stretches on (the Nordland half has 11.4). With
+# everything passing, the bootstrap bound is 100 % at any confidence: the windows, not the
+# level, say how much the calibration part has seen.
+MIN_PROMISE_WINDOWS = 8
+MIN_PROMISE_STRETCHES = STRETCHES
 # The rule, as the report names it.
 RULE = "moving-block bootstrap lower bound and the worst stretch"
 # The parameters of the coverage promise, shared by the three length rules.
@@ -145,9 +155,51 @@ def stretch_count(n_stretches):
 
 
 def worst_stretch(met, block_size):
-    """Sects % of the worst of the stretches of :func:`stretch_edges`, per setting (row)."""
+    """Sects % of the worst of the stretches of :func:`stretch_edges`, per setting (row);
+    NaN where there is one stretch: the whole part compared with itself is no check."""
     edges = stretch_edges(met.shape[1], block_size)
+    if len(edges) < 3:
+        return np.full(met.shape[0], np.nan)
     return 100.0 * np.min([met[:, start:stop].mean(axis=1) for start, stop in pairwise(edges)], 0)
+
+
+def promise_shortfall(n_chunks, block_size):
+    """What a calibration part of ``n_chunks`` chunks lacks for a promise: None when it
+    holds at least ``MIN_PROMISE_WINDOWS`` independent windows in ``MIN_PROMISE_STRETCHES``
+    stretches, else ``{"n_windows", "n_stretches", "min_windows", "min_stretches",
+    "chunks_needed", "more_chunks"}``.
+
+    Examples
+    --------
+    >>> from skvprseq.model._coverage import promise_shortfall
+    >>> promise_shortfall(171, 15) is None  # the Nordland half: 11.4 windows, 4 stretches
+    True
+    >>> promise_shortfall(44, 13)["more_chunks"]  # a 200-frame walk: 3.4 windows, 1 stretch
+    60
+    """
+    n_windows = n_chunks / block_size
+    n_stretches = len(stretch_edges(n_chunks, block_size)) - 1
+    if n_windows >= MIN_PROMISE_WINDOWS and n_stretches >= MIN_PROMISE_STRETCHES:
+        return None
+    needed = block_size * max(MIN_PROMISE_WINDOWS, MIN_PROMISE_STRETCHES * MIN_WINDOWS)
+    return {
+        "n_windows": n_windows,
+        "n_stretches": n_stretches,
+        "min_windows": MIN_PROMISE_WINDOWS,
+        "min_stretches": MIN_PROMISE_STRETCHES,
+        "chunks_needed": int(needed),
+        "more_chunks": int(max(needed - n_chunks, 0)),
+    }
+
+
+def shortfall_text(shortfall):
+    """A shortfall of :func:`promise_shortfall` in words, for the warnings and the report."""
+    return (
+        f"about {shortfall['n_windows']:.1f} independent windows in "
+        f"{stretch_count(shortfall['n_stretches'])}, and a promise needs at least "
+        f"{shortfall['min_windows']} windows in {shortfall['min_stretches']} stretches "
+        f"({shortfall['chunks_needed']} calibration chunks: {shortfall['more_chunks']} more)"
+    )
 
 
 def choose_setting(met, chunk_cost, coverage, *, block_size, confidence_level):
@@ -188,16 +240,22 @@ def criterion_of(met, block_size, confidence_level):
     is compared with the coverage (the Sects % itself without a level)."""
     bound = coverage_bound(met, block_size=block_size, confidence_level=confidence_level)
     worst = worst_stretch(met, block_size)
-    return (bound if confidence_level is None else np.minimum(bound, worst)), bound, worst
+    if confidence_level is None or np.isnan(worst).all():
+        return bound, bound, worst
+    return np.minimum(bound, worst), bound, worst
 
 
 def choose_by_bound(bound, met, chunk_cost, coverage):
     """``(best, supported)`` of :func:`choose_setting` for a given criterion per setting."""
-    cost = chunk_cost.mean(axis=1)
-    best, supported = _cheapest_reaching(bound, cost, coverage)
+    best, supported = _cheapest_reaching(bound, chunk_cost.mean(axis=1), coverage)
     if not supported:
-        best = int(np.lexsort((cost, -met.mean(axis=1), -bound))[0])
+        best = _safest(bound, met, chunk_cost)
     return best, supported
+
+
+def _safest(bound, met, chunk_cost):
+    """The highest ``bound``, then the highest Sects %, then the cheapest setting."""
+    return int(np.lexsort((chunk_cost.mean(axis=1), -met.mean(axis=1), -bound))[0])
 
 
 def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confidence_level):
@@ -210,10 +268,17 @@ def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confi
     ``met`` and ``chunk_length``, the ``confidence_level``, ``block_size``, ``n_windows``
     (chunks / block size: about as many independent windows), the index of the ``chosen``
     setting, ``supported`` (the criterion of some setting reaches the coverage) and
-    ``reached`` (the chosen setting's point estimate reaches it).
+    ``reached`` (the chosen setting's point estimate reaches it), and the ``shortfall`` of
+    :func:`promise_shortfall` (None when the part holds enough windows and stretches; else
+    nothing is ``supported``, and the setting is the safest).
     """
     criterion, bound, worst = criterion_of(met, block_size, confidence_level)
-    best, supported = choose_by_bound(criterion, met, chunk_cost, coverage)
+    shortfall = promise_shortfall(met.shape[1], block_size)
+    if shortfall is None:
+        best, supported = choose_by_bound(criterion, met, chunk_cost, coverage)
+    else:
+        # Too little route for a promise: the safest setting, as where none reaches it.
+        best, supported = _safest(criterion, met, chunk_cost), False
     sects = 100.0 * met.mean(axis=1)
     return best, {
         "settings": np.asarray(settings),
@@ -231,6 +296,7 @@ def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confi
         "chosen": int(best),
         "supported": bool(supported),
         "reached": bool(sects[best] >= 100.0 * coverage - 1e-9),
+        "shortfall": shortfall,
     }
 
 
@@ -242,8 +308,16 @@ def calibrate(estimator, settings, met, chunk_cost, what, stacklevel):
     best, record = calibration_record(
         settings, met, chunk_cost, coverage, block_size=estimator.block_size, confidence_level=level
     )
-    if not record["supported"]:
-        at = "" if level is None else f" at confidence {level:g}"
+    at = "" if level is None else f" at confidence {level:g}"
+    if record["shortfall"] is not None:
+        warnings.warn(
+            f"coverage={coverage:g} cannot be promised{at}: {met.shape[1]} calibration chunks "
+            f"hold {shortfall_text(record['shortfall'])}; calibrate on a longer route (or use "
+            f"smaller chunks or step); keeping the safest {what}",
+            UserWarning,
+            stacklevel=stacklevel + 1,
+        )
+    elif not record["supported"]:
         warnings.warn(
             f"coverage={coverage:g} cannot be promised{at}: on {met.shape[1]} calibration "
             f"chunks (about {record['n_windows']:.1f} independent windows, "

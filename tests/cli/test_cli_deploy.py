@@ -128,11 +128,13 @@ def test_evaluate_trailing_then_localize_gives_the_protocols_test_part(pair, tmp
         np.testing.assert_array_equal(matches["match"], plain, err_msg=name)
     # The summary ends with the localize line of the recommended model, which runs as printed.
     lines = text.splitlines()
-    assert lines[-2].startswith("Recommended: ") and lines[-2].endswith(". To localize with it:")
+    assert lines[-2] == "To localize with it:"
+    assert lines[-4].startswith("Recommended: ") and "on the calibration part" in lines[-4]
+    assert lines[-3].startswith("On the test part, which the choice did not see: ")
     command = shlex.split(lines[-1])
     assert command[:3] == ["skvprseq", "localize", "--model"]
     assert command[4:] == [*map(str, traverses(folder)), "--window", str(CHUNK)]
-    method = lines[-2].removeprefix("Recommended: ").split(",")[0]
+    method = lines[-4].removeprefix("Recommended: ").split(",")[0]
     assert f"  {method}: {command[3]}" in lines
     status, _, err = run([*command[1:], "--out", tmp_path / "recommended"], capsys)
     assert status == 0, err

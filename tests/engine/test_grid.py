@@ -154,25 +154,41 @@ def test_operating_curve_is_the_sects_of_each_fixed_length(oracle, case):
 
 
 @given(data=st.data())
-def test_curve_at_interpolates_linearly_and_is_flat_beyond_the_grid(oracle, data):
+def test_curve_at_interpolates_the_envelope_linearly_and_is_flat_beyond_the_grid(oracle, data):
     lengths = data.draw(grids())
     curve = data.draw(st.lists(st.floats(0, 100), min_size=len(lengths), max_size=len(lengths)))
     length = data.draw(st.one_of(st.sampled_from(lengths), st.floats(0, 70)))
     assert _curve_at(np.array(curve), np.array(lengths), length) == pytest.approx(
-        oracle.curve_at(curve, lengths, length), abs=1e-9
+        oracle.envelope_at(curve, lengths, length), abs=1e-9
     )
 
 
 @given(case=tables_and_predictions(), at=st.lists(st.floats(0, 70), min_size=1, max_size=5))
-def test_margin_is_sects_minus_the_curve_at_a_length(oracle, case, at):
+def test_margin_is_sects_minus_the_envelope_of_the_curve_at_a_length(oracle, case, at):
     Y, _, lengths, target = case
     curve = oracle.operating_curve(Y, lengths, target)
     sects = np.linspace(0, 100, len(at))
-    expected = [s - oracle.curve_at(curve, lengths, length) for s, length in zip(sects, at)]
+    expected = [s - oracle.envelope_at(curve, lengths, length) for s, length in zip(sects, at)]
     np.testing.assert_allclose(_margin(sects, curve, lengths, at), expected, rtol=0, atol=1e-9)
     scalar = _margin(50.0, curve, lengths, at[0])
     assert isinstance(scalar, float)
-    assert scalar == pytest.approx(50.0 - oracle.curve_at(curve, lengths, at[0]), abs=1e-9)
+    assert scalar == pytest.approx(50.0 - oracle.envelope_at(curve, lengths, at[0]), abs=1e-9)
+
+
+def test_a_margin_is_taken_against_the_best_fixed_length_no_longer(oracle):
+    # A walk's curve is not monotone: 88.6 % at 13, 77.3 % at 15, 90.9 % at 19. A rule at
+    # median 15 scoring 80 % lies below what 13 frames already gave.
+    lengths = [1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21]
+    curve = [20.0, 40.0, 55.0, 70.0, 80.0, 85.0, 88.6, 77.3, 84.0, 90.9, 90.0]
+    assert oracle.envelope(curve)[6:] == [88.6, 88.6, 88.6, 90.9, 90.9]
+    for length, expected in [(15, 88.6), (16, 88.6), (18, 88.6 + 0.5 * (90.9 - 88.6)), (21, 90.9)]:
+        assert _margin(80.0, curve, lengths, length) == pytest.approx(80.0 - expected, abs=1e-9)
+        assert _margin(80.0, curve, lengths, length) == pytest.approx(
+            80.0 - oracle.envelope_at(curve, lengths, length), abs=1e-9
+        )
+    # Against the plain curve the rule would look 2.7 points above it at 15.
+    assert 80.0 - oracle.curve_at(curve, lengths, 15) == pytest.approx(2.7)
+    assert _margin(80.0, curve, lengths, 15) < 0
 
 
 @given(case=tables_and_predictions())

@@ -23,7 +23,8 @@ def plain_forward(met, cost, coverage, block_size, level, n_stretches=4, toleran
         seen, stop = edges[k], edges[k + 1]
         rows = np.array([row[:seen] for row in met])
         bound = coverage_bound(rows, block_size=block_size, confidence_level=level)
-        if level is not None:
+        # One stretch is no worst-stretch check: the bound alone.
+        if level is not None and seen >= 2 * 2 * block_size:
             bound = np.minimum(bound, worst_stretch(rows, block_size))
         costs = [float(np.mean(row[:seen])) for row in cost]
         sects = [float(np.mean(row)) for row in rows]

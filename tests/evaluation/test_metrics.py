@@ -168,15 +168,20 @@ def test_scorers_in_a_search_with_a_modulator_are_consistent():
 
 
 @given(case=tables_and_columns())
-def test_operating_margin_is_sects_minus_the_interpolated_fixed_curve(oracle, paper_lengths, case):
+def test_operating_margin_is_sects_minus_the_envelope_of_the_fixed_curve(
+    oracle, paper_lengths, case
+):
     Y, columns, target = case
     predicted = paper_lengths[columns]
     got = operating_margin_score(Y, predicted, lengths=paper_lengths, target_recall=target)
     assert got == pytest.approx(oracle.margin(Y, predicted, paper_lengths, target), abs=1e-9)
-    # A fixed length sits on the curve.
+    # A fixed length sits on the curve, which may lie below a shorter fixed length's.
+    curve = oracle.operating_curve(Y, paper_lengths, target)
     for length in (1, 11, 21):
         fixed = np.full(Y.shape[0], length)
-        assert operating_margin_score(Y, fixed, lengths=paper_lengths, target_recall=target) == 0
+        got = operating_margin_score(Y, fixed, lengths=paper_lengths, target_recall=target)
+        at = list(paper_lengths).index(length)
+        assert got == pytest.approx(curve[at] - max(curve[: at + 1]), abs=1e-9) and got <= 0
 
 
 def test_operating_margin_scorer_reads_the_estimator():
@@ -218,7 +223,7 @@ def test_sects_of_per_query_lengths_is_the_share_of_chunks_meeting_the_target(
     table = correct.mean(axis=1)
     curve = oracle.operating_curve(table, paper_lengths, target)
     margin = operating_margin_score(correct, predicted, lengths=paper_lengths, target_recall=target)
-    at = oracle.curve_at(curve, paper_lengths, oracle.median(chosen.ravel().tolist()))
+    at = oracle.envelope_at(curve, paper_lengths, oracle.median(chosen.ravel().tolist()))
     assert margin == pytest.approx(expected - at, abs=1e-9)
 
 

@@ -47,7 +47,7 @@ def plain_rows(oracle, sweep, predicted, ablation_predicted, target):
             (curve[lengths.index(reaching[0])], reaching[0]) if reaching else (math.nan, math.nan)
         ),
     }
-    at_median = oracle.curve_at(curve, lengths, median)
+    at_median = oracle.envelope_at(curve, lengths, median)
     ablation_ours = oracle.sects(test, ablation_predicted, lengths, target)
     return rows, curve, at_median, (n_train, n_first_two - n_train, n - n_first_two), ablation_ours
 
@@ -352,8 +352,8 @@ def test_adaptive_and_calibrated_rows_follow_the_definitions(
         assert row.sects == pytest.approx(expected)
         median, mean = oracle.median(chosen.ravel().tolist()), chosen.mean()
         assert (row.median_length, row.mean_length) == pytest.approx((median, mean))
-        assert row.margin == pytest.approx(expected - oracle.curve_at(curve, lengths, median))
-        assert row.mean_margin == pytest.approx(expected - oracle.curve_at(curve, lengths, mean))
+        assert row.margin == pytest.approx(expected - oracle.envelope_at(curve, lengths, median))
+        assert row.mean_margin == pytest.approx(expected - oracle.envelope_at(curve, lengths, mean))
     # Fixed (calibrated): the shortest length whose lower bound (at confidence 0.9, blocks
     # of one window's chunks) and worst stretch reach 70 % of the calibration chunks.
     block_size = chunk_gap(sweep.chunks) + 1

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from skvprseq import ProtocolReport, ReportRow, protocol_from_sweep
+from skvprseq.engine._sweep import SweepResult
 from skvprseq.evaluation._methods import ABLATION, FIXED_MATCH_SECTS, OURS
-from skvprseq.evaluation._report import ReportRows, _coverage_notes, recommend
+from skvprseq.evaluation._report import ReportRows, _coverage_notes, how_it_fared, recommend
 from skvprseq.evaluation._route import Route
-from skvprseq.evaluation._splits import PAPER_FRACTIONS
+from skvprseq.evaluation._splits import PAPER_FRACTIONS, paper_split
 
 # The arrays a report is given, and those it derives from them.
 GIVEN = ("lengths", "operating_curve", "query_start", "test_recall")
@@ -70,7 +71,7 @@ def test_rows_keep_the_tuple_behaviour():
 def test_derived_values_follow_from_the_fields(oracle, report):
     ours = report.rows[OURS]
     curve = list(report.operating_curve)
-    at_ours = oracle.curve_at(curve, list(report.lengths), ours.median_length)
+    at_ours = oracle.envelope_at(curve, list(report.lengths), ours.median_length)
     assert report.curve_at_ours == pytest.approx(at_ours, abs=1e-12)
     assert report.above_curve == (ours.sects > at_ours)
     expected = oracle.required_lengths(report.test_recall, list(report.lengths), 0.6)
@@ -142,7 +143,8 @@ def with_margins(report, margins, coverage=None, mean_margins=None):
         )
         for name, margin in margins.items()
     ]
-    return dataclasses.replace(report, rows=ReportRows(rows), coverage=coverage)
+    # The recommendation reads the calibration part's rows only.
+    return dataclasses.replace(report, calibration_rows=ReportRows(rows), coverage=coverage)
 
 
 MARGINS = dict(zip(DEPLOYABLE, [0.0, 4.0, 6.0, 0.0, 2.5, -1.0]))
@@ -157,9 +159,9 @@ def test_the_largest_margin_above_the_fixed_lengths_is_recommended(report, cover
     method, reason = recommend(with_margins(report, MARGINS, coverage), DEPLOYABLE)
     assert method == "Adaptive (query)"
     assert reason == (
-        "it lies furthest above the fixed-length curve on the test part (+6.0 points at "
-        "least, at its median and at its mean length; 56.0 % of test chunks meet the target, "
-        "median length 5, mean 6.0)"
+        "it lies furthest above the fixed-length curve on the calibration part (+6.0 points "
+        "at least, at its median and at its mean length; 56.0 % of calibration chunks meet the "
+        "target, median length 5, mean 6.0)"
     )
 
 
@@ -185,8 +187,8 @@ def test_only_methods_whose_coverage_promise_held_compete(report):
     assert reason.startswith("its coverage promise (80 % of chunks) held on the calibration")
     assert "of the methods whose promise held it lies furthest above" in reason
     assert reason.endswith(
-        "(+2.5 points at least, at its median and at its mean length; 52.5 % of test chunks "
-        "meet the target)"
+        "(+2.5 points at least, at its median and at its mean length; 52.5 % of calibration "
+        "chunks meet the target)"
     )
     for found in coverage["methods"].values():
         found["promised"] = False
@@ -200,7 +202,7 @@ def test_a_fixed_length_is_recommended_when_no_learned_rule_beats_it(report):
     method, reason = recommend(with_margins(report, margins), DEPLOYABLE[:3])
     assert method == "Fixed (Train Len)"
     assert "no learned rule lies above the fixed-length curve" in reason
-    assert "the fixed length chosen on the calibration part (5)" in reason
+    assert "the fixed length chosen there (5)" in reason
     # Ties go to the earlier method: the simplest first.
     tied = dict(zip(DEPLOYABLE[:2], [0.0, 0.0]))
     assert recommend(with_margins(report, tied), DEPLOYABLE[:2])[0] == "Fixed (Train Len)"
@@ -225,3 +227,58 @@ def test_the_coverage_notes_leave_the_summary_as_they_found_it(case, ridge_pipel
     assert summary == report.coverage
     assert notes and set(notes) <= set(report.notes)
     assert any("cannot be promised" in note for note in notes)
+
+
+def perturbed_test_part(sweep, windows, seed):
+    """The sweep and windows with every test chunk's recall and windows replaced by noise."""
+    n_chunks = len(sweep.recall)
+    test = slice(n_chunks - len(paper_split(n_chunks)[2]), None)
+    rng = np.random.default_rng(seed)
+    recall = np.array(sweep.recall)
+    recall[test] = rng.random(recall[test].shape)
+    windows = np.array(windows)
+    windows[test] = rng.random(windows[test].shape).astype(windows.dtype)
+    return SweepResult(recall, sweep.lengths, sweep.chunks), windows
+
+
+def test_the_recommendation_never_reads_the_test_part(case, ridge_pipeline):
+    # A robot deploying the rule has no test part: changing it changes how the choice fared,
+    # never the choice or its reason.
+    _, _, _, sweep, windows = case
+    options = dict(
+        target_recall=0.6, param_grid=None, ablation=False, coverage=0.7, confidence_level=0.9
+    )
+    methods = ["Fixed (Train Len)", "Ours", "Fixed (calibrated)", "Ours (calibrated)"]
+    report = protocol_from_sweep(sweep, windows, estimator=ridge_pipeline(), **options)
+    chosen = recommend(report, methods)
+    for seed in (0, 1):
+        other = protocol_from_sweep(
+            *perturbed_test_part(sweep, windows, seed), estimator=ridge_pipeline(), **options
+        )
+        assert other.rows["Ours"].sects != report.rows["Ours"].sects  # the test part changed
+        assert other.calibration_rows == report.calibration_rows
+        assert recommend(other, methods) == chosen
+    method = chosen[0]
+    assert "calibration part" in chosen[1] and "test" not in chosen[1]
+    fared = how_it_fared(report, method)
+    assert fared.startswith(f"{report.rows[method].sects:.1f} % of test chunks meet the target")
+
+
+def test_the_calibration_rows_follow_the_definitions(oracle, case, ridge_pipeline):
+    _, _, _, sweep, windows = case
+    report = protocol_from_sweep(
+        sweep, windows, target_recall=0.6, estimator=ridge_pipeline(), param_grid=None
+    )
+    n_calibration = report.split_sizes["train"] + report.split_sizes["valid"]
+    recall = sweep.recall[:n_calibration]
+    lengths = list(sweep.lengths)
+    curve = oracle.operating_curve(recall, lengths, 0.6)
+    ours = oracle.snap(report.model.estimator_.predict(windows[:n_calibration]), lengths)
+    row = report.calibration_rows["Ours"]
+    expected = oracle.sects(recall, ours, lengths, 0.6)
+    assert row.sects == pytest.approx(expected)
+    median = oracle.median(list(ours))
+    assert row.margin == pytest.approx(expected - oracle.envelope_at(curve, lengths, median))
+    fixed = report.calibration_rows["Fixed (Train Len)"]
+    assert fixed.sects == pytest.approx(curve[lengths.index(report.fixed_model.length_)])
+    assert report.to_dict()["calibration_rows"][1]["name"] == "Ours"

@@ -145,8 +145,8 @@ def test_default_threshold_beats_the_curve_at_median_and_mean(oracle, case, targ
         )
         scores.append(
             min(
-                sects - oracle.curve_at(curve, LENGTHS, median),
-                sects - oracle.curve_at(curve, LENGTHS, mean),
+                sects - oracle.envelope_at(curve, LENGTHS, median),
+                sects - oracle.envelope_at(curve, LENGTHS, mean),
             )
         )
         costs.append(mean)
@@ -166,7 +166,7 @@ def plain_chunk_outcomes(oracle, confidence, correct, threshold, target):
 
 @pytest.mark.parametrize("level", [None, 0.9])
 @given(
-    case=outcomes(max_chunks=8),
+    case=outcomes(max_chunks=12),
     target=st.floats(0.1, 1.0),
     coverage=st.floats(0.05, 1.0),
     block_size=st.integers(1, 3),
@@ -192,9 +192,12 @@ def test_coverage_threshold_is_the_cheapest_whose_bound_reaches_it(
     sects = [100.0 * float(np.mean(m)) for m in met]
     # The bound and the worst stretch are tested against plain loops in test_coverage.py.
     bound = coverage_bound(met, block_size=block_size, confidence_level=level)
-    if level is not None:
-        bound = np.minimum(bound, worst_stretch(met, block_size))
+    n_chunks = met.shape[1]
+    n_stretches = max(1, min(4, n_chunks // (2 * block_size)))
+    bound = oracle.coverage_criterion(bound, worst_stretch(met, block_size), n_stretches, level)
     reaching = [i for i in range(len(thresholds)) if bound[i] >= 100 * coverage - 1e-9]
+    if not oracle.enough_for_a_promise(n_chunks, block_size):
+        reaching = []  # too little route: no promise, the safest threshold
     chosen = list(thresholds).index(adaptive.threshold_)
     if reaching:
         assert chosen in reaching

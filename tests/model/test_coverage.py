@@ -66,9 +66,12 @@ def test_too_few_windows_promise_nothing():
 
 
 def plain_worst_stretch(met, block_size):
-    """Up to 4 stretches of at least two blocks each (at least one), the worst Sects %."""
+    """Up to 4 stretches of at least two blocks each, the worst Sects %; NaN for a single
+    stretch, which compared with itself checks nothing."""
     n_chunks = len(met)
     count = max(1, min(4, n_chunks // (2 * block_size)))
+    if count == 1:
+        return math.nan
     edges = [round(n_chunks * k / count) for k in range(count + 1)]
     return min(100.0 * sum(met[a:b]) / (b - a) for a, b in pairwise(edges))
 

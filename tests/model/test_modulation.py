@@ -295,33 +295,37 @@ def test_pipeline_memory_computes_the_variation_once_per_fold(route, tmp_path, m
 # reaches 100 c; the bound itself is tested against a plain bootstrap loop in test_coverage.py.
 
 
-def plain_cheapest(met, costs, coverage, block_size, level):
+def plain_cheapest(oracle, met, costs, coverage, block_size, level):
     """The cheapest setting whose bound and worst stretch reach the coverage (ties: the
     higher of the smaller of the two, then the first), else the safest: the highest of it,
     then the highest Sects %, then the cheapest; and whether the coverage is supported."""
     bound = coverage_bound(np.array(met), block_size=block_size, confidence_level=level)
-    if level is not None:
-        bound = np.minimum(bound, worst_stretch(np.array(met), block_size))
+    n_chunks = len(met[0])
+    n_stretches = max(1, min(4, n_chunks // (2 * block_size)))
+    worst = worst_stretch(np.array(met), block_size)
+    bound = oracle.coverage_criterion(bound, worst, n_stretches, level)
     sects = [np.mean(row) for row in met]
     settings = list(range(len(met)))
     reaching = [i for i in settings if bound[i] >= 100 * coverage - 1e-9]
-    if reaching:
+    if reaching and oracle.enough_for_a_promise(n_chunks, block_size):
         return min(reaching, key=lambda i: (costs[i], -bound[i], i)), True
     return min(settings, key=lambda i: (-bound[i], -sects[i], costs[i], i)), False
 
 
 @pytest.mark.parametrize("level", [None, 0.9])
 @given(
-    Y=arrays(np.float64, st.tuples(st.integers(2, 25), st.just(11)), elements=st.floats(0, 1)),
+    Y=arrays(np.float64, st.tuples(st.integers(2, 40), st.just(11)), elements=st.floats(0, 1)),
     target=st.floats(0.05, 1.0),
     coverage=st.floats(0.05, 1.0),
     block_size=st.integers(1, 4),
 )
 def test_fixed_coverage_is_the_shortest_length_whose_bound_reaches_it(
-    paper_lengths, Y, target, coverage, block_size, level
+    oracle, paper_lengths, Y, target, coverage, block_size, level
 ):
     met = [[row[column] >= target for row in Y] for column in range(len(paper_lengths))]
-    column, supported = plain_cheapest(met, list(paper_lengths), coverage, block_size, level)
+    column, supported = plain_cheapest(
+        oracle, met, list(paper_lengths), coverage, block_size, level
+    )
     fixed = FixedSeqLength(
         target_recall=target, coverage=coverage, confidence_level=level, block_size=block_size
     )
@@ -365,7 +369,7 @@ def test_modulator_coverage_offset_is_the_cheapest_out_of_fold(oracle, paper_len
         for p in predicted
     ]
     costs = [np.mean(p) for p in predicted]
-    best, supported = plain_cheapest(met, costs, coverage, block_size, level)
+    best, supported = plain_cheapest(oracle, met, costs, coverage, block_size, level)
     assert modulator.offset_ == offsets[best]
     assert modulator.coverage_["supported"] == supported
     assert modulator.coverage_["n_windows"] == pytest.approx(len(recall) / block_size)
