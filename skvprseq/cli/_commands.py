@@ -277,10 +277,17 @@ def _print_sweep(sweep, target_recall, metrics):
         print(line)
     if target_recall is not None:
         required = sweep.required_lengths(target_recall)
-        reached = (sweep.recall >= target_recall).any(axis=1).mean()
+        reaches = (sweep.recall >= target_recall).any(axis=1)
+        # A chunk that never reaches the target needs no length: it is not in the median.
+        median = (
+            f"median required length {np.median(required[reaches]):g} over the "
+            f"{int(reaches.sum())} that do"
+            if reaches.any()
+            else "no required length"
+        )
         print(
-            f"\n{100 * reached:.1f} % of chunks reach {target_recall:g} at some length; "
-            f"median required length {np.median(required):g}"
+            f"\n{100 * reaches.mean():.1f} % of chunks reach {target_recall:g} at some length, "
+            f"{100 * (1 - reaches.mean()):.1f} % never do; {median}"
         )
     print(f"\n{metrics.describe()}")
     print("\n".join(metrics.table()))

@@ -52,6 +52,10 @@ TARGET_STYLE = {"color": "black", "linestyle": ":", "linewidth": 1.5, "zorder": 
 HEADROOM = 1.3
 
 
+# Chunks that no length brings to the target: grey, outside the length colour scale.
+UNREACHABLE_COLOR = (0.6, 0.6, 0.6, 1.0)
+
+
 def expect(value, name, expected, attributes):
     """TypeError naming the ``expected`` type unless ``value`` has every one of ``attributes``.
 
@@ -100,6 +104,18 @@ def vector(values, name, size=None):
     if size is not None and array.shape[0] != size:
         raise ValueError(f"{name} must hold one value per chunk ({size}), got {array.shape[0]}")
     return array
+
+
+def reached_chunks(values, size):
+    """``reached``: one boolean per chunk, whether it reaches the target at some length."""
+    reached = np.asarray(values)
+    if reached.dtype != bool:
+        raise TypeError(f"reached must be an array of booleans, got dtype {reached.dtype}")
+    if reached.shape != (size,):
+        raise ValueError(
+            f"reached must hold one value per chunk ({size}), got shape {reached.shape}"
+        )
+    return reached
 
 
 def chunk_lengths(values, name, size=None):

@@ -12,6 +12,7 @@ from ._base import (
     POSITION_LABEL,
     RECALL_LABEL,
     TARGET_STYLE,
+    UNREACHABLE_COLOR,
     Display,
     colorbar,
     expect,
@@ -26,8 +27,11 @@ class RecallSweepDisplay(Display):
 
     Thin lines show each chunk's recall at each length, coloured by the chunk's required
     length (or its position along the route); the bold line is the mean over all chunks and
-    the black dotted line the target. Create it with :meth:`from_sweep` or
-    :meth:`from_predictions`; the parameters are stored as attributes.
+    the black dotted line the target. Coloured by the required length, the chunks that no
+    length brings to the target are grey dashed lines, counted in the legend ("never reach
+    the target"): a colour of the scale would say they need the longest length. Create it
+    with :meth:`from_sweep` or :meth:`from_predictions`; the parameters are stored as
+    attributes.
 
     Parameters
     ----------
@@ -47,7 +51,11 @@ class RecallSweepDisplay(Display):
     Attributes
     ----------
     lines_ : matplotlib.collections.LineCollection
-        The chunks' lines (those of ``shown_``).
+        The chunks' lines (those of ``shown_``; coloured by the required length, only those
+        that reach the target).
+    unreachable_lines_ : matplotlib.collections.LineCollection or None
+        Coloured by the required length, the lines of the shown chunks that never reach the
+        target; None when there are none or the colour is the position.
     shown_ : ndarray of int
         Rows of ``recall`` drawn: all of them, or ``max_lines`` evenly spaced along the route.
     mean_line_ : matplotlib.lines.Line2D
@@ -131,10 +139,34 @@ class RecallSweepDisplay(Display):
             values = np.arange(n_chunks) if self.positions is None else self.positions
             colormap, norm = cmap, Normalize(values.min(), values.max())
         segments = np.stack(np.broadcast_arrays(self.lengths, self.recall[self.shown_]), axis=-1)
+        coloured = np.ones(len(self.shown_), bool)
+        self.unreachable_lines_ = None
+        if color_by == "required_length":
+            reached = (self.recall >= self.target_recall).any(axis=1)
+            coloured = reached[self.shown_]
+            if not coloured.all():
+                n_never = int(n_chunks - reached.sum())
+                self.unreachable_lines_ = ax.add_collection(
+                    LineCollection(
+                        segments[~coloured],
+                        colors=[UNREACHABLE_COLOR],
+                        linestyles="--",
+                        linewidth=0.8,
+                        alpha=0.6,
+                        label=f"never reach the target ({n_never} of {n_chunks} chunks, "
+                        f"{100 * n_never / n_chunks:.1f} %)",
+                    )
+                )
         label = f"chunks ({len(self.shown_)} of {n_chunks} shown)"
         style = _validate_style_kwargs({"linewidth": 0.8, "alpha": 0.35, "label": label}, kwargs)
         self.lines_ = ax.add_collection(
-            LineCollection(segments, array=values[self.shown_], cmap=colormap, norm=norm, **style)
+            LineCollection(
+                segments[coloured],
+                array=values[self.shown_][coloured],
+                cmap=colormap,
+                norm=norm,
+                **style,
+            )
         )
         (self.mean_line_,) = ax.plot(
             self.lengths,

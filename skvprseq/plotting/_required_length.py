@@ -6,6 +6,7 @@ from .._validation import check_target_recall
 from ._base import (
     HEADROOM,
     LENGTH_LABEL,
+    UNREACHABLE_COLOR,
     Display,
     bars,
     chunk_lengths,
@@ -14,6 +15,7 @@ from ._base import (
     length_grid,
     length_scale,
     length_ticks,
+    reached_chunks,
     route_positions,
     vector,
 )
@@ -23,8 +25,10 @@ class RequiredLengthDisplay(Display):
     """The sequence length each chunk needs, along the route (the paper's Fig. 2b).
 
     One bar per chunk at its window start frame, as high as and coloured by the smallest
-    length that reaches the target (or, where none does, the length with the best recall),
-    with the median as a dashed line. Create it with :meth:`from_sweep` or
+    length that reaches the target, with their median as a dashed line. A chunk that no
+    length brings to the target is grey, as high as its best length, and counted in the
+    legend ("never reaches the target"): it needs no length of the grid, and a colour of the
+    scale would say it needs the longest. Create it with :meth:`from_sweep` or
     :meth:`from_predictions`; the parameters are stored as attributes.
 
     Parameters
@@ -38,12 +42,17 @@ class RequiredLengthDisplay(Display):
         The target the lengths reach, shown in the legend.
     name : str or None, default=None
         Title of the axes.
+    reached : ndarray of bool, shape (n_chunks,), or None, default=None
+        Whether each chunk reaches the target at some length; None: every chunk does.
 
     Attributes
     ----------
     bars_ : matplotlib.collections.PolyCollection
         One rectangle per chunk.
-    median_line_ : matplotlib.lines.Line2D
+    unreachable_ : matplotlib.patches.Patch or None
+        The legend entry of the chunks that never reach the target, None when all do.
+    median_line_ : matplotlib.lines.Line2D or None
+        The median over the chunks that reach the target; None when none does.
     colorbar_ : matplotlib.colorbar.Colorbar
     ax_ : matplotlib.axes.Axes
     figure_ : matplotlib.figure.Figure
@@ -57,12 +66,22 @@ class RequiredLengthDisplay(Display):
     (5, 3.0)
     """
 
-    def __init__(self, *, required_lengths, lengths, positions=None, target_recall=None, name=None):
+    def __init__(
+        self,
+        *,
+        required_lengths,
+        lengths,
+        positions=None,
+        target_recall=None,
+        name=None,
+        reached=None,
+    ):
         self.required_lengths = required_lengths
         self.lengths = lengths
         self.positions = positions
         self.target_recall = target_recall
         self.name = name
+        self.reached = reached
 
     def plot(self, ax=None, *, cmap="viridis", **kwargs):
         """Draw the required lengths.
@@ -84,17 +103,46 @@ class RequiredLengthDisplay(Display):
         x = route_positions(ax, self.positions, len(self.required_lengths))
         colormap, norm = length_scale(self.lengths, cmap)
         colors = colormap(norm(self.required_lengths))
+        n_chunks = len(self.required_lengths)
+        reached = np.ones(n_chunks, bool) if self.reached is None else self.reached
+        colors[~reached] = UNREACHABLE_COLOR
         self.bars_ = bars(ax, x, self.required_lengths.astype(np.float64), colors, kwargs)
-        median = float(np.median(self.required_lengths))
-        self.median_line_ = ax.axhline(
-            median, color="black", linestyle="--", linewidth=1, label=f"median = {median:g}"
-        )
+        self.unreachable_ = None
+        n_unreached = int(n_chunks - reached.sum())
+        if n_unreached:
+            from matplotlib.patches import Patch
+
+            self.unreachable_ = Patch(
+                color=UNREACHABLE_COLOR,
+                label=f"never reaches the target: {n_unreached} of {n_chunks} chunks "
+                f"({100 * n_unreached / n_chunks:.1f} %), at their best length",
+            )
+            ax.add_artist(self.unreachable_)
+            self.unreachable_.set_visible(False)  # a legend entry only
+        self.median_line_ = None
+        if reached.any():
+            median = float(np.median(self.required_lengths[reached]))
+            over = "" if not n_unreached else f" of the {int(reached.sum())} reaching it"
+            self.median_line_ = ax.axhline(
+                median,
+                color="black",
+                linestyle="--",
+                linewidth=1,
+                label=f"median{over} = {median:g}",
+            )
         self.colorbar_ = colorbar(ax, colormap, norm, LENGTH_LABEL, self.lengths)
         ax.set_ylabel("required " + LENGTH_LABEL)
         ax.set_ylim(0, HEADROOM * self.lengths[-1])
         length_ticks(ax.yaxis, self.lengths)
         title = None if self.target_recall is None else f"target Recall@1 = {self.target_recall:g}"
-        ax.legend(loc="upper right", title=title, fontsize="small", title_fontsize="small")
+        handles = [h for h in (self.median_line_, self.unreachable_) if h is not None]
+        ax.legend(
+            handles=handles,
+            loc="upper right",
+            title=title,
+            fontsize="small",
+            title_fontsize="small",
+        )
         return self._finish(ax)
 
     @classmethod
@@ -117,8 +165,10 @@ class RequiredLengthDisplay(Display):
         display : RequiredLengthDisplay
         """
         expect(sweep, "sweep", "a SweepResult", ("required_lengths", "lengths", "chunks"))
+        target_recall = check_target_recall(target_recall)
         return cls.from_predictions(
             sweep.required_lengths(target_recall),
+            reached=(np.asarray(sweep.recall) >= target_recall).any(axis=1),
             positions=getattr(sweep.chunks, "query_start", None),
             lengths=sweep.lengths,
             target_recall=target_recall,
@@ -135,6 +185,7 @@ class RequiredLengthDisplay(Display):
         lengths=None,
         target_recall=None,
         name=None,
+        reached=None,
         ax=None,
         **kwargs,
     ):
@@ -153,6 +204,9 @@ class RequiredLengthDisplay(Display):
             The target the lengths reach, shown in the legend.
         name : str, optional
             Title of the axes.
+        reached : array-like of bool, shape (n_chunks,), optional
+            Whether each chunk reaches the target at some length (the others are drawn
+            grey and counted in the legend); by default every chunk does.
         ax : matplotlib Axes, default=None
         **kwargs
             Keyword arguments of :meth:`plot`.
@@ -162,6 +216,8 @@ class RequiredLengthDisplay(Display):
         display : RequiredLengthDisplay
         """
         required = chunk_lengths(required_lengths, "required_lengths")
+        if reached is not None:
+            reached = reached_chunks(reached, len(required))
         lengths = length_grid(lengths, required_lengths=required)
         if positions is not None:
             positions = vector(positions, "positions", len(required))
@@ -173,5 +229,6 @@ class RequiredLengthDisplay(Display):
             positions=positions,
             target_recall=target_recall,
             name=name,
+            reached=reached,
         )
         return display.plot(ax=ax, **kwargs)

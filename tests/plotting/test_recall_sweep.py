@@ -38,6 +38,24 @@ def test_recall_sweep_draws_every_chunk_the_mean_and_the_target(
     ]
 
 
+def test_chunks_that_never_reach_the_target_are_grey_dashed_and_in_the_legend(oracle, artists):
+    lengths = [1, 3, 5]
+    recall = np.array([[0.2, 0.7, 0.9], [0.1, 0.2, 0.3], [0.6, 0.8, 0.9], [0.1, 0.4, 0.2]])
+    display = RecallSweepDisplay.from_predictions(recall, lengths, target_recall=0.5)
+    never = display.unreachable_lines_.get_segments()
+    np.testing.assert_array_equal([segment[:, 1] for segment in never], recall[[1, 3]])
+    np.testing.assert_array_equal(
+        [segment[:, 1] for segment in display.lines_.get_segments()], recall[[0, 2]]
+    )
+    np.testing.assert_array_equal(display.lines_.get_array(), [3, 1])
+    assert "never reach the target (2 of 4 chunks, 50.0 %)" in artists.legend_texts(display.ax_)
+    by_position = RecallSweepDisplay.from_predictions(
+        recall, lengths, target_recall=0.5, color_by="position"
+    )
+    assert by_position.unreachable_lines_ is None
+    assert len(by_position.lines_.get_segments()) == 4
+
+
 def test_recall_sweep_from_sweep_colours_by_position_without_a_target(sweep):
     display = RecallSweepDisplay.from_sweep(sweep)
     assert display.target_line_ is None
