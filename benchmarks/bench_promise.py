@@ -17,8 +17,9 @@ calibration part).
 The estimator is the paper's pipeline with a ridge regressor in place of the networks (the
 promise is the calibrated rows', and the networks would take minutes per route; ``--paper``
 uses them). Per route, target and calibrated method, the table gives the calibration part's
-independent windows and stretches, what the rule before the minimums would have done
-(``old``: promised / declined), what the report does now, and the test part's Sects %. A
+independent windows and stretches, what the criterion and the forward check alone say
+for the setting used (``old``: the rule without the minimums, promised / declined), what
+the report does now, and the test part's Sects %. A
 promise is kept when the test part's Sects % is at least ``100 * coverage - 5``.
 
 The last lines say, for every minimum number of windows, how many of the old rule's

@@ -6,7 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from skvprseq import ProtocolReport, ReportRow, protocol_from_sweep
+from skvprseq import (
+    FixedSeqLength,
+    ProtocolReport,
+    ReportRow,
+    ground_truth_from_tolerance,
+    make_chunks,
+    protocol_from_sweep,
+    sequence_sweep,
+)
 from skvprseq.engine._sweep import SweepResult
 from skvprseq.evaluation._methods import ABLATION, FIXED_MATCH_SECTS, OURS
 from skvprseq.evaluation._report import ReportRows, _coverage_notes, how_it_fared, recommend
@@ -282,3 +290,64 @@ def test_the_calibration_rows_follow_the_definitions(oracle, case, ridge_pipelin
     fixed = report.calibration_rows["Fixed (Train Len)"]
     assert fixed.sects == pytest.approx(curve[lengths.index(report.fixed_model.length_)])
     assert report.to_dict()["calibration_rows"][1]["name"] == "Ours"
+
+
+def test_a_calibration_part_of_three_windows_declines_naming_the_numbers(route, ridge_pipeline):
+    # A 200-frame walk in chunks of 25 every 2: 88 chunks, 44 to calibrate on, blocks of 13.
+    query, reference = route(200, seed=3)
+    chunks = make_chunks(200, size=25, step=2)
+    truth = ground_truth_from_tolerance(200, tolerance=2)
+    sweep = sequence_sweep(query, reference, truth, chunks, per_query=True, progress=False)
+    report = protocol_from_sweep(
+        sweep,
+        chunks.reference_windows(reference),
+        target_recall=0.5,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        ablation=False,
+        coverage=0.8,
+    )
+    summary = report.coverage
+    assert (summary["calibration_chunks"], summary["block_size"], summary["n_stretches"]) == (
+        44,
+        13,
+        1,
+    )
+    assert summary["shortfall"] == {
+        "n_windows": pytest.approx(44 / 13),
+        "n_stretches": 1,
+        "min_windows": 8,
+        "min_stretches": 4,
+        "chunks_needed": 104,
+        "more_chunks": 60,
+        "more_route_chunks": 120,
+        "more_frames": 240,
+    }
+    for found in summary["methods"].values():
+        assert not found["supported"] and not found["promised"]
+        assert found["worst_stretch"] is None and found["forward"] is None
+    note = (
+        "No coverage promise at confidence 0.9: the 44 calibration chunks hold about 3.4 "
+        "independent windows in 1 stretch, and a promise needs at least 8 windows in 4 "
+        "stretches (104 calibration chunks: 60 more); about 120 more chunks of route (240 more "
+        "frames) would give the calibration part enough."
+    )
+    assert any(n.startswith(note) for n in report.notes)
+    text = str(report)
+    assert "by one stretch, so no worst-stretch check" in text
+    assert "no worst stretch" in text and "which counts as not kept" in text
+    json.loads(report.to_json())  # no NaN in the JSON
+
+
+def test_every_chunk_passing_on_two_windows_promises_nothing():
+    # With every chunk passing, the bound is 100 % at any confidence: the windows decide.
+    Y = np.ones((30, 11))
+    fixed = FixedSeqLength(coverage=1.0, confidence_level=0.999999, block_size=15)
+    with pytest.warns(UserWarning, match=r"30 calibration chunks hold about 2\.0 independent"):
+        fixed.fit(np.zeros((30, 1)), Y)
+    record = fixed.coverage_
+    assert record["bound"][0] == 100.0 and not record["supported"]
+    assert record["shortfall"]["more_chunks"] == 120 - 30
+    enough = FixedSeqLength(coverage=1.0, confidence_level=0.999999, block_size=15)
+    enough.fit(np.zeros((120, 1)), np.ones((120, 11)))
+    assert enough.coverage_["supported"] and enough.coverage_["shortfall"] is None
