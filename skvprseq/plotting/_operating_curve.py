@@ -53,16 +53,18 @@ class OperatingCurveDisplay(Display):
     RobotCar-Dusk figure of the paper).
 
     The operating curve joins the Sects % of the fixed lengths; Ours is the point (median
-    predicted length, Sects %), above the curve when it beats the fixed lengths of the same
-    median length. Other methods (the ablation, the query-adaptive length, the calibrated
-    methods, a model trained on another traverse, a baseline) are extra labelled points, and
-    an adaptive method's own operating curve, swept over its knob (an offset added to Ours'
-    lengths, the query-adaptive threshold), is a dashed line, to compare with the fixed
-    lengths' curve as a whole. With a coverage promise, a dotted line marks the Sects % asked
-    and a hollow triangle under each calibrated method's point marks the lower bound of its
-    Sects % on the calibration chunks (the smaller of the bootstrap bound and its worst
-    stretch: what was compared with the line), what it promised. Create it with :meth:`from_report`
-    or :meth:`from_predictions`; the parameters are stored as attributes.
+    predicted length, Sects %), above the curve when it beats every fixed length no longer
+    than its median: the shaded region lies above the curve's running maximum (its
+    envelope, drawn dashed where a shorter length does better than a longer one). Other
+    methods (the ablation, the query-adaptive length, the calibrated methods, a model
+    trained on another traverse, a baseline) are extra labelled points, and an adaptive
+    method's own operating curve, swept over its knob (an offset added to Ours' lengths, the
+    query-adaptive threshold), is a dashed line, to compare with the fixed lengths' curve as
+    a whole. With a coverage promise, a dotted line marks the Sects % asked and a hollow
+    triangle under each calibrated method's point marks the lower bound of its Sects % on
+    the calibration chunks (the smaller of the bootstrap bound and its worst stretch: what
+    was compared with the line), what it promised. Create it with :meth:`from_report` or
+    :meth:`from_predictions`; the parameters are stored as attributes.
 
     Parameters
     ----------
@@ -96,7 +98,9 @@ class OperatingCurveDisplay(Display):
     bounds_ : dict of str to matplotlib.lines.Line2D
         The calibration bounds of the calibrated methods.
     fill_ : matplotlib.collections.PolyCollection or None
-        The region above the curve, when shaded.
+        The region above the envelope of the curve, when shaded.
+    envelope_ : matplotlib.lines.Line2D or None
+        The envelope (running maximum) of the curve, where it differs from the curve.
     ax_ : matplotlib.axes.Axes
     figure_ : matplotlib.figure.Figure
 
@@ -129,7 +133,8 @@ class OperatingCurveDisplay(Display):
         ax : matplotlib Axes, default=None
             Axes to draw on; a new figure when None.
         shade : bool, default=True
-            Shade the region above the curve, where a point beats the fixed lengths.
+            Shade the region above the envelope of the curve, where a point beats every
+            fixed length no longer than it.
         **kwargs
             Passed to :meth:`matplotlib.axes.Axes.plot` for the curve.
 
@@ -143,11 +148,23 @@ class OperatingCurveDisplay(Display):
             {"color": "tab:blue", "marker": "o", "label": "fixed lengths (operating curve)"}, kwargs
         )
         (self.curve_,) = ax.plot(self.lengths, self.fixed_sects, **style)
+        # The margins are taken against the best fixed length no longer: the running maximum.
+        envelope = np.maximum.accumulate(np.asarray(self.fixed_sects, dtype=np.float64))
+        self.envelope_ = None
+        if not np.array_equal(envelope, self.fixed_sects):
+            (self.envelope_,) = ax.plot(
+                self.lengths,
+                envelope,
+                color=self.curve_.get_color(),
+                linestyle="--",
+                linewidth=1,
+                label="best fixed length no longer (envelope)",
+            )
         self.fill_ = None
         if shade:
             self.fill_ = ax.fill_between(
                 self.lengths,
-                self.fixed_sects,
+                envelope,
                 100,
                 color=self.curve_.get_color(),
                 alpha=0.08,

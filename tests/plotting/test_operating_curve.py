@@ -29,6 +29,16 @@ def test_operating_curve_points_and_shading(artists):
     assert display.ax_.get_xlabel().startswith("sequence length (frames")
     bare = OperatingCurveDisplay.from_predictions([1, 3], [10, 20], ours=(3, 30), shade=False)
     assert bare.fill_ is None and bare.others_ == {}
+    assert display.envelope_ is None  # a rising curve is its own envelope
+
+
+def test_a_curve_that_falls_is_shaded_above_its_running_maximum(artists):
+    display = OperatingCurveDisplay.from_predictions([1, 3, 5, 7], [20, 60, 40, 70], ours=(5, 50))
+    np.testing.assert_array_equal(display.envelope_.get_ydata(), [20, 60, 60, 70])
+    lower = display.fill_.get_paths()[0].vertices
+    # The shaded region's lower edge at length 5 is the 60 of length 3, not the curve's 40.
+    assert 60.0 in lower[np.isclose(lower[:, 0], 5.0), 1]
+    assert "best fixed length no longer (envelope)" in artists.legend_texts(display.ax_)
 
 
 @pytest.mark.parametrize("ablation", ["nested", "flat"])
