@@ -20,7 +20,7 @@ from ..engine._grid import (
     _snap,
     grid_columns,
 )
-from ..model._coverage import RULE, shortfall_text, stretch_count
+from ..model._coverage import RULE, shortfall_of, shortfall_text, stretch_count
 from ._forward import FORWARD_TOLERANCE, forward_check
 from ._matching import describe
 from ._methods import (
@@ -737,7 +737,7 @@ def _coverage_summary(models, rows, route, coverage, confidence_level):
         "block_size": record["block_size"],
         "n_windows": record["n_windows"],
         "n_stretches": record["n_stretches"],
-        "shortfall": _route_shortfall(record.get("shortfall"), route),
+        "shortfall": _route_shortfall(shortfall_of(record), route),
         "methods": summary,
     }
 

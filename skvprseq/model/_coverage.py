@@ -268,9 +268,10 @@ def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confi
     ``met`` and ``chunk_length``, the ``confidence_level``, ``block_size``, ``n_windows``
     (chunks / block size: about as many independent windows), the index of the ``chosen``
     setting, ``supported`` (the criterion of some setting reaches the coverage) and
-    ``reached`` (the chosen setting's point estimate reaches it), and the ``shortfall`` of
-    :func:`promise_shortfall` (None when the part holds enough windows and stretches; else
-    nothing is ``supported``, and the setting is the safest).
+    ``reached`` (the chosen setting's point estimate reaches it), and whether the part holds
+    ``enough_data`` for a promise (:func:`promise_shortfall`; else nothing is ``supported``,
+    the setting is the safest, and ``more_chunks`` says how many calibration chunks it lacks,
+    0 otherwise). :func:`shortfall_of` reads the shortfall back from a record.
     """
     criterion, bound, worst = criterion_of(met, block_size, confidence_level)
     shortfall = promise_shortfall(met.shape[1], block_size)
@@ -296,8 +297,18 @@ def calibration_record(settings, met, chunk_cost, coverage, *, block_size, confi
         "chosen": int(best),
         "supported": bool(supported),
         "reached": bool(sects[best] >= 100.0 * coverage - 1e-9),
-        "shortfall": shortfall,
+        # Flat scalars: a record is stored as arrays and scalars by name.
+        "enough_data": shortfall is None,
+        "more_chunks": 0 if shortfall is None else shortfall["more_chunks"],
     }
+
+
+def shortfall_of(record):
+    """The :func:`promise_shortfall` of a ``coverage_`` record, or None (also for records
+    saved before the minimums, which hold no ``enough_data``)."""
+    if record.get("enough_data", True):
+        return None
+    return promise_shortfall(record["met"].shape[1], record["block_size"])
 
 
 def calibrate(estimator, settings, met, chunk_cost, what, stacklevel):
@@ -309,10 +320,10 @@ def calibrate(estimator, settings, met, chunk_cost, what, stacklevel):
         settings, met, chunk_cost, coverage, block_size=estimator.block_size, confidence_level=level
     )
     at = "" if level is None else f" at confidence {level:g}"
-    if record["shortfall"] is not None:
+    if not record["enough_data"]:
         warnings.warn(
             f"coverage={coverage:g} cannot be promised{at}: {met.shape[1]} calibration chunks "
-            f"hold {shortfall_text(record['shortfall'])}; calibrate on a longer route (or use "
+            f"hold {shortfall_text(shortfall_of(record))}; calibrate on a longer route (or use "
             f"smaller chunks or step); keeping the safest {what}",
             UserWarning,
             stacklevel=stacklevel + 1,

@@ -648,9 +648,9 @@ def test_a_200_frame_route_runs_with_notes_instead_of_errors(short_pair, tmp_pat
     assert "tuning needs at least 60 calibration chunks" in text
     assert "Ours (calibrated) not fitted: 13 calibration chunks" in text
     assert (
-        f"Fixed (calibrated): coverage {coverage} cannot be promised at confidence {level}: "
-        f"no setting has a lower bound and a worst stretch of at least {100 * float(coverage):g} "
-        "% on the calibration chunks (at best 0.0 %; about 0.9 independent windows, 1 stretch)"
+        f"No coverage promise at confidence {level}: the 13 calibration chunks hold about 0.9 "
+        "independent windows in 1 stretch, and a promise needs at least 8 windows in 4 "
+        "stretches (120 calibration chunks: 107 more)"
     ) in text
     report = json.loads((out / "report.json").read_text())
     assert report["split_sizes"] == {"train": 7, "valid": 6, "test": 13}

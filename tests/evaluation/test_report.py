@@ -347,7 +347,7 @@ def test_every_chunk_passing_on_two_windows_promises_nothing():
         fixed.fit(np.zeros((30, 1)), Y)
     record = fixed.coverage_
     assert record["bound"][0] == 100.0 and not record["supported"]
-    assert record["shortfall"]["more_chunks"] == 120 - 30
+    assert not record["enough_data"] and record["more_chunks"] == 120 - 30
     enough = FixedSeqLength(coverage=1.0, confidence_level=0.999999, block_size=15)
     enough.fit(np.zeros((120, 1)), np.ones((120, 11)))
-    assert enough.coverage_["supported"] and enough.coverage_["shortfall"] is None
+    assert enough.coverage_["supported"] and enough.coverage_["enough_data"]

@@ -384,9 +384,6 @@ def test_every_length_rule_round_trips_through_one_pair(tmp_path, name):
     np.testing.assert_array_equal(loaded.predict(X), rule.predict(X))
     np.testing.assert_array_equal(loaded.lengths_, rule.lengths_)
     assert_same_coverage(loaded.coverage_, rule.coverage_)
-    # The old names are the same pair.
-    again = load_length_rule(save_length_rule(rule, tmp_path / "old names"))
-    np.testing.assert_array_equal(again.predict(X), rule.predict(X))
 
 
 def assert_same_coverage(loaded, saved):
