@@ -55,12 +55,13 @@ class ReportRow:
     mean_length : float
         The mean length, what the sequences cost on average.
     margin : float
-        ``sects`` minus the operating curve of fixed lengths at ``median_length``, in
-        points: above 0, a better trade-off than any fixed length (0 for a fixed length).
+        ``sects`` minus the running maximum of the operating curve of fixed lengths (the
+        best fixed length no longer), interpolated at ``median_length``, in points: above 0,
+        a better trade-off than any fixed length (0 for a fixed length, less where a shorter
+        one does better).
     mean_margin : float
-        ``sects`` minus the operating curve at ``mean_length``: the same comparison at
-        equal cost. For per-query lengths, which are skewed, it can differ a lot from
-        ``margin``.
+        The same at ``mean_length``: the same comparison at equal cost. For per-query
+        lengths, which are skewed, it can differ a lot from ``margin``.
 
     Values are NaN where the method does not exist (no fixed length reaches Ours' Sects %,
     for "Fixed (Match Sects)").
@@ -206,16 +207,17 @@ class ProtocolReport:
         ``n_windows`` (about as many independent windows) and ``n_stretches``, and per
         calibrated method (``methods``): the Sects % it reached on the ``calibration``
         chunks (out of fold for Ours), its lower ``bound`` there, the Sects % of its
-        ``worst_stretch``, the smaller of the two (``criterion``), whether they
-        ``supported`` the coverage, the ``forward`` check (steps calibrated on the
-        stretches so far and checked on the next; None on a short calibration part),
-        whether it ``promised`` the coverage (supported and kept on every forward step) and
-        its Sects % on the ``test`` chunks. Where the calibration part is too short for any
-        promise, ``shortfall`` says by how much (else None): its ``n_windows`` and
-        ``n_stretches``, the ``min_windows`` and ``min_stretches`` a promise needs, the
-        ``chunks_needed`` in the calibration part, the ``more_chunks`` it lacks, and
-        ``more_route_chunks`` and ``more_frames``, how much longer the whole route would
-        have to be (None where the chunks are not evenly spaced).
+        ``worst_stretch`` (None for a single stretch, which is no check), the smaller of
+        the two (``criterion``), whether they ``supported`` the coverage, the ``forward``
+        check (steps calibrated on the stretches so far and checked on the next; None on a
+        short calibration part, which is not passed), whether it ``promised`` the coverage
+        (supported and kept on every forward step) and its Sects % on the ``test`` chunks.
+        Where the calibration part is too short for any promise, ``shortfall`` says by how
+        much (else None): its ``n_windows`` and ``n_stretches``, the ``min_windows`` and
+        ``min_stretches`` a promise needs, the ``chunks_needed`` in the calibration part,
+        the ``more_chunks`` it lacks, and ``more_route_chunks`` and ``more_frames``, how
+        much longer the whole route would have to be (None where the chunks are not evenly
+        spaced).
     matching : dict
         How the sweep matched: ``metric``, ``alignment``, ``ref_scale``, ``velocities`` and
         ``enhance``; from :func:`paper_protocol`, also ``windows`` (how the reference
