@@ -205,7 +205,7 @@ def _report_to_folder(args, inputs):
 
 def _print_models(args, report, saved):
     """The saved models, and last the localize line of the one the report recommends."""
-    from ..evaluation._report import recommend
+    from ..evaluation._report import how_it_fared, recommend
 
     print(
         f"\nModels for skvprseq localize --model, calibrated with {report.matching['alignment']}"
@@ -219,7 +219,9 @@ def _print_models(args, report, saved):
             "chunks, for a promise rather than the best trade-off)"
         )
     method, reason = recommend(report, list(saved))
-    print(f"Recommended: {method}, because {reason}. To localize with it:")
+    print(f"Recommended: {method}, because {reason}.")
+    print(f"On the test part, which the choice did not see: {how_it_fared(report, method)}.")
+    print("To localize with it:")
     print(f"  {localize_command(args, saved[method], report)}")
 
 
@@ -280,10 +282,17 @@ def _print_sweep(sweep, target_recall, metrics):
         print(line)
     if target_recall is not None:
         required = sweep.required_lengths(target_recall)
-        reached = (sweep.recall >= target_recall).any(axis=1).mean()
+        reaches = (sweep.recall >= target_recall).any(axis=1)
+        # A chunk that never reaches the target needs no length: it is not in the median.
+        median = (
+            f"median required length {np.median(required[reaches]):g} over the "
+            f"{int(reaches.sum())} that do"
+            if reaches.any()
+            else "no required length"
+        )
         print(
-            f"\n{100 * reached:.1f} % of chunks reach {target_recall:g} at some length; "
-            f"median required length {np.median(required):g}"
+            f"\n{100 * reaches.mean():.1f} % of chunks reach {target_recall:g} at some length, "
+            f"{100 * (1 - reaches.mean()):.1f} % never do; {median}"
         )
     print(f"\n{metrics.describe()}")
     print("\n".join(metrics.table()))
@@ -384,7 +393,7 @@ def _not_a_model(folder):
         listed = ", ".join(str(path) for path in inside)
         return CommandError(f"--model {folder} holds saved models, not one: give one of {listed}")
     return CommandError(
-        f"--model {folder} is not a folder from save_localizer or save_modulator (evaluate "
+        f"--model {folder} is not a folder from save_localizer or save_length_rule (evaluate "
         f"--save-models writes them in its output folder's {MODELS_FOLDER}/)"
     )
 
@@ -404,12 +413,12 @@ def _calibration_line(folder, selector, alignment):
 
 
 def _modulator_localizer(args, reference, settings):
-    """The localizer of a save_modulator folder, with the command line's settings."""
-    from ..model import load_modulator
+    """The localizer of a save_length_rule folder, with the command line's settings."""
+    from ..model import load_length_rule
     from ..online import OnlineLocalizer
 
     try:
-        selector = load_modulator(args.model)
+        selector = load_length_rule(args.model)
     except FileNotFoundError:
         raise _not_a_model(args.model) from None
     # A modulator reads the windows' reference frames: their features must be its own.

@@ -15,8 +15,8 @@ from skvprseq import (
     ground_truth_from_tolerance,
     make_chunks,
     paper_pipeline,
+    save_length_rule,
     save_localizer,
-    save_modulator,
     sequence_sweep,
 )
 from skvprseq.cli import main
@@ -128,11 +128,13 @@ def test_evaluate_trailing_then_localize_gives_the_protocols_test_part(pair, tmp
         np.testing.assert_array_equal(matches["match"], plain, err_msg=name)
     # The summary ends with the localize line of the recommended model, which runs as printed.
     lines = text.splitlines()
-    assert lines[-2].startswith("Recommended: ") and lines[-2].endswith(". To localize with it:")
+    assert lines[-2] == "To localize with it:"
+    assert lines[-4].startswith("Recommended: ") and "on the calibration part" in lines[-4]
+    assert lines[-3].startswith("On the test part, which the choice did not see: ")
     command = shlex.split(lines[-1])
     assert command[:3] == ["skvprseq", "localize", "--model"]
     assert command[4:] == [*map(str, traverses(folder)), "--window", str(CHUNK)]
-    method = lines[-2].removeprefix("Recommended: ").split(",")[0]
+    method = lines[-4].removeprefix("Recommended: ").split(",")[0]
     assert f"  {method}: {command[3]}" in lines
     status, _, err = run([*command[1:], "--out", tmp_path / "recommended"], capsys)
     assert status == 0, err
@@ -252,7 +254,7 @@ def test_the_longest_savable_length_is_the_localizers(n_reference, velocities, r
 
 @pytest.fixture(scope="module")
 def models(pair, tmp_path_factory):
-    """An evaluate-like output folder holding two saved localizers, and a save_modulator
+    """An evaluate-like output folder holding two saved localizers, and a save_length_rule
     folder of a paper model fitted on 32 features."""
     reference = pair[2]
     evaluated = tmp_path_factory.mktemp("evaluated")
@@ -264,7 +266,7 @@ def models(pair, tmp_path_factory):
     model = paper_pipeline(regress__max_epochs=1, regress__progress=False, select__alpha=0.0)
     recall = np.random.default_rng(0).random((len(windows), 11))
     modulator = SeqLengthModulator(model, target_recall=0.5).fit(windows, recall)
-    return evaluated, save_modulator(modulator, evaluated / "modulator")
+    return evaluated, save_length_rule(modulator, evaluated / "modulator")
 
 
 @pytest.mark.parametrize(
@@ -288,7 +290,7 @@ def models(pair, tmp_path_factory):
         ),
         (
             lambda evaluated, _: evaluated / "report.json",
-            "--model {e}/report.json is not a folder from save_localizer or save_modulator",
+            "--model {e}/report.json is not a folder from save_localizer or save_length_rule",
         ),
     ],
     ids=["output folder", "models folder", "localizer features", "modulator features", "file"],
@@ -305,7 +307,7 @@ def test_a_model_of_another_kind_is_one_line(pair, models, tmp_path, capsys, mod
 
 def test_a_save_without_its_alignment_says_so(pair, tmp_path, capsys):
     folder = pair[0]
-    model = save_modulator(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "fixed")
+    model = save_length_rule(FixedSeqLength(3).fit([0], np.ones((1, 11))), tmp_path / "fixed")
     args = ["localize", "--model", model, *traverses(folder), "--window", CHUNK]
     status, printed, err = run([*args, "--out", tmp_path / "out"], capsys)
     assert status == 0, err

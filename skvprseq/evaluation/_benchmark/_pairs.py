@@ -22,13 +22,8 @@ from ...engine._chunks import make_chunks
 from ...engine._ground_truth import as_ground_truth
 from ...engine._sweep import sequence_sweep
 from .._matching import check_enhance_setting, check_velocities_setting
-from .._protocol import (
-    _PROTOCOL_OPTIONS,
-    _SWEEP_OPTIONS,
-    check_starts_at_one,
-    paper_protocol,
-    protocol_from_sweep,
-)
+from .._protocol import _PROTOCOL_OPTIONS, _SWEEP_OPTIONS, paper_protocol, protocol_from_sweep
+from .._route import check_starts_at_one
 from .._splits import check_fractions
 
 # What a pair's ``options`` may hold: the keywords of paper_protocol, less those the pair
