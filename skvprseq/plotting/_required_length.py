@@ -192,6 +192,7 @@ class RequiredLengthDisplay(Display):
             "positions": ["array-like", None],
             "lengths": [*LENGTHS, None],
             "target_recall": [TARGET_RECALL, None],
+            "reached": ["array-like", None],
             "name": NAME,
             "ax": AXES,
         }
