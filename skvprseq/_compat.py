@@ -14,6 +14,7 @@ from sklearn.utils._param_validation import (
     generate_invalid_param_val,
     generate_valid_param,
     make_constraint,
+    validate_parameter_constraints,
     validate_params,
 )
 from sklearn.utils._plotting import _validate_style_kwargs
@@ -28,5 +29,6 @@ __all__ = [
     "generate_invalid_param_val",
     "generate_valid_param",
     "make_constraint",
+    "validate_parameter_constraints",
     "validate_params",
 ]

@@ -304,3 +304,62 @@ def oracle_run(similarity, windows, lengths, exclusion=2):
     ]
     reference, confidence, score = (np.array(column) for column in zip(*matches))
     return reference, confidence, score
+
+
+# The localizer's own prior (Definitions: def-tracking-prior).
+
+TRACK_HISTORY, TRACK_PATIENCE, LOCK_TOLERANCE = 10, 15, 2
+
+
+def _median(values):
+    ordered = sorted(values)
+    middle = len(ordered) // 2
+    if len(ordered) % 2:
+        return ordered[middle]
+    return (ordered[middle - 1] + ordered[middle]) / 2
+
+
+def track_line(times, matches):
+    """Theil and Sen's line ``(b, s)`` through the matches ``(t_i, r_i)``."""
+    slopes = []
+    for i in range(len(times)):
+        for j in range(i + 1, len(times)):
+            slopes.append((matches[j] - matches[i]) / (times[j] - times[i]))
+    slope = _median(slopes)
+    return _median([r - slope * t for t, r in zip(times, matches)]), slope
+
+
+def tracked_run(similarity, length, track_window, min_slope, max_slope, exclusion=2):
+    """Every query's match with ``prior="track"``, its window and whether it was tracked, one
+    frame at a time, by ``trailing_match``: lists ``(reference, (start, stop), tracked)``."""
+    n_reference = similarity.shape[1]
+    tolerance = max(2, track_window // 8)
+    times, matches = [], []
+    tracking, off = False, 0
+    out = []
+    for t in range(similarity.shape[0]):
+        if tracking:
+            intercept, slope = track_line(times, matches)
+            slope = min(max(slope, min_slope), max_slope)
+            predicted = math.floor(intercept + slope * t + 0.5)
+            start = min(max(predicted - track_window // 2, 0), n_reference - track_window)
+            window = (start, start + track_window)
+        else:
+            window = (0, n_reference)
+        match, _, _ = trailing_match(similarity, t, window, length, exclusion)
+        out.append((match, window, tracking))
+        if tracking:
+            if abs(match - predicted) > tolerance:
+                off += 1
+                if off >= TRACK_PATIENCE:
+                    tracking, times, matches = False, [], []
+                continue
+            off = 0
+        times, matches = (times + [t])[-TRACK_HISTORY:], (matches + [match])[-TRACK_HISTORY:]
+        if not tracking and len(matches) == TRACK_HISTORY:
+            intercept, slope = track_line(times, matches)
+            if min_slope <= slope <= max_slope and all(
+                abs(r - (intercept + slope * s)) <= LOCK_TOLERANCE for s, r in zip(times, matches)
+            ):
+                tracking, off = True, 0
+    return out

@@ -9,6 +9,8 @@ import numpy as np
 from sklearn.utils.validation import check_is_fitted
 from tqdm.auto import tqdm
 
+from .._compat import StrOptions, validate_parameter_constraints
+from .._constraints import POSITIVE_INT
 from .._validation import check_finite, check_int, check_lengths, check_numeric_array, check_real
 from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
@@ -24,6 +26,7 @@ from ..engine._similarity import (
 from ..model._adaptive import QueryAdaptiveLength, evidence_of
 from ..model._window_predictor import window_predictor
 from ._results import LocalizationResult, OnlineMatch
+from ._tracker import Tracker
 
 __all__ = ["OnlineLocalizer"]
 
@@ -33,6 +36,11 @@ _QUERY_BLOCK = 1024
 _PREDICT_BLOCK = 256
 # Distinct windows whose predicted length ``step`` remembers (least recently used first out).
 _LENGTH_CACHE = 4096
+# The settings of a localizer's own prior, checked where it is made.
+_PRIOR_CONSTRAINTS = {
+    "prior": [StrOptions({"track", "global"}), None],
+    "track_window": [POSITIVE_INT],
+}
 
 
 class OnlineLocalizer:
@@ -93,6 +101,17 @@ class OnlineLocalizer:
         Reference frames per query frame: the slope of the sequences, as a sweep's chunks'.
     enhance : int, optional
         The radius of the local contrast enhancement, as in :func:`sequence_sweep`.
+    prior : {"track", "global"}, optional
+        The localizer's own prior, for a robot without GPS: :meth:`step` and
+        :meth:`localize` then take no window. ``"global"`` searches every reference frame;
+        ``"track"`` searches globally until its matches agree on a track, then the
+        ``track_window`` frames centred where the track predicts the robot is, and searches
+        globally again when its matches leave the track (the rule:
+        :ref:`def-tracking-prior`). A robot switched on mid-route finds itself.
+        None (the default): every step is given its window.
+    track_window : int, default=75
+        The frames of a tracked window, from 1 to the reference's length (with
+        ``prior="track"``; unused otherwise).
 
     Attributes
     ----------
@@ -140,7 +159,14 @@ class OnlineLocalizer:
         velocities=(1.0,),
         ref_scale=1.0,
         enhance=None,
+        prior=None,
+        track_window=75,
     ):
+        validate_parameter_constraints(
+            _PRIOR_CONSTRAINTS,
+            {"prior": prior, "track_window": track_window},
+            caller_name=type(self).__name__,
+        )
         reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
         if reference.shape[0] == 0 or reference.shape[1] == 0:
             raise ValueError(
@@ -160,6 +186,27 @@ class OnlineLocalizer:
         self._velocities = check_velocities(velocities)
         self._ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
         self._enhance = check_enhance(enhance, len(reference))
+        # Only a tracked window has to fit: without the track, the setting is unused.
+        if prior == "track" and track_window > len(reference):
+            raise ValueError(
+                f"track_window={track_window} is longer than the reference ({len(reference)} "
+                "frames): give at most the reference's length"
+            )
+        self._prior, self._track_window = prior, int(track_window)
+        # A track moves at half the slowest to twice the fastest slope searched: a robot
+        # outside that is not matched by the sequences anyway.
+        slopes = self._ref_scale * self._velocities
+        self._tracker = (
+            None
+            if prior is None
+            else Tracker(
+                len(reference),
+                prior,
+                self._track_window,
+                float(slopes.min()) / 2,
+                2 * float(slopes.max()),
+            )
+        )
         self._selector = selector
         if length is not None:
             self._length = check_int(length, "length", minimum=1)
@@ -219,6 +266,12 @@ class OnlineLocalizer:
     ref_scale = property(lambda self: self._ref_scale, doc="Reference frames per query frame.")
     enhance = property(lambda self: self._enhance, doc="The contrast radius, or None.")
     n_seen = property(lambda self: self._seen, doc="Query frames seen since the last reset.")
+    prior = property(lambda self: self._prior, doc="The localizer's own prior, or None.")
+    track_window = property(lambda self: self._track_window, doc="Frames of a tracked window.")
+    tracking = property(
+        lambda self: self._tracker is not None and self._tracker.tracking,
+        doc="Whether the next step searches a tracked window (not the whole reference).",
+    )
 
     def _check_selector(self, selector, lengths):
         if not hasattr(selector, "predict"):
@@ -256,6 +309,8 @@ class OnlineLocalizer:
         self._start = np.zeros(size, dtype=np.int64)
         self._stop = np.zeros(size, dtype=np.int64)
         self._head, self._seen = -1, 0
+        if self._tracker is not None:
+            self._tracker.reset()
         return self
 
     def __repr__(self):
@@ -270,6 +325,10 @@ class OnlineLocalizer:
             extra += f", ref_scale={self._ref_scale:g}"
         if self._enhance is not None:
             extra += f", enhance={self._enhance}"
+        if self._prior is not None:
+            extra += f", prior={self._prior!r}"
+            if self._prior == "track":
+                extra += f", track_window={self._track_window}"
         return (
             f"OnlineLocalizer(n_reference={len(self._reference)}, {how}, "
             f"metric={self._metric!r}, exclusion={self._exclusion}{extra})"
@@ -277,21 +336,23 @@ class OnlineLocalizer:
 
     # -- public steps -------------------------------------------------------------------------
 
-    def step(self, descriptor, window):
+    def step(self, descriptor, window=None):
         """Localize the newest query frame.
 
         Parameters
         ----------
         descriptor : array-like of shape (n_features,)
             The descriptor of the newest query frame.
-        window : pair of int
+        window : pair of int, optional
             ``(start, stop)``: the candidates are the reference frames ``start .. stop - 1``
-            (half-open, inside the reference traverse, not empty).
+            (half-open, inside the reference traverse, not empty). Required without a
+            ``prior``; refused with one, which makes its own.
 
         Returns
         -------
         match : OnlineMatch
-            The matched reference frame, the length used, its confidence and score.
+            The matched reference frame, the length used, its confidence and score, and
+            whether its window was a tracked one.
         """
         n_features = self._reference.shape[1]
         array = np.asarray(descriptor)
@@ -307,19 +368,40 @@ class OnlineLocalizer:
         row = read_rows(array.reshape(1, n_features), 0, 1)
         if not np.isfinite(row).all():
             raise ValueError("descriptor must be finite: it holds NaN or inf")
-        start, stop = self._check_window(window)
+        self._check_prior_window(window, "window")
+        if self._tracker is None:
+            start, stop = self._check_window(window)
+            tracked = False
+        else:
+            start, stop, tracked = self._tracker.window()
         length = self._window_length(start, stop) if self._mode == "window" else None
-        return OnlineMatch(*self._step(row, start, stop, length))
+        match = self._step(row, start, stop, length)
+        if self._tracker is not None:
+            self._tracker.update(match[0])
+        return OnlineMatch(*match, tracked=tracked)
 
-    def localize(self, queries, windows, *, reset=True, progress=None):
+    def _check_prior_window(self, window, name):
+        if self._prior is not None and window is not None:
+            raise ValueError(
+                f"{name} must be None with prior={self._prior!r}: the localizer makes its own "
+                f"windows; give {name} only to a localizer without a prior"
+            )
+        if self._prior is None and window is None:
+            raise ValueError(
+                f"{name} is required without a prior: give the reference frames the position "
+                f"prior allows, or make the localizer with prior='track' or 'global'"
+            )
+
+    def localize(self, queries, windows=None, *, reset=True, progress=None):
         """Localize a whole query traverse, frame by frame, as :meth:`step` would.
 
         Parameters
         ----------
         queries : array-like of shape (n_queries, n_features)
             Query descriptors in traverse order; a memory map is read a block at a time.
-        windows : array-like of int, shape (n_queries, 2) or (2,)
+        windows : array-like of int, shape (n_queries, 2) or (2,), optional
             The window ``(start, stop)`` of each query (or one window for all of them).
+            Required without a ``prior``; refused with one.
         reset : bool, default=True
             Start a new traverse (forget the history first); False continues the history
             of earlier calls, so that a long traverse can be localized block by block.
@@ -329,8 +411,10 @@ class OnlineLocalizer:
         Returns
         -------
         result : LocalizationResult
-            ``reference``, ``length``, ``confidence`` and ``score``, one per query.
+            ``reference``, ``length``, ``confidence``, ``score`` and ``tracked``, one per
+            query.
         """
+        self._check_prior_window(windows, "windows")
         queries = check_numeric_array(queries, "queries", ndim=2, finite=False)
         n_queries, n_features = queries.shape
         if n_features != self._reference.shape[1]:
@@ -338,7 +422,8 @@ class OnlineLocalizer:
                 f"queries have {n_features} features but the reference has "
                 f"{self._reference.shape[1]}"
             )
-        windows = self._check_windows(windows, n_queries)
+        if self._tracker is None:
+            windows = self._check_windows(windows, n_queries)
         if not isinstance(reset, (bool, np.bool_)):
             raise TypeError(f"reset must be True or False, got {reset!r}")
         if progress is not None and not isinstance(progress, (bool, np.bool_)):
@@ -349,11 +434,18 @@ class OnlineLocalizer:
         used = np.empty(n_queries, dtype=np.int64)
         confidence = np.empty(n_queries, dtype=np.float32)
         score = np.empty(n_queries, dtype=np.float32)
+        tracked = np.zeros(n_queries, dtype=bool)
         disable = None if progress is None else not progress
         with tqdm(total=n_queries, desc="localize", unit="frame", disable=disable) as bar:
             for first in range(0, n_queries, _QUERY_BLOCK):
                 block = read_rows(queries, first, first + _QUERY_BLOCK)
                 check_finite(block, "queries", row_offset=first)
+                if self._tracker is not None:
+                    self._localize_tracked(
+                        block, first, reference, used, confidence, score, tracked
+                    )
+                    bar.update(len(block))
+                    continue
                 part = windows[first : first + len(block)]
                 starts, stops = part[:, 0].tolist(), part[:, 1].tolist()
                 if self._mode == "window":
@@ -366,7 +458,19 @@ class OnlineLocalizer:
                         block[offset : offset + 1], starts[offset], stops[offset], lengths[offset]
                     )
                 bar.update(len(block))
-        return LocalizationResult(reference, used, confidence, score)
+        return LocalizationResult(reference, used, confidence, score, tracked)
+
+    def _localize_tracked(self, block, first, reference, used, confidence, score, tracked):
+        """The frames of ``block`` with the localizer's own prior, into the result's arrays."""
+        tracker = self._tracker
+        for offset in range(len(block)):
+            i = first + offset
+            start, stop, tracked[i] = tracker.window()
+            length = self._window_length(start, stop) if self._mode == "window" else None
+            reference[i], used[i], confidence[i], score[i] = self._step(
+                block[offset : offset + 1], start, stop, length
+            )
+            tracker.update(reference[i])
 
     # -- validation -----------------------------------------------------------------------------
 

@@ -35,7 +35,8 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     """Save a localizer's selector and settings to a directory, without pickle.
 
     The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
-    ``exclusion``, ``velocities``, ``ref_scale``, ``enhance``, the number of features, and the
+    ``exclusion``, ``velocities``, ``ref_scale``, ``enhance``, ``prior``, ``track_window``,
+    the number of features, and the
     selector's description), ``state.npz``
     and, for a neural modulator, its weights as safetensors: the format of
     :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
@@ -86,6 +87,8 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
         "velocities": localizer.velocities.tolist(),
         "ref_scale": localizer.ref_scale,
         "enhance": localizer.enhance,
+        "prior": localizer.prior,
+        "track_window": localizer.track_window,
         "n_features": int(localizer.reference.shape[1]),
     }
     return write_save(
@@ -135,8 +138,15 @@ def load_localizer(path, reference, *, device="cpu"):
     _check_calibration(contents, manifest_path)
     settings = contents.get("localizer")
     required = {"length", "lengths", "metric", "exclusion", "n_features"}
-    # Saves from before the real-routes settings straight sequences, without enhancement.
-    optional = {"velocities": [1.0], "ref_scale": 1.0, "enhance": None}
+    # Saves from before the real-routes settings match straight sequences, without
+    # enhancement; saves from before the localizer's own prior are given a window each step.
+    optional = {
+        "velocities": [1.0],
+        "ref_scale": 1.0,
+        "enhance": None,
+        "prior": None,
+        "track_window": 75,
+    }
     if not isinstance(settings, dict) or not required <= set(settings) <= required | set(optional):
         raise ValueError(
             f"{manifest_path}: the localizer settings must have the keys {sorted(required)}, "
@@ -169,6 +179,8 @@ def load_localizer(path, reference, *, device="cpu"):
             velocities=settings["velocities"],
             ref_scale=settings["ref_scale"],
             enhance=settings["enhance"],
+            prior=settings["prior"],
+            track_window=settings["track_window"],
         )
     except (TypeError, ValueError) as error:
         raise ValueError(f"{manifest_path}: {error}") from None

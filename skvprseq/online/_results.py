@@ -26,12 +26,16 @@ class OnlineMatch:
     score : float
         The sequence score of the match: the mean frame similarity along its trailing
         sequence.
+    tracked : bool, default=False
+        Whether the candidates were a tracked window of the localizer's own prior (False: a
+        global search, or the window the caller gave).
     """
 
     reference: int
     length: int
     confidence: float
     score: float
+    tracked: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,23 +54,36 @@ class LocalizationResult:
         Hypothesis strength of each match (see :class:`OnlineMatch`).
     score : ndarray of float32, shape (n_queries,)
         Sequence score of each match.
+    tracked : ndarray of bool, shape (n_queries,)
+        Whether each query's candidates were a tracked window of the localizer's own prior
+        (False: a global search, or the window the caller gave). All False when not given.
     """
 
     reference: np.ndarray
     length: np.ndarray
     confidence: np.ndarray
     score: np.ndarray
+    tracked: np.ndarray = None
 
     def __post_init__(self):
+        if self.tracked is None:
+            object.__setattr__(self, "tracked", np.zeros(len(self.reference), dtype=bool))
         for name, dtype in (
             ("reference", np.int64),
             ("length", np.int64),
             ("confidence", np.float32),
             ("score", np.float32),
+            ("tracked", np.bool_),
         ):
             object.__setattr__(self, name, read_only(getattr(self, name), dtype))
-        if len({len(self.reference), len(self.length), len(self.confidence), len(self.score)}) > 1:
-            raise ValueError("reference, length, confidence and score must have the same length")
+        sizes = {
+            len(getattr(self, name))
+            for name in ("reference", "length", "confidence", "score", "tracked")
+        }
+        if len(sizes) > 1:
+            raise ValueError(
+                "reference, length, confidence, score and tracked must have the same length"
+            )
 
     def __len__(self):
         return len(self.reference)
@@ -78,6 +95,7 @@ class LocalizationResult:
             int(self.length[index]),
             float(self.confidence[index]),
             float(self.score[index]),
+            bool(self.tracked[index]),
         )
 
     def __repr__(self):
