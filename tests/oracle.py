@@ -355,7 +355,7 @@ def tracked_run(similarity, length, track_window, min_slope, max_slope, exclusio
                     tracking, times, matches = False, [], []
                 continue
             off = 0
-        times, matches = (times + [t])[-TRACK_HISTORY:], (matches + [match])[-TRACK_HISTORY:]
+        times, matches = [*times, t][-TRACK_HISTORY:], [*matches, match][-TRACK_HISTORY:]
         if not tracking and len(matches) == TRACK_HISTORY:
             intercept, slope = track_line(times, matches)
             if min_slope <= slope <= max_slope and all(

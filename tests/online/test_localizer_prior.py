@@ -4,7 +4,7 @@ start."""
 
 import numpy as np
 import pytest
-from oracle import trailing_match, tracked_run
+from oracle import tracked_run, trailing_match
 from routes import walk
 
 from skvprseq import OnlineLocalizer, load_localizer, save_localizer
@@ -44,9 +44,10 @@ def test_track_makes_the_plain_loop_trackers_decisions_frame_by_frame(route, ora
     # Step by step, the same decisions, and the windows the loop searched.
     localizer.reset()
     for t, (match, window, tracked) in enumerate(expected):
+        # The window the next step will search (asking twice changes nothing).
+        assert localizer._tracker.window() == (*window, tracked)
         found = localizer.step(query[t])
         assert (found.reference, found.tracked) == (match, tracked)
-        assert (localizer._tracker.predicted is not None) == tracked
     assert localizer.n_seen == len(query)
 
 
