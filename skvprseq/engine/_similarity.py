@@ -433,46 +433,56 @@ class ReferenceRows:
     def _cover(self, lo, hi):
         if self._lo <= lo and hi <= self._hi:
             return
-        if lo < self._lo or lo > self._hi:
-            keep_lo = keep_hi = lo  # a jump: start afresh at lo
+        # Read ahead as far again as asked, so that a window moving forward reads rarely; a
+        # window stepping back onto the buffer (noisy positions, a track's window recentred)
+        # reads as far behind, and keeps the rows it still holds instead of reading afresh.
+        ahead = max(64, hi - lo)
+        n_reference = self.n_reference
+        back = self._lo < self._hi and lo < self._lo <= hi
+        if back:
+            new_lo, new_hi = max(0, lo - ahead), max(hi, min(self._hi, hi + ahead))
+        elif self._lo <= lo <= self._hi and self._lo < self._hi:
+            new_lo, new_hi = lo, min(n_reference, max(hi, self._hi) + ahead)  # forward
         else:
-            keep_lo, keep_hi = lo, self._hi  # forward: keep what is still ahead
-        # Read ahead as far again as asked, so that a window moving forward reads rarely.
-        new_hi = min(self.n_reference, max(hi, keep_hi) + max(64, hi - lo))
-        size = new_hi - keep_lo
-        if size > len(self._rows):
-            self._grow(2 * size)
+            new_lo, new_hi = lo, min(n_reference, hi + ahead)  # a jump: start afresh at lo
+        keep_lo, keep_hi = max(new_lo, self._lo), min(new_hi, self._hi)
+        if keep_lo >= keep_hi:
+            keep_lo = keep_hi = new_lo
+        size = new_hi - new_lo
         kept = slice(keep_lo - self._lo, keep_hi - self._lo)
-        n_kept = keep_hi - keep_lo
-        for buffer in (self._rows, self._unit, self._keys):
-            if len(buffer) and n_kept:
-                buffer[:n_kept] = buffer[kept].copy()
-        rows = read_rows(self.reference, keep_hi, new_hi)
-        try:
-            check_finite(rows, "reference", row_offset=keep_hi)
-        except ValueError:
-            self._non_finite = True
-        blank = np.flatnonzero(degenerate_rows(rows))
-        if blank.size:
-            self.on_degenerate(keep_hi + int(blank[0]))
-        if rows.dtype != self._rows.dtype:
-            self._rows = self._rows.astype(rows.dtype)
-        fresh = slice(n_kept, size)
-        self._rows[fresh] = rows
+        pieces = [(new_lo, keep_lo), (keep_hi, new_hi)]
+        fresh = [read_rows(self.reference, a, b) if a < b else None for a, b in pieces]
+        dtype = np.result_type(
+            self._rows.dtype, *(rows.dtype for rows in fresh if rows is not None)
+        )
+        buffers = {
+            "rows": np.empty((size, self._rows.shape[1]), dtype=dtype),
+            "unit": np.empty(
+                (size if self.metric == "cosine" else 0, self._rows.shape[1]), np.float32
+            ),
+            "keys": np.empty(size, dtype=self._keys.dtype),
+        }
+        middle = slice(keep_lo - new_lo, keep_hi - new_lo)
+        buffers["rows"][middle] = self._rows[kept]
+        buffers["keys"][middle] = self._keys[kept]
         if self.metric == "cosine":
-            self._unit[fresh] = _unit_rows(rows)
-        self._keys[fresh] = sampled_keys(rows)
-        self._lo, self._hi = keep_lo, new_hi
+            buffers["unit"][middle] = self._unit[kept]
+        for (a, b), rows in zip(pieces, fresh):
+            if rows is None:
+                continue
+            try:
+                check_finite(rows, "reference", row_offset=a)
+            except ValueError:
+                self._non_finite = True
+            blank = np.flatnonzero(degenerate_rows(rows))
+            if blank.size:
+                self.on_degenerate(a + int(blank[0]))
+            part = slice(a - new_lo, b - new_lo)
+            buffers["rows"][part] = rows
+            if self.metric == "cosine":
+                buffers["unit"][part] = _unit_rows(rows)
+            buffers["keys"][part] = sampled_keys(rows)
+        self._rows, self._unit, self._keys = buffers["rows"], buffers["unit"], buffers["keys"]
+        self._lo, self._hi = new_lo, new_hi
         # Whether two buffered rows may be copies (their sampled columns agree).
-        keys = self._keys[:size]
-        self._repeats = len(np.unique(keys)) < size
-
-    def _grow(self, capacity):
-        def grown(buffer):
-            larger = np.zeros((capacity, *buffer.shape[1:]), dtype=buffer.dtype)
-            larger[: len(buffer)] = buffer
-            return larger
-
-        self._rows, self._keys = grown(self._rows), grown(self._keys)
-        if self.metric == "cosine":
-            self._unit = grown(self._unit)
+        self._repeats = len(np.unique(self._keys)) < size

@@ -535,3 +535,18 @@ def test_selector_predictions_off_the_grid_are_an_error():
     localizer = OnlineLocalizer(reference, selector=OffGrid().fit(), lengths=[1, 3, 5])
     with pytest.raises(ValueError, match=r"the selector's predicted lengths must be lengths of"):
         localizer.step(reference[0], (0, 5))
+
+
+def test_windows_stepping_back_and_forth_make_the_oracles_decisions(oracle):
+    # Noisy positions give windows that step back a few frames as often as forward: the
+    # reference rows the localizer holds must follow them both ways.
+    query, reference = walk(300, 8, seed=21)
+    rng = np.random.default_rng(4)
+    centres = np.clip(np.arange(300) + rng.integers(-6, 7, size=300), 0, 299)
+    sizes = rng.integers(5, 40, size=300)
+    windows = np.c_[np.maximum(centres - sizes // 2, 0), np.minimum(centres + sizes, 300)]
+    windows[150] = (0, 300)  # and one jump to the whole reference, and back
+    result = OnlineLocalizer(reference, length=5).localize(query, windows)
+    best, confidence, _ = oracle_run(oracle.cosine(query, reference), windows, np.full(300, 5))
+    np.testing.assert_array_equal(result.reference, best)
+    np.testing.assert_allclose(result.confidence, confidence, rtol=1e-5, atol=1e-5)
