@@ -31,6 +31,7 @@ from .._constraints import (
 from .._validation import check_numeric_array
 from ..engine._chunks import WINDOWS, chunks_by
 from ..engine._grid import (
+    DEFAULT_LENGTHS,
     _margin,
     _offset_trade_off,
     _operating_curve,
@@ -47,8 +48,9 @@ from ..model._modulation import (
     paper_pipeline,
     precomputed_head,
 )
+from ._deployed_windows import DEPLOYED, deployed_chunks
 from ._forward import forward_check
-from ._matching import AUTO, check_enhance_setting, check_velocities_setting
+from ._matching import AUTO, VELOCITY_SEARCH, check_enhance_setting, check_velocities_setting
 from ._matching import choose as choose_matching
 from ._methods import (
     ABLATION,
@@ -731,7 +733,7 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
         "chunk_size": [POSITIVE_INT],
         "step": [POSITIVE_INT],
         "ref_scale": [POSITIVE_REAL],
-        "windows": [StrOptions(set(WINDOWS))],
+        "windows": [StrOptions(set(WINDOWS) | set(DEPLOYED))],
         "query_xy": ["array-like", None],
         "reference_xy": ["array-like", None],
         "velocities": [StrOptions({AUTO}), "array-like", Real],
@@ -779,11 +781,14 @@ def paper_protocol(
     chunk_size, step, ref_scale
         Window geometry: ``size``, ``step`` and ``ref_scale`` of :func:`make_chunks` (the
         reference windows hold ``round(chunk_size * ref_scale)`` frames whatever places them).
-    windows : {"linear", "ground-truth", "positions"}, default="linear"
+    windows : {"linear", "ground-truth", "positions", "tracked", "global"}, default="linear"
         Where the reference windows are: from the frame rates (frame-aligned traverses, or
         traverses recorded at known rates), centred where the ground truth says the route is
-        (what sequences can do where the prior is right), or where noisy positions say
-        (a GPS prior; give ``query_xy`` and ``reference_xy``).
+        (what sequences can do where the prior is right), where noisy positions say
+        (a GPS prior; give ``query_xy`` and ``reference_xy``), or the windows a robot's own
+        localizer will search: ``"tracked"``, simulated causally by running
+        ``OnlineLocalizer(prior="track")`` over the query traverse, and ``"global"``, the
+        whole reference (see :ref:`def-deployed-windows`). These two need ``query``.
     query_xy, reference_xy : array-like of shape (n, n_dims), optional
         The traverses' positions, for ``windows="positions"``.
     velocities : "auto" or sequence of float, default="auto"
@@ -844,17 +849,36 @@ def paper_protocol(
         n_query = len(query)
     velocities = check_velocities_setting(velocities)
     enhance = check_enhance_setting(enhance, len(reference))
-    chunks = chunks_by(
-        windows,
-        n_query,
-        len(reference),
-        ground_truth,
-        query_xy,
-        reference_xy,
-        size=chunk_size,
-        step=step,
-        ref_scale=ref_scale,
-    )
+    if windows in DEPLOYED:
+        if query is None or query_xy is not None or reference_xy is not None:
+            raise ValueError(
+                f"windows={windows!r} runs the localizer over the query descriptors: give query "
+                "(not only a similarity), and no query_xy or reference_xy"
+            )
+        chunks, _ = deployed_chunks(
+            windows,
+            query,
+            reference,
+            size=chunk_size,
+            step=step,
+            ref_scale=ref_scale,
+            length=int(np.max(sweep_options.get("lengths", DEFAULT_LENGTHS))),
+            velocities=VELOCITY_SEARCH if isinstance(velocities, str) else velocities,
+            metric=sweep_options.get("metric", "cosine"),
+            enhance=None if isinstance(enhance, str) else enhance,
+        )
+    else:
+        chunks = chunks_by(
+            windows,
+            n_query,
+            len(reference),
+            ground_truth,
+            query_xy,
+            reference_xy,
+            size=chunk_size,
+            step=step,
+            ref_scale=ref_scale,
+        )
     fractions = options.get("fractions", (0.3, 0.2, 0.5))
     train, valid, _ = paper_split(len(chunks), fractions)
     choice_options = {k: v for k, v in sweep_options.items() if k != "per_query"}
