@@ -308,7 +308,7 @@ def oracle_run(similarity, windows, lengths, exclusion=2):
 
 # The localizer's own prior (Definitions: def-tracking-prior).
 
-TRACK_HISTORY, TRACK_PATIENCE, LOCK_TOLERANCE = 10, 15, 2
+TRACK_HISTORY, TRACK_PATIENCE, LOCK_MATCHES, LOCK_TOLERANCE = 15, 20, 10, 2
 
 
 def _median(values):
@@ -319,13 +319,15 @@ def _median(values):
     return (ordered[middle - 1] + ordered[middle]) / 2
 
 
-def track_line(times, matches):
-    """Theil and Sen's line ``(b, s)`` through the matches ``(t_i, r_i)``."""
-    slopes = []
-    for i in range(len(times)):
-        for j in range(i + 1, len(times)):
-            slopes.append((matches[j] - matches[i]) / (times[j] - times[i]))
-    slope = _median(slopes)
+def track_line(times, matches, slope=None):
+    """Theil and Sen's line ``(b, s)`` through the matches ``(t_i, r_i)`` (``b`` at the given
+    ``slope``, when there is one)."""
+    if slope is None:
+        slopes = []
+        for i in range(len(times)):
+            for j in range(i + 1, len(times)):
+                slopes.append((matches[j] - matches[i]) / (times[j] - times[i]))
+        slope = _median(slopes)
     return _median([r - slope * t for t, r in zip(times, matches)]), slope
 
 
@@ -340,7 +342,9 @@ def tracked_run(similarity, length, track_window, min_slope, max_slope, exclusio
     for t in range(similarity.shape[0]):
         if tracking:
             intercept, slope = track_line(times, matches)
-            slope = min(max(slope, min_slope), max_slope)
+            if not min_slope <= slope <= max_slope:
+                slope = min(max(slope, min_slope), max_slope)
+                intercept, _ = track_line(times, matches, slope)
             predicted = math.floor(intercept + slope * t + 0.5)
             start = min(max(predicted - track_window // 2, 0), n_reference - track_window)
             window = (start, start + track_window)
@@ -356,10 +360,11 @@ def tracked_run(similarity, length, track_window, min_slope, max_slope, exclusio
                 continue
             off = 0
         times, matches = [*times, t][-TRACK_HISTORY:], [*matches, match][-TRACK_HISTORY:]
-        if not tracking and len(matches) == TRACK_HISTORY:
-            intercept, slope = track_line(times, matches)
+        if not tracking and len(matches) >= LOCK_MATCHES:
+            last_times, last = times[-LOCK_MATCHES:], matches[-LOCK_MATCHES:]
+            intercept, slope = track_line(last_times, last)
             if min_slope <= slope <= max_slope and all(
-                abs(r - (intercept + slope * s)) <= LOCK_TOLERANCE for s, r in zip(times, matches)
+                abs(r - (intercept + slope * s)) <= LOCK_TOLERANCE for s, r in zip(last_times, last)
             ):
                 tracking, off = True, 0
     return out

@@ -71,13 +71,14 @@ def test_a_kidnapped_robot_finds_itself_and_a_jump_is_recovered():
     result = OnlineLocalizer(reference, length=5, prior="track", track_window=41).localize(query)
     correct = np.abs(result.reference - frames) <= 2
     assert not result.tracked[0]
-    # Found within 30 frames of the start and of the jump, and right from then on.
-    for first in (0, 150):
-        part = slice(first + 30, first + 150)
+    # Found within 30 frames of the start; after the jump, lost within the 20 off-track steps
+    # it tolerates and found again 10 right global matches later; right from then on.
+    for first, found in ((0, 30), (150, 45)):
+        part = slice(first + found, first + 150)
         assert result.tracked[part].all()
         assert correct[part].mean() >= 0.95
     # After the jump the track is given up: global searches before it locks on again.
-    assert not result.tracked[150 : 150 + 20].all()
+    assert not result.tracked[150 : 150 + 25].all()
 
 
 def test_save_and_load_keep_the_prior(tmp_path, route):
