@@ -358,6 +358,8 @@ class ProtocolReport:
             "linear": "windows from the frame rates",
             "ground-truth": "windows where the ground truth puts the route",
             "positions": "windows where the positions put the route",
+            "tracked": "the windows the localizer's own track searches (simulated)",
+            "global": "the whole reference (a global search)",
         }.get(matching.get("windows"), "windows")
         line = (
             f"Matching: {matching['metric']} similarity, {matching['alignment']} sequences, "

@@ -447,3 +447,54 @@ def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
         protocol_from_sweep(
             sweep, windows, target_recall=0.5, coverage=0.8, confidence_level="high"
         )
+
+
+@pytest.mark.slow
+def test_paper_protocol_calibrates_inside_the_deployed_localizers_windows(
+    case, ridge_pipeline, oracle
+):
+    query, reference, ground_truth, _, _ = case
+    n = len(query)
+    options = dict(
+        target_recall=0.7,
+        chunk_size=40,
+        lengths=[1, 5, 9],
+        velocities=(1.0,),
+        enhance=None,
+        estimator=ridge_pipeline(),
+        param_grid=None,
+        ablation=False,
+        progress=False,
+    )
+    tracked = paper_protocol(query, reference, ground_truth, windows="tracked", **options)
+    # The plain-loop tracker over the query traverse, with the grid's longest length and
+    # windows of the chunks' reference size; each chunk's window is centred on the median
+    # centre of its queries' windows (a global search's: where it matched).
+    run = oracle.tracked_run(oracle.cosine(query, reference), 9, 40, 0.5, 2.0)
+    centres = [(w[0] + w[1]) // 2 if on else match for match, w, on in run]
+    chunks = tracked.sweep.chunks
+    assert chunks.reference_size == 40 and len(chunks) == len(make_chunks(n, size=40, step=5))
+    for start, first in zip(chunks.reference_start, chunks.query_start):
+        centre = int(np.floor(np.median(centres[first : first + 40])))
+        assert start == min(max(centre - 20, 0), n - 40)
+    assert tracked.matching["windows"] == "tracked"
+    assert "the windows the localizer's own track searches" in str(tracked)
+    everywhere = paper_protocol(query, reference, ground_truth, windows="global", **options)
+    chunks = everywhere.sweep.chunks
+    assert chunks.reference_size == n and not chunks.reference_start.any()
+    # A global search is harder than the track's windows: single frames show it.
+    assert everywhere.sweep.recall[:, 0].mean() < tracked.sweep.recall[:, 0].mean()
+
+
+def test_deployed_windows_need_the_query_descriptors(case):
+    query, reference, ground_truth, _, _ = case
+    similarity = np.zeros((len(query), len(reference)), dtype=np.float32)
+    with pytest.raises(ValueError, match="windows='tracked' runs the localizer over the query"):
+        paper_protocol(
+            None,
+            reference,
+            ground_truth,
+            target_recall=0.7,
+            windows="tracked",
+            similarity=similarity,
+        )
