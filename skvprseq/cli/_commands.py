@@ -10,7 +10,7 @@ from ..evaluation._methods import ADAPTIVE
 from . import _inputs
 from ._benchmark import run_benchmark
 from ._errors import CommandError
-from ._models import MODELS_FOLDER, localize_command, save_models
+from ._models import MODELS_FOLDER, localize_command, save_models, test_frames
 from ._options import PROTOCOL
 from ._output import OutputFolder
 
@@ -214,8 +214,32 @@ def _print_models(args, report, saved):
             "chunks, for a promise rather than the best trade-off)"
         )
     method, reason = recommend(report, list(saved))
-    print(f"Recommended: {method}, because {reason}. To localize with it:")
-    print(f"  {localize_command(args, saved[method], report)}")
+    line, note = localize_command(args, saved[method], report)
+    start, stop = test_frames(report)
+    recall = test_part_recall(report, method)
+    print(
+        f"Recommended: {method}, because {reason}. On the test part (query frames "
+        f"{start}:{stop}) its Recall@1 was {recall:.3f}. To localize with it:"
+    )
+    if note is not None:
+        print(f"(note: {note})")
+    print(f"  {line}")
+
+
+def test_part_recall(report, method):
+    """The mean Recall@1 of ``method``'s lengths over the report's test chunks (per query
+    for a rule that picks a length per query)."""
+    if method in report.test_lengths:
+        lengths = np.asarray(report.test_lengths[method])
+    else:  # a fixed length: the same on every test chunk
+        lengths = np.full(len(report.query_start), int(report.rows[method].median_length))
+    columns = np.searchsorted(report.lengths, lengths)
+    if lengths.ndim == 1:
+        return float(report.test_recall[np.arange(len(lengths)), columns].mean())
+    sweep = report.sweep
+    test = np.arange(len(sweep.recall) - len(lengths), len(sweep.recall))
+    correct = sweep.correct[test[:, None], np.arange(lengths.shape[1])[None, :], columns]
+    return float(np.mean(correct))
 
 
 def run_demo(args):
@@ -452,6 +476,62 @@ def _saved_localizer(args, reference, settings):
     return localizer, line
 
 
+def _positions_truth(args, xy, radius):
+    from ..engine import ground_truth_from_positions
+
+    if args.ground_truth is not None or args.tolerance is not None:
+        raise CommandError(
+            "give at most one ground truth: --ground-truth FILE, --tolerance T, or --radius R "
+            "by the positions (with --prior-radius for the prior)"
+        )
+    if xy is None:
+        raise CommandError("--radius needs --query-positions and --reference-positions")
+    return ground_truth_from_positions(*xy, radius=radius)
+
+
+def _query_frames(frames, query, windows, truth):
+    """The query traverse, its windows and ground-truth rows restricted to --query-frames
+    START:STOP."""
+    start, stop = frames
+    if stop > len(query):
+        raise CommandError(
+            f"--query-frames {start}:{stop} reaches beyond the query traverse ({len(query)} frames)"
+        )
+    if windows is not None:
+        windows = windows[start:stop]
+    if truth is not None:
+        truth = truth[start:stop]
+    return query[start:stop], windows, truth
+
+
+def _with_prior(localizer, args, windows):
+    """The localizer with the prior of --windows tracked or global (its settings kept), or
+    as it is for windows given each step."""
+    from ..online import OnlineLocalizer
+
+    kind = args.windows
+    if windows is not None or kind not in ("tracked", "global"):
+        if localizer.prior is not None:
+            # A save with its own prior, given windows: the windows win.
+            kind = None
+        else:
+            return localizer
+    prior = {"tracked": "track", "global": "global", None: None}[kind]
+    return OnlineLocalizer(
+        localizer.reference,
+        length=localizer.length,
+        selector=localizer.selector,
+        lengths=localizer.lengths,
+        metric=localizer.metric,
+        exclusion=localizer.exclusion,
+        velocities=localizer.velocities,
+        ref_scale=localizer.ref_scale,
+        enhance=localizer.enhance,
+        prior=prior,
+        track_window=75 if args.window is None else args.window,
+    )
+
+
 def _write_matches(path, result, correct):
     with path.open("w", encoding="utf-8", newline="") as file:
         writer = csv.writer(file)
@@ -488,13 +568,28 @@ def run_localize(args):
         n_query, n_reference = len(query), len(reference)
         xy = _inputs.positions(args, n_query, n_reference)
         kept = _inputs.resampled(args, xy, n_query, n_reference)
-        truth = _inputs.file_or_tolerance_truth(args, n_query, n_reference, kept)
+        # --radius is the ground truth's, as in evaluate, unless it is the position prior's
+        # (positions windows without --prior-radius, as before the prior had its own).
+        radius_is_prior = _inputs.windows_kind(args, xy) == "positions"
+        truth_radius = None if radius_is_prior and args.prior_radius is None else args.radius
+        if truth_radius is None:
+            truth = _inputs.file_or_tolerance_truth(args, n_query, n_reference, kept)
         if kept is not None:
             query, reference = _inputs.thin(kept, query, reference)
             xy = _inputs.thin(kept, *xy)
             n_query, n_reference = len(query), len(reference)
+        if truth_radius is not None:
+            truth = _positions_truth(args, xy, truth_radius)
         localizer, model = _localizer(args, reference, n_query)
-        windows = _inputs.prior_windows(args, n_query, n_reference, xy)
+        if args.windows is None and localizer.prior is not None:
+            windows = None  # the prior the localizer was saved with
+        else:
+            # The windows of the whole traverse: a linear prior's are index-aligned to it.
+            windows = _inputs.prior_windows(args, n_query, n_reference, xy)
+            localizer = _with_prior(localizer, args, windows)
+        if args.query_frames is not None:
+            query, windows, truth = _query_frames(args.query_frames, query, windows, truth)
+            n_query = len(query)
         began = time.perf_counter()
         # The whole traverse in one call, as the Python API takes it: the localizer reads a
         # memory map a block at a time, in the file's own dtype.
@@ -507,9 +602,13 @@ def run_localize(args):
     recall = "n/a (no ground truth)" if correct is None else f"{correct.mean():.3f}"
     if model is not None:
         print(model)
+    frames = "" if args.query_frames is None else " (query frames {}:{})".format(*args.query_frames)
+    tracked = ""
+    if localizer.prior == "track":
+        tracked = f", {result.tracked.mean():.1%} of frames in a tracked window"
     print(
-        f"{n_query} frames: Recall@1 {recall}, median length {np.median(result.length):g}, "
-        f"{n_query / max(elapsed, 1e-9):,.0f} frames/s"
+        f"{n_query} frames{frames}: Recall@1 {recall}, median length "
+        f"{np.median(result.length):g}, {n_query / max(elapsed, 1e-9):,.0f} frames/s{tracked}"
     )
     print(f"wrote matches.csv to {out}/")
     return 0

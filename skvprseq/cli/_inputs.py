@@ -169,15 +169,36 @@ def windows_kind(args, xy):
     if kind == "ground-truth" and args.command == "localize":
         raise CommandError(
             "localize has no ground-truth windows (a robot has no ground truth): give "
-            "--windows linear with --window M, or positions"
+            "--windows tracked (its own track), linear with --window M, or positions"
+        )
+    if kind in ("tracked", "global") and args.command == "sweep":
+        raise CommandError(
+            f"--windows {kind} runs a localizer over the route: evaluate calibrates inside "
+            "those windows, sweep takes linear, ground-truth or positions"
         )
     return kind
 
 
+def prior_radius(args):
+    """The position prior's radius: --prior-radius, else --radius (its meaning before the
+    prior had its own option)."""
+    return args.prior_radius if args.prior_radius is not None else args.radius
+
+
 def prior_windows(args, n_query, n_reference, xy):
-    """The window of each query of localize: ``--window M`` or the positions' windows."""
+    """The window of each query of localize: ``--window M`` or the positions' windows; None
+    for the localizer's own prior (``--windows tracked`` or ``global``)."""
     from ..engine import aligned_windows, windows_from_positions
 
+    kind = windows_kind(args, xy)
+    if kind in ("tracked", "global"):
+        if args.prior_radius is not None:
+            raise CommandError(f"--prior-radius is a position prior: leave it out with {kind}")
+        if kind == "global" and args.window is not None:
+            raise CommandError("--window M sizes a tracked window: leave it out with global")
+        return None
+    if args.prior_radius is not None and xy is None:
+        raise CommandError("--prior-radius needs --query-positions and --reference-positions")
     if args.radius is not None and xy is None:
         if args.window is not None:
             raise CommandError(
@@ -185,7 +206,6 @@ def prior_windows(args, n_query, n_reference, xy):
                 "--radius"
             )
         raise CommandError("positions need --query-positions and --reference-positions")
-    kind = windows_kind(args, xy)
     if kind == "linear":
         if args.window is None:
             raise CommandError(
@@ -195,6 +215,6 @@ def prior_windows(args, n_query, n_reference, xy):
         return aligned_windows(n_query, n_reference, size=args.window, ref_scale=args.ref_scale)
     if args.window is not None:
         raise CommandError("--window M is a linear prior: leave it out with --windows positions")
-    if args.radius is None:
-        raise CommandError("a position prior needs --radius")
-    return windows_from_positions(*xy, radius=args.radius, outside=args.outside)
+    if prior_radius(args) is None:
+        raise CommandError("a position prior needs --prior-radius")
+    return windows_from_positions(*xy, radius=prior_radius(args), outside=args.outside)

@@ -90,9 +90,15 @@ def _storable(rule):
 
 
 def localize_command(args, model, report):
-    """The ``skvprseq localize`` command line that runs ``model`` on evaluate's traverses,
-    with the prior of its windows: the positions (with ``--radius``) where they placed the
-    windows, else a window of the chunks' reference size around each query."""
+    """The ``skvprseq localize`` command line that runs ``model`` on evaluate's test part, with
+    a prior a robot has, and a note (or None) on how it differs from the calibration's.
+
+    The prior is the calibration's: the positions (``--prior-radius`` half the windows'
+    reference frames, in the positions' spacing, so that the windows hold as many frames as
+    the calibrated ones), the robot's own track or a global search, or, for windows from the
+    frame rates, a window of the chunks' reference size around each index-aligned frame. A
+    calibration inside ground-truth windows, which a robot does not have, is deployed with its
+    own track. The ground truth of the evaluation comes along, for Recall@1."""
     words = ["skvprseq", "localize", "--model", model]
     for which in ("query", "reference"):
         for option in (which, f"{which}_key", f"{which}_images"):
@@ -103,13 +109,61 @@ def localize_command(args, model, report):
         words += ["--reference-positions", args.reference_positions]
     if args.resample is not None:
         words += ["--resample", f"{args.resample:g}"]
-    if report.matching.get("windows") == "positions" and args.radius is not None:
-        words += ["--radius", f"{args.radius:g}"]
+    kind = report.matching.get("windows", "linear")
+    size = report.sweep.chunks.reference_size
+    note = None
+    if kind == "positions":
+        words += ["--prior-radius", f"{_prior_radius(args, size):.6g}"]
+    elif kind == "global":
+        words += ["--windows", "global"]
+    elif kind in ("tracked", "ground-truth"):
+        words += ["--windows", "tracked", "--window", str(size)]
+        if kind == "ground-truth":
+            note = (
+                "the rules were calibrated in windows centred on the ground truth, which a "
+                "robot does not have: it localizes with its own track (--windows tracked), "
+                "whose windows follow the route less closely (it searches the whole reference "
+                "until it finds itself, and when it is lost), so its Recall@1 may fall short "
+                "of the calibration's; evaluate --windows tracked calibrates inside them"
+            )
     else:
-        size = report.sweep.chunks.reference_size
         if args.query_positions is not None:
             words += ["--windows", "linear"]  # localize's default with positions is theirs
         words += ["--window", str(size)]
-        if args.ref_scale != 1:
-            words += ["--ref-scale", f"{args.ref_scale:g}"]
-    return shlex.join(str(word) for word in words)
+    if args.ref_scale != 1:
+        words += ["--ref-scale", f"{args.ref_scale:g}"]
+    if args.ground_truth is not None:
+        words += ["--ground-truth", args.ground_truth]
+        if args.ground_truth_key is not None:
+            words += ["--ground-truth-key", args.ground_truth_key]
+        if args.allow_pickle:
+            words.append("--allow-pickle")
+    elif args.tolerance is not None:
+        words += ["--tolerance", str(args.tolerance)]
+    elif args.radius is not None:
+        # The ground truth's radius: the prior has its own (or is not the positions').
+        words += ["--radius", f"{args.radius:g}"]
+    start, stop = test_frames(report)
+    words += ["--query-frames", f"{start}:{stop}"]
+    return shlex.join(str(word) for word in words), note
+
+
+def test_frames(report):
+    """``(start, stop)``: the query frames of the report's test chunks."""
+    starts = report.query_start
+    return int(starts.min()), int(starts.max()) + report.sweep.chunks.query_size
+
+
+def _prior_radius(args, size):
+    """The radius whose position windows hold about ``size`` reference frames: half of them,
+    in the median spacing of the (resampled) reference positions."""
+    import numpy as np
+
+    from ..datasets import load_positions
+    from ..engine import resample_by_distance
+
+    xy = load_positions(args.reference_positions)
+    if args.resample is not None:
+        xy = xy[resample_by_distance(xy, args.resample)]
+    spacing = float(np.median(np.linalg.norm(np.diff(xy, axis=0), axis=1)))
+    return max(spacing, 1e-12) * size / 2

@@ -100,6 +100,19 @@ def _open_fraction(text):
     return value
 
 
+def _frame_range(text):
+    """An argparse type: ``START:STOP``, ``0 <= START < STOP``."""
+    try:
+        start, stop = (int(part) for part in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected START:STOP, two frame indices, got {text!r}"
+        ) from None
+    if not 0 <= start < stop:
+        raise argparse.ArgumentTypeError(f"expected 0 <= START < STOP, got {text!r}")
+    return start, stop
+
+
 def _lengths(text):
     """An argparse type: comma-separated sequence lengths."""
     parse = _integer(1)
@@ -359,6 +372,16 @@ GROUPS = (
                 "consecutive reference frames within R around its nearest one (localize)",
             ),
             option(
+                "--prior-radius",
+                commands={"localize"},
+                type=_positive,
+                metavar="R",
+                help="the position prior's radius: a query's window is the run of consecutive "
+                "reference frames within R around its nearest one (--radius then is the "
+                "ground truth's, as in evaluate; without --prior-radius, --radius is the "
+                "prior's, as before)",
+            ),
+            option(
                 "--outside",
                 commands={"localize"},
                 choices=["raise", "nearest"],
@@ -396,17 +419,28 @@ GROUPS = (
                 metavar="M",
                 help="a window of M reference frames centred on each query's index-aligned "
                 "reference frame floor(i * ref_scale), shifted to stay inside the reference "
-                "traverse near its ends (the paper's windows hold 75)",
+                "traverse near its ends (the paper's windows hold 75); with --windows "
+                "tracked, the frames of the tracked window (default: 75)",
+            ),
+            option(
+                "--query-frames",
+                commands={"localize"},
+                type=_frame_range,
+                metavar="START:STOP",
+                help="localize only the query frames START .. STOP - 1 (the test part that "
+                "evaluate prints), the localizer switched on at START knowing nothing",
             ),
             option(
                 "--windows",
                 commands=ROUTES,
-                choices=["linear", "ground-truth", "positions"],
+                choices=["linear", "ground-truth", "positions", "tracked", "global"],
                 help="where the reference windows are: from the frame rates (linear: "
                 "make_chunks with --ref-scale; for localize, --window M), where the ground "
-                "truth puts the route (evaluate, sweep), or where the position files put it "
-                "(a GPS prior; localize also needs --radius). Default: linear, or positions "
-                "for localize with position files",
+                "truth puts the route (evaluate, sweep), where the position files put it "
+                "(a GPS prior; localize also needs --prior-radius), or the robot's own "
+                "prior without GPS (evaluate, localize): tracked, the windows its track "
+                "searches (evaluate simulates them causally), or global, the whole reference. "
+                "Default: linear, or positions for localize with position files",
             ),
             option(
                 "--resample",
