@@ -131,7 +131,16 @@ def test_evaluate_trailing_then_localize_gives_the_protocols_test_part(pair, tmp
     assert lines[-2].startswith("Recommended: ") and lines[-2].endswith(". To localize with it:")
     command = shlex.split(lines[-1])
     assert command[:3] == ["skvprseq", "localize", "--model"]
-    assert command[4:] == [*map(str, traverses(folder)), "--window", str(CHUNK)]
+    first = chunks.query_start[test[0]]
+    assert command[4:] == [
+        *map(str, traverses(folder)),
+        "--window",
+        str(CHUNK),
+        "--tolerance",
+        "2",
+        "--query-frames",
+        f"{first}:{chunks.query_start[test[-1]] + CHUNK}",
+    ]
     method = lines[-2].removeprefix("Recommended: ").split(",")[0]
     assert f"  {method}: {command[3]}" in lines
     status, _, err = run([*command[1:], "--out", tmp_path / "recommended"], capsys)
@@ -252,3 +261,37 @@ def test_a_save_without_its_alignment_says_so(pair, tmp_path, capsys):
         f"model {model} (FixedSeqLength): its calibration's sequence alignment is not recorded "
         "in the save"
     )
+
+
+def printed_recall(text):
+    """The test part's Recall@1 evaluate printed for the recommended rule, and its command."""
+    lines = text.splitlines()
+    (recommended,) = [line for line in lines if line.startswith("Recommended: ")]
+    recall = recommended.split("its Recall@1 was ")[1].split(" ")[0].rstrip(".")
+    return float(recall), shlex.split(lines[-1])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("windows", ["linear", "tracked", "global", "ground-truth"])
+def test_the_printed_localize_line_reproduces_the_test_parts_recall(
+    pair, tmp_path, capsys, windows
+):
+    folder, _, _ = pair
+    out = tmp_path / "evaluated"
+    args = ["evaluate", *traverses(folder), *PROTOCOL, "--alignment", "trailing"]
+    status, text, err = run([*args, "--windows", windows, "--save-models", "--out", out], capsys)
+    assert status == 0, err
+    recall, command = printed_recall(text)
+    # A prior a robot has: never the ground truth's windows; the track for them, with a note.
+    expected = {"linear": "--window", "tracked": "tracked", "global": "global"}
+    expected["ground-truth"] = "tracked"
+    assert expected[windows] in command
+    assert ("(note: the rules were calibrated in windows centred on the ground truth" in text) == (
+        windows == "ground-truth"
+    )
+    assert command[command.index("--tolerance") + 1] == "2"
+    status, printed, err = run([*command[1:], "--no-progress", "--out", tmp_path / "run"], capsys)
+    assert status == 0, err
+    localized = float(printed.split("Recall@1 ")[1].split(",")[0])
+    if windows != "ground-truth":  # calibrated inside the windows the robot will search
+        assert abs(localized - recall) <= 0.02, (windows, recall, localized)
