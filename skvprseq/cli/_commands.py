@@ -571,7 +571,9 @@ def run_localize(args):
         # --radius is the ground truth's, as in evaluate, unless it is the position prior's
         # (positions windows without --prior-radius, as before the prior had its own).
         radius_is_prior = _inputs.windows_kind(args, xy) == "positions"
-        truth_radius = None if radius_is_prior and args.prior_radius is None else args.radius
+        truth_radius = args.radius
+        if xy is None or (radius_is_prior and args.prior_radius is None):
+            truth_radius = None  # the prior's, or refused with the prior
         if truth_radius is None:
             truth = _inputs.file_or_tolerance_truth(args, n_query, n_reference, kept)
         if kept is not None:

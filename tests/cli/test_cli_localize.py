@@ -249,6 +249,11 @@ def test_existing_output_is_never_overwritten(pair_files, tmp_path, capsys):
         (["--window", 400, "--length", 3], "size=400 is larger than the reference traverse"),
         (["--window", 20, "--length", 301], "--length 301 is longer than the query traverse"),
         (["--window", 20, "--length", 3, "--tolerance", 2, "--ground-truth", "g.npy"], "at most"),
+        (["--window", 20, "--length", 3, "--query-frames", "10:400"], "reaches beyond the query"),
+        (["--windows", "global", "--window", 20, "--length", 3], "leave it out with global"),
+        (["--windows", "tracked", "--prior-radius", 2, "--length", 3], "--prior-radius is a"),
+        (["--windows", "tracked", "--window", 400, "--length", 3], "track_window=400 is longer"),
+        (["--length", 3, "--prior-radius", 2], "--prior-radius needs --query-positions"),
     ],
 )
 def test_errors_are_one_line(pair_files, tmp_path, capsys, options, message):
@@ -330,3 +335,29 @@ def test_position_files_must_count_the_frames(pair_files, tmp_path, capsys):
     status, _, err = run(args, capsys)
     assert status == 1 and err.count("\n") == 1
     assert "the position files give 300 query and 299 reference positions" in err
+
+
+def test_tracked_and_global_priors_and_query_frames_equal_the_api(pair_files, tmp_path, capsys):
+    query, reference = np.load(pair_files / "query.npy"), np.load(pair_files / "reference.npy")
+    for windows, prior in (("tracked", "track"), ("global", "global")):
+        out = tmp_path / windows
+        args = ["localize", "--query", pair_files / "query.npy", "--reference"]
+        args += [pair_files / "reference.npy", "--windows", windows, "--length", 3]
+        args += [*(["--window", 31] if windows == "tracked" else []), "--tolerance", 2]
+        status, text, err = run([*args, "--query-frames", "40:250", "--out", out], capsys)
+        assert status == 0, err
+        localizer = OnlineLocalizer(reference, length=3, prior=prior, track_window=31)
+        result = localizer.localize(query[40:250])
+        matches = read_matches(out / "matches.csv")
+        assert_same_matches(matches, result)
+        correct = np.abs(result.reference - np.arange(40, 250)) <= 2
+        assert f"210 frames (query frames 40:250): Recall@1 {correct.mean():.3f}" in text
+        assert ("in a tracked window" in text) == (prior == "track")
+
+
+def test_query_frames_must_be_a_range(pair_files, tmp_path, capsys):
+    args = ["localize", "--query", pair_files / "query.npy", "--reference"]
+    args += [pair_files / "reference.npy", "--window", 20, "--length", 3]
+    status, _, err = run([*args, "--query-frames", "9:3", "--out", tmp_path / "out"], capsys)
+    assert status == 2
+    assert "argument --query-frames: expected 0 <= START < STOP, got '9:3'" in err
