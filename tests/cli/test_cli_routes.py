@@ -2,6 +2,7 @@
 route is and resampling by distance, each against the Python API on the same inputs."""
 
 import json
+import shlex
 
 import numpy as np
 import pytest
@@ -248,3 +249,30 @@ def test_tolerance_is_refused_with_resample(route_files, tmp_path, capsys):
     ]
     status, _, err = run(args, capsys)
     assert status == 1 and "--tolerance assumes frame-aligned traverses" in err
+
+
+@pytest.mark.slow
+def test_the_printed_line_of_a_position_calibration_has_the_priors_own_radius(
+    route_files, tmp_path, capsys
+):
+    # The ground truth by positions within 3 m; the windows where the positions put the
+    # route, 45 reference frames each (chunks of 30 query frames at ref_scale 1.5).
+    out = tmp_path / "evaluated"
+    args = ["evaluate", *traverses(route_files), *positions(route_files), "--radius", "3"]
+    args += ["--windows", "positions", "--ref-scale", "1.5", "--chunk-size", "30"]
+    args += ["--target-recall", "0.7", "--no-tune", "--no-ablation", "--velocities", "1"]
+    args += ["--enhance", "none", "--alignment", "trailing", "--no-progress"]
+    status, text, err = run([*args, "--save-models", "--out", out], capsys)
+    assert status == 0, err
+    command = shlex.split(text.splitlines()[-1])
+    # Half the windows' 45 frames at the reference's 1 m spacing; --radius is the ground
+    # truth's, as in evaluate.
+    assert command[command.index("--prior-radius") + 1] == "22.5"
+    assert command[command.index("--radius") + 1] == "3"
+    query_xy = sv.datasets.load_positions(route_files / "query_xy.csv")
+    reference_xy = sv.datasets.load_positions(route_files / "reference_xy.csv")
+    sizes = np.diff(sv.windows_from_positions(query_xy, reference_xy, radius=22.5), axis=1)
+    assert abs(np.median(sizes) - 45) <= 1
+    status, printed, err = run([*command[1:], "--out", tmp_path / "run"], capsys)
+    assert status == 0, err
+    assert "Recall@1 n/a" not in printed
