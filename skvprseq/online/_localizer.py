@@ -145,6 +145,14 @@ class OnlineLocalizer:
     ...     match = localizer.step(noisy, window=(max(0, t - 20), t + 20))
     >>> match.reference, match.length
     (119, 5)
+
+    Without a window: the localizer's own track, switched on 50 frames into the route.
+
+    >>> queries = reference[50:170] + rng.normal(scale=0.2, size=(120, 16))
+    >>> tracking = OnlineLocalizer(reference, length=5, prior="track", track_window=41)
+    >>> found = tracking.localize(queries)
+    >>> int(found.reference[-1]), int(np.argmax(found.tracked)), bool(found.tracked[-1])
+    (169, 10, True)
     """
 
     def __init__(
