@@ -110,16 +110,23 @@ print(report)
 # %%
 # Deploy: the robot switched on at the test part
 # ----------------------------------------------
-# The query-adaptive rule, with the track as its prior, on the test part's frames: the
-# localizer knows nothing when it starts there.
-adaptive = report.models["Adaptive (query)"]
+# Each rule fitted on the calibration part, with the track as its prior, on the test part's
+# frames: the localizer knows nothing when it starts there. While it searches the whole
+# reference, a rule's length gives way to the grid's longest (a search of the whole route
+# needs the strongest evidence); inside its windows, the rule decides.
 first = int(report.query_start.min())
-robot = sv.OnlineLocalizer(
-    reference, selector=adaptive, lengths=report.lengths, velocities=velocities, prior="track"
-)
-deployed = robot.localize(query[first:])
-correct = truth[np.arange(first, len(query)), deployed.reference]
-print(
-    f"test part (query frames {first}:{len(query)}): Recall@1 {np.mean(correct):.3f}, "
-    f"median length {np.median(deployed.length):g}, {deployed.tracked.mean():.0%} tracked"
-)
+for method in ("Fixed (Train Len)", "Ours", "Adaptive (query)"):
+    robot = sv.OnlineLocalizer(
+        reference,
+        selector=report.models[method],
+        lengths=report.lengths,
+        velocities=velocities,
+        prior="track",
+    )
+    deployed = robot.localize(query[first:])
+    correct = truth[np.arange(first, len(query)), deployed.reference]
+    print(
+        f"{method:<18} test part (query frames {first}:{len(query)}): Recall@1 "
+        f"{np.mean(correct):.3f}, mean length {deployed.length.mean():.1f}, "
+        f"{deployed.tracked.mean():.0%} of frames tracked"
+    )

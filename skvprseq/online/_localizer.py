@@ -377,16 +377,28 @@ class OnlineLocalizer:
         if not np.isfinite(row).all():
             raise ValueError("descriptor must be finite: it holds NaN or inf")
         self._check_prior_window(window, "window")
-        if self._tracker is None:
-            start, stop = self._check_window(window)
-            tracked = False
-        else:
-            start, stop, tracked = self._tracker.window()
-        length = self._window_length(start, stop) if self._mode == "window" else None
-        match = self._step(row, start, stop, length)
         if self._tracker is not None:
-            self._tracker.update(match[0])
-        return OnlineMatch(*match, tracked=tracked)
+            match, tracked = self._prior_step(row)
+            return OnlineMatch(*match, tracked=tracked)
+        start, stop = self._check_window(window)
+        length = self._window_length(start, stop) if self._mode == "window" else None
+        return OnlineMatch(*self._step(row, start, stop, length))
+
+    def _prior_step(self, row):
+        """A step with the localizer's own prior: the match, and whether it was tracked.
+
+        While the track searches the whole reference, a selector's length gives way to the
+        grid's longest: the selector was calibrated inside windows, and a search of the whole
+        route needs the strongest evidence to find the track."""
+        start, stop, tracked = self._tracker.window()
+        searching = self._prior == "track" and not tracked
+        if self._mode == "window":
+            length = int(self._lengths[-1]) if searching else self._window_length(start, stop)
+        else:
+            length = None
+        match = self._step(row, start, stop, length, longest=searching)
+        self._tracker.update(match[0])
+        return match, tracked
 
     def _check_prior_window(self, window, name):
         if self._prior is not None and window is not None:
@@ -470,15 +482,10 @@ class OnlineLocalizer:
 
     def _localize_tracked(self, block, first, reference, used, confidence, score, tracked):
         """The frames of ``block`` with the localizer's own prior, into the result's arrays."""
-        tracker = self._tracker
         for offset in range(len(block)):
             i = first + offset
-            start, stop, tracked[i] = tracker.window()
-            length = self._window_length(start, stop) if self._mode == "window" else None
-            reference[i], used[i], confidence[i], score[i] = self._step(
-                block[offset : offset + 1], start, stop, length
-            )
-            tracker.update(reference[i])
+            match, tracked[i] = self._prior_step(block[offset : offset + 1])
+            reference[i], used[i], confidence[i], score[i] = match
 
     # -- validation -----------------------------------------------------------------------------
 
@@ -679,9 +686,10 @@ class OnlineLocalizer:
             values[~valid] = 0
         return stacked_scores(values, valid, self._plan)
 
-    def _step(self, row, start, stop, length):
+    def _step(self, row, start, stop, length, longest=False):
         """Push ``row`` and match it in ``start .. stop - 1``: (reference, length, confidence,
-        score). ``length`` is the modulator's length, or None."""
+        score). ``length`` is the modulator's length, or None; ``longest`` makes a
+        query-adaptive selector take the grid's longest length."""
         self._push(row)
         scores = self._scores(start, stop)
         lengths = self._plan.lengths
@@ -693,7 +701,9 @@ class OnlineLocalizer:
             rows = np.flatnonzero(lengths == length)
         best, score, confidence = best_and_strength(scores[rows], self._exclusion)
         choice = 0
-        if self._mode == "adaptive":
+        if self._mode == "adaptive" and longest:
+            choice = len(lengths) - 1
+        elif self._mode == "adaptive":
             # The shortest length whose evidence reaches the threshold, else the longest;
             # near the start (or after a reset) a sequence holds only the frames seen.
             frames = np.minimum(lengths, self._seen)

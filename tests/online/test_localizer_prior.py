@@ -132,3 +132,22 @@ def test_a_window_with_a_prior_and_none_without_are_refused(small):
         plain.step(small[0])
     with pytest.raises(ValueError, match="windows is required without a prior"):
         plain.localize(small[:5])
+
+
+def test_a_selector_searches_with_the_longest_length(route):
+    from skvprseq import QueryAdaptiveLength
+
+    query, reference, _ = route
+    lengths = [1, 3, 5]
+    # A threshold every match reaches: inside a window the adaptive length is the shortest.
+    adaptive = QueryAdaptiveLength(0.0, lengths=lengths)
+    adaptive.fit(np.zeros((1, 1, 3)), np.ones((1, 1, 3), bool))
+    localizer = OnlineLocalizer(
+        reference, selector=adaptive, lengths=lengths, prior="track", track_window=31
+    )
+    result = localizer.localize(query)
+    assert result.tracked.any() and not result.tracked.all()
+    np.testing.assert_array_equal(result.length, np.where(result.tracked, 1, 5))
+    # A global search keeps the selector's lengths: the rule was calibrated for it.
+    everywhere = OnlineLocalizer(reference, selector=adaptive, lengths=lengths, prior="global")
+    assert (everywhere.localize(query[:30]).length == 1).all()
