@@ -220,6 +220,8 @@ def test_localize_with_velocities_and_contrast_equals_the_api(route_files, tmp_p
         ("sweep", ["--tolerance", "2", "--enhance", "0"], "expected an integer from 1"),
         ("sweep", ["--radius", "2", "--resample", "900"], "keeps 1 of the 600 query frames"),
         ("localize", ["--length", "3", "--windows", "ground-truth"], "no ground-truth windows"),
+        ("sweep", ["--tolerance", "2", "--windows", "tracked"], "evaluate calibrates inside"),
+        ("sweep", ["--tolerance", "2", "--windows", "global"], "--windows global runs a"),
     ],
 )
 def test_route_options_are_checked(route_files, tmp_path, capsys, command, extra, message):
