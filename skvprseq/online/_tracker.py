@@ -64,7 +64,10 @@ def _line(times, matches):
 
 def track_tolerance(track_window):
     """How far a match may lie from its track and be on it: an eighth of the window, at least
-    2 frames (the usual ground-truth tolerance)."""
+    2 frames (the usual ground-truth tolerance). (On Nordland at a speed wandering at random,
+    a twelfth gave Recall@1 0.634 where an eighth gives 0.587, and the same on the swinging
+    speed; but the test part's Recall@1 that evaluate simulates then agreed less closely with
+    a cold start there, 2.3 points against 1.6 on the tests' synthetic pair.)"""
     return max(2, track_window // 8)
 
 

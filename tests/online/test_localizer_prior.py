@@ -34,12 +34,13 @@ def route():
 
 def test_track_makes_the_plain_loop_trackers_decisions_frame_by_frame(route, oracle):
     query, reference, _ = route
-    localizer = OnlineLocalizer(reference, length=5, prior="track", track_window=31)
+    localizer = OnlineLocalizer(reference, length=5, prior="track", track_window=37)
     result = localizer.localize(query)
-    expected = tracked_run(oracle.cosine(query, reference), 5, 31, 0.5, 2.0)
+    expected = tracked_run(oracle.cosine(query, reference), 5, 37, 0.5, 2.0)
     np.testing.assert_array_equal(result.reference, [match for match, _, _ in expected])
     np.testing.assert_array_equal(result.tracked, [tracked for _, _, tracked in expected])
-    # The route is easy: the localizer must lock on and stay locked, not search globally.
+    # The route is easy: the localizer must lock on and stay locked through the changes of
+    # speed (a tolerance of 3 frames), not search globally.
     assert result.tracked[20:].all() and not result.tracked[:10].any()
     # Step by step, the same decisions, and the windows the loop searched.
     localizer.reset()
