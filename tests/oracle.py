@@ -333,3 +333,67 @@ def coverage_criterion(bound, worst, n_stretches, level):
     if level is None or n_stretches == 1:
         return list(bound)
     return [min(b, w) for b, w in zip(bound, worst)]
+
+
+# The localizer's own prior (Definitions: def-tracking-prior).
+
+TRACK_HISTORY, TRACK_PATIENCE, LOCK_MATCHES, LOCK_TOLERANCE = 15, 20, 10, 2
+
+
+def _median(values):
+    ordered = sorted(values)
+    middle = len(ordered) // 2
+    if len(ordered) % 2:
+        return ordered[middle]
+    return (ordered[middle - 1] + ordered[middle]) / 2
+
+
+def track_line(times, matches, slope=None):
+    """Theil and Sen's line ``(b, s)`` through the matches ``(t_i, r_i)`` (``b`` at the given
+    ``slope``, when there is one)."""
+    if slope is None:
+        slopes = []
+        for i in range(len(times)):
+            for j in range(i + 1, len(times)):
+                slopes.append((matches[j] - matches[i]) / (times[j] - times[i]))
+        slope = _median(slopes)
+    return _median([r - slope * t for t, r in zip(times, matches)]), slope
+
+
+def tracked_run(similarity, length, track_window, min_slope, max_slope, exclusion=2):
+    """Every query's match with ``prior="track"``, its window and whether it was tracked, one
+    frame at a time, by ``trailing_match``: lists ``(reference, (start, stop), tracked)``."""
+    n_reference = similarity.shape[1]
+    tolerance = max(2, track_window // 8)
+    times, matches = [], []
+    tracking, off = False, 0
+    out = []
+    for t in range(similarity.shape[0]):
+        if tracking:
+            intercept, slope = track_line(times, matches)
+            if not min_slope <= slope <= max_slope:
+                slope = min(max(slope, min_slope), max_slope)
+                intercept, _ = track_line(times, matches, slope)
+            predicted = math.floor(intercept + slope * t + 0.5)
+            start = min(max(predicted - track_window // 2, 0), n_reference - track_window)
+            window = (start, start + track_window)
+        else:
+            window = (0, n_reference)
+        match, _, _ = trailing_match(similarity, t, window, length, exclusion)
+        out.append((match, window, tracking))
+        if tracking:
+            if abs(match - predicted) > tolerance:
+                off += 1
+                if off >= TRACK_PATIENCE:
+                    tracking, times, matches = False, [], []
+                continue
+            off = 0
+        times, matches = [*times, t][-TRACK_HISTORY:], [*matches, match][-TRACK_HISTORY:]
+        if not tracking and len(matches) >= LOCK_MATCHES:
+            last_times, last = times[-LOCK_MATCHES:], matches[-LOCK_MATCHES:]
+            intercept, slope = track_line(last_times, last)
+            if min_slope <= slope <= max_slope and all(
+                abs(r - (intercept + slope * s)) <= LOCK_TOLERANCE for s, r in zip(last_times, last)
+            ):
+                tracking, off = True, 0
+    return out

@@ -32,6 +32,7 @@ from ..engine._similarity import (
 from ..model._adaptive import QueryAdaptiveLength, evidence_of
 from ..model._window_predictor import window_predictor
 from ._results import LocalizationResult, OnlineMatch
+from ._tracker import Tracker
 
 __all__ = ["OnlineLocalizer"]
 
@@ -102,6 +103,17 @@ class OnlineLocalizer:
         Reference frames per query frame: the slope of the sequences, as a sweep's chunks'.
     enhance : int, optional
         The radius of the local contrast enhancement, as in :func:`sequence_sweep`.
+    prior : {"track", "global"}, optional
+        The localizer's own prior, for a robot without GPS: :meth:`step` and
+        :meth:`localize` then take no window. ``"global"`` searches every reference frame;
+        ``"track"`` searches globally until its matches agree on a track, then the
+        ``track_window`` frames centred where the track predicts the robot is, and searches
+        globally again when its matches leave the track (the rule:
+        :ref:`def-tracking-prior`). A robot switched on mid-route finds itself.
+        None (the default): every step is given its window.
+    track_window : int, default=75
+        The frames of a tracked window, from 1 to the reference's length (with
+        ``prior="track"``; unused otherwise).
 
     Attributes
     ----------
@@ -135,6 +147,14 @@ class OnlineLocalizer:
     ...     match = localizer.step(noisy, window=(max(0, t - 20), t + 20))
     >>> match.reference, match.length
     (119, 5)
+
+    Without a window: the localizer's own track, switched on 50 frames into the route.
+
+    >>> queries = reference[50:170] + rng.normal(scale=0.2, size=(120, 16))
+    >>> tracking = OnlineLocalizer(reference, length=5, prior="track", track_window=41)
+    >>> found = tracking.localize(queries)
+    >>> int(found.reference[-1]), int(np.argmax(found.tracked)), bool(found.tracked[-1])
+    (169, 10, True)
     """
 
     # Checked once, in __init__ (the settings are read-only); step, the hot path, checks only
@@ -154,10 +174,13 @@ class OnlineLocalizer:
         "velocities": ["array-like", POSITIVE_REAL],
         "ref_scale": [POSITIVE_REAL],
         "enhance": [POSITIVE_INT, None],
+        "prior": [StrOptions({"track", "global"}), None],
+        "track_window": [POSITIVE_INT],
     }
     _localize_constraints = {
         "queries": ["array-like"],
-        "windows": ["array-like"],
+        # None with a prior: the localizer places its own windows.
+        "windows": ["array-like", None],
         "reset": ["boolean"],
         "progress": ["boolean", None],
     }
@@ -174,6 +197,8 @@ class OnlineLocalizer:
         velocities=(1.0,),
         ref_scale=1.0,
         enhance=None,
+        prior=None,
+        track_window=75,
     ):
         validate_parameter_constraints(
             self._parameter_constraints,
@@ -187,6 +212,8 @@ class OnlineLocalizer:
                 "velocities": velocities,
                 "ref_scale": ref_scale,
                 "enhance": enhance,
+                "prior": prior,
+                "track_window": track_window,
             },
             caller_name=type(self).__name__,
         )
@@ -207,6 +234,27 @@ class OnlineLocalizer:
         self._velocities = check_velocities(velocities)
         self._ref_scale = float(ref_scale)
         self._enhance = check_enhance(enhance, len(reference))
+        # Only a tracked window has to fit: without the track, the setting is unused.
+        if prior == "track" and track_window > len(reference):
+            raise ValueError(
+                f"track_window={track_window} is longer than the reference ({len(reference)} "
+                "frames): give at most the reference's length"
+            )
+        self._prior, self._track_window = prior, int(track_window)
+        # A track moves at half the slowest to twice the fastest slope searched: a robot
+        # outside that is not matched by the sequences anyway.
+        slopes = self._ref_scale * self._velocities
+        self._tracker = (
+            None
+            if prior is None
+            else Tracker(
+                len(reference),
+                prior,
+                self._track_window,
+                float(slopes.min()) / 2,
+                2 * float(slopes.max()),
+            )
+        )
         self._selector = selector
         if length is not None:
             self._length = int(length)
@@ -266,6 +314,12 @@ class OnlineLocalizer:
     ref_scale = property(lambda self: self._ref_scale, doc="Reference frames per query frame.")
     enhance = property(lambda self: self._enhance, doc="The contrast radius, or None.")
     n_seen = property(lambda self: self._seen, doc="Query frames seen since the last reset.")
+    prior = property(lambda self: self._prior, doc="The localizer's own prior, or None.")
+    track_window = property(lambda self: self._track_window, doc="Frames of a tracked window.")
+    tracking = property(
+        lambda self: self._tracker is not None and self._tracker.tracking,
+        doc="Whether the next step searches a tracked window (not the whole reference).",
+    )
 
     def _check_selector(self, selector, lengths):
         check_is_fitted(selector)
@@ -298,6 +352,8 @@ class OnlineLocalizer:
         self._start = np.zeros(size, dtype=np.int64)
         self._stop = np.zeros(size, dtype=np.int64)
         self._head, self._seen = -1, 0
+        if self._tracker is not None:
+            self._tracker.reset()
         return self
 
     def __repr__(self):
@@ -312,6 +368,10 @@ class OnlineLocalizer:
             extra += f", ref_scale={self._ref_scale:g}"
         if self._enhance is not None:
             extra += f", enhance={self._enhance}"
+        if self._prior is not None:
+            extra += f", prior={self._prior!r}"
+            if self._prior == "track":
+                extra += f", track_window={self._track_window}"
         return (
             f"OnlineLocalizer(n_reference={len(self._reference)}, {how}, "
             f"metric={self._metric!r}, exclusion={self._exclusion}{extra})"
@@ -319,21 +379,23 @@ class OnlineLocalizer:
 
     # -- public steps -------------------------------------------------------------------------
 
-    def step(self, descriptor, window):
+    def step(self, descriptor, window=None):
         """Localize the newest query frame.
 
         Parameters
         ----------
         descriptor : array-like of shape (n_features,)
             The descriptor of the newest query frame.
-        window : pair of int
+        window : pair of int, optional
             ``(start, stop)``: the candidates are the reference frames ``start .. stop - 1``
-            (half-open, inside the reference traverse, not empty).
+            (half-open, inside the reference traverse, not empty). Required without a
+            ``prior``; refused with one, which makes its own.
 
         Returns
         -------
         match : OnlineMatch
-            The matched reference frame, the length used, its confidence and score.
+            The matched reference frame, the length used, its confidence and score, and
+            whether its window was a tracked one.
         """
         n_features = self._reference.shape[1]
         array = np.asarray(descriptor)
@@ -349,19 +411,52 @@ class OnlineLocalizer:
         row = read_rows(array.reshape(1, n_features), 0, 1)
         if not np.isfinite(row).all():
             raise ValueError("descriptor must be finite: it holds NaN or inf")
+        self._check_prior_window(window, "window")
+        if self._tracker is not None:
+            match, tracked = self._prior_step(row)
+            return OnlineMatch(*match, tracked=tracked)
         start, stop = self._check_window(window)
         length = self._window_length(start, stop) if self._mode == "window" else None
         return OnlineMatch(*self._step(row, start, stop, length))
 
-    def localize(self, queries, windows, *, reset=True, progress=None):
+    def _prior_step(self, row):
+        """A step with the localizer's own prior: the match, and whether it was tracked.
+
+        While the track searches the whole reference, a selector's length gives way to the
+        grid's longest: the selector was calibrated inside windows, and a search of the whole
+        route needs the strongest evidence to find the track."""
+        start, stop, tracked = self._tracker.window()
+        searching = self._prior == "track" and not tracked
+        if self._mode == "window":
+            length = int(self._lengths[-1]) if searching else self._window_length(start, stop)
+        else:
+            length = None
+        match = self._step(row, start, stop, length, longest=searching)
+        self._tracker.update(match[0])
+        return match, tracked
+
+    def _check_prior_window(self, window, name):
+        if self._prior is not None and window is not None:
+            raise ValueError(
+                f"{name} must be None with prior={self._prior!r}: the localizer makes its own "
+                f"windows; give {name} only to a localizer without a prior"
+            )
+        if self._prior is None and window is None:
+            raise ValueError(
+                f"{name} is required without a prior: give the reference frames the position "
+                f"prior allows, or make the localizer with prior='track' or 'global'"
+            )
+
+    def localize(self, queries, windows=None, *, reset=True, progress=None):
         """Localize a whole query traverse, frame by frame, as :meth:`step` would.
 
         Parameters
         ----------
         queries : array-like of shape (n_queries, n_features)
             Query descriptors in traverse order; a memory map is read a block at a time.
-        windows : array-like of int, shape (n_queries, 2) or (2,)
+        windows : array-like of int, shape (n_queries, 2) or (2,), optional
             The window ``(start, stop)`` of each query (or one window for all of them).
+            Required without a ``prior``; refused with one.
         reset : bool, default=True
             Start a new traverse (forget the history first); False continues the history
             of earlier calls, so that a long traverse can be localized block by block.
@@ -371,13 +466,15 @@ class OnlineLocalizer:
         Returns
         -------
         result : LocalizationResult
-            ``reference``, ``length``, ``confidence`` and ``score``, one per query.
+            ``reference``, ``length``, ``confidence``, ``score`` and ``tracked``, one per
+            query.
         """
         validate_parameter_constraints(
             self._localize_constraints,
             {"queries": queries, "windows": windows, "reset": reset, "progress": progress},
             caller_name=f"{type(self).__name__}.localize",
         )
+        self._check_prior_window(windows, "windows")
         queries = check_numeric_array(queries, "queries", ndim=2, finite=False)
         n_queries, n_features = queries.shape
         if n_features != self._reference.shape[1]:
@@ -385,18 +482,26 @@ class OnlineLocalizer:
                 f"queries have {n_features} features but the reference has "
                 f"{self._reference.shape[1]}"
             )
-        windows = self._check_windows(windows, n_queries)
+        if self._tracker is None:
+            windows = self._check_windows(windows, n_queries)
         if reset:
             self.reset()
         reference = np.empty(n_queries, dtype=np.int64)
         used = np.empty(n_queries, dtype=np.int64)
         confidence = np.empty(n_queries, dtype=np.float32)
         score = np.empty(n_queries, dtype=np.float32)
+        tracked = np.zeros(n_queries, dtype=bool)
         disable = None if progress is None else not progress
         with tqdm(total=n_queries, desc="localize", unit="frame", disable=disable) as bar:
             for first in range(0, n_queries, _QUERY_BLOCK):
                 block = read_rows(queries, first, first + _QUERY_BLOCK)
                 check_finite(block, "queries", row_offset=first)
+                if self._tracker is not None:
+                    self._localize_tracked(
+                        block, first, reference, used, confidence, score, tracked
+                    )
+                    bar.update(len(block))
+                    continue
                 part = windows[first : first + len(block)]
                 starts, stops = part[:, 0].tolist(), part[:, 1].tolist()
                 if self._mode == "window":
@@ -409,7 +514,14 @@ class OnlineLocalizer:
                         block[offset : offset + 1], starts[offset], stops[offset], lengths[offset]
                     )
                 bar.update(len(block))
-        return LocalizationResult(reference, used, confidence, score)
+        return LocalizationResult(reference, used, confidence, score, tracked)
+
+    def _localize_tracked(self, block, first, reference, used, confidence, score, tracked):
+        """The frames of ``block`` with the localizer's own prior, into the result's arrays."""
+        for offset in range(len(block)):
+            i = first + offset
+            match, tracked[i] = self._prior_step(block[offset : offset + 1])
+            reference[i], used[i], confidence[i], score[i] = match
 
     # -- validation -----------------------------------------------------------------------------
 
@@ -610,9 +722,10 @@ class OnlineLocalizer:
             values[~valid] = 0
         return stacked_scores(values, valid, self._plan)
 
-    def _step(self, row, start, stop, length):
+    def _step(self, row, start, stop, length, longest=False):
         """Push ``row`` and match it in ``start .. stop - 1``: (reference, length, confidence,
-        score). ``length`` is the modulator's length, or None."""
+        score). ``length`` is the modulator's length, or None; ``longest`` makes a
+        query-adaptive selector take the grid's longest length."""
         self._push(row)
         scores = self._scores(start, stop)
         lengths = self._plan.lengths
@@ -624,7 +737,9 @@ class OnlineLocalizer:
             rows = np.flatnonzero(lengths == length)
         best, score, confidence = best_and_strength(scores[rows], self._exclusion)
         choice = 0
-        if self._mode == "adaptive":
+        if self._mode == "adaptive" and longest:
+            choice = len(lengths) - 1
+        elif self._mode == "adaptive":
             # The shortest length whose evidence reaches the threshold, else the longest;
             # near the start (or after a reset) a sequence holds only the frames seen.
             frames = np.minimum(lengths, self._seen)
