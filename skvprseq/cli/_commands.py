@@ -9,6 +9,7 @@ import numpy as np
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
 from ._benchmark import run_benchmark
+from ._descriptors import descriptor_name
 from ._errors import CommandError
 from ._models import MODELS_FOLDER, localize_command, save_models
 from ._options import PROTOCOL
@@ -256,13 +257,19 @@ def run_evaluate(args):
             "calibrated on a precomputed --similarity cannot match new frames; give --query "
             "and --reference instead"
         )
-    return _report_to_folder(
-        args, lambda: {**_route(args, need_reference=True), "target_recall": args.target_recall}
+
+    def inputs():
+        route = _route(args, need_reference=True)
+        return {**route, "target_recall": args.target_recall, "name": descriptor_name(args)}
+
+    return _report_to_folder(args, inputs)
+
+
+def _print_sweep(sweep, target_recall, metrics, described=""):
+    print(
+        f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames"
+        + (f"; {described}" if described else "")
     )
-
-
-def _print_sweep(sweep, target_recall, metrics):
-    print(f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames")
     header = "length  mean Recall@1  median"
     if target_recall is not None:
         header += f"  % chunks >= {target_recall:g}"
@@ -335,12 +342,13 @@ def run_sweep(args):
         )
         _save_sweep(out, sweep)
         metrics = vpr_metrics(sweep)
-        (out / "vpr_metrics.json").write_text(
-            json.dumps(metrics.to_dict(), indent=2) + "\n", encoding="utf-8"
-        )
+        record = metrics.to_dict()
+        if descriptor_name(args):
+            record["descriptor"] = descriptor_name(args)
+        (out / "vpr_metrics.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
         written = ["sweep.npz", "vpr_metrics.json", *_figures(out, sweep, args.target_recall)]
         written += _precision_recall_figure(out, metrics)
-    _print_sweep(sweep, args.target_recall, metrics)
+    _print_sweep(sweep, args.target_recall, metrics, descriptor_name(args))
     print(f"\nwrote {', '.join(written)} to {out}/")
     return 0
 

@@ -9,7 +9,7 @@ from ._errors import CommandError
 
 def descriptors(args, which):
     """The ``which`` ("query" or "reference") traverse of ``--which`` or ``--which-images``."""
-    from ..datasets import load_descriptors, load_image_folder
+    from ..datasets import load_descriptors
 
     path, key, images = (
         getattr(args, which),
@@ -19,10 +19,15 @@ def descriptors(args, which):
     if path is not None and images is not None:
         raise CommandError(f"give --{which} or --{which}-images, not both")
     if images is not None:
-        from .. import PatchNormalizedThumbnail
+        from ._descriptors import describe_images
 
-        return PatchNormalizedThumbnail().fit_transform(load_image_folder(images))
+        return describe_images(args, which, images)
     if path is not None:
+        if getattr(args, "descriptor", None) is not None:
+            raise CommandError(
+                f"--descriptor describes folders of images, but --{which} is a file of "
+                f"descriptors: give --{which}-images DIR, or leave --descriptor out"
+            )
         return load_descriptors(path, key=key)
     return None
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..engine._grid import DEFAULT_LENGTHS
+from ._descriptors import descriptor_type
 
 # Commands that run the paper's protocol, that sweep lengths over chunks, that read the
 # user's traverses, and all of them.
@@ -270,7 +271,7 @@ GROUPS = (
                 commands=ROUTES,
                 type=Path,
                 metavar="DIR",
-                help="folder of query images (described by patch-normalized thumbnails)",
+                help="folder of query images (described as --descriptor says)",
             ),
             option(
                 "--reference-images",
@@ -278,6 +279,25 @@ GROUPS = (
                 type=Path,
                 metavar="DIR",
                 help="folder of reference images",
+            ),
+            option(
+                "--descriptor",
+                commands=ROUTES,
+                type=descriptor_type,
+                metavar="SPEC",
+                help="how the images are described: thumbnail[:size=HxW,patch=P] (patch-"
+                "normalized thumbnails, the default: size=32x64,patch=4), raw (the pixels as "
+                "they are, for frames already small) or hog[:size=HxW,cell=C,block=B,"
+                "orientations=N] (HOGDescriptor); the feature count is printed",
+            ),
+            option(
+                "--cache",
+                commands=ROUTES,
+                type=Path,
+                metavar="DIR",
+                help="folder of the descriptor cache: a second run on the same image folders "
+                "with the same --descriptor reads the descriptors from it (default: "
+                "skvprseq-cache beside the --out folder)",
             ),
             option(
                 "--similarity",

@@ -136,6 +136,22 @@ def _pixels(image, file, gray):
         raise ValueError(f"cannot convert image {file} of mode {mode} to RGB: {error}") from error
 
 
+def image_files(folder, wanted=frozenset(IMAGE_EXTENSIONS)):
+    """The frames of ``folder`` (a Path), in traverse order: the files :func:`load_image_folder`
+    reads, of the lower-case extensions ``wanted``; callers validate."""
+    if not folder.exists():
+        raise FileNotFoundError(f"no such folder: {folder}")
+    if not folder.is_dir():
+        raise NotADirectoryError(f"{folder} is not a folder")
+    files = sorted(
+        (item for item in folder.iterdir() if item.suffix.lower() in wanted and _is_frame(item)),
+        key=_traverse_order,
+    )
+    if not files:
+        raise ValueError(f"{folder} holds no images with extensions {', '.join(sorted(wanted))}")
+    return files
+
+
 @validate_params(
     {"path": PATH, "extensions": [str, Iterable]},
     prefer_skip_nested_validation=True,
@@ -188,17 +204,7 @@ def load_image_folder(path, *, extensions=IMAGE_EXTENSIONS):
     ((3, 4, 6), [1, 2, 10])
     """
     folder = Path(os.fspath(path))
-    if not folder.exists():
-        raise FileNotFoundError(f"no such folder: {folder}")
-    if not folder.is_dir():
-        raise NotADirectoryError(f"{folder} is not a folder")
-    wanted = _check_extensions(extensions)
-    files = sorted(
-        (item for item in folder.iterdir() if item.suffix.lower() in wanted and _is_frame(item)),
-        key=_traverse_order,
-    )
-    if not files:
-        raise ValueError(f"{folder} holds no images with extensions {', '.join(sorted(wanted))}")
+    files = image_files(folder, _check_extensions(extensions))
     Image = import_optional("PIL.Image", f"reading the images in {folder}")
     sizes, gray = [], True
     for file in files:

@@ -10,7 +10,7 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from skvprseq import ground_truth_from_tolerance, paper_protocol
-from skvprseq.datasets import make_traverse_pair
+from skvprseq.datasets import PatchNormalizedThumbnail, load_image_folder, make_traverse_pair
 from skvprseq.evaluation import (
     BenchmarkPair,
     BenchmarkResult,
@@ -297,6 +297,8 @@ ground_truth = "{folder}/truth.npy"
         (PAIR + "windows = 'positions'\n", "pair 'a', windows: 'positions' needs"),
         (PAIR + "tolerance = 2\n", "pair 'a', tolerance: give exactly one ground truth"),
         (PAIR + "tune = 'no'\n", "pair 'a', tune: must be true or false"),
+        (PAIR + "descriptor = 'thumbnail:patch=x'\n", "pair 'a', descriptor: descriptor 'thumb"),
+        (PAIR + "descriptor = 'raw'\n", "pair 'a', descriptor: describes folders of images"),
         ("[defaults]\nname = 'x'\n" + PAIR, "defaults.name is not a key every pair can share"),
         ("[pair]\nname = 'x'\n", "unknown key 'pair'; a benchmark file holds"),
         ("[defaults]\n", r"no \[\[pairs\]\] tables"),
@@ -359,3 +361,50 @@ def test_an_empty_result_says_so():
     assert str(result) == "No pair finished."
     assert result.deltas() == {"sects": [], "length": []}
     assert result.to_dict()["pairs"] == [] and result.methods == []
+
+
+def test_a_pair_of_image_folders_is_described_as_its_descriptor_says(tmp_path):
+    Image = pytest.importorskip("PIL.Image")
+    rng = np.random.default_rng(1)
+    for side in ("query", "reference"):
+        (tmp_path / side).mkdir()
+        for index in range(20):
+            pixels = rng.integers(0, 256, (6, 5), dtype=np.uint8)
+            Image.fromarray(pixels).save(tmp_path / side / f"{index}.png")
+    config = tmp_path / "benchmark.toml"
+    config.write_text(
+        """
+[defaults]
+target_recall = 0.7
+chunk_size = 10
+tolerance = 1
+query = "query"
+reference = "reference"
+
+[[pairs]]
+name = "raw"
+descriptor = "raw"
+
+[[pairs]]
+name = "thumbnail"
+descriptor = "thumbnail:size=4x8,patch=2"
+
+[[pairs]]
+name = "default"
+"""
+    )
+    raw, thumbnail, default = load_benchmark_config(config)
+    images = load_image_folder(tmp_path / "query")
+    np.testing.assert_array_equal(raw.load().query, images.reshape(20, -1).astype(np.float32))
+    np.testing.assert_array_equal(
+        thumbnail.load().query,
+        PatchNormalizedThumbnail((4, 8), patch_size=2).fit_transform(images),
+    )
+    np.testing.assert_array_equal(
+        default.load().reference,
+        PatchNormalizedThumbnail().fit_transform(load_image_folder(tmp_path / "reference")),
+    )
+    # Another descriptor is another pair: a resumed run does not keep the old result.
+    assert _run.fingerprint(raw) != _run.fingerprint(
+        BenchmarkPair(**{**vars(raw), "descriptor": "hog"})
+    )

@@ -14,6 +14,7 @@ its own, and one ``[[pairs]]`` table per traverse pair::
     tolerance = 2
     query_frames = [0, 900]
     reference_frames = [0, 900]
+    descriptor = "thumbnail:size=32x64,patch=4"   # how image folders are described
 
     [[pairs]]
     name = "hard world"
@@ -51,6 +52,7 @@ _DATA_KEYS = {
     "allow_pickle",
     "query_frames",
     "reference_frames",
+    "descriptor",
 }
 _PATH_KEYS = {"query", "reference", "ground_truth", "query_positions", "reference_positions"}
 _OPTION_KEYS = {

@@ -56,7 +56,7 @@ class BenchmarkPair:
     """One traverse pair of a benchmark, and how to run the paper's protocol on it.
 
     The traverses are descriptor files (``.npy``, ``.npz``, ``.mat``, ``.h5``), folders of
-    images (described by :class:`PatchNormalizedThumbnail`), arrays, or a synthetic world
+    images (described as ``descriptor`` says), arrays, or a synthetic world
     (``synthetic``, the keyword arguments of
     :func:`~skvprseq.datasets.make_traverse_pair`). The ground truth is one of
     ``ground_truth`` (a file of :func:`~skvprseq.datasets.load_ground_truth`, or any form of
@@ -92,6 +92,11 @@ class BenchmarkPair:
     query_frames, reference_frames : (int, int), optional
         Keep only the frames ``start:stop`` of a traverse (a stretch of a longer route); the
         ground truth and positions are cut alike.
+    descriptor : str, optional
+        How image folders are described, as the command line's ``--descriptor``:
+        ``thumbnail[:size=HxW,patch=P]`` (the default, :class:`PatchNormalizedThumbnail`),
+        ``raw`` (the pixels as they are) or ``hog[:size=HxW,cell=C,block=B,orientations=N]``
+        (:class:`HOGDescriptor`).
     options : dict, optional
         More keyword arguments of :func:`paper_protocol` (such as ``chunk_size``,
         ``windows``, ``lengths``, ``coverage``, ``random_state``, ``param_grid``).
@@ -123,6 +128,7 @@ class BenchmarkPair:
     allow_pickle: bool = False
     query_frames: tuple | None = None
     reference_frames: tuple | None = None
+    descriptor: str | None = None
     options: Mapping = field(default_factory=dict)
 
     def _error(self, key, message):
@@ -147,6 +153,7 @@ class BenchmarkPair:
             raise self._error(
                 unknown[0], f"unknown option; paper_protocol takes {sorted(PROTOCOL_OPTIONS)}"
             )
+        self._descriptor_spec()
         n_query, n_reference = self._frame_counts()
         cut = {
             "query_frames": self._frames("query_frames", n_query),
@@ -165,6 +172,29 @@ class BenchmarkPair:
         if stop - start < size:
             key = "query_frames" if self.query_frames is not None else "query"
             raise self._error(key, f"{stop - start} query frames, fewer than one chunk of {size}")
+
+    def _descriptor_spec(self):
+        """The parsed ``descriptor`` (the default thumbnail without one); it describes image
+        folders only, so a pair of other traverses that sets it is refused."""
+        from ...datasets._descriptor_spec import parse_descriptor
+
+        if self.descriptor is None:
+            return parse_descriptor("thumbnail")
+        try:
+            spec = parse_descriptor(self.descriptor)
+        except (TypeError, ValueError) as error:
+            raise type(error)(f"pair {self.name!r}, descriptor: {error}") from None
+        folders = [
+            key
+            for key in ("query", "reference")
+            if isinstance(getattr(self, key), (str, os.PathLike))
+            and Path(getattr(self, key)).is_dir()
+        ]
+        if not folders:
+            raise self._error(
+                "descriptor", "describes folders of images, but the pair's traverses are not"
+            )
+        return spec
 
     def _check_name(self):
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
@@ -359,9 +389,9 @@ class BenchmarkPair:
         if path is None:
             return getattr(self, key)
         if path.is_dir():
-            from ...datasets import PatchNormalizedThumbnail, load_image_folder
+            from ...datasets import load_image_folder
 
-            return PatchNormalizedThumbnail().fit_transform(load_image_folder(path))
+            return self._descriptor_spec().describe(load_image_folder(path))
         from ...datasets import load_descriptors
 
         return load_descriptors(path, key=getattr(self, f"{key}_key"))
