@@ -14,7 +14,7 @@ The same run from the command line::
 
     skvprseq evaluate --query-images corridor/query --reference-images corridor/ref \\
         --ground-truth corridor/ground_truth_pairs.npy --target-recall 0.6 \\
-        --chunk-size 25 --step 2 --out corridor-report
+        --out corridor-report
 """
 
 # %%

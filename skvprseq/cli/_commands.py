@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from ..evaluation._chunk_sizing import DEFAULT_CHUNK_SIZE, DEFAULT_STEP
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
 from ._benchmark import run_benchmark
@@ -76,6 +77,16 @@ def _protocol(
     options = {} if not args.no_tune else {"param_grid": None}
     if windows == "positions":
         options.update(query_xy=xy[0], reference_xy=xy[1])
+    if args.chunk_size is None and args.step is None:
+        from ..evaluation._chunk_sizing import short_route_chunks
+
+        n_query = len(query) if query is not None else len(similarity)
+        size, step, why = short_route_chunks(n_query)
+        if why is not None:
+            print(
+                f"chunks: {size} frames every {step}, chosen for a short route (--chunk-size "
+                "and --step choose); the report's notes say why"
+            )
     return evaluation.paper_protocol(
         query,
         reference,
@@ -222,9 +233,19 @@ def _print_models(args, report, saved):
 def run_demo(args):
     from ..datasets import make_traverse_pair
 
-    if args.frames < args.chunk_size:
+    if args.chunk_size is None and args.step is None:
+        from ..evaluation._chunk_sizing import short_route_chunks
+
+        try:
+            short_route_chunks(args.frames)
+        except ValueError as error:
+            raise CommandError(
+                f"--frames {args.frames}: {error}: give more --frames (the default is 6000)"
+            ) from None
+    elif args.frames < (args.chunk_size or DEFAULT_CHUNK_SIZE):
         raise CommandError(
-            f"--frames {args.frames} is too few for windows of --chunk-size {args.chunk_size} "
+            f"--frames {args.frames} is too few for windows of --chunk-size "
+            f"{args.chunk_size or DEFAULT_CHUNK_SIZE} "
             "frames: give more --frames (the default is 6000) or a smaller --chunk-size"
         )
     pair = make_traverse_pair(
@@ -327,8 +348,8 @@ def run_sweep(args):
             n_reference,
             route["ground_truth"],
             *xy,
-            size=args.chunk_size,
-            step=args.step,
+            size=args.chunk_size or DEFAULT_CHUNK_SIZE,
+            step=args.step or DEFAULT_STEP,
             ref_scale=args.ref_scale,
         )
         sweep = sequence_sweep(

@@ -91,7 +91,8 @@ def resampled(args, xy, n_query, n_reference):
             "--reference-positions"
         )
     kept = tuple(resample_by_distance(positions, args.resample) for positions in xy)
-    least = getattr(args, "chunk_size", 1)
+    # A window of the chunk size asked; a chosen one can be as small as one frame.
+    least = getattr(args, "chunk_size", None) or 1
     for name, frames, total in zip(("query", "reference"), kept, (n_query, n_reference)):
         if len(frames) < least:
             raise CommandError(

@@ -396,18 +396,18 @@ GROUPS = (
                 "--chunk-size",
                 commands=SWEEPING,
                 type=_integer(1),
-                default=75,
                 metavar="M",
-                help="query frames per coarse-position-prior window (default: 75)",
+                help="query frames per coarse-position-prior window (default: 75; demo and "
+                "evaluate choose it, with --step, on a route too short for 75 every 5, and "
+                "print what they chose)",
             ),
             option(
                 "--step",
                 commands=SWEEPING,
                 type=_integer(1),
-                default=5,
                 metavar="S",
                 help="frames between consecutive window starts (default: 5, as the paper's "
-                "Table I)",
+                "Table I; chosen with --chunk-size on a short route)",
             ),
             option(
                 "--window",

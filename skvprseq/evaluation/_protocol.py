@@ -47,6 +47,7 @@ from ..model._modulation import (
     paper_pipeline,
     precomputed_head,
 )
+from ._chunk_sizing import chunk_geometry
 from ._forward import forward_check
 from ._matching import AUTO, check_enhance_setting, check_velocities_setting
 from ._matching import choose as choose_matching
@@ -728,8 +729,8 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
         "reference": ["array-like"],
         "ground_truth": "no_validation",  # its many forms: as_ground_truth checks them
         "target_recall": [TARGET_RECALL],
-        "chunk_size": [POSITIVE_INT],
-        "step": [POSITIVE_INT],
+        "chunk_size": [POSITIVE_INT, None],
+        "step": [POSITIVE_INT, None],
         "ref_scale": [POSITIVE_REAL],
         "windows": [StrOptions(set(WINDOWS))],
         "query_xy": ["array-like", None],
@@ -747,8 +748,8 @@ def paper_protocol(
     ground_truth,
     *,
     target_recall,
-    chunk_size=75,
-    step=5,
+    chunk_size=None,
+    step=None,
     ref_scale=1.0,
     windows="linear",
     query_xy=None,
@@ -779,6 +780,12 @@ def paper_protocol(
     chunk_size, step, ref_scale
         Window geometry: ``size``, ``step`` and ``ref_scale`` of :func:`make_chunks` (the
         reference windows hold ``round(chunk_size * ref_scale)`` frames whatever places them).
+        ``chunk_size`` and ``step`` default to the paper's 75 and 5; when neither is given and
+        the route is too short for them to leave enough calibration chunks for the tuning,
+        they are chosen: the largest chunk size from 75 down to 10 and for it the largest step
+        from 5 down to 1 that do (chunks of 10 frames every frame, untuned, on a route too
+        short even for that: at least 16 query frames); the report's first note says what
+        was chosen and why.
     windows : {"linear", "ground-truth", "positions"}, default="linear"
         Where the reference windows are: from the frame rates (frame-aligned traverses, or
         traverses recorded at known rates), centred where the ground truth says the route is
@@ -844,6 +851,8 @@ def paper_protocol(
         n_query = len(query)
     velocities = check_velocities_setting(velocities)
     enhance = check_enhance_setting(enhance, len(reference))
+    fractions = options.get("fractions", (0.3, 0.2, 0.5))
+    chunk_size, step, sizing = chunk_geometry(n_query, chunk_size, step, fractions)
     chunks = chunks_by(
         windows,
         n_query,
@@ -855,7 +864,6 @@ def paper_protocol(
         step=step,
         ref_scale=ref_scale,
     )
-    fractions = options.get("fractions", (0.3, 0.2, 0.5))
     train, valid, _ = paper_split(len(chunks), fractions)
     choice_options = {k: v for k, v in sweep_options.items() if k != "per_query"}
     velocities, enhance, choice = choose_matching(
@@ -890,7 +898,12 @@ def paper_protocol(
         progress=progress,
         **options,
     )
-    return replace(report, matching={**report.matching, "windows": windows, "choice": choice})
+    notes = report.notes if sizing is None else (sizing, *report.notes)
+    return replace(
+        report,
+        notes=notes,
+        matching={**report.matching, "windows": windows, "choice": choice},
+    )
 
 
 def _options_of(function, *shared):

@@ -245,7 +245,11 @@ def test_help_lists_every_command():
 def test_issue11_demo_with_too_few_frames_names_the_frames(tmp_path, capsys):
     status, _, err = run(["demo", "--frames", 10, "--out", tmp_path / "out"], capsys)
     assert status == 1 and err.count("\n") == 1
-    assert "--frames 10 is too few for windows of --chunk-size 75 frames" in err
+    assert "--frames 10: 10 query frames are too few for the train/validation/test split" in err
+    status, _, err = run(
+        ["demo", "--frames", 50, "--chunk-size", 75, "--out", tmp_path / "out"], capsys
+    )
+    assert status == 1 and "--frames 50 is too few for windows of --chunk-size 75 frames" in err
     assert not (tmp_path / "out").exists()
 
 

@@ -248,3 +248,31 @@ def test_tolerance_is_refused_with_resample(route_files, tmp_path, capsys):
     ]
     status, _, err = run(args, capsys)
     assert status == 1 and "--tolerance assumes frame-aligned traverses" in err
+
+
+@pytest.mark.slow
+def test_evaluate_chooses_the_chunks_of_a_short_route_and_says_so(tmp_path, capsys):
+    from skvprseq.evaluation._chunk_sizing import short_route_chunks
+
+    rng = np.random.default_rng(2)
+    reference = np.cumsum(rng.standard_normal((150, 16)), axis=0).astype(np.float32)
+    np.save(tmp_path / "r.npy", reference)
+    np.save(tmp_path / "q.npy", reference + rng.standard_normal(reference.shape).astype("f4"))
+    args = [
+        "evaluate", "--query", tmp_path / "q.npy", "--reference", tmp_path / "r.npy",
+        "--tolerance", 1, "--target-recall", 0.7, "--lengths", "1,3", "--velocities", 1,
+        "--enhance", "none", "--no-ablation", "--no-tune", "--no-progress",
+    ]  # fmt: skip
+    status, out, _ = run([*args, "--out", tmp_path / "auto"], capsys)
+    size, step, note = short_route_chunks(150)
+    assert status == 0 and (size, step) == (17, 1)
+    assert "chunks: 17 frames every 1, chosen for a short route" in out
+    assert note in out  # the report's note says why
+    report = json.loads((tmp_path / "auto" / "report.json").read_text())
+    assert sum(report["split_sizes"].values()) == 150 - 17 + 1
+    status, out, _ = run(
+        [*args, "--chunk-size", 30, "--step", 3, "--out", tmp_path / "given"], capsys
+    )
+    assert status == 0 and "chosen" not in out
+    report = json.loads((tmp_path / "given" / "report.json").read_text())
+    assert sum(report["split_sizes"].values()) == (150 - 30) // 3 + 1

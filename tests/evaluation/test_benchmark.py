@@ -351,9 +351,20 @@ def test_bad_arguments_are_named(quick):
         ValueError, match="pair 'a', query_frames: 20 query frames, fewer than one chunk of 30"
     ):
         synthetic("a", 0, quick, query_frames=(0, 20)).check()
-    short = BenchmarkPair("a", 0.7, query=np.ones((50, 4)), reference=np.ones((50, 4)), tolerance=1)
-    with pytest.raises(ValueError, match="pair 'a', query: 50 query frames, fewer than one chunk"):
+    short = BenchmarkPair("a", 0.7, query=np.ones((12, 4)), reference=np.ones((12, 4)), tolerance=1)
+    with pytest.raises(ValueError, match="pair 'a', query: 12 query frames are too few for the"):
         short.check()
+    # Without chunk_size and step, a short route's chunks are chosen: 50 frames are enough.
+    BenchmarkPair("a", 0.7, query=np.ones((50, 4)), reference=np.ones((50, 4)), tolerance=1).check()
+    with pytest.raises(ValueError, match="pair 'a', query: 50 query frames, fewer than one chunk"):
+        BenchmarkPair(
+            "a",
+            0.7,
+            query=np.ones((50, 4)),
+            reference=np.ones((50, 4)),
+            tolerance=1,
+            options={"step": 1},
+        ).check()
 
 
 def test_an_empty_result_says_so():

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..._validation import check_int, check_real, check_target_recall
 from ...engine._ground_truth import as_ground_truth
+from .._chunk_sizing import DEFAULT_CHUNK_SIZE, short_route_chunks
 from .._protocol import _PROTOCOL_OPTIONS, _SWEEP_OPTIONS, paper_protocol
 
 # What a pair's ``options`` may hold: the keywords of paper_protocol, less those the pair
@@ -168,10 +169,19 @@ class BenchmarkPair:
                 "windows", "'positions' needs query_positions and reference_positions"
             )
         start, stop = cut["query_frames"]
-        size = self.options.get("chunk_size", 75)
-        if stop - start < size:
-            key = "query_frames" if self.query_frames is not None else "query"
-            raise self._error(key, f"{stop - start} query frames, fewer than one chunk of {size}")
+        key = "query_frames" if self.query_frames is not None else "query"
+        if "chunk_size" in self.options or "step" in self.options:
+            size = self.options.get("chunk_size", DEFAULT_CHUNK_SIZE)
+            if stop - start < size:
+                raise self._error(
+                    key, f"{stop - start} query frames, fewer than one chunk of {size}"
+                )
+        else:
+            # The protocol chooses the chunks of a short route: refuse one too short for any.
+            try:
+                short_route_chunks(stop - start, self.options.get("fractions", (0.3, 0.2, 0.5)))
+            except (TypeError, ValueError) as error:
+                raise self._error(key, error) from None
 
     def _descriptor_spec(self):
         """The parsed ``descriptor`` (the default thumbnail without one); it describes image
