@@ -12,6 +12,7 @@ from . import _inputs
 from ._benchmark import run_benchmark
 from ._descriptors import descriptor_name
 from ._errors import CommandError
+from ._hints import ground_truth_hint, rate_hint
 from ._models import MODELS_FOLDER, localize_command, save_models
 from ._options import PROTOCOL
 from ._output import OutputFolder
@@ -127,12 +128,17 @@ def _route(args, *, need_reference):
             f"resampled every {args.resample:g}: {len(kept[0])} of {n_query} query and "
             f"{len(kept[1])} of {n_reference} reference frames kept"
         )
+    windows = _inputs.windows_kind(args, xy)
+    counts = similarity.shape if similarity is not None else (len(query), len(reference))
+    hint = rate_hint(args, *counts, windows)
+    if hint is not None:
+        print(hint)
     return {
         "query": query,
         "reference": reference,
         "ground_truth": truth,
         "similarity": similarity,
-        "windows": _inputs.windows_kind(args, xy),
+        "windows": windows,
         "xy": xy,
     }
 
@@ -204,6 +210,13 @@ def _report_to_folder(args, inputs):
             saved = save_models(report, given["reference"], out / MODELS_FOLDER)
             written.append(f"{MODELS_FOLDER}/")
     print(report)
+    hint = (
+        None
+        if args.command == "demo"
+        else ground_truth_hint(args, report.sweep, given["ground_truth"], report.target_recall)
+    )
+    if hint is not None:
+        print(f"\n{hint}")
     print(f"\nwrote {', '.join(written)} to {out}/")
     if saving:
         _print_models(args, report, saved)
@@ -370,6 +383,9 @@ def run_sweep(args):
         written = ["sweep.npz", "vpr_metrics.json", *_figures(out, sweep, args.target_recall)]
         written += _precision_recall_figure(out, metrics)
     _print_sweep(sweep, args.target_recall, metrics, descriptor_name(args))
+    hint = ground_truth_hint(args, sweep, route["ground_truth"], args.target_recall)
+    if hint is not None:
+        print(f"\n{hint}")
     print(f"\nwrote {', '.join(written)} to {out}/")
     return 0
 
@@ -524,6 +540,9 @@ def run_localize(args):
             n_query, n_reference = len(query), len(reference)
         localizer, model = _localizer(args, reference, n_query)
         windows = _inputs.prior_windows(args, n_query, n_reference, xy)
+        hint = rate_hint(args, n_query, n_reference, _inputs.windows_kind(args, xy))
+        if hint is not None and localizer.ref_scale == 1:
+            print(hint)
         began = time.perf_counter()
         # The whole traverse in one call, as the Python API takes it: the localizer reads a
         # memory map a block at a time, in the file's own dtype.

@@ -640,6 +640,9 @@ def test_a_200_frame_route_runs_with_notes_instead_of_errors(short_pair, tmp_pat
         "2",
         "--target-recall",
         "0.8",
+        # The paper's chunks, given: without them a short route's chunks are chosen.
+        "--chunk-size",
+        "75",
         "--out",
         out,
         "--no-progress",
