@@ -71,11 +71,11 @@ def on_dask(benchmark_pairs, n_workers):
 
     print(f"  Dask, {n_workers} workers ({load()}) ...", flush=True)
     began = time.perf_counter()
-    # As skvprseq benchmark starts its cluster: no dashboard, no statistical profiler.
+    # As skvprseq benchmark starts its cluster: the dashboard on a free port, no profiler.
     with (
         dask.config.set({"distributed.worker.profile.enabled": False}),
         LocalCluster(
-            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as cluster,
         Client(cluster) as client,
     ):

@@ -54,11 +54,12 @@ def make_search(n_jobs):
 # On the cluster
 # --------------
 # Two worker processes with one thread each (the regressor trains with one torch thread:
-# networks this small gain nothing from more), no dashboard. ``n_jobs=-1`` lets joblib use
-# every worker. The ``with`` blocks close the client and the cluster at the end.
+# networks this small gain nothing from more), the dashboard on a free port (not 8787, which
+# another cluster may hold). ``n_jobs=-1`` lets joblib use every worker. The ``with`` blocks
+# close the client and the cluster at the end.
 with (
     LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster,
     Client(cluster) as client,
 ):

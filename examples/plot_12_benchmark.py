@@ -99,7 +99,7 @@ print([pair.name for pair in pairs])
 # finish. (Run as a script, put the cluster under ``if __name__ == "__main__":``: Dask's
 # worker processes import the main script.)
 with (
-    LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster,
+    LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0") as cluster,
     Client(cluster) as client,
 ):
     result = paper_benchmark(pairs, client=client, out=folder / "out", progress=False)

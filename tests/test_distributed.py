@@ -47,7 +47,7 @@ def test_grid_search_on_a_local_cluster_matches_sequential():
     sequential = _search(n_jobs=1).fit(windows, Y)
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as cluster,
         distributed.Client(cluster),
         joblib.parallel_config(backend="dask"),

@@ -22,6 +22,8 @@ FIGURES = {
     "delta_length.png": "Fixed (Match Sects) minus Ours, median length per pair (Fig. 4 bottom)",
 }
 PAIRS = "pairs"
+# The local cluster's dashboard address: any free port.
+FREE_PORT = ":0"
 # How long to wait for an existing scheduler before saying it cannot be reached.
 CONNECT_TIMEOUT = "10s"
 
@@ -154,14 +156,16 @@ def _client(args, n_pairs):
     # One thread per worker, so that a worker holds one pair at a time and its sweep's BLAS
     # thread has a core (the workers' environment sets OMP/OPENBLAS/MKL_NUM_THREADS=1). The
     # workers' statistical profiler, which samples every thread 100 times a second for the
-    # dashboard, is off, as the dashboard is.
+    # dashboard, is off. The dashboard itself is on a free port (":0"): dashboard_address=None
+    # does not turn it off but falls back to port 8787, and warns "Port 8787 is already in
+    # use" when another cluster has it.
     with (
         dask.config.set({"distributed.worker.profile.enabled": False}),
         distributed.LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=FREE_PORT,
             silence_logs=logging.ERROR,
         ) as cluster,
         distributed.Client(cluster) as client,

@@ -93,8 +93,18 @@ def is_input_error(error):
     return False
 
 
-def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"skvprseq: warning: {message}", file=sys.stderr)
+class _OneLineWarnings:
+    """``warnings.showwarning`` for the command: each warning on one line, and each distinct
+    message once, however many places of the package raise it."""
+
+    def __init__(self):
+        self.shown = set()
+
+    def __call__(self, message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        if text not in self.shown:
+            self.shown.add(text)
+            print(f"skvprseq: warning: {text}", file=sys.stderr)
 
 
 def main(argv=None):
@@ -117,7 +127,7 @@ def main(argv=None):
         return exit.code
     command = f"skvprseq {args.command}"
     with warnings.catch_warnings(), _signals_as_exceptions():
-        warnings.showwarning = _one_line_warning
+        warnings.showwarning = _OneLineWarnings()
         try:
             return RUNS[args.command](args)
         except KeyboardInterrupt:

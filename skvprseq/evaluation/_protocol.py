@@ -866,19 +866,22 @@ def paper_protocol(
     )
     train, valid, _ = paper_split(len(chunks), fractions)
     choice_options = {k: v for k, v in sweep_options.items() if k != "per_query"}
-    velocities, enhance, choice = choose_matching(
-        query,
-        reference,
-        ground_truth,
-        chunks,
-        np.concatenate([train, valid]),
-        target_recall=target_recall,
-        velocities=velocities,
-        enhance=enhance,
-        n_jobs=n_jobs,
-        progress=False,
-        **choice_options,
-    )
+    with warnings.catch_warnings():
+        # The sweep of the whole route below names every blank frame: once is enough.
+        warnings.filterwarnings("ignore", message=r".*frames? (are|is) constant \(blank\)")
+        velocities, enhance, choice = choose_matching(
+            query,
+            reference,
+            ground_truth,
+            chunks,
+            np.concatenate([train, valid]),
+            target_recall=target_recall,
+            velocities=velocities,
+            enhance=enhance,
+            n_jobs=n_jobs,
+            progress=False,
+            **choice_options,
+        )
     sweep = sequence_sweep(
         query,
         reference,

@@ -677,3 +677,36 @@ def test_confidence_is_a_level_in_the_open_unit_interval(pair_files, tmp_path, c
     status, _, err = run(args, capsys)
     assert status == 2 and err.count("\n") == 1
     assert f"argument --confidence: expected a number in (0, 1), got '{value}'" in err
+
+
+@pytest.mark.slow
+def test_a_warning_raised_in_several_places_is_printed_once(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    reference = np.cumsum(rng.standard_normal((400, 16)), axis=0).astype(np.float32)
+    query = reference + 0.3 * rng.standard_normal(reference.shape).astype(np.float32)
+    reference[:5] = 0  # blank frames, which the choice of matching and the sweep both meet
+    np.save(tmp_path / "q.npy", query)
+    np.save(tmp_path / "r.npy", reference)
+    status, _, err = run(
+        [
+            "evaluate",
+            "--query",
+            tmp_path / "q.npy",
+            "--reference",
+            tmp_path / "r.npy",
+            "--tolerance",
+            2,
+            "--target-recall",
+            0.7,
+            "--no-tune",
+            "--no-ablation",
+            "--lengths",
+            "1,3",
+            "--no-progress",
+            "--out",
+            tmp_path / "out",
+        ],
+        capsys,
+    )
+    assert status == 0, err
+    assert err.count("5 reference frames are constant (blank): 0, 1, 2, 3, 4") == 1

@@ -68,11 +68,23 @@ def test_benchmark_on_a_local_cluster_writes_the_table(tmp_path, capsys):
     pytest.importorskip("dask.distributed")
     config = write_config(tmp_path, ("world 0", 0), ("world 1", 1))
     out = tmp_path / "out"
+    # Dask's default dashboard port held, as by another cluster: the command's cluster takes
+    # a free port and says nothing of it.
+    holder = socket.socket()
+    try:
+        holder.bind(("127.0.0.1", 8787))
+        holder.listen()
+    except OSError:
+        pass  # already held by someone else: the same situation
     # One worker: the fan-out itself is tested in tests/evaluation/test_benchmark.py.
-    status, text, err = run(
-        ["benchmark", config, "--out", out, "--workers", "1", "--no-progress"], capsys
-    )
+    try:
+        status, text, err = run(
+            ["benchmark", config, "--out", out, "--workers", "1", "--no-progress"], capsys
+        )
+    finally:
+        holder.close()
     assert status == 0, err
+    assert "8787" not in err and "warning" not in err
     written = {p.name for p in out.iterdir()}
     assert {"benchmark.json", "benchmark.md", "benchmark.csv", "benchmark.toml"} <= written
     assert {"delta_sects.png", "delta_length.png", "pairs"} <= written and MARKER not in written

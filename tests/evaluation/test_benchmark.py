@@ -133,7 +133,7 @@ def test_on_dask_the_results_are_the_sequential_ones(quick, monkeypatch):
     monkeypatch.setattr(_run._Bars, "event", lambda bars, event: events.append(event[1]))
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as cluster,
         distributed.Client(cluster) as client,
     ):

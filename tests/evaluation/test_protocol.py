@@ -1,5 +1,6 @@
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -447,3 +448,20 @@ def test_coverage_is_checked_by_the_protocol(case, ridge_pipeline):
         protocol_from_sweep(
             sweep, windows, target_recall=0.5, coverage=0.8, confidence_level="high"
         )
+
+
+@pytest.mark.slow
+def test_blank_frames_are_warned_of_once(case, ridge_pipeline):
+    query, reference, truth = case[:3]
+    reference = np.array(reference, copy=True)
+    reference[10:13] = 0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        paper_protocol(
+            query, reference, truth, target_recall=0.7, estimator=ridge_pipeline(),
+            param_grid=None, ablation=False, lengths=[1, 3], progress=False,
+        )  # fmt: skip
+    blank = [w for w in caught if "constant (blank)" in str(w.message)]
+    assert len(blank) == 1 and "3 reference frames are constant (blank): 10, 11, 12" in str(
+        blank[0].message
+    )
