@@ -36,7 +36,28 @@ def test_bars_are_ours_minus_the_matching_fixed_length():
     length = BenchmarkDeltaDisplay.from_benchmark(result, kind="length")
     assert length.bars_[0].get_height() == 4 and length.bars_[1].get_height() == 0
     assert math.isnan(length.deltas[1])
-    assert [text.get_text() for text in length.ax_.texts] == ["none"]
+    assert [text.get_text() for text in length.values_] == ["+4", "none"]
+    assert [text.get_text() for text in sects.values_] == ["+12.3", "-3.7"]
+    assert sects.zeros_ is None
+    # Each kind has a title saying what its bars are, unless given one.
+    assert sects.ax_.get_title() == "Sects % gained by Ours, per pair (Fig. 4 top)"
+    assert length.ax_.get_title() == "Frames saved by Ours, per pair (Fig. 4 bottom)"
+    named = BenchmarkDeltaDisplay.from_benchmark(result, name="Table II pairs")
+    assert named.ax_.get_title() == "Table II pairs"
+
+
+def test_a_zero_delta_is_a_marker_and_a_value():
+    display = BenchmarkDeltaDisplay.from_predictions(
+        ["a", "b", "c", "d"], [2.0, 0.0, np.nan, -0.0], kind="length"
+    )
+    assert [text.get_text() for text in display.values_] == ["+2", "0", "none", "0"]
+    # The zeros (b and d) have a marker on the axis; the missing one (c) has none.
+    np.testing.assert_array_equal(display.zeros_.get_xdata(), [2, 4])
+    np.testing.assert_array_equal(display.zeros_.get_ydata(), [0, 0])
+    colours = [bar.get_facecolor() for bar in display.bars_]
+    assert colours[1] == colours[3] == to_rgba("tab:gray") != colours[0]
+    # The labels sit at the bars' ends: above a gain, on the axis for a zero.
+    assert [text.xy for text in display.values_] == [(1, 2.0), (2, 0.0), (3, 0.0), (4, 0.0)]
 
 
 @pytest.mark.parametrize(
