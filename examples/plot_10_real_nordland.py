@@ -15,6 +15,16 @@ family. This example runs the whole protocol on it and compares, on the same tes
 - the **operating curve** of fixed lengths, against which every method is judged.
 
 ``benchmarks/bench_real.py`` prints the same rows for three targets and three seeds.
+
+.. note::
+
+    The Nordland images are not part of the package or of the repository: this example reads
+    them from the project's shared data folder next to the repository. Where they are absent
+    (a build of this page elsewhere), a **synthetic pair stands in**: the output below then
+    starts with "SYNTHETIC STAND-IN", the report and every figure are titled "synthetic
+    stand-in", and the numbers quoted in this page's text, which are Nordland's, are not
+    those of the output. The user guide's :ref:`adaptive` page keeps the measured Nordland
+    numbers.
 """
 
 # %%
@@ -46,10 +56,14 @@ if nordland is not None:
     ground_truth = sv.ground_truth_from_tolerance(len(query), tolerance=2)
     name = "Nordland half, winter vs summer"
 else:
-    print("The Nordland data were not found next to the repository; using a synthetic pair.")
+    print(
+        "SYNTHETIC STAND-IN: the Nordland images were not found next to the repository, so "
+        "a synthetic pair of 1788 frames stands in; every number and figure below is the "
+        "synthetic pair's, not Nordland's."
+    )
     pair = make_traverse_pair(n_frames=1788, n_features=512, random_state=0)
     query, reference, ground_truth = pair.query, pair.reference, pair.ground_truth
-    name = "synthetic stand-in"
+    name = "synthetic stand-in, not Nordland"
 print(f"{name}: {query.shape[0]} queries x {query.shape[1]} features")
 
 # %%
@@ -71,7 +85,7 @@ print(report)
 # --------------------------------------
 # Points are the methods; the dashed lines are the adaptive methods' own operating curves,
 # swept over their knob (an offset added to Ours' lengths; the query-adaptive threshold).
-OperatingCurveDisplay.from_report(report)
+OperatingCurveDisplay.from_report(report)  # titled with the report's name
 plt.show()
 
 # %%
@@ -80,6 +94,8 @@ plt.show()
 # Ours gives one length per window; the query-adaptive length one per query, so each bar is
 # coloured by the median length of the window's queries, and the black line is their mean.
 fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), layout="constrained", sharex=True)
-LengthProfileDisplay.from_report(report, ax=top, name="Ours")
-LengthProfileDisplay.from_report(report, method="Adaptive (query)", ax=bottom, name="Adaptive")
+LengthProfileDisplay.from_report(report, ax=top, name=f"Ours ({name})")
+LengthProfileDisplay.from_report(
+    report, method="Adaptive (query)", ax=bottom, name=f"Adaptive ({name})"
+)
 plt.show()
