@@ -98,6 +98,11 @@ def localize_command(args, model, report):
         for option in (which, f"{which}_key", f"{which}_images"):
             if getattr(args, option) is not None:
                 words += [f"--{option.replace('_', '-')}", getattr(args, option)]
+    # The images described as the model was calibrated on, and from the same cache.
+    if getattr(args, "descriptor", None) is not None:
+        words += ["--descriptor", args.descriptor.label]
+    if getattr(args, "cache", None) is not None:
+        words += ["--cache", args.cache]
     if args.query_positions is not None:
         words += ["--query-positions", args.query_positions]
         words += ["--reference-positions", args.reference_positions]

@@ -190,3 +190,36 @@ def test_descriptor_with_descriptor_files_is_refused(tmp_path, capsys):
     status, _, err = run([*args, "--length", 1, "--window", 5, "--descriptor", "raw"], capsys)
     assert status == 1
     assert "--descriptor describes folders of images, but --query is a file" in err
+
+
+def test_the_localize_line_of_saved_models_keeps_the_descriptor(tmp_path):
+    from types import SimpleNamespace
+
+    from skvprseq.cli._main import build_parser
+    from skvprseq.cli._models import localize_command
+
+    args = build_parser().parse_args(
+        [
+            "evaluate",
+            "--query-images",
+            "q",
+            "--reference-images",
+            "r",
+            "--tolerance",
+            "1",
+            "--target-recall",
+            "0.7",
+            "--descriptor",
+            "thumbnail:patch=8",
+            "--cache",
+            "c",
+        ]
+    )
+    chunks = SimpleNamespace(reference_size=25)
+    report = SimpleNamespace(matching={"windows": "linear"}, sweep=SimpleNamespace(chunks=chunks))
+    line = localize_command(args, tmp_path / "m", report)
+    assert "--query-images q --reference-images r" in line
+    assert "--descriptor thumbnail:size=32x64,patch=8 --cache c --window 25" in line
+    # The line parses as a localize command with the same descriptor.
+    parsed = build_parser().parse_args(line.split()[1:])
+    assert parsed.descriptor == args.descriptor
