@@ -91,8 +91,7 @@ def resampled(args, xy, n_query, n_reference):
             "--reference-positions"
         )
     kept = tuple(resample_by_distance(positions, args.resample) for positions in xy)
-    # A window of the chunk size asked; a chosen one can be as small as one frame.
-    least = getattr(args, "chunk_size", None) or 1
+    least = _least_window(args)
     for name, frames, total in zip(("query", "reference"), kept, (n_query, n_reference)):
         if len(frames) < least:
             raise CommandError(
@@ -100,6 +99,21 @@ def resampled(args, xy, n_query, n_reference):
                 f"fewer than one window of --chunk-size {least}: give a smaller spacing"
             )
     return kept
+
+
+def _least_window(args):
+    """The fewest frames a thinned traverse must keep: one window of --chunk-size, by default
+    sweep's 75 and, where demo and evaluate choose the chunks, their smallest choice; one
+    frame for localize, which has no chunks."""
+    from ..evaluation._chunk_sizing import DEFAULT_CHUNK_SIZE, MIN_CHUNK_SIZE
+    from ._options import PROTOCOL
+
+    if not hasattr(args, "chunk_size"):
+        return 1
+    if args.chunk_size is not None:
+        return args.chunk_size
+    chosen = args.command in PROTOCOL and args.step is None
+    return MIN_CHUNK_SIZE if chosen else DEFAULT_CHUNK_SIZE
 
 
 def thin(kept, query_side, reference_side):
