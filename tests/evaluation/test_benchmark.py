@@ -374,7 +374,7 @@ def test_an_empty_result_says_so():
     assert result.to_dict()["pairs"] == [] and result.methods == []
 
 
-def test_a_pair_of_image_folders_is_described_as_its_descriptor_says(tmp_path):
+def test_a_pair_of_image_folders_is_described_as_its_descriptor_says(tmp_path, quick):
     Image = pytest.importorskip("PIL.Image")
     rng = np.random.default_rng(1)
     for side in ("query", "reference"):
@@ -415,6 +415,12 @@ name = "default"
         default.load().reference,
         PatchNormalizedThumbnail().fit_transform(load_image_folder(tmp_path / "reference")),
     )
+    assert raw.load().described == "raw, 30 features"
+    assert default.load().described == "thumbnail:size=32x64,patch=4, 2048 features"
+    # The pair's report says how its images were described.
+    options = {**quick, "chunk_size": 10, "step": 1, "lengths": [1, 3]}
+    result = _run.run_pair(BenchmarkPair(**{**vars(raw), "options": options}), "f")
+    assert result.report["notes"][0] == "Images described by raw, 30 features."
     # Another descriptor is another pair: a resumed run does not keep the old result.
     assert _run.fingerprint(raw) != _run.fingerprint(
         BenchmarkPair(**{**vars(raw), "descriptor": "hog"})

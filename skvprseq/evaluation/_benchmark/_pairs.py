@@ -50,6 +50,9 @@ class Traverses:
     ground_truth: object
     query_xy: object = None
     reference_xy: object = None
+    # How image folders were described ("thumbnail:size=32x64,patch=4, 2048 features"), or
+    # None when no traverse was a folder.
+    described: str | None = None
 
 
 @dataclass(frozen=True)
@@ -194,13 +197,7 @@ class BenchmarkPair:
             spec = parse_descriptor(self.descriptor)
         except (TypeError, ValueError) as error:
             raise type(error)(f"pair {self.name!r}, descriptor: {error}") from None
-        folders = [
-            key
-            for key in ("query", "reference")
-            if isinstance(getattr(self, key), (str, os.PathLike))
-            and Path(getattr(self, key)).is_dir()
-        ]
-        if not folders:
+        if not any(self._is_folder(key) for key in ("query", "reference")):
             raise self._error(
                 "descriptor", "describes folders of images, but the pair's traverses are not"
             )
@@ -392,7 +389,16 @@ class BenchmarkPair:
             from ...engine import ground_truth_from_positions
 
             truth = ground_truth_from_positions(query_xy, reference_xy, radius=self.radius)
-        return Traverses(query, reference, truth, query_xy, reference_xy)
+        described = None
+        folders = [key for key in ("query", "reference") if self._is_folder(key)]
+        if folders:
+            n_features = (query if folders[0] == "query" else reference).shape[1]
+            described = f"{self._descriptor_spec().label}, {n_features} features"
+        return Traverses(query, reference, truth, query_xy, reference_xy, described)
+
+    def _is_folder(self, key):
+        value = getattr(self, key)
+        return isinstance(value, (str, os.PathLike)) and Path(value).is_dir()
 
     def _descriptors(self, key):
         path = self._path(key)

@@ -7,6 +7,7 @@ import os
 import shutil
 import traceback
 import warnings
+from dataclasses import replace
 from pathlib import Path
 from time import perf_counter
 from uuid import uuid4
@@ -66,6 +67,10 @@ def run_pair(pair, fingerprint, *, n_jobs=None, notify=None):
                 progress=False,
                 **pair.options,
             )
+            if traverses.described is not None:
+                # The report says how the pair's images were described, as evaluate's does.
+                described = f"Images described by {traverses.described}."
+                report = replace(report, notes=(described, *report.notes))
             notify(pair.name, "metrics")
             report, text, markdown = report.to_dict(), report.to_text(), report.to_markdown()
     except Exception as error:
