@@ -6,10 +6,13 @@ import time
 
 import numpy as np
 
+from ..evaluation._chunk_sizing import DEFAULT_CHUNK_SIZE, DEFAULT_STEP
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
 from ._benchmark import run_benchmark
+from ._descriptors import descriptor_name
 from ._errors import CommandError
+from ._hints import ground_truth_hint, rate_hint
 from ._models import MODELS_FOLDER, check_savable, localize_command, save_models, test_frames
 from ._options import PROTOCOL
 from ._output import OutputFolder
@@ -75,6 +78,16 @@ def _protocol(
     options = {} if not args.no_tune else {"param_grid": None}
     if windows == "positions":
         options.update(query_xy=xy[0], reference_xy=xy[1])
+    if args.chunk_size is None and args.step is None:
+        from ..evaluation._chunk_sizing import short_route_chunks
+
+        n_query = len(query) if query is not None else len(similarity)
+        size, step, why = short_route_chunks(n_query)
+        if why is not None:
+            print(
+                f"chunks: {size} frames every {step}, chosen for a short route (--chunk-size "
+                "and --step choose); the report's notes say why"
+            )
     return evaluation.paper_protocol(
         query,
         reference,
@@ -118,12 +131,17 @@ def _route(args, *, need_reference):
     _inputs.check_window_fits(
         args, *(similarity.shape if similarity is not None else (len(query), len(reference)))
     )
+    windows = _inputs.windows_kind(args, xy)
+    counts = similarity.shape if similarity is not None else (len(query), len(reference))
+    hint = rate_hint(args, *counts, windows)
+    if hint is not None:
+        print(hint)
     return {
         "query": query,
         "reference": reference,
         "ground_truth": truth,
         "similarity": similarity,
-        "windows": _inputs.windows_kind(args, xy),
+        "windows": windows,
         "xy": xy,
     }
 
@@ -197,6 +215,13 @@ def _report_to_folder(args, inputs):
             saved = save_models(report, given["reference"], out / MODELS_FOLDER)
             written.append(f"{MODELS_FOLDER}/")
     print(report)
+    hint = (
+        None
+        if args.command == "demo"
+        else ground_truth_hint(args, report.sweep, given["ground_truth"], report.target_recall)
+    )
+    if hint is not None:
+        print(f"\n{hint}")
     print(f"\nwrote {', '.join(written)} to {out}/")
     if saving:
         _print_models(args, report, saved)
@@ -252,9 +277,19 @@ def test_part_recall(report, method):
 def run_demo(args):
     from ..datasets import make_traverse_pair
 
-    if args.frames < args.chunk_size:
+    if args.chunk_size is None and args.step is None:
+        from ..evaluation._chunk_sizing import short_route_chunks
+
+        try:
+            short_route_chunks(args.frames)
+        except ValueError as error:
+            raise CommandError(
+                f"--frames {args.frames}: {error}: give more --frames (the default is 6000)"
+            ) from None
+    elif args.frames < (args.chunk_size or DEFAULT_CHUNK_SIZE):
         raise CommandError(
-            f"--frames {args.frames} is too few for windows of --chunk-size {args.chunk_size} "
+            f"--frames {args.frames} is too few for windows of --chunk-size "
+            f"{args.chunk_size or DEFAULT_CHUNK_SIZE} "
             "frames: give more --frames (the default is 6000) or a smaller --chunk-size"
         )
     pair = make_traverse_pair(
@@ -287,13 +322,19 @@ def run_evaluate(args):
             "calibrated on a precomputed --similarity cannot match new frames; give --query "
             "and --reference instead"
         )
-    return _report_to_folder(
-        args, lambda: {**_route(args, need_reference=True), "target_recall": args.target_recall}
+
+    def inputs():
+        route = _route(args, need_reference=True)
+        return {**route, "target_recall": args.target_recall, "name": descriptor_name(args)}
+
+    return _report_to_folder(args, inputs)
+
+
+def _print_sweep(sweep, target_recall, metrics, described=""):
+    print(
+        f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames"
+        + (f"; {described}" if described else "")
     )
-
-
-def _print_sweep(sweep, target_recall, metrics):
-    print(f"{len(sweep.recall)} chunks of {sweep.chunks.query_size} frames")
     header = "length  mean Recall@1  median"
     if target_recall is not None:
         header += f"  % chunks >= {target_recall:g}"
@@ -358,8 +399,8 @@ def run_sweep(args):
             n_reference,
             route["ground_truth"],
             *xy,
-            size=args.chunk_size,
-            step=args.step,
+            size=args.chunk_size or DEFAULT_CHUNK_SIZE,
+            step=args.step or DEFAULT_STEP,
             ref_scale=args.ref_scale,
         )
         sweep = sequence_sweep(
@@ -373,12 +414,16 @@ def run_sweep(args):
         )
         _save_sweep(out, sweep)
         metrics = vpr_metrics(sweep)
-        (out / "vpr_metrics.json").write_text(
-            json.dumps(metrics.to_dict(), indent=2) + "\n", encoding="utf-8"
-        )
+        record = metrics.to_dict()
+        if descriptor_name(args):
+            record["descriptor"] = descriptor_name(args)
+        (out / "vpr_metrics.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
         written = ["sweep.npz", "vpr_metrics.json", *_figures(out, sweep, args.target_recall)]
         written += _precision_recall_figure(out, metrics)
-    _print_sweep(sweep, args.target_recall, metrics)
+    _print_sweep(sweep, args.target_recall, metrics, descriptor_name(args))
+    hint = ground_truth_hint(args, sweep, route["ground_truth"], args.target_recall)
+    if hint is not None:
+        print(f"\n{hint}")
     print(f"\nwrote {', '.join(written)} to {out}/")
     return 0
 
@@ -603,6 +648,9 @@ def run_localize(args):
             # The windows of the whole traverse: a linear prior's are index-aligned to it.
             windows = _inputs.prior_windows(args, n_query, n_reference, xy)
             localizer = _with_prior(localizer, args, windows)
+            hint = rate_hint(args, n_query, n_reference, _inputs.windows_kind(args, xy))
+            if hint is not None and localizer.ref_scale == 1:
+                print(hint)
         if args.query_frames is not None:
             query, windows, truth = _query_frames(args.query_frames, query, windows, truth)
             n_query = len(query)

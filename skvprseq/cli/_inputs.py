@@ -11,7 +11,7 @@ from ._errors import CommandError
 
 def descriptors(args, which):
     """The ``which`` ("query" or "reference") traverse of ``--which`` or ``--which-images``."""
-    from ..datasets import load_descriptors, load_image_folder
+    from ..datasets import load_descriptors
 
     path, key, images = (
         getattr(args, which),
@@ -21,10 +21,15 @@ def descriptors(args, which):
     if path is not None and images is not None:
         raise CommandError(f"give --{which} or --{which}-images, not both")
     if images is not None:
-        from .. import PatchNormalizedThumbnail
+        from ._descriptors import describe_images
 
-        return PatchNormalizedThumbnail().fit_transform(load_image_folder(images))
+        return describe_images(args, which, images)
     if path is not None:
+        if getattr(args, "descriptor", None) is not None:
+            raise CommandError(
+                f"--descriptor describes folders of images, but --{which} is a file of "
+                f"descriptors: give --{which}-images DIR, or leave --descriptor out"
+            )
         return load_descriptors(path, key=key)
     return None
 
@@ -88,7 +93,7 @@ def resampled(args, xy, n_query, n_reference):
             "--reference-positions"
         )
     kept = tuple(resample_by_distance(positions, args.resample) for positions in xy)
-    least = getattr(args, "chunk_size", 1)
+    least = _least_window(args)
     for name, frames, total in zip(("query", "reference"), kept, (n_query, n_reference)):
         if len(frames) < least:
             raise CommandError(
@@ -96,6 +101,21 @@ def resampled(args, xy, n_query, n_reference):
                 f"fewer than one window of --chunk-size {least}: give a smaller spacing"
             )
     return kept
+
+
+def _least_window(args):
+    """The fewest frames a thinned traverse must keep: one window of --chunk-size, by default
+    sweep's 75 and, where demo and evaluate choose the chunks, their smallest choice; one
+    frame for localize, which has no chunks."""
+    from ..evaluation._chunk_sizing import DEFAULT_CHUNK_SIZE, MIN_CHUNK_SIZE
+    from ._options import PROTOCOL
+
+    if not hasattr(args, "chunk_size"):
+        return 1
+    if args.chunk_size is not None:
+        return args.chunk_size
+    chosen = args.command in PROTOCOL and args.step is None
+    return MIN_CHUNK_SIZE if chosen else DEFAULT_CHUNK_SIZE
 
 
 def thin(kept, query_side, reference_side):
@@ -174,8 +194,12 @@ def check_window_fits(args, n_query, n_reference):
     reference frames the reference traverse cannot hold, naming the options: the library
     would name its parameters (``size``), which the command line spells otherwise."""
     from ..engine._chunks import largest_size, window_fits
+    from ..evaluation._chunk_sizing import chunk_geometry
+    from ..evaluation._splits import PAPER_FRACTIONS
 
-    size, scale = args.chunk_size, args.ref_scale
+    # Without --chunk-size and --step, the chunks the command will choose for the route.
+    size, _, _ = chunk_geometry(n_query, args.chunk_size, args.step, PAPER_FRACTIONS)
+    scale = args.ref_scale
     if size > n_query or window_fits(size, n_reference, scale):
         return  # fits, or the query side's own message says what is wrong
     largest = largest_size(n_query, n_reference, scale)

@@ -23,6 +23,7 @@ from .._constraints import (
 from ..datasets._synthetic import N_FEATURES, N_FRAMES
 from ..engine._grid import DEFAULT_LENGTHS
 from ..engine._sequences import ALIGNMENTS
+from ._descriptors import descriptor_type
 
 # Commands that run the paper's protocol, that sweep lengths over chunks, that read the
 # user's traverses, and all of them.
@@ -289,7 +290,7 @@ GROUPS = (
                 commands=ROUTES,
                 type=Path,
                 metavar="DIR",
-                help="folder of query images (described by patch-normalized thumbnails)",
+                help="folder of query images (described as --descriptor says)",
             ),
             option(
                 "--reference-images",
@@ -297,6 +298,25 @@ GROUPS = (
                 type=Path,
                 metavar="DIR",
                 help="folder of reference images",
+            ),
+            option(
+                "--descriptor",
+                commands=ROUTES,
+                type=descriptor_type,
+                metavar="SPEC",
+                help="how the images are described: thumbnail[:size=HxW,patch=P] (patch-"
+                "normalized thumbnails, the default: size=32x64,patch=4), raw (the pixels as "
+                "they are, for frames already small) or hog[:size=HxW,cell=C,block=B,"
+                "orientations=N] (HOGDescriptor); the feature count is printed",
+            ),
+            option(
+                "--cache",
+                commands=ROUTES,
+                type=Path,
+                metavar="DIR",
+                help="folder of the descriptor cache: a second run on the same image folders "
+                "with the same --descriptor reads the descriptors from it (default: "
+                "skvprseq-cache beside the --out folder)",
             ),
             option(
                 "--similarity",
@@ -405,18 +425,18 @@ GROUPS = (
                 "--chunk-size",
                 commands=SWEEPING,
                 type=_count(POSITIVE_INT),
-                default=75,
                 metavar="M",
-                help="query frames per coarse-position-prior window (default: 75)",
+                help="query frames per coarse-position-prior window (default: 75; demo and "
+                "evaluate choose it, with --step, on a route too short for 75 every 5, and "
+                "print what they chose)",
             ),
             option(
                 "--step",
                 commands=SWEEPING,
                 type=_count(POSITIVE_INT),
-                default=5,
                 metavar="S",
                 help="frames between consecutive window starts (default: 5, as the paper's "
-                "Table I)",
+                "Table I; chosen with --chunk-size on a short route)",
             ),
             option(
                 "--window",

@@ -266,7 +266,11 @@ def test_the_package_docstring_names_every_command():
 def test_issue11_demo_with_too_few_frames_names_the_frames(tmp_path, capsys):
     status, _, err = run(["demo", "--frames", 10, "--out", tmp_path / "out"], capsys)
     assert status == 1 and err.count("\n") == 1
-    assert "--frames 10 is too few for windows of --chunk-size 75 frames" in err
+    assert "--frames 10: 10 query frames are too few for the train/validation/test split" in err
+    status, _, err = run(
+        ["demo", "--frames", 50, "--chunk-size", 75, "--out", tmp_path / "out"], capsys
+    )
+    assert status == 1 and "--frames 50 is too few for windows of --chunk-size 75 frames" in err
     assert not (tmp_path / "out").exists()
 
 
@@ -772,6 +776,9 @@ def test_a_200_frame_route_runs_with_notes_instead_of_errors(short_pair, tmp_pat
         "2",
         "--target-recall",
         "0.8",
+        # The paper's chunks, given: without them a short route's chunks are chosen.
+        "--chunk-size",
+        "75",
         "--out",
         out,
         "--no-progress",
@@ -806,3 +813,36 @@ def test_confidence_is_a_level_in_the_open_unit_interval(pair_files, tmp_path, c
     status, _, err = run(args, capsys)
     assert status == 2 and err.count("\n") == 1
     assert f"argument --confidence: expected a float in the range (0.0, 1.0), got '{value}'" in err
+
+
+@pytest.mark.slow
+def test_a_warning_raised_in_several_places_is_printed_once(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    reference = np.cumsum(rng.standard_normal((400, 16)), axis=0).astype(np.float32)
+    query = reference + 0.3 * rng.standard_normal(reference.shape).astype(np.float32)
+    reference[:5] = 0  # blank frames, which the choice of matching and the sweep both meet
+    np.save(tmp_path / "q.npy", query)
+    np.save(tmp_path / "r.npy", reference)
+    status, _, err = run(
+        [
+            "evaluate",
+            "--query",
+            tmp_path / "q.npy",
+            "--reference",
+            tmp_path / "r.npy",
+            "--tolerance",
+            2,
+            "--target-recall",
+            0.7,
+            "--no-tune",
+            "--no-ablation",
+            "--lengths",
+            "1,3",
+            "--no-progress",
+            "--out",
+            tmp_path / "out",
+        ],
+        capsys,
+    )
+    assert status == 0, err
+    assert err.count("5 reference frames are constant (blank): 0, 1, 2, 3, 4") == 1

@@ -10,7 +10,7 @@ import pytest
 from threadpoolctl import threadpool_limits
 
 from skvprseq import ground_truth_from_tolerance, paper_protocol
-from skvprseq.datasets import make_traverse_pair
+from skvprseq.datasets import PatchNormalizedThumbnail, load_image_folder, make_traverse_pair
 from skvprseq.evaluation import (
     BenchmarkPair,
     BenchmarkResult,
@@ -133,7 +133,7 @@ def test_on_dask_the_results_are_the_sequential_ones(quick, monkeypatch):
     monkeypatch.setattr(_run._Bars, "event", lambda bars, event: events.append(event[1]))
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
@@ -357,6 +357,8 @@ ground_truth = "{folder}/truth.npy"
         (PAIR + "windows = 'positions'\n", "pair 'a', windows: 'positions' needs"),
         (PAIR + "tolerance = 2\n", "pair 'a', tolerance: give exactly one ground truth"),
         (PAIR + "tune = 'no'\n", "pair 'a', tune: must be true or false"),
+        (PAIR + "descriptor = 'thumbnail:patch=x'\n", "pair 'a', descriptor: descriptor 'thumb"),
+        (PAIR + "descriptor = 'raw'\n", "pair 'a', descriptor: describes folders of images"),
         ("[defaults]\nname = 'x'\n" + PAIR, "defaults.name is not a key every pair can share"),
         ("[pair]\nname = 'x'\n", "unknown key 'pair'; a benchmark file holds"),
         ("[defaults]\n", r"no \[\[pairs\]\] tables"),
@@ -410,11 +412,20 @@ def test_bad_arguments_are_named(quick):
         match="pair 'a', query_frames and chunk_size: 20 query frames, fewer than one chunk of 30",
     ):
         synthetic("a", 0, quick, query_frames=(0, 20)).check()
-    short = BenchmarkPair("a", 0.7, query=np.ones((50, 4)), reference=np.ones((50, 4)), tolerance=1)
-    with pytest.raises(
-        ValueError, match="pair 'a', query and chunk_size: 50 query frames, fewer than"
-    ):
+    short = BenchmarkPair("a", 0.7, query=np.ones((12, 4)), reference=np.ones((12, 4)), tolerance=1)
+    with pytest.raises(ValueError, match="pair 'a', query: 12 query frames are too few for the"):
         short.check()
+    # Without chunk_size and step, a short route's chunks are chosen: 50 frames are enough.
+    BenchmarkPair("a", 0.7, query=np.ones((50, 4)), reference=np.ones((50, 4)), tolerance=1).check()
+    with pytest.raises(ValueError, match="pair 'a', query: 50 query frames, fewer than one chunk"):
+        BenchmarkPair(
+            "a",
+            0.7,
+            query=np.ones((50, 4)),
+            reference=np.ones((50, 4)),
+            tolerance=1,
+            options={"step": 1},
+        ).check()
 
 
 def test_an_empty_result_says_so():
@@ -422,3 +433,56 @@ def test_an_empty_result_says_so():
     assert str(result) == "No pair finished."
     assert result.deltas() == {"sects": [], "length": []}
     assert result.to_dict()["pairs"] == [] and result.methods == []
+
+
+def test_a_pair_of_image_folders_is_described_as_its_descriptor_says(tmp_path, quick):
+    Image = pytest.importorskip("PIL.Image")
+    rng = np.random.default_rng(1)
+    for side in ("query", "reference"):
+        (tmp_path / side).mkdir()
+        for index in range(20):
+            pixels = rng.integers(0, 256, (6, 5), dtype=np.uint8)
+            Image.fromarray(pixels).save(tmp_path / side / f"{index}.png")
+    config = tmp_path / "benchmark.toml"
+    config.write_text(
+        """
+[defaults]
+target_recall = 0.7
+chunk_size = 10
+tolerance = 1
+query = "query"
+reference = "reference"
+
+[[pairs]]
+name = "raw"
+descriptor = "raw"
+
+[[pairs]]
+name = "thumbnail"
+descriptor = "thumbnail:size=4x8,patch=2"
+
+[[pairs]]
+name = "default"
+"""
+    )
+    raw, thumbnail, default = load_benchmark_config(config)
+    images = load_image_folder(tmp_path / "query")
+    np.testing.assert_array_equal(raw.load().query, images.reshape(20, -1).astype(np.float32))
+    np.testing.assert_array_equal(
+        thumbnail.load().query,
+        PatchNormalizedThumbnail((4, 8), patch_size=2).fit_transform(images),
+    )
+    np.testing.assert_array_equal(
+        default.load().reference,
+        PatchNormalizedThumbnail().fit_transform(load_image_folder(tmp_path / "reference")),
+    )
+    assert raw.load().described == "raw, 30 features"
+    assert default.load().described == "thumbnail:size=32x64,patch=4, 2048 features"
+    # The pair's report says how its images were described.
+    options = {**quick, "chunk_size": 10, "step": 1, "lengths": [1, 3]}
+    result = _run.run_pair(BenchmarkPair(**{**vars(raw), "options": options}), "f")
+    assert result.report["notes"][0] == "Images described by raw, 30 features."
+    # Another descriptor is another pair: a resumed run does not keep the old result.
+    assert _run.fingerprint(raw) != _run.fingerprint(
+        BenchmarkPair(**{**vars(raw), "descriptor": "hog"})
+    )

@@ -21,10 +21,11 @@ from ..._validation import check_lengths, check_value
 from ...engine._chunks import make_chunks
 from ...engine._ground_truth import as_ground_truth
 from ...engine._sweep import sequence_sweep
+from .._chunk_sizing import chunk_geometry, short_route_chunks
 from .._matching import check_enhance_setting, check_velocities_setting
 from .._protocol import _PROTOCOL_OPTIONS, _SWEEP_OPTIONS, paper_protocol, protocol_from_sweep
 from .._route import check_starts_at_one
-from .._splits import check_fractions
+from .._splits import PAPER_FRACTIONS, check_fractions
 
 # What a pair's ``options`` may hold: the keywords of paper_protocol, less those the pair
 # sets itself (its data, its name) and those of the run (threads, progress bars).
@@ -61,6 +62,9 @@ class Traverses:
     ground_truth: object
     query_xy: object = None
     reference_xy: object = None
+    # How image folders were described ("thumbnail:size=32x64,patch=4, 2048 features"), or
+    # None when no traverse was a folder.
+    described: str | None = None
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,7 @@ class BenchmarkPair:
     """One traverse pair of a benchmark, and how to run the paper's protocol on it.
 
     The traverses are descriptor files (``.npy``, ``.npz``, ``.mat``, ``.h5``), folders of
-    images (described by :class:`PatchNormalizedThumbnail`), arrays, or a synthetic world
+    images (described as ``descriptor`` says), arrays, or a synthetic world
     (``synthetic``, the keyword arguments of
     :func:`~skvprseq.datasets.make_traverse_pair`). The ground truth is one of
     ``ground_truth`` (a file of :func:`~skvprseq.datasets.load_ground_truth`, or any form of
@@ -104,6 +108,11 @@ class BenchmarkPair:
     query_frames, reference_frames : (int, int), optional
         Keep only the frames ``start:stop`` of a traverse (a stretch of a longer route); the
         ground truth and positions are cut alike.
+    descriptor : str, optional
+        How image folders are described, as the command line's ``--descriptor``:
+        ``thumbnail[:size=HxW,patch=P]`` (the default, :class:`PatchNormalizedThumbnail`),
+        ``raw`` (the pixels as they are) or ``hog[:size=HxW,cell=C,block=B,orientations=N]``
+        (:class:`HOGDescriptor`).
     options : dict, optional
         More keyword arguments of :func:`paper_protocol` (such as ``chunk_size``,
         ``windows``, ``lengths``, ``coverage``, ``random_state``, ``param_grid``).
@@ -135,6 +144,7 @@ class BenchmarkPair:
     allow_pickle: bool = False
     query_frames: tuple | None = None
     reference_frames: tuple | None = None
+    descriptor: str | None = None
     options: Mapping = field(default_factory=dict)
 
     def _error(self, key, message):
@@ -155,6 +165,7 @@ class BenchmarkPair:
         except (TypeError, ValueError) as error:
             raise type(error)(f"pair {self.name!r}, {error}") from None
         self._check_options()
+        self._descriptor_spec()
         n_query, n_reference = self._frame_counts()
         cut = {
             "query_frames": self._frames("query_frames", n_query),
@@ -168,15 +179,32 @@ class BenchmarkPair:
                 "windows", "'positions' needs query_positions and reference_positions"
             )
         start, stop = cut["query_frames"]
-        size = self._option("chunk_size")
-        if stop - start < size:
-            key = "query_frames" if self.query_frames is not None else "query"
-            raise self._error(
-                f"{key} and chunk_size",
-                f"{stop - start} query frames, fewer than one chunk of {size}",
-            )
+        key = "query_frames" if self.query_frames is not None else "query"
+        if "chunk_size" in self.options or "step" in self.options:
+            size, _, _ = self._chunk_geometry(stop - start)
+            if stop - start < size:
+                raise self._error(
+                    f"{key} and chunk_size",
+                    f"{stop - start} query frames, fewer than one chunk of {size}",
+                )
+        else:
+            # The protocol chooses the chunks of a short route: refuse one too short for any.
+            try:
+                short_route_chunks(stop - start, self.options.get("fractions", PAPER_FRACTIONS))
+            except (TypeError, ValueError) as error:
+                raise self._error(key, error) from None
         reference_start, reference_stop = cut["reference_frames"]
         self._check_geometry(stop - start, reference_stop - reference_start)
+
+    def _chunk_geometry(self, n_query):
+        """``(size, step, note)`` of the pair's chunks: its options, or the protocol's choice
+        for a short route when it gives neither."""
+        return chunk_geometry(
+            n_query,
+            self._option("chunk_size"),
+            self._option("step"),
+            self.options.get("fractions", PAPER_FRACTIONS),
+        )
 
     def _option(self, key):
         """The pair's option ``key``, else paper_protocol's default."""
@@ -236,16 +264,34 @@ class BenchmarkPair:
             self._checked("lengths", _check_longest, self.options["lengths"], n_query + n_reference)
         if self._option("windows") != "linear":
             return  # placed by the ground truth or positions: the protocol checks them
+        size, step, _ = self._chunk_geometry(n_query)
         self._checked(
             "chunk_size, step and ref_scale",
             lambda: make_chunks(
                 n_query,
-                size=self._option("chunk_size"),
-                step=self._option("step"),
+                size=size,
+                step=step,
                 n_reference=n_reference,
                 ref_scale=self._option("ref_scale"),
             ),
         )
+
+    def _descriptor_spec(self):
+        """The parsed ``descriptor`` (the default thumbnail without one); it describes image
+        folders only, so a pair of other traverses that sets it is refused."""
+        from ...datasets._descriptor_spec import parse_descriptor
+
+        if self.descriptor is None:
+            return parse_descriptor("thumbnail")
+        try:
+            spec = parse_descriptor(self.descriptor)
+        except (TypeError, ValueError) as error:
+            raise type(error)(f"pair {self.name!r}, descriptor: {error}") from None
+        if not any(self._is_folder(key) for key in ("query", "reference")):
+            raise self._error(
+                "descriptor", "describes folders of images, but the pair's traverses are not"
+            )
+        return spec
 
     def _check_name(self):
         if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
@@ -451,16 +497,25 @@ class BenchmarkPair:
             from ...engine import ground_truth_from_positions
 
             truth = ground_truth_from_positions(query_xy, reference_xy, radius=self.radius)
-        return Traverses(query, reference, truth, query_xy, reference_xy)
+        described = None
+        folders = [key for key in ("query", "reference") if self._is_folder(key)]
+        if folders:
+            n_features = (query if folders[0] == "query" else reference).shape[1]
+            described = f"{self._descriptor_spec().label}, {n_features} features"
+        return Traverses(query, reference, truth, query_xy, reference_xy, described)
+
+    def _is_folder(self, key):
+        value = getattr(self, key)
+        return isinstance(value, (str, os.PathLike)) and Path(value).is_dir()
 
     def _descriptors(self, key):
         path = self._path(key)
         if path is None:
             return getattr(self, key)
         if path.is_dir():
-            from ...datasets import PatchNormalizedThumbnail, load_image_folder
+            from ...datasets import load_image_folder
 
-            return PatchNormalizedThumbnail().fit_transform(load_image_folder(path))
+            return self._descriptor_spec().describe(load_image_folder(path))
         from ...datasets import load_descriptors
 
         return load_descriptors(path, key=getattr(self, f"{key}_key"))
