@@ -12,7 +12,7 @@ route driven at a varying speed.
    ``round(t_i)``, ``t`` advancing by a speed between 0.6 and 1.6 reference frames a frame
    (a smooth swing, the real-routes benchmark's route, and a smooth random profile with a
    fixed seed); the reference is the summer traverse; ground truth within 2 frames; trailing
-   sequences of 21 with the five velocities. Three priors: windows of 75 centred on the truth
+   sequences of 21 with the five velocities. Three priors: windows of 75 centered on the truth
    (what a calibration with ground-truth windows sees), ``prior="track"`` (switched on at the
    route's start, knowing nothing) and ``prior="global"`` (the whole reference each frame).
    For the track: the share of frames tracked, how often it lost its track, and Recall@1

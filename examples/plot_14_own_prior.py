@@ -6,11 +6,11 @@ The position prior of :ref:`online` comes from index-aligned traverses or from G
 that drives the route at its own, varying speed has neither: query frame ``i`` is not near
 reference frame ``i``, and it may have no GPS at all. It still has its own estimate.
 ``OnlineLocalizer(..., prior="track")`` searches the whole reference until its matches agree
-on a track, then searches a window centred where the track predicts the robot is now, and
+on a track, then searches a window centered where the track predicts the robot is now, and
 searches everywhere again when it is lost (the rule: :ref:`def-tracking-prior`).
 
 This example drives the Nordland railway at a speed swinging between 0.6 and 1.6 reference
-frames a query frame, compares the track with windows centred on the truth (what a
+frames a query frame, compares the track with windows centered on the truth (what a
 calibration with ground-truth windows sees) and with a global search, then calibrates the
 query-adaptive length inside the windows the track will search
 (``paper_protocol(windows="tracked")``) and deploys it.

@@ -159,7 +159,7 @@ def localize_command(args, model, report):
         words += ["--windows", "tracked", "--window", str(size)]
         if kind == "ground-truth":
             note = (
-                "the rules were calibrated in windows centred on the ground truth, which a "
+                "the rules were calibrated in windows centered on the ground truth, which a "
                 "robot does not have: it localizes with its own track (--windows tracked), "
                 "whose windows follow the route less closely (it searches the whole reference "
                 "until it finds itself, and when it is lost), so its Recall@1 may fall short "

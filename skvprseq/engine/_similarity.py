@@ -434,7 +434,7 @@ class ReferenceRows:
         if self._lo <= lo and hi <= self._hi:
             return
         # Read ahead as far again as asked, so that a window moving forward reads rarely; a
-        # window stepping back onto the buffer (noisy positions, a track's window recentred)
+        # window stepping back onto the buffer (noisy positions, a track's window recentered)
         # reads as far behind, and keeps the rows it still holds instead of reading afresh.
         ahead = max(64, hi - lo)
         n_reference = self.n_reference

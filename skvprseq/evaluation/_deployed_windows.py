@@ -52,8 +52,8 @@ def deployed_chunks(prior, query, reference, *, size, step, ref_scale, **matchin
 
     ``"global"``: every chunk's window is the whole reference. ``"tracked"``: the chunks'
     query windows are :func:`make_chunks`'s; each chunk's reference window holds
-    ``round(size * ref_scale)`` frames centred on the median centre of the windows the
-    simulated tracker searched for its queries (the whole reference counts as centred where
+    ``round(size * ref_scale)`` frames centered on the median centre of the windows the
+    simulated tracker searched for its queries (the whole reference counts as centered where
     the tracker's match was), shifted inside the reference. Returns the chunks and the share of
     query frames the simulation tracked (None for ``"global"``).
     """

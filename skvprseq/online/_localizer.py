@@ -107,7 +107,7 @@ class OnlineLocalizer:
         The localizer's own prior, for a robot without GPS: :meth:`step` and
         :meth:`localize` then take no window. ``"global"`` searches every reference frame;
         ``"track"`` searches globally until its matches agree on a track, then the
-        ``track_window`` frames centred where the track predicts the robot is, and searches
+        ``track_window`` frames centered where the track predicts the robot is, and searches
         globally again when its matches leave the track (the rule:
         :ref:`def-tracking-prior`). A robot switched on mid-route finds itself.
         None (the default): every step is given its window.

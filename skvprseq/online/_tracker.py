@@ -10,7 +10,7 @@ that it did not reject. With the slopes ``[min_slope, max_slope]`` of a moving r
 - searching globally, every match is kept; the localizer locks on when the track of its last
   ``LOCK_MATCHES`` kept matches has a slope in the range and they all lie within
   ``LOCK_TOLERANCE`` frames of it;
-- tracking, frame ``t`` searches the ``track_window`` frames centred on ``floor(b + s t +
+- tracking, frame ``t`` searches the ``track_window`` frames centered on ``floor(b + s t +
   0.5)`` of the kept matches' track (when ``s`` is outside the range: clipped into it, and
   ``b`` the median of ``r_i - s t_i`` at the clipped ``s``), shifted inside the reference; its
   match is

@@ -215,9 +215,17 @@ def test_the_localize_line_of_saved_models_keeps_the_descriptor(tmp_path):
             "c",
         ]
     )
-    chunks = SimpleNamespace(reference_size=25)
-    report = SimpleNamespace(matching={"windows": "linear"}, sweep=SimpleNamespace(chunks=chunks))
-    line = localize_command(args, tmp_path / "m", report)
+    import numpy as np
+
+    chunks = SimpleNamespace(reference_size=25, query_size=25)
+    report = SimpleNamespace(
+        matching={"windows": "linear"},
+        sweep=SimpleNamespace(chunks=chunks),
+        query_start=np.array([40, 41, 42]),
+    )
+    line, note = localize_command(args, tmp_path / "m", report)
+    assert note is None
+    assert line.endswith("--query-frames 40:67")
     assert "--query-images q --reference-images r" in line
     assert "--descriptor thumbnail:size=32x64,patch=8 --cache c --window 25" in line
     # The line parses as a localize command with the same descriptor.

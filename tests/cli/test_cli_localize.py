@@ -91,11 +91,15 @@ def test_corridor_images_round_trip(corridor, tmp_path, capsys):
     result = OnlineLocalizer(reference, length=5).localize(query, aligned_windows(111, size=25))
     matches = read_matches(out / "matches.csv")
     assert_same_matches(matches, result, truth)
-    summary = text.splitlines()[0]
+    # First what was read and how it was described, then the summary.
+    lines = text.splitlines()
+    assert [line.split(":")[0] for line in lines[:2]] == ["query", "reference"]
+    assert "thumbnail:size=32x64,patch=4: 2048 features" in lines[0]
+    summary = lines[2]
     recall = matches["correct"].mean()
     assert summary.startswith(f"111 frames: Recall@1 {recall:.3f}, median length 5, ")
     assert summary.endswith(" frames/s")
-    assert text.splitlines()[1] == f"wrote matches.csv to {out}/"
+    assert lines[3] == f"wrote matches.csv to {out}/"
     assert [p.name for p in out.iterdir()] == ["matches.csv"]
 
 

@@ -417,7 +417,9 @@ def test_bad_arguments_are_named(quick):
         short.check()
     # Without chunk_size and step, a short route's chunks are chosen: 50 frames are enough.
     BenchmarkPair("a", 0.7, query=np.ones((50, 4)), reference=np.ones((50, 4)), tolerance=1).check()
-    with pytest.raises(ValueError, match="pair 'a', query: 50 query frames, fewer than one chunk"):
+    with pytest.raises(
+        ValueError, match="pair 'a', query and chunk_size: 50 query frames, fewer than one chunk"
+    ):
         BenchmarkPair(
             "a",
             0.7,
