@@ -17,6 +17,9 @@ from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
 from ._sequences import ALIGNMENTS, SequencePlan, check_velocities, sequence_frames
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity
+from ._candidates import CandidateSetup, candidate_search, groups_of
+from ._distributed import distributed_search
+from ._index import INDEXES, check_index_params, import_faiss
 from ._sweep_blocks import SweepSetup, sweep_block
 
 
@@ -193,6 +196,10 @@ def _check_sweep_lengths(lengths, chunks):
         "exclusion": [NON_NEGATIVE_INT],
         "n_jobs": N_JOBS,
         "progress": ["boolean", None],
+        "candidates": [POSITIVE_INT, None],
+        "index": [StrOptions(set(INDEXES))],
+        "index_params": [dict, None],
+        "client": "no_validation",
     },
     prefer_skip_nested_validation=True,
 )
@@ -213,6 +220,10 @@ def sequence_sweep(
     exclusion=2,
     n_jobs=None,
     progress=None,
+    candidates=None,
+    index="exact",
+    index_params=None,
+    client=None,
 ):
     """Recall@1 of every chunk at every sequence length.
 
@@ -282,6 +293,30 @@ def sequence_sweep(
         flight.
     progress : bool, optional
         Show a progress bar. By default, only when the output is a terminal.
+    candidates : int, optional
+        ``K``: score, for each query, only the reference frames that the ``K`` best
+        single-frame matches (inside the chunk's window) of the frames of its sequence vote
+        for, each shifted back by its offset in the sequence (at each velocity's step):
+        a candidate search, for windows of thousands to millions of frames (a global search
+        of a city-scale map). The candidates are scored by the exact rule above. ``K`` at
+        least the window scores every frame of it, the full search's decisions (at a higher
+        cost than ``None``). None: the full search. See the :ref:`def-candidate-vote`
+        definition for the vote and what the confidence's rivals are.
+    index : {"exact", "faiss"}, default="exact"
+        With ``candidates``, how the single-frame matches are found: ``"exact"`` by blocked
+        float32 matrix products (memory bounded; memory-mapped references are read one block
+        at a time, once per block of queries), ``"faiss"`` by an approximate faiss index
+        (``pip install skvprseq[ann]``), for maps where the exact products are too slow.
+    index_params : dict, optional
+        With ``index="faiss"``: ``"factory"``, a faiss ``index_factory`` string (default
+        ``"HNSW32,Flat"``), and search parameters faiss's ``ParameterSpace`` sets (such as
+        ``"efSearch"`` or ``"nprobe"``).
+    client : dask.distributed.Client, optional
+        With ``candidates``: fan the blocks of queries out over this Dask client. The
+        descriptors travel as file paths that each worker memory-maps: ``query`` and
+        ``reference`` must be ``numpy.memmap`` arrays of ``.npy`` files (``np.load(path,
+        mmap_mode="r")``) on paths the workers can read. The results equal the in-process
+        run's; a lost worker's blocks are computed again by Dask.
 
     Returns
     -------
@@ -321,18 +356,40 @@ def sequence_sweep(
     ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
 
     plan = SequencePlan.build(lengths, alignment, velocities, chunks.ref_scale)
-    setup = SweepSetup.from_chunks(
-        chunks, plan, source, ground_truth, enhance=enhance, exclusion=exclusion
-    )
-    blocks = setup.blocks(None if block_size is None else int(block_size))
-    n_threads = _n_threads(n_jobs)
-    # One BLAS thread per thread: the threads already keep the cores busy.
-    with (
-        tqdm(total=len(chunks), desc="sweep", unit="chunk", disable=_disabled(progress)) as bar,
-        threadpool_limits(1, user_api="blas") if n_threads > 1 else nullcontext(),
-    ):
-        outcomes = _run_blocks(setup, blocks, n_threads)
-        correct, confidence, rank = _assemble(outcomes, setup, len(lengths), bar.update)
+    if candidates is not None or client is not None:
+        correct, confidence, rank = _candidate_search(
+            source,
+            ground_truth,
+            chunks,
+            plan,
+            candidates,
+            index,
+            index_params,
+            exclusion,
+            enhance,
+            client,
+            progress,
+        )
+    else:
+        if index_params is not None or index != "exact":
+            raise ValueError(
+                "index and index_params choose how a candidate search finds its matches; "
+                "pass candidates=K with them"
+            )
+        setup = SweepSetup.from_chunks(
+            chunks, plan, source, ground_truth, enhance=enhance, exclusion=exclusion
+        )
+        blocks = setup.blocks(None if block_size is None else int(block_size))
+        n_threads = _n_threads(n_jobs)
+        # One BLAS thread per thread: the threads already keep the cores busy.
+        with (
+            tqdm(
+                total=len(chunks), desc="sweep", unit="chunk", disable=_disabled(progress)
+            ) as bar,
+            threadpool_limits(1, user_api="blas") if n_threads > 1 else nullcontext(),
+        ):
+            outcomes = _run_blocks(setup, blocks, n_threads)
+            correct, confidence, rank = _assemble(outcomes, setup, len(lengths), bar.update)
     if isinstance(source, DescriptorSimilarity):
         source.warn_degenerate()
     return SweepResult(
@@ -348,6 +405,61 @@ def sequence_sweep(
         rank=rank,
         exclusion=exclusion,
     )
+
+
+def _candidate_search(
+    source,
+    ground_truth,
+    chunks,
+    plan,
+    candidates,
+    index,
+    index_params,
+    exclusion,
+    enhance,
+    client,
+    progress,
+):
+    """``(correct, confidence, rank)`` of a candidate search, in this process or over
+    ``client``; its degenerate frames are added to the source's."""
+    if candidates is None:
+        raise ValueError(
+            "client fans out the blocks of a candidate search: pass candidates=K with it"
+        )
+    if enhance is not None:
+        raise ValueError(
+            "candidates does not combine with enhance: the contrast of a frame similarity "
+            "needs its 2 R + 1 neighbours, which a candidate search never computes; "
+            "drop enhance or candidates"
+        )
+    index_params = check_index_params(index, index_params)
+    if index == "faiss":
+        import_faiss()
+    setup = CandidateSetup(
+        plan=plan,
+        n_query=chunks.n_query,
+        n_reference=chunks.n_reference,
+        k=min(int(candidates), chunks.reference_size),
+        exclusion=None if exclusion is None else min(exclusion, chunks.reference_size),
+        index=index,
+        index_params=index_params,
+    )
+    total = sum(len(frames) for _, _, frames in groups_of(chunks))
+    with tqdm(
+        total=total, desc="sweep (candidates)", unit="query", disable=_disabled(progress)
+    ) as bar:
+        if client is None:
+            correct, confidence, rank, degenerate = candidate_search(
+                source, ground_truth, chunks, setup, bar.update
+            )
+        else:
+            correct, confidence, rank, degenerate = distributed_search(
+                client, source, ground_truth, chunks, setup, bar.update
+            )
+    if isinstance(source, DescriptorSimilarity):
+        for name, frames in degenerate.items():
+            source.degenerate[name].update(frames)
+    return correct, confidence, rank
 
 
 def _n_threads(n_jobs):
