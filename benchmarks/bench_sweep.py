@@ -19,9 +19,15 @@ checkout of the package, each measured in the same run.
 4. Growth (``--growth``): the sweep's time as the traverse, the features and the window grow.
 5. What real routes cost (``--routes``): five velocities and contrast enhancement, against
    the plain sweep at Nordland size.
+6. City scale (``--city``): a global search (one window holding the whole map) of 3000
+   queries against memory-mapped maps of 10^4, 10^5 and 4 x 10^5 frames (128 features,
+   lengths 1 and 11), the full search against ``candidates=50``: time, the peak resident
+   memory above the loaded process (each run in a fresh process) and the recall of each;
+   and the real Nordland half's global search at every length, full against K = 50.
 
 Run: ``python benchmarks/bench_sweep.py`` (add ``--no-scale`` to skip part 2,
-``--baseline ../baseline`` for part 3, ``--growth`` and ``--routes`` for parts 4 and 5).
+``--baseline ../baseline`` for part 3, ``--growth``, ``--routes`` and ``--city`` for parts 4 to
+6; ``--city-sizes 10000,100000`` to choose the maps).
 """
 
 import argparse
@@ -317,6 +323,166 @@ def routes(repeat):
         print(f"  {label:<28} {seconds:7.3f} s  ({seconds / plain:.2f}x the plain sweep)")
 
 
+CITY_QUERIES, CITY_FEATURES, CITY_LENGTHS, CITY_K = 3000, 128, (1, 11), 50
+
+
+def _city_map(folder, n_reference):
+    """A memory-mapped random-walk map of ``n_reference`` frames and 3000 queries revisiting
+    the stretch in its middle (much noisier), as ``.npy`` files in ``folder``; their paths."""
+    reference_path = Path(folder) / f"map-{n_reference}.npy"
+    query_path = Path(folder) / f"queries-{n_reference}.npy"
+    if not reference_path.exists():
+        reference = np.lib.format.open_memmap(
+            reference_path, mode="w+", dtype=np.float32, shape=(n_reference, CITY_FEATURES)
+        )
+        revisit = np.lib.format.open_memmap(
+            Path(folder) / "revisit.npy",
+            mode="w+",
+            dtype=np.float32,
+            shape=(n_reference, CITY_FEATURES),
+        )
+        random_walk_pair(n_reference, CITY_FEATURES, seed=2, out=(reference, revisit))
+        first = _city_first(n_reference)
+        np.save(query_path, np.asarray(revisit[first : first + CITY_QUERIES]))
+        reference.flush()
+        del reference, revisit
+        os.remove(Path(folder) / "revisit.npy")
+    return query_path, reference_path
+
+
+def _city_first(n_reference):
+    return (n_reference - CITY_QUERIES) // 2
+
+
+def _resident():
+    """This process's resident memory now, in bytes."""
+    with open("/proc/self/statm") as statm:
+        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def _peak_resident():
+    """The peak resident memory (VmHWM) since :func:`_reset_peak`, in bytes."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    raise OSError("no VmHWM in /proc/self/status")
+
+
+def _reset_peak():
+    """Start the peak resident memory afresh (Linux: 5 into clear_refs)."""
+    with open("/proc/self/clear_refs", "w") as clear:
+        clear.write("5")
+
+
+def city_worker(spec):
+    """One city-scale search in this (fresh) process; print JSON."""
+    query_path, reference_path, candidates = spec.split(",")
+    query = np.load(query_path, mmap_mode="r")
+    reference = np.load(reference_path, mmap_mode="r")
+    n_reference = len(reference)
+    first = _city_first(n_reference)
+    truth = sv.ground_truth_from_positions(
+        np.arange(first, first + len(query), dtype=float)[:, None],
+        np.arange(n_reference, dtype=float)[:, None],
+        radius=2.5,
+    )
+    chunks = sv.Chunks(np.array([0]), np.array([0]), len(query), n_reference, len(query), n_reference)
+    options = {"lengths": CITY_LENGTHS, "progress": False}
+    if candidates != "none":
+        options["candidates"] = int(candidates)
+    _reset_peak()
+    loaded = _resident()
+    start = time.perf_counter()
+    sweep = sv.sequence_sweep(query, reference, truth, chunks, **options)
+    seconds = time.perf_counter() - start
+    peak = _peak_resident()
+    print(
+        json.dumps(
+            {
+                "seconds": seconds,
+                "above_loaded": peak - loaded,
+                "loaded": loaded,
+                "recall": sweep.recall[0].tolist(),
+            }
+        )
+    )
+
+
+def _run_city(query_path, reference_path, candidates):
+    environment = dict(os.environ)
+    environment["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1]), str(Path(__file__).parent)]
+    )
+    done = subprocess.run(
+        [sys.executable, __file__, "--city-worker", f"{query_path},{reference_path},{candidates}"],
+        capture_output=True,
+        text=True,
+        env=environment,
+        check=True,
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def city(sizes, nordland_folder=None, folder=None):
+    """The full global search against the candidate search as the map grows."""
+    import tempfile
+
+    print(
+        f"\nCity scale: {CITY_QUERIES} queries, {CITY_FEATURES} features, lengths "
+        f"{list(CITY_LENGTHS)}, one window holding the whole memory-mapped map, each run in a "
+        "fresh process (time; peak resident memory above the process once its inputs are "
+        "open; Recall@1 at each length):"
+    )
+    print(f"  {'map frames':>10}  {'search':<14}{'time':>9}{'memory':>11}  recall")
+    with tempfile.TemporaryDirectory(dir=folder) as scratch:
+        for n_reference in sizes:
+            paths = _city_map(scratch, n_reference)
+            full = _run_city(*paths, "none")
+            found = _run_city(*paths, CITY_K)
+            for label, run in (("full", full), (f"K = {CITY_K}", found)):
+                print(
+                    f"  {n_reference:>10}  {label:<14}{run['seconds']:8.2f}s"
+                    f"{run['above_loaded'] / MiB:8.0f} MiB  "
+                    + " / ".join(f"{value:.3f}" for value in run["recall"])
+                )
+            print(
+                f"  {'':>10}  {'ratio':<14}{found['seconds'] / full['seconds']:8.2f}x"
+                f"  (candidates / full; recall differs by at most "
+                f"{max(abs(a - b) for a, b in zip(found['recall'], full['recall'])):.4f})"
+            )
+            for name in paths:
+                os.remove(name)
+    pair = nordland_pair() if nordland_folder is None else nordland_pair(nordland_folder)
+    if pair is None:
+        print("  (the Nordland half is absent: no comparison on real descriptors)")
+        return
+    query, reference = pair
+    n_frames = len(query)
+    truth = sv.ground_truth_from_tolerance(n_frames, tolerance=2)
+    chunks = sv.make_chunks(n_frames, size=n_frames)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # Nordland's black frames
+        full, t_full = timed(sv.sequence_sweep, query, reference, truth, chunks, progress=False)
+        found, t_found = timed(
+            sv.sequence_sweep,
+            query,
+            reference,
+            truth,
+            chunks,
+            candidates=CITY_K,
+            progress=False,
+        )
+    difference = 100 * np.abs(found.recall[0] - full.recall[0])
+    print(
+        f"\nNordland half ({n_frames} x {reference.shape[1]}), global search, lengths "
+        f"{full.lengths.tolist()}: full {t_full:.2f} s, K = {CITY_K} {t_found:.2f} s"
+    )
+    print("  Recall@1 full:      " + " ".join(f"{100 * v:5.1f}" for v in full.recall[0]))
+    print(f"  Recall@1 K = {CITY_K}:   " + " ".join(f"{100 * v:5.1f}" for v in found.recall[0]))
+    print(f"  largest difference {difference.max():.2f} points")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-scale", action="store_true", help="skip the 120,000-frame run")
@@ -325,10 +491,21 @@ def main():
     parser.add_argument("--growth", action="store_true", help="the growth table (part 4)")
     parser.add_argument("--routes", action="store_true", help="real-route settings (part 5)")
     parser.add_argument("--only-new", action="store_true", help="skip parts 1 and 2")
+    parser.add_argument("--city", action="store_true", help="city-scale maps (part 6)")
+    parser.add_argument(
+        "--city-sizes",
+        default="10000,100000,400000",
+        help="the map sizes of part 6, comma-separated",
+    )
+    parser.add_argument("--nordland", help="the Nordland folder (summer/, winter/) of part 6")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
+    parser.add_argument("--city-worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         worker(args.worker, args.repeat)
+        return
+    if args.city_worker:
+        city_worker(args.city_worker)
         return
     if not args.only_new:
         nordland(args.repeat)
@@ -340,6 +517,8 @@ def main():
         growth(args.repeat)
     if args.routes:
         routes(args.repeat)
+    if args.city:
+        city([int(size) for size in args.city_sizes.split(",")], args.nordland)
 
 
 if __name__ == "__main__":

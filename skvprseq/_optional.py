@@ -9,6 +9,8 @@ PACKAGES = {
     "safetensors": ("safetensors", "io"),
     "skimage": ("scikit-image", "io"),
     "matplotlib": ("matplotlib", "plot"),
+    "faiss": ("faiss-cpu", "ann"),
+    "distributed": ("dask[distributed]", "distributed"),
 }
 
 

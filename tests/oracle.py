@@ -304,3 +304,74 @@ def oracle_run(similarity, windows, lengths, exclusion=2):
     ]
     reference, confidence, score = (np.array(column) for column in zip(*matches))
     return reference, confidence, score
+
+
+# The candidate search (Definitions: def-candidate-vote).
+
+
+def top_matches(similarity, i, window, k):
+    """The ``k`` best single-frame matches of query frame ``i`` inside ``window`` (start,
+    stop), best first, ties to the smallest reference frame."""
+    start, stop = window
+    order = sorted(range(start, stop), key=lambda j: (-similarity[i, j], j))
+    return order[:k]
+
+
+def candidate_vote(similarity, i, window, length, alignment, k, slopes=(1.0,)):
+    """The candidates of query ``i`` at ``length``: for every frame ``i + k`` of its sequence
+    inside the query traverse, each of its top matches ``m`` votes for ``m - floor(s * k +
+    0.5)`` at each slope ``s``; the votes inside the window."""
+    n_query = similarity.shape[0]
+    start, stop = window
+    votes = set()
+    for offset in offsets_of(length, alignment):
+        if not 0 <= i + offset < n_query:
+            continue
+        for m in top_matches(similarity, i + offset, window, k):
+            for slope in slopes:
+                j = m - math.floor(slope * offset + 0.5)
+                if start <= j < stop:
+                    votes.add(j)
+    return sorted(votes)
+
+
+def candidate_per_query(
+    similarity,
+    ground_truth,
+    chunks,
+    lengths,
+    k,
+    alignment="centered",
+    velocities=(1.0,),
+    exclusion=2,
+):
+    """Per-query outcomes of the candidate search: the best of the voted candidates (ties to
+    the smallest), correct or not, its score minus the best score among the candidates
+    farther than ``exclusion`` from it, and the rank of the best correct candidate among
+    them (0 where none is correct)."""
+    correct_matrix = ground_truth.toarray()
+    shape = (len(chunks), chunks.query_size, len(lengths))
+    correct = np.zeros(shape, dtype=bool)
+    confidence, rank = np.zeros(shape), np.zeros(shape, dtype=np.int64)
+    slopes = [chunks.ref_scale * v for v in velocities]
+    for column, length in enumerate(lengths):
+        for c in range(len(chunks)):
+            s, r = chunks.query_start[c], chunks.reference_start[c]
+            window = (r, r + chunks.reference_size)
+            for a, i in enumerate(range(s, s + chunks.query_size)):
+                candidates = candidate_vote(similarity, i, window, length, alignment, k, slopes)
+                scores = [
+                    max(trajectory_score(similarity, i, j, length, alignment, v) for v in slopes)
+                    for j in candidates
+                ]
+                best = 0
+                for t, value in enumerate(scores):
+                    if value > scores[best]:
+                        best = t
+                chosen = candidates[best]
+                far = [x for x, j in zip(scores, candidates) if abs(j - chosen) > exclusion]
+                good = [x for x, j in zip(scores, candidates) if correct_matrix[i, j]]
+                correct[c, a, column] = correct_matrix[i, chosen]
+                confidence[c, a, column] = scores[best] - max(far) if far else np.inf
+                rank[c, a, column] = 1 + sum(x > max(good) for x in scores) if good else 0
+    return correct, confidence, rank

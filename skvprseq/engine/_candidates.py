@@ -31,9 +31,10 @@ from ._similarity import (
     read_rows,
 )
 
-# Query frames per block: its matches come from one pass over the window's references (read
-# once per block), so a larger block reads them less often; its top-K table is small.
-BLOCK_FRAMES = 2048
+# Query frames per block by default: its matches come from one pass over the window's
+# references (read once per block), so a larger block reads them less often; its top-K table
+# is small. A block is also what a Dask worker computes.
+BLOCK_FRAMES = 4096
 # Query frames scored together: the candidate table holds (n_lengths, frames, candidates).
 SCORE_FRAMES = 128
 _NONE = np.iinfo(np.int64).max  # an empty slot of a candidate table, sorted last
@@ -53,6 +54,8 @@ class CandidateSetup:
         The confidence's exclusion (None: recall alone).
     index : {"exact", "faiss"}
     index_params : dict
+    block_frames : int
+        Query frames per block.
     """
 
     plan: object
@@ -62,6 +65,7 @@ class CandidateSetup:
     exclusion: int | None
     index: str = "exact"
     index_params: dict | None = None
+    block_frames: int = BLOCK_FRAMES
 
     @property
     def per_query(self):
@@ -256,9 +260,17 @@ def score(queries, candidates, entry, pairs, setup):
     frame_of = np.stack(frame_of)
     reference_of = np.stack(reference_of)
     usable = np.stack(usable)
-    query_frames, query_pos = np.unique(frame_of[usable], return_inverse=True)
-    reference_frames, reference_pos = np.unique(reference_of[usable], return_inverse=True)
-    keys = query_pos.astype(np.int64) * len(reference_frames) + reference_pos
+    # The query frames read are a run; the reference frames, marked in a traverse-long mask
+    # (cheaper than sorting the pairs' frames).
+    first_frame = int(frame_of[usable].min())
+    query_frames = np.arange(first_frame, int(frame_of[usable].max()) + 1)
+    marked = np.zeros(setup.n_reference, dtype=bool)
+    marked[reference_of[usable]] = True
+    reference_frames = np.flatnonzero(marked)
+    reference_pos = np.cumsum(marked, dtype=np.int64) - 1
+    keys = (frame_of[usable] - first_frame) * len(reference_frames) + reference_pos[
+        reference_of[usable]
+    ]
     pair_keys, pair_of_term = np.unique(keys, return_inverse=True)
     values = pairs.values(
         query_frames,
@@ -321,7 +333,10 @@ def decide(scores, candidates, truth, exclusion):
     best_score = np.take_along_axis(scores, best[..., None], axis=-1)[..., 0]
     far = np.abs(candidates[None] - chosen[..., None]) > exclusion
     rival = np.where(far, scores, -np.inf).max(axis=-1)
-    strength = best_score - rival  # +inf where no candidate is that far
+    with np.errstate(invalid="ignore"):
+        # +inf where no candidate is that far; -inf where an approximate index left a query
+        # no candidate at all (its match is then a miss).
+        strength = np.where(best_score > -np.inf, best_score - rival, -np.inf)
     best_correct = np.where(truth[None], scores, -np.inf).max(axis=-1)
     above = (scores > best_correct[..., None]).sum(axis=-1)
     rank = np.where(best_correct > -np.inf, 1 + above, 0).astype(np.int32)
@@ -386,10 +401,10 @@ def groups_of(chunks):
         yield start, members, np.flatnonzero(covered)
 
 
-def frame_blocks(frames):
-    """The blocks of a group's query frames, :data:`BLOCK_FRAMES` each."""
-    for start in range(0, len(frames), BLOCK_FRAMES):
-        yield frames[start : start + BLOCK_FRAMES]
+def frame_blocks(frames, size):
+    """The blocks of a group's query frames, ``size`` each."""
+    for start in range(0, len(frames), size):
+        yield frames[start : start + size]
 
 
 def assemble(outcomes, chunks, setup, finished):
@@ -421,7 +436,7 @@ def candidate_search(source, ground_truth, chunks, setup, finished):
     def outcomes():
         for lo, members, frames in groups_of(chunks):
             hi = lo + chunks.reference_size
-            for queries in frame_blocks(frames):
+            for queries in frame_blocks(frames, setup.block_frames):
                 yield members, candidate_block(
                     pairs, setup, queries, ground_truth[queries], lo, hi, index=index
                 )

@@ -21,6 +21,7 @@ from ._candidates import (
     groups_of,
     pairs_of,
 )
+from .._optional import import_optional
 from ._similarity import DescriptorSimilarity
 
 # Tries of a block whose worker was lost, after the first.
@@ -91,7 +92,7 @@ def remote_block(kind, paths, metric, setup, queries, ground_truth, lo, hi, matc
 def distributed_search(client, source, ground_truth, chunks, setup, finished):
     """``(correct, confidence, rank, degenerate)`` of a candidate search whose blocks run over
     ``client``; ``finished(n)`` is told of the query frames each block completes."""
-    from distributed import as_completed
+    as_completed = import_optional("distributed", "client=").as_completed
 
     from ._candidates import assemble
 
@@ -103,7 +104,7 @@ def distributed_search(client, source, ground_truth, chunks, setup, finished):
     futures, members_of = [], {}
     for lo, members, frames in groups_of(chunks):
         hi = lo + chunks.reference_size
-        for queries in frame_blocks(frames):
+        for queries in frame_blocks(frames, setup.block_frames):
             matched = None
             if index is not None:
                 matched = block_matches(driver, setup, queries, lo, hi, index=index)

@@ -28,24 +28,22 @@ def merge_top_k(best_scores, best_index, block, first, k):
     similarities of the same rows to the references ``first, first + 1, ...``), in place.
 
     A block's entry can enter a row's top-K only when it beats the row's current ``k``-th
-    score (a later reference loses ties, so strictly), or, while a row holds fewer than ``k``,
-    when it is among the block's own ``k`` best; only those few are sorted, by score and then
-    index.
+    score (a later reference loses ties, so strictly) and is among the block's own ``k``
+    best (ties included); the second test is made only in the rows where more than ``k``
+    entries pass the first (a row still filling, or a block holding the row's true place),
+    so that at most about ``2 k`` entries per row are sorted, by score and then index.
     """
     n_rows, width = block.shape
-    kth = best_scores[:, -1]
-    threshold = np.nextafter(kth, np.float32(np.inf))
-    filling = kth == -np.inf
-    if filling.any() and width > k:
-        # A few rows at a time: the partition's copy stays in cache.
-        for start in range(0, n_rows, 256):
-            part = slice(start, start + 256)
-            rows = np.flatnonzero(filling[part]) + start
-            if rows.size:
-                threshold[rows] = np.partition(block[rows], width - k, axis=1)[:, width - k]
-    elif filling.any():
-        threshold[filling] = -np.inf
-    rows, columns = np.divmod(np.flatnonzero(block >= threshold[:, None]), width)
+    threshold = np.nextafter(best_scores[:, -1], np.float32(np.inf))
+    passing = block >= threshold[:, None]
+    heavy = np.flatnonzero(np.count_nonzero(passing, axis=1) > k) if width > k else []
+    # A few rows at a time: the partition's copy stays in cache.
+    for start in range(0, len(heavy), 256):
+        rows = heavy[start : start + 256]
+        block_kth = np.partition(block[rows], width - k, axis=1)[:, width - k]
+        threshold[rows] = np.maximum(threshold[rows], block_kth)
+        passing[rows] = block[rows] >= threshold[rows, None]
+    rows, columns = np.divmod(np.flatnonzero(passing), width)
     if rows.size == 0:
         return
     # Only the rows that gained an entry are sorted again.

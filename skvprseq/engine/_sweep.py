@@ -17,7 +17,7 @@ from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
 from ._sequences import ALIGNMENTS, SequencePlan, check_velocities, sequence_frames
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity
-from ._candidates import CandidateSetup, candidate_search, groups_of
+from ._candidates import BLOCK_FRAMES, CandidateSetup, candidate_search, groups_of
 from ._distributed import distributed_search
 from ._index import INDEXES, check_index_params, import_faiss
 from ._sweep_blocks import SweepSetup, sweep_block
@@ -284,7 +284,9 @@ def sequence_sweep(
         it (SeqSLAM's uniqueness; ``+inf`` where no candidate is that far). Any exclusion
         of at least the window's ``reference_size`` leaves no rival, and costs no more.
     block_size : int, optional
-        Chunks per block. By default about 32 MiB of candidate scores per block.
+        Chunks per block. By default about 32 MiB of candidate scores per block. With
+        ``candidates``: query frames per block (default 4096), each finding its matches in
+        one pass over the window's references; with ``client``, a block is one task.
     n_jobs : int, optional
         Blocks computed in parallel threads of this process, whatever joblib backend is
         active (joblib's convention, :func:`joblib.effective_n_jobs`: None is 1 unless a
@@ -369,6 +371,7 @@ def sequence_sweep(
             enhance,
             client,
             progress,
+            block_size,
         )
     else:
         if index_params is not None or index != "exact":
@@ -419,6 +422,7 @@ def _candidate_search(
     enhance,
     client,
     progress,
+    block_size,
 ):
     """``(correct, confidence, rank)`` of a candidate search, in this process or over
     ``client``; its degenerate frames are added to the source's."""
@@ -443,6 +447,7 @@ def _candidate_search(
         exclusion=None if exclusion is None else min(exclusion, chunks.reference_size),
         index=index,
         index_params=index_params,
+        block_frames=BLOCK_FRAMES if block_size is None else int(block_size),
     )
     total = sum(len(frames) for _, _, frames in groups_of(chunks))
     with tqdm(
