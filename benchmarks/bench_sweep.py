@@ -387,7 +387,9 @@ def city_worker(spec):
         np.arange(n_reference, dtype=float)[:, None],
         radius=2.5,
     )
-    chunks = sv.Chunks(np.array([0]), np.array([0]), len(query), n_reference, len(query), n_reference)
+    chunks = sv.Chunks(
+        np.array([0]), np.array([0]), len(query), n_reference, len(query), n_reference
+    )
     options = {"lengths": CITY_LENGTHS, "progress": False}
     if candidates != "none":
         options["candidates"] = int(candidates)

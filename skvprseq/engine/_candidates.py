@@ -111,7 +111,9 @@ class DescriptorPairs:
         queries = self._rows("query", query_frames)
         references = self._rows("reference", reference_frames)
         if self.metric == "cosine":
-            pair = prepare_pair(queries, references, "cosine", unit_reference=_unit_rows(references))
+            pair = prepare_pair(
+                queries, references, "cosine", unit_reference=_unit_rows(references)
+            )
         else:
             pair = prepare_pair(queries, references, "euclidean")
         values = np.empty(len(pair_query), dtype=np.float32)
@@ -368,8 +370,8 @@ def candidate_block(pairs, setup, queries, ground_truth, lo, hi, matched=None, i
     """The outcomes of the query frames ``queries`` (sorted) against the window ``lo .. hi -
     1``: their voters' matches (``matched``, or found here), the vote, the scores, the
     decisions. ``ground_truth`` holds the rows of ``queries``."""
-    frames, matches = matched if matched is not None else block_matches(
-        pairs, setup, queries, lo, hi, index
+    frames, matches = (
+        matched if matched is not None else block_matches(pairs, setup, queries, lo, hi, index)
     )
     n_lengths = len(setup.plan.lengths)
     shape = (len(queries), n_lengths)
@@ -437,8 +439,11 @@ def candidate_search(source, ground_truth, chunks, setup, finished):
         for lo, members, frames in groups_of(chunks):
             hi = lo + chunks.reference_size
             for queries in frame_blocks(frames, setup.block_frames):
-                yield members, candidate_block(
-                    pairs, setup, queries, ground_truth[queries], lo, hi, index=index
+                yield (
+                    members,
+                    candidate_block(
+                        pairs, setup, queries, ground_truth[queries], lo, hi, index=index
+                    ),
                 )
 
     correct, confidence, rank = assemble(outcomes(), chunks, setup, finished)

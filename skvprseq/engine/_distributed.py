@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 
+from .._optional import import_optional
 from ._candidates import (
     DescriptorPairs,
     PrecomputedPairs,
@@ -21,8 +22,6 @@ from ._candidates import (
     groups_of,
     pairs_of,
 )
-from .._optional import import_optional
-from ._similarity import DescriptorSimilarity
 
 # Tries of a block whose worker was lost, after the first.
 RETRIES = 3
@@ -33,7 +32,7 @@ def memory_map_path(array, name):
     to pass it: a worker opens the path, so the array must be exactly what ``np.load(path,
     mmap_mode="r")`` gives (not a slice or a copy of it)."""
     how = (
-        f"save it with np.save and pass np.load(path, mmap_mode='r'), on a path every worker "
+        "save it with np.save and pass np.load(path, mmap_mode='r'), on a path every worker "
         "can read"
     )
     if not isinstance(array, np.memmap) or getattr(array, "filename", None) is None:
@@ -64,15 +63,13 @@ def memory_map_path(array, name):
     return path
 
 
-def _sources(source):
-    """``(kind, paths, metric)``: what a worker opens to read the pair's similarities."""
-    if isinstance(source, DescriptorSimilarity):
-        paths = (
-            memory_map_path(source.query, "query"),
-            memory_map_path(source.reference, "reference"),
-        )
-        return "descriptors", paths, source.metric
-    return "similarity", (memory_map_path(source.similarity, "similarity"),), None
+def remote_sources(query, reference, similarity, metric):
+    """``(kind, paths, metric)``: what a worker opens to read the pair's similarities, from
+    the arrays as the user passed them (checked: whole memory maps of ``.npy`` files)."""
+    if similarity is None:
+        paths = (memory_map_path(query, "query"), memory_map_path(reference, "reference"))
+        return "descriptors", paths, metric
+    return "similarity", (memory_map_path(similarity, "similarity"),), None
 
 
 def _open(kind, paths, metric):
@@ -89,14 +86,15 @@ def remote_block(kind, paths, metric, setup, queries, ground_truth, lo, hi, matc
     )
 
 
-def distributed_search(client, source, ground_truth, chunks, setup, finished):
+def distributed_search(client, sources, source, ground_truth, chunks, setup, finished):
     """``(correct, confidence, rank, degenerate)`` of a candidate search whose blocks run over
-    ``client``; ``finished(n)`` is told of the query frames each block completes."""
+    ``client``, on the files ``sources`` (:func:`remote_sources`) of the similarity
+    ``source``; ``finished(n)`` is told of the query frames each block completes."""
     as_completed = import_optional("distributed", "client=").as_completed
 
     from ._candidates import assemble
 
-    kind, paths, metric = _sources(source)
+    kind, paths, metric = sources
     # A faiss index is built once, here, and its matches travel with the blocks; the exact
     # matches are found on the workers, each block reading the references once.
     index = pairs_of(source).index(setup) if setup.index == "faiss" else None

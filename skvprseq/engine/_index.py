@@ -23,40 +23,64 @@ INDEX_BYTES = 32 * 2**20
 TILE_ROWS = 4096
 
 
-def merge_top_k(best_scores, best_index, block, first, k):
+def merge_top_k(best_scores, best_index, block, first, k, bound=None):
     """The ``k`` best of ``best_*`` (each row sorted, best first) and of ``block`` (the
     similarities of the same rows to the references ``first, first + 1, ...``), in place.
 
     A block's entry can enter a row's top-K only when it beats the row's current ``k``-th
-    score (a later reference loses ties, so strictly) and is among the block's own ``k``
-    best (ties included); the second test is made only in the rows where more than ``k``
-    entries pass the first (a row still filling, or a block holding the row's true place),
-    so that at most about ``2 k`` entries per row are sorted, by score and then index.
+    score (a later reference loses ties, so strictly) and reaches ``bound`` (a floor below
+    the row's final ``k``-th score, when known): one pass over the block's row maxima skips
+    the rows it holds nothing for, one more finds the few entries that pass. Where more than
+    ``k`` pass in a row, only the block's own ``k`` best of them (ties included) are sorted
+    with the row's current ones, by score and then index.
     """
     n_rows, width = block.shape
     threshold = np.nextafter(best_scores[:, -1], np.float32(np.inf))
-    passing = block >= threshold[:, None]
-    heavy = np.flatnonzero(np.count_nonzero(passing, axis=1) > k) if width > k else []
-    # A few rows at a time: the partition's copy stays in cache.
-    for start in range(0, len(heavy), 256):
-        rows = heavy[start : start + 256]
-        block_kth = np.partition(block[rows], width - k, axis=1)[:, width - k]
-        threshold[rows] = np.maximum(threshold[rows], block_kth)
-        passing[rows] = block[rows] >= threshold[rows, None]
-    rows, columns = np.divmod(np.flatnonzero(passing), width)
-    if rows.size == 0:
+    if bound is not None:
+        threshold = np.maximum(threshold, bound)
+    live = np.flatnonzero(block.max(axis=1) >= threshold)
+    if live.size == 0:
         return
+    part = block[live] if live.size < n_rows else block
+    passing = part >= threshold[live, None]
+    # Rows where much of the block passes (rows still filling) take the block's own k-th
+    # best as their threshold first, a few rows at a time (the partition's copy stays in
+    # cache).
+    dense = np.flatnonzero(np.count_nonzero(passing, axis=1) > max(k, width // 8))
+    for start in range(0, len(dense) if width > k else 0, 256):
+        some = dense[start : start + 256]
+        block_kth = np.partition(part[some], width - k, axis=1)[:, width - k]
+        threshold[live[some]] = np.maximum(threshold[live[some]], block_kth)
+        passing[some] = part[some] >= threshold[live[some], None]
+    rows, columns = np.divmod(np.flatnonzero(passing), width)
+    values = part[rows, columns]
+    rows = live[rows]  # ascending, as flatnonzero found them
+    counts = np.bincount(rows, minlength=n_rows)
+    if counts.max() > k:
+        # The k-th best new entry of each crowded row, from the passing entries alone.
+        crowded = counts > k
+        position = np.arange(rows.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        keep = ~crowded[rows]
+        local = (np.cumsum(crowded) - 1)[rows[~keep]]
+        padded = np.full((int(crowded.sum()), int(counts.max())), -np.inf, dtype=np.float32)
+        padded[local, position[~keep]] = values[~keep]
+        extra = padded.shape[1]
+        kth = np.partition(padded, extra - k, axis=1)[:, extra - k]
+        keep[~keep] = values[~keep] >= kth[local]
+        rows, columns, values = rows[keep], columns[keep], values[keep]
+        counts = np.bincount(rows, minlength=n_rows)
     # Only the rows that gained an entry are sorted again.
-    touched, rows = np.unique(rows, return_inverse=True)
-    counts = np.bincount(rows, minlength=len(touched))
+    touched = np.flatnonzero(counts)
+    counts = counts[touched]
+    local = np.repeat(np.arange(len(touched)), counts)
     position = np.arange(rows.size) - np.repeat(np.cumsum(counts) - counts, counts)
     extra = int(counts.max())
     scores = np.full((len(touched), k + extra), -np.inf, dtype=np.float32)
     index = np.full((len(touched), k + extra), np.iinfo(np.int64).max, dtype=np.int64)
     scores[:, :k] = best_scores[touched]
     index[:, :k] = np.where(best_index[touched] < 0, index[:, :k], best_index[touched])
-    scores[rows, k + position] = block[touched[rows], columns]
-    index[rows, k + position] = first + columns
+    scores[local, k + position] = values
+    index[local, k + position] = first + columns
     order = np.lexsort((index, -scores), axis=-1)[:, :k]
     kept = np.take_along_axis(scores, order, axis=1)
     best_scores[touched] = kept
@@ -106,6 +130,7 @@ class ExactIndex:
             width = max(k + 1, INDEX_BYTES // (4 * len(tile)))
             if self.cache is not None:
                 width = max(width, 8192)  # cached blocks keep their edges between searches
+            bound = self._bound(tile, unit, k, lo, hi, width)
             for r0 in range(lo, hi, width):
                 r1 = min(r0 + width, hi)
                 references = self._references(r0, r1)
@@ -114,9 +139,31 @@ class ExactIndex:
                 else:
                     block = prepare_pair(tile, references, "euclidean", canonical=None).similarity()
                 merge_top_k(
-                    best_scores[t0 : t0 + len(tile)], best_index[t0 : t0 + len(tile)], block, r0, k
+                    best_scores[t0 : t0 + len(tile)],
+                    best_index[t0 : t0 + len(tile)],
+                    block,
+                    r0,
+                    k,
+                    bound,
                 )
         return best_index, best_scores
+
+    def _bound(self, tile, unit, k, lo, hi, width):
+        """A floor under each row's final ``k``-th score, from one block of references spread
+        evenly over the range (its ``k``-th best, lowered by a margin for the rounding of
+        another product): without it, the blocks before a row's true place would each
+        improve its top-K, and be sorted, again and again. None for ranges of a few blocks."""
+        if hi - lo < 4 * width or width <= k:
+            return None
+        sample = np.linspace(lo, hi - 1, width).astype(np.int64)
+        rows = read_rows(self.reference[sample], 0, width)
+        check_finite(rows, "reference")
+        if unit is not None:
+            block = unit @ _unit_rows(rows).T
+        else:
+            block = prepare_pair(tile, rows, "euclidean", canonical=None).similarity()
+        kth = np.partition(block, width - k, axis=1)[:, width - k]
+        return kth - np.float32(2**-12) * np.maximum(np.abs(kth), 1)
 
 
 class PrecomputedIndex:

@@ -11,15 +11,15 @@ from tqdm.auto import tqdm
 from .._compat import StrOptions, validate_params
 from .._constraints import LENGTHS, N_JOBS, NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL
 from .._validation import check_lengths, check_numeric_array, read_only
+from ._candidates import BLOCK_FRAMES, CandidateSetup, candidate_search, groups_of
 from ._chunks import Chunks
 from ._contrast import check_enhance
+from ._distributed import distributed_search, remote_sources
 from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
+from ._index import INDEXES, check_index_params, import_faiss
 from ._sequences import ALIGNMENTS, SequencePlan, check_velocities, sequence_frames
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity
-from ._candidates import BLOCK_FRAMES, CandidateSetup, candidate_search, groups_of
-from ._distributed import distributed_search
-from ._index import INDEXES, check_index_params, import_faiss
 from ._sweep_blocks import SweepSetup, sweep_block
 
 
@@ -354,6 +354,8 @@ def sequence_sweep(
     velocities = check_velocities(velocities)
     enhance = check_enhance(enhance, chunks.n_reference)
     exclusion = int(exclusion) if per_query else None
+    # The workers open the files the arrays map, so they are checked as given.
+    sources = None if client is None else remote_sources(query, reference, similarity, metric)
     source = _similarity_source(query, reference, similarity, chunks, metric)
     ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
 
@@ -369,7 +371,7 @@ def sequence_sweep(
             index_params,
             exclusion,
             enhance,
-            client,
+            (client, sources),
             progress,
             block_size,
         )
@@ -386,9 +388,7 @@ def sequence_sweep(
         n_threads = _n_threads(n_jobs)
         # One BLAS thread per thread: the threads already keep the cores busy.
         with (
-            tqdm(
-                total=len(chunks), desc="sweep", unit="chunk", disable=_disabled(progress)
-            ) as bar,
+            tqdm(total=len(chunks), desc="sweep", unit="chunk", disable=_disabled(progress)) as bar,
             threadpool_limits(1, user_api="blas") if n_threads > 1 else nullcontext(),
         ):
             outcomes = _run_blocks(setup, blocks, n_threads)
@@ -425,7 +425,9 @@ def _candidate_search(
     block_size,
 ):
     """``(correct, confidence, rank)`` of a candidate search, in this process or over
-    ``client``; its degenerate frames are added to the source's."""
+    ``client`` (with the files ``sources`` its workers open); its degenerate frames are added
+    to the source's."""
+    client, sources = client
     if candidates is None:
         raise ValueError(
             "client fans out the blocks of a candidate search: pass candidates=K with it"
@@ -459,7 +461,7 @@ def _candidate_search(
             )
         else:
             correct, confidence, rank, degenerate = distributed_search(
-                client, source, ground_truth, chunks, setup, bar.update
+                client, sources, source, ground_truth, chunks, setup, bar.update
             )
     if isinstance(source, DescriptorSimilarity):
         for name, frames in degenerate.items():

@@ -66,8 +66,14 @@ def test_candidate_search_follows_the_definition(oracle, alignment, velocities):
     np.testing.assert_allclose(sweep.confidence, confidence, rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(sweep.rank, rank)
     full = sequence_sweep(
-        None, None, ground_truth, chunks, lengths=LENGTHS, alignment=alignment,
-        similarity=similarity, velocities=velocities,
+        None,
+        None,
+        ground_truth,
+        chunks,
+        lengths=LENGTHS,
+        alignment=alignment,
+        similarity=similarity,
+        velocities=velocities,
     )
     # Two matches per frame miss some of the full search's decisions: the case is not trivial.
     assert not np.array_equal(sweep.recall, full.recall)
@@ -100,7 +106,13 @@ def test_descriptors_and_precomputed_similarity_agree(oracle):
     )
     similarity = oracle.cosine(query, reference).astype(np.float32)
     from_matrix = sequence_sweep(
-        None, None, ground_truth, chunks, lengths=[1, 5], similarity=similarity, candidates=4,
+        None,
+        None,
+        ground_truth,
+        chunks,
+        lengths=[1, 5],
+        similarity=similarity,
+        candidates=4,
         per_query=True,
     )
     np.testing.assert_array_equal(from_descriptors.correct, from_matrix.correct)
@@ -151,7 +163,11 @@ def test_faiss_without_the_extra(monkeypatch):
     chunks = make_chunks(30, size=30)
     with pytest.raises(ImportError, match=r"pip install \"skvprseq\[ann\]\""):
         sequence_sweep(
-            query, reference, ground_truth_from_tolerance(30), chunks, candidates=3,
+            query,
+            reference,
+            ground_truth_from_tolerance(30),
+            chunks,
+            candidates=3,
             index="faiss",
         )
 
@@ -164,7 +180,12 @@ def test_faiss_flat_index_is_the_exact_vote():
     options = dict(lengths=[1, 5, 9], candidates=5, per_query=True)
     exact = sequence_sweep(query, reference, ground_truth, chunks, **options)
     flat = sequence_sweep(
-        query, reference, ground_truth, chunks, index="faiss", index_params={"factory": "Flat"},
+        query,
+        reference,
+        ground_truth,
+        chunks,
+        index="faiss",
+        index_params={"factory": "Flat"},
         **options,
     )
     np.testing.assert_array_equal(flat.correct, exact.correct)

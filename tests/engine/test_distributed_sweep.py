@@ -15,12 +15,12 @@ def route_files(folder, seed, n_query, n_reference, n_features=8):
     route = np.logaddexp(np.cumsum(rng.normal(size=(n_reference, n_features)), axis=0), 0)
     reference = (route + 0.1).astype(np.float32)
     positions = np.minimum(np.arange(n_query) * n_reference // n_query, n_reference - 1)
-    query = (reference[positions] + 2.0 * rng.normal(size=(n_query, n_features))).astype(
-        np.float32
-    )
+    query = (reference[positions] + 2.0 * rng.normal(size=(n_query, n_features))).astype(np.float32)
     np.save(folder / f"query-{seed}.npy", query)
     np.save(folder / f"reference-{seed}.npy", reference)
-    return [np.load(folder / f"{name}-{seed}.npy", mmap_mode="r") for name in ("query", "reference")]
+    return [
+        np.load(folder / f"{name}-{seed}.npy", mmap_mode="r") for name in ("query", "reference")
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,9 @@ def client():
         (2, 200, 200, 60, {"lengths": [2, 7], "metric": "euclidean", "alignment": "trailing"}),
     ],
 )
-def test_a_client_gives_the_in_process_results(tmp_path, client, seed, n_query, n_reference, size, options):
+def test_a_client_gives_the_in_process_results(
+    tmp_path, client, seed, n_query, n_reference, size, options
+):
     query, reference = route_files(tmp_path, seed, n_query, n_reference)
     ground_truth = ground_truth_from_tolerance(n_query, n_reference, tolerance=2)
     chunks = make_chunks(n_query, size=size, step=20, n_reference=n_reference)
@@ -59,7 +61,7 @@ def test_arrays_that_are_not_whole_memory_maps_are_refused(tmp_path, client):
     query, reference = route_files(tmp_path, 3, 50, 50)
     ground_truth = ground_truth_from_tolerance(50, tolerance=2)
     chunks = make_chunks(50, size=50)
-    with pytest.raises(ValueError, match="query must be a memory map of a .npy file"):
+    with pytest.raises(ValueError, match=r"query must be a memory map of a \.npy file"):
         sequence_sweep(
             np.array(query), reference, ground_truth, chunks, candidates=3, client=client
         )
