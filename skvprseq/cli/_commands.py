@@ -47,6 +47,11 @@ def _matching(args):
 
 def _sweep_options(args):
     """The options of the sweep that demo, evaluate and sweep share."""
+    if args.index is not None and args.candidates is None:
+        raise CommandError("--index chooses how --candidates finds its matches: give --candidates K")
+    search = {} if args.candidates is None else {"candidates": args.candidates}
+    if args.index is not None:
+        search["index"] = args.index
     return {
         "lengths": args.lengths,
         "metric": args.metric or DEFAULT_METRIC,
@@ -54,6 +59,7 @@ def _sweep_options(args):
         "n_jobs": args.n_jobs,
         "progress": _progress(args),
         **_matching(args),
+        **search,
     }
 
 

@@ -477,6 +477,24 @@ GROUPS = (
                 "between none and 10; sweep and localize default to none",
             ),
             option(
+                "--candidates",
+                commands=SWEEPING,
+                type=_integer(1),
+                metavar="K",
+                help="score, for each query, only the reference frames that the K best "
+                "single-frame matches of its sequence's frames vote for (a candidate search, "
+                "for windows of thousands of frames or more: a global search of a large map); "
+                "K at least the window gives the full search's decisions (default: the full "
+                "search)",
+            ),
+            option(
+                "--index",
+                commands=SWEEPING,
+                choices=["exact", "faiss"],
+                help="with --candidates: find the single-frame matches exactly (the default) or "
+                "with an approximate faiss index (pip install \"skvprseq[ann]\")",
+            ),
+            option(
                 "--exclusion",
                 commands={"localize"},
                 type=_integer(0),

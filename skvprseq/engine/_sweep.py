@@ -60,6 +60,10 @@ class SweepResult:
         to the smallest index.
     exclusion : int or None
         The ``exclusion`` of ``confidence``.
+    candidates : int or None
+        ``K`` of a candidate search (None: every candidate of each window was scored).
+    index : str or None
+        How a candidate search found its single-frame matches (``"exact"``, ``"faiss"``).
     """
 
     recall: np.ndarray
@@ -73,6 +77,8 @@ class SweepResult:
     confidence: np.ndarray | None = field(default=None, repr=False)
     rank: np.ndarray | None = field(default=None, repr=False)
     exclusion: int | None = None
+    candidates: int | None = None
+    index: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "recall", read_only(self.recall, np.float64))
@@ -119,6 +125,8 @@ class SweepResult:
             extra += f", velocities={self.velocities.tolist()}"
         if self.enhance is not None:
             extra += f", enhance={self.enhance}"
+        if self.candidates is not None:
+            extra += f", candidates={self.candidates}, index={self.index!r}"
         return (
             f"SweepResult(n_chunks={len(self.recall)}, lengths={self.lengths.tolist()}, "
             f"metric={self.metric!r}, alignment={self.alignment!r}{extra})"
@@ -407,6 +415,8 @@ def sequence_sweep(
         confidence=confidence,
         rank=rank,
         exclusion=exclusion,
+        candidates=None if candidates is None else int(candidates),
+        index=None if candidates is None else index,
     )
 
 

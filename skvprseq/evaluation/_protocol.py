@@ -835,6 +835,8 @@ def paper_protocol(
     unknown = sorted(set(options) - _PROTOCOL_OPTIONS)
     if unknown:
         raise TypeError(f"paper_protocol() got unexpected keyword arguments {unknown}")
+    # A client's workers open the files the arrays map: the sweep gets them as given.
+    given = (query, reference)
     reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
     similarity = sweep_options.get("similarity")
     if query is None and similarity is not None:
@@ -844,6 +846,10 @@ def paper_protocol(
         n_query = len(query)
     velocities = check_velocities_setting(velocities)
     enhance = check_enhance_setting(enhance, len(reference))
+    if sweep_options.get("candidates") is not None and enhance == AUTO:
+        # Contrast enhancement needs every similarity's neighbours, which a candidate search
+        # never computes: the choice is among the velocities only.
+        enhance = None
     chunks = chunks_by(
         windows,
         n_query,
@@ -857,7 +863,8 @@ def paper_protocol(
     )
     fractions = options.get("fractions", (0.3, 0.2, 0.5))
     train, valid, _ = paper_split(len(chunks), fractions)
-    choice_options = {k: v for k, v in sweep_options.items() if k != "per_query"}
+    # The calibration sweeps run in this process.
+    choice_options = {k: v for k, v in sweep_options.items() if k not in ("per_query", "client")}
     velocities, enhance, choice = choose_matching(
         query,
         reference,
@@ -871,6 +878,8 @@ def paper_protocol(
         progress=False,
         **choice_options,
     )
+    if sweep_options.get("client") is not None:
+        query, reference = given
     sweep = sequence_sweep(
         query,
         reference,

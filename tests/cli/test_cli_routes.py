@@ -248,3 +248,45 @@ def test_tolerance_is_refused_with_resample(route_files, tmp_path, capsys):
     ]
     status, _, err = run(args, capsys)
     assert status == 1 and "--tolerance assumes frame-aligned traverses" in err
+
+
+def test_sweep_with_candidates_equals_the_api(route_files, tmp_path, capsys):
+    out = tmp_path / "candidates"
+    common = [
+        "sweep",
+        *traverses(route_files),
+        "--ground-truth",
+        route_files / "pairs.npy",
+        "--ref-scale",
+        "1.5",
+        "--velocities",
+        "0.8,1,1.25",
+        "--chunk-size",
+        "200",
+        "--step",
+        "50",
+        "--lengths",
+        "1,5,9",
+        "--no-progress",
+    ]
+    status, _, err = run([*common, "--candidates", "3", "--out", out], capsys)
+    assert status == 0, err
+    query = np.load(route_files / "query.npy")
+    reference = np.load(route_files / "reference.npy")
+    truth = sv.as_ground_truth(np.load(route_files / "pairs.npy"), len(query), len(reference))
+    chunks = sv.make_chunks(
+        len(query), size=200, step=50, n_reference=len(reference), ref_scale=1.5
+    )
+    expected = sv.sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=[1, 5, 9],
+        velocities=(0.8, 1.0, 1.25),
+        candidates=3,
+    )
+    np.testing.assert_array_equal(np.load(out / "sweep.npz")["recall"], expected.recall)
+    status, _, err = run([*common, "--index", "faiss", "--out", tmp_path / "no"], capsys)
+    assert status != 0
+    assert "--index chooses how --candidates finds its matches" in err
