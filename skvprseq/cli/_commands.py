@@ -48,7 +48,9 @@ def _matching(args):
 def _sweep_options(args):
     """The options of the sweep that demo, evaluate and sweep share."""
     if args.index is not None and args.candidates is None:
-        raise CommandError("--index chooses how --candidates finds its matches: give --candidates K")
+        raise CommandError(
+            "--index chooses how --candidates finds its matches: give --candidates K"
+        )
     search = {} if args.candidates is None else {"candidates": args.candidates}
     if args.index is not None:
         search["index"] = args.index

@@ -492,7 +492,7 @@ GROUPS = (
                 commands=SWEEPING,
                 choices=["exact", "faiss"],
                 help="with --candidates: find the single-frame matches exactly (the default) or "
-                "with an approximate faiss index (pip install \"skvprseq[ann]\")",
+                'with an approximate faiss index (pip install "skvprseq[ann]")',
             ),
             option(
                 "--exclusion",

@@ -12,12 +12,14 @@ from tqdm.auto import tqdm
 from .._validation import check_finite, check_int, check_lengths, check_numeric_array, check_real
 from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
+from ..engine._index import INDEXES, ExactIndex, FaissIndex, check_index_params, import_faiss
 from ..engine._matching import best_and_strength
 from ..engine._sequences import SequencePlan, check_velocities, stacked_scores
 from ..engine._similarity import (
     METRICS,
     ReferenceRows,
     degenerate_rows,
+    prepare_pair,
     read_rows,
     warn_degenerate,
 )
@@ -93,6 +95,17 @@ class OnlineLocalizer:
         Reference frames per query frame: the slope of the sequences, as a sweep's chunks'.
     enhance : int, optional
         The radius of the local contrast enhancement, as in :func:`sequence_sweep`.
+    candidates : int, optional
+        ``K``: in windows wider than ``K`` frames (a global step), score only the frames
+        that the ``K`` best single-frame matches (inside the window) of the sequence's
+        frames vote for, each shifted back by its offset, as ``sequence_sweep(...,
+        candidates=K)`` does (:ref:`def-candidate-vote`); the rivals of the confidence are
+        the scored candidates. The index is kept between steps, and each frame's matches
+        are found once per window. Does not combine with ``enhance``.
+    index : {"exact", "faiss"}, default="exact"
+        How the matches are found, as in :func:`sequence_sweep`.
+    index_params : dict, optional
+        The faiss index's parameters, as in :func:`sequence_sweep`.
 
     Attributes
     ----------
@@ -140,6 +153,9 @@ class OnlineLocalizer:
         velocities=(1.0,),
         ref_scale=1.0,
         enhance=None,
+        candidates=None,
+        index="exact",
+        index_params=None,
     ):
         reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
         if reference.shape[0] == 0 or reference.shape[1] == 0:
@@ -160,6 +176,25 @@ class OnlineLocalizer:
         self._velocities = check_velocities(velocities)
         self._ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
         self._enhance = check_enhance(enhance, len(reference))
+        self._candidates = (
+            None if candidates is None else check_int(candidates, "candidates", minimum=1)
+        )
+        if index not in INDEXES:
+            raise ValueError(f"index must be one of {INDEXES}, got {index!r}")
+        self._index_name, self._index_params = index, check_index_params(index, index_params)
+        if self._candidates is None and (index != "exact" or index_params is not None):
+            raise ValueError(
+                "index and index_params choose how a candidate search finds its matches; "
+                "pass candidates=K with them"
+            )
+        if self._candidates is not None and self._enhance is not None:
+            raise ValueError(
+                "candidates does not combine with enhance: the contrast of a frame similarity "
+                "needs its 2 R + 1 neighbours, which a candidate search never computes"
+            )
+        if self._candidates is not None and index == "faiss":
+            import_faiss()
+        self._index = None  # built at the first global step, kept between steps and resets
         self._selector = selector
         if length is not None:
             self._length = check_int(length, "length", minimum=1)
@@ -219,6 +254,9 @@ class OnlineLocalizer:
     ref_scale = property(lambda self: self._ref_scale, doc="Reference frames per query frame.")
     enhance = property(lambda self: self._enhance, doc="The contrast radius, or None.")
     n_seen = property(lambda self: self._seen, doc="Query frames seen since the last reset.")
+    candidates = property(lambda self: self._candidates, doc="K of candidate steps, or None.")
+    index = property(lambda self: self._index_name, doc="The index of candidate steps.")
+    index_params = property(lambda self: self._index_params, doc="The faiss parameters.")
 
     def _check_selector(self, selector, lengths):
         if not hasattr(selector, "predict"):
@@ -256,6 +294,9 @@ class OnlineLocalizer:
         self._start = np.zeros(size, dtype=np.int64)
         self._stop = np.zeros(size, dtype=np.int64)
         self._head, self._seen = -1, 0
+        # Slot s's top-K matches, and the window they were found in.
+        self._matches = [None] * size
+        self._matched_in = [None] * size
         return self
 
     def __repr__(self):
@@ -270,6 +311,8 @@ class OnlineLocalizer:
             extra += f", ref_scale={self._ref_scale:g}"
         if self._enhance is not None:
             extra += f", enhance={self._enhance}"
+        if self._candidates is not None:
+            extra += f", candidates={self._candidates}, index={self._index_name!r}"
         return (
             f"OnlineLocalizer(n_reference={len(self._reference)}, {how}, "
             f"metric={self._metric!r}, exclusion={self._exclusion}{extra})"
@@ -471,6 +514,7 @@ class OnlineLocalizer:
         self._head = (self._head + 1) % self._max_length
         self._queries[self._head] = row
         self._start[self._head] = self._stop[self._head] = 0
+        self._matched_in[self._head] = None
         self._seen += 1
         if degenerate_rows(row)[0]:
             self._warn_degenerate("query", self._seen - 1)
@@ -571,6 +615,8 @@ class OnlineLocalizer:
         """Push ``row`` and match it in ``start .. stop - 1``: (reference, length, confidence,
         score). ``length`` is the modulator's length, or None."""
         self._push(row)
+        if self._candidates is not None and stop - start > self._candidates:
+            return self._candidate_step(start, stop, length)
         scores = self._scores(start, stop)
         lengths = self._plan.lengths
         if self._mode == "adaptive":
@@ -580,6 +626,12 @@ class OnlineLocalizer:
         else:
             rows = np.flatnonzero(lengths == length)
         best, score, confidence = best_and_strength(scores[rows], self._exclusion)
+        return self._choose(start + best, score, confidence, rows)
+
+    def _choose(self, references, score, confidence, rows):
+        """``(reference, length, confidence, score)`` of the match at the length the mode
+        picks among the plan's ``rows``."""
+        lengths = self._plan.lengths
         choice = 0
         if self._mode == "adaptive":
             # The shortest length whose evidence reaches the threshold, else the longest;
@@ -589,8 +641,79 @@ class OnlineLocalizer:
             reaching = np.flatnonzero(evidence >= self._selector.threshold_)
             choice = int(reaching[0]) if reaching.size else len(lengths) - 1
         return (
-            start + int(best[choice]),
+            int(references[choice]),
             int(lengths[rows[choice]]),
             float(confidence[choice]),
             float(score[choice]),
         )
+
+    # -- candidate steps -----------------------------------------------------------------------
+
+    def _slot_matches(self, slot, start, stop):
+        """The top-K matches of the slot's query frame inside ``start .. stop - 1``, found once
+        per window."""
+        if self._matched_in[slot] != (start, stop):
+            if self._index is None:
+                if self._index_name == "faiss":
+                    self._index = FaissIndex(self._reference, self._metric, self._index_params)
+                else:
+                    # The prepared references are kept: every global step searches them.
+                    self._index = ExactIndex(self._reference, self._metric, cache=True)
+            k = min(self._candidates, stop - start)
+            matches, _ = self._index.search(self._queries[slot], k, start, stop)
+            self._matches[slot], self._matched_in[slot] = matches[0], (start, stop)
+        return self._matches[slot]
+
+    def _candidate_step(self, start, stop, length):
+        """A step scoring only the candidates the history's matches vote for."""
+        n_reference = len(self._reference)
+        lengths = self._plan.lengths
+        available = self._term_age < self._seen
+        slots = (self._head - self._term_age) % self._max_length
+        terms = list(self._plan.terms())
+        # The vote: each term's frame's matches, shifted back by the term's steps.
+        keys = []
+        for term, (index, _, steps) in enumerate(terms):
+            if not available[term]:
+                continue
+            found = self._slot_matches(int(slots[term]), start, stop)
+            found = found[found >= 0]
+            for step in steps.tolist():
+                candidate = found - step
+                candidate = candidate[(candidate >= start) & (candidate < stop)]
+                keys.append(candidate * len(lengths) + index)
+        keys = np.unique(np.concatenate(keys))
+        candidates, first = np.unique(keys // len(lengths), return_index=True)
+        entry = keys[first] % len(lengths)
+        # The terms' similarities, by the sweep's arithmetic, from the query rows kept.
+        references = candidates[None, None, :] + self._term_steps[:, :, None]
+        valid = available[:, None, None] & (references >= 0) & (references < n_reference)
+        frames, position = np.unique(np.where(valid, references, 0), return_inverse=True)
+        position = position.reshape(references.shape)
+        rows = read_rows(self._reference[frames], 0, len(frames))
+        check_finite(rows, "reference")
+        values = np.zeros(references.shape, dtype=np.float32)
+        for age in np.unique(self._term_age[available]).tolist():
+            query = self._queries[(self._head - age) % self._max_length]
+            pair = prepare_pair(query, rows, self._metric)
+            similarity = pair.similarity()[0]
+            of_age = self._term_age == age
+            values[of_age] = similarity[position[of_age]]
+        values[~valid] = 0
+        scores = stacked_scores(values, valid, self._plan)
+        scores[entry[None, :] > np.arange(len(lengths))[:, None]] = -np.inf
+        if self._mode == "adaptive":
+            rows_of = np.arange(len(lengths))
+        elif self._mode == "fixed":
+            rows_of = np.array([len(lengths) - 1])
+        else:
+            rows_of = np.flatnonzero(lengths == length)
+        chosen_scores = scores[rows_of]
+        best = chosen_scores.argmax(axis=1)  # ascending candidates: ties to the smallest
+        chosen = candidates[best]
+        score = chosen_scores[np.arange(len(rows_of)), best]
+        far = np.abs(candidates[None, :] - chosen[:, None]) > self._exclusion
+        rival = np.where(far, chosen_scores, -np.inf).max(axis=1)
+        with np.errstate(invalid="ignore"):
+            confidence = (score - rival).astype(np.float32)
+        return self._choose(chosen, score, confidence, rows_of)

@@ -35,7 +35,8 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
     """Save a localizer's selector and settings to a directory, without pickle.
 
     The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
-    ``exclusion``, ``velocities``, ``ref_scale``, ``enhance``, the number of features, and the
+    ``exclusion``, ``velocities``, ``ref_scale``, ``enhance``, the candidate search's
+    ``candidates``, ``index`` and ``index_params`` when set, the number of features, and the
     selector's description), ``state.npz``
     and, for a neural modulator, its weights as safetensors: the format of
     :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
@@ -88,6 +89,13 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
         "enhance": localizer.enhance,
         "n_features": int(localizer.reference.shape[1]),
     }
+    if localizer.candidates is not None:
+        # The index itself is rebuilt from the reference on loading.
+        settings.update(
+            candidates=localizer.candidates,
+            index=localizer.index,
+            index_params=localizer.index_params or None,
+        )
     return write_save(
         localizer.selector,
         path,
@@ -136,7 +144,15 @@ def load_localizer(path, reference, *, device="cpu"):
     settings = contents.get("localizer")
     required = {"length", "lengths", "metric", "exclusion", "n_features"}
     # Saves from before the real-routes settings straight sequences, without enhancement.
-    optional = {"velocities": [1.0], "ref_scale": 1.0, "enhance": None}
+    # Saves without candidate steps score every candidate.
+    optional = {
+        "velocities": [1.0],
+        "ref_scale": 1.0,
+        "enhance": None,
+        "candidates": None,
+        "index": "exact",
+        "index_params": None,
+    }
     if not isinstance(settings, dict) or not required <= set(settings) <= required | set(optional):
         raise ValueError(
             f"{manifest_path}: the localizer settings must have the keys {sorted(required)}, "
@@ -169,6 +185,9 @@ def load_localizer(path, reference, *, device="cpu"):
             velocities=settings["velocities"],
             ref_scale=settings["ref_scale"],
             enhance=settings["enhance"],
+            candidates=settings["candidates"],
+            index=settings["index"],
+            index_params=settings["index_params"],
         )
     except (TypeError, ValueError) as error:
         raise ValueError(f"{manifest_path}: {error}") from None
