@@ -129,7 +129,7 @@ def _distributed():
 
 
 @contextmanager
-def _client(args, n_pairs):
+def dask_client(args, n_pairs):
     """The Dask client of --scheduler, of a local cluster of --workers, or None (--workers 0)."""
     if args.scheduler is not None and args.workers is not None:
         raise CommandError("give --workers (a local cluster) or --scheduler, not both")
@@ -197,7 +197,7 @@ def run_benchmark(args):
 
     # Every pair is checked before the folder is claimed or a worker started.
     pairs = load_benchmark_config(args.config)
-    with BenchmarkFolder(args.out, args.resume) as out, _client(args, len(pairs)) as client:
+    with BenchmarkFolder(args.out, args.resume) as out, dask_client(args, len(pairs)) as client:
         shutil.copyfile(args.config, out / "benchmark.toml")
         result = paper_benchmark(
             pairs,

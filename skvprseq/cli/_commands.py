@@ -3,12 +3,13 @@
 import csv
 import json
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
-from ._benchmark import run_benchmark
+from ._benchmark import dask_client, run_benchmark
 from ._errors import CommandError
 from ._models import MODELS_FOLDER, localize_command, save_models
 from ._options import PROTOCOL
@@ -308,6 +309,22 @@ def _precision_recall_figure(out, metrics):
     return ["precision_recall.png"]
 
 
+@contextmanager
+def _sweep_client(args):
+    """The Dask client of ``sweep --workers/--scheduler`` (a candidate search's blocks fan
+    out over it), or None: the sweep runs in this process."""
+    if args.workers is None and args.scheduler is None:
+        yield None
+        return
+    if args.candidates is None:
+        raise CommandError(
+            "--workers and --scheduler fan out the blocks of a candidate search: give "
+            "--candidates K"
+        )
+    with dask_client(args, n_pairs=args.workers or 1) as client:
+        yield client
+
+
 def run_sweep(args):
     from ..engine import sequence_sweep
     from ..engine._chunks import chunks_by
@@ -332,15 +349,18 @@ def run_sweep(args):
             step=args.step,
             ref_scale=args.ref_scale,
         )
-        sweep = sequence_sweep(
-            route["query"],
-            route["reference"],
-            route["ground_truth"],
-            chunks,
-            similarity=similarity,
-            per_query=True,
-            **_sweep_options(args),
-        )
+        options = _sweep_options(args)
+        with _sweep_client(args) as client:
+            sweep = sequence_sweep(
+                route["query"],
+                route["reference"],
+                route["ground_truth"],
+                chunks,
+                similarity=similarity,
+                per_query=True,
+                client=client,
+                **options,
+            )
         _save_sweep(out, sweep)
         metrics = vpr_metrics(sweep)
         (out / "vpr_metrics.json").write_text(

@@ -188,19 +188,21 @@ GROUPS = (
             ),
             option(
                 "--workers",
-                commands=BENCHMARK,
+                commands=BENCHMARK | {"sweep"},
                 type=_integer(0, 4096),
                 metavar="N",
-                help="Dask worker processes of a local cluster, one thread each (default: one "
-                "per core, at most one per pair); 0 runs the pairs one after another in this "
-                "process",
+                help="Dask worker processes of a local cluster, one thread each (benchmark's "
+                "default: one per core, at most one per pair); 0 runs the pairs one after "
+                "another in this process; sweep with --candidates: fan its blocks of query "
+                "frames out over N workers, which memory-map the .npy descriptor files "
+                "(default: in this process)",
             ),
             option(
                 "--scheduler",
-                commands=BENCHMARK,
+                commands=BENCHMARK | {"sweep"},
                 metavar="ADDRESS",
                 help="run on an existing Dask cluster, e.g. tcp://host:8786, instead of a "
-                "local one",
+                "local one (its workers must read the files at the paths given)",
             ),
         ),
     ),

@@ -22,7 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import check_finite
-from ._index import ExactIndex, FaissIndex, PrecomputedIndex, degenerate_collector
+from ._index import (
+    ExactIndex,
+    FaissIndex,
+    PrecomputedIndex,
+    degenerate_collector,
+    merge_top_k,
+)
 from ._similarity import (
     DescriptorSimilarity,
     _unit_rows,
@@ -38,6 +44,10 @@ BLOCK_FRAMES = 4096
 # Query frames scored together: the candidate table holds (n_lengths, frames, candidates).
 SCORE_FRAMES = 128
 _NONE = np.iinfo(np.int64).max  # an empty slot of a candidate table, sorted last
+# A block whose voters' similarities to the window (and the sequences' reach past it) fit in
+# this many bytes computes them in one product and reads matches and terms from it: cheaper
+# than a dot product per pair when the window is small (a route's window, the Nordland half).
+DENSE_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +108,12 @@ class DescriptorPairs:
     def query_rows(self, frames):
         return self._rows("query", frames)
 
+    def dense(self, frames, r0, r1):
+        """``S[frames, r0:r1]`` in one product, by the sweep's arithmetic."""
+        queries = self._rows("query", frames)
+        references = self._rows("reference", np.arange(r0, r1))
+        return prepare_pair(queries, references, self.metric).similarity()
+
     def index(self, setup):
         """The top-K index of the references (searched inside a window at each call)."""
         on_rows = degenerate_collector(self.degenerate)
@@ -151,6 +167,11 @@ class PrecomputedPairs:
     def query_rows(self, frames):
         return frames
 
+    def dense(self, frames, r0, r1):
+        values = np.asarray(self.similarity[frames, r0:r1], dtype=np.float32)
+        check_finite(values, "similarity")
+        return values
+
     def index(self, setup):
         if setup.index == "faiss":
             raise ValueError(
@@ -169,6 +190,17 @@ class PrecomputedPairs:
                 values[start:stop] = np.asarray(self.similarity[frame], dtype=np.float32)[columns]
         check_finite(values, "similarity")
         return values
+
+
+class DenseValues:
+    """Frame similarities of pairs read from a block ``S[frames, r0:r1]`` computed at once."""
+
+    def __init__(self, block, frames, r0, degenerate):
+        self.block, self.frames, self.r0, self.degenerate = block, frames, r0, degenerate
+
+    def values(self, query_frames, reference_frames, pair_query, pair_reference):
+        rows = np.searchsorted(self.frames, query_frames)
+        return self.block[rows[pair_query], reference_frames[pair_reference] - self.r0]
 
 
 def pairs_of(source):
@@ -370,6 +402,19 @@ def candidate_block(pairs, setup, queries, ground_truth, lo, hi, matched=None, i
     """The outcomes of the query frames ``queries`` (sorted) against the window ``lo .. hi -
     1``: their voters' matches (``matched``, or found here), the vote, the scores, the
     decisions. ``ground_truth`` holds the rows of ``queries``."""
+    values = pairs
+    left, right = setup.plan.reach(0)
+    r0, r1 = max(0, lo - left), min(setup.n_reference, hi + right)
+    frames = voters(queries, setup) if matched is None else matched[0]
+    if len(frames) * (r1 - r0) * 4 <= DENSE_BYTES:
+        block = pairs.dense(frames, r0, r1)
+        values = DenseValues(block, frames, r0, pairs.degenerate)
+        if matched is None and setup.index == "exact":
+            k = setup.k
+            scores = np.full((len(frames), k), -np.inf, dtype=np.float32)
+            found = np.full((len(frames), k), -1, dtype=np.int64)
+            merge_top_k(scores, found, block[:, lo - r0 : hi - r0], lo, k)
+            matched = frames, found
     frames, matches = (
         matched if matched is not None else block_matches(pairs, setup, queries, lo, hi, index)
     )
@@ -383,7 +428,7 @@ def candidate_block(pairs, setup, queries, ground_truth, lo, hi, matched=None, i
         part = slice(start, start + SCORE_FRAMES)
         some = queries[part]
         candidates, entry = vote(some, frames, matches, setup, lo, hi)
-        scores = score(some, candidates, entry, pairs, setup)
+        scores = score(some, candidates, entry, values, setup)
         truth = truth_of(ground_truth, local[part], candidates)
         hits, strength, ranks = decide(scores, candidates, truth, setup.exclusion)
         correct[part] = hits

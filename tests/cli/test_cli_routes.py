@@ -290,3 +290,37 @@ def test_sweep_with_candidates_equals_the_api(route_files, tmp_path, capsys):
     status, _, err = run([*common, "--index", "faiss", "--out", tmp_path / "no"], capsys)
     assert status != 0
     assert "--index chooses how --candidates finds its matches" in err
+
+
+@pytest.mark.slow
+def test_sweep_over_dask_workers_equals_the_sweep_in_process(route_files, tmp_path, capsys):
+    common = [
+        "sweep",
+        *traverses(route_files),
+        "--ground-truth",
+        route_files / "pairs.npy",
+        "--ref-scale",
+        "1.5",
+        "--chunk-size",
+        "200",
+        "--step",
+        "50",
+        "--lengths",
+        "1,5",
+        "--candidates",
+        "3",
+        "--no-progress",
+    ]
+    status, _, err = run([*common, "--out", tmp_path / "here"], capsys)
+    assert status == 0, err
+    status, _, err = run([*common, "--workers", "1", "--out", tmp_path / "there"], capsys)
+    assert status == 0, err
+    here, there = (np.load(tmp_path / name / "sweep.npz") for name in ("here", "there"))
+    np.testing.assert_array_equal(there["recall"], here["recall"])
+
+
+def test_sweep_workers_need_candidates(route_files, tmp_path, capsys):
+    args = ["sweep", *traverses(route_files), "--ground-truth", route_files / "pairs.npy"]
+    status, _, err = run([*args, "--workers", "1", "--out", tmp_path / "no"], capsys)
+    assert status != 0
+    assert "give --candidates K" in err

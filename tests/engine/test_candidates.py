@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from skvprseq import ground_truth_from_tolerance, make_chunks, sequence_sweep
+from skvprseq.engine import _candidates
 from skvprseq.engine._candidates import CandidateSetup, vote
 from skvprseq.engine._sequences import SequencePlan
 
@@ -18,6 +19,15 @@ def noisy_route(n_query, n_reference, n_features, seed, noise=2.0):
 
 
 LENGTHS = [1, 2, 5, 8]
+
+
+@pytest.fixture(params=["one product", "per pair"])
+def arithmetic(request, monkeypatch):
+    """A small window's block of similarities comes from one product; a large one's matches
+    from the index and its terms pair by pair: both ways, on the same small cases."""
+    if request.param == "per pair":
+        monkeypatch.setattr(_candidates, "DENSE_BYTES", 0)
+    return request.param
 
 
 @pytest.mark.parametrize("alignment", ["centered", "trailing"])
@@ -42,7 +52,7 @@ def test_the_vote_follows_the_definition(oracle, alignment):
 
 @pytest.mark.parametrize("alignment", ["centered", "trailing"])
 @pytest.mark.parametrize("velocities", [(1.0,), (0.75, 1.0, 1.5)])
-def test_candidate_search_follows_the_definition(oracle, alignment, velocities):
+def test_candidate_search_follows_the_definition(oracle, alignment, velocities, arithmetic):
     query, reference = noisy_route(60, 70, 6, seed=1)
     similarity = oracle.cosine(query, reference)
     ground_truth = ground_truth_from_tolerance(60, 70, tolerance=1)
@@ -82,7 +92,7 @@ def test_candidate_search_follows_the_definition(oracle, alignment, velocities):
 @pytest.mark.parametrize("metric", ["cosine", "euclidean"])
 @pytest.mark.parametrize("velocities", [(1.0,), (0.8, 1.0, 1.25)])
 @pytest.mark.parametrize("size", [120, 30])
-def test_k_at_least_the_window_is_the_full_search(metric, velocities, size):
+def test_k_at_least_the_window_is_the_full_search(metric, velocities, size, arithmetic):
     query, reference = noisy_route(120, 120, 8, seed=2)
     ground_truth = ground_truth_from_tolerance(120, tolerance=1)
     chunks = make_chunks(120, size=size, step=10)
@@ -97,7 +107,7 @@ def test_k_at_least_the_window_is_the_full_search(metric, velocities, size):
     assert 0 < full.recall.mean() < 1
 
 
-def test_descriptors_and_precomputed_similarity_agree(oracle):
+def test_descriptors_and_precomputed_similarity_agree(oracle, arithmetic):
     query, reference = noisy_route(80, 80, 6, seed=3)
     ground_truth = ground_truth_from_tolerance(80, tolerance=1)
     chunks = make_chunks(80, size=80)
@@ -118,7 +128,7 @@ def test_descriptors_and_precomputed_similarity_agree(oracle):
     np.testing.assert_array_equal(from_descriptors.correct, from_matrix.correct)
 
 
-def test_memory_mapped_descriptors(tmp_path):
+def test_memory_mapped_descriptors(tmp_path, arithmetic):
     query, reference = noisy_route(90, 400, 6, seed=4)
     np.save(tmp_path / "q.npy", query)
     np.save(tmp_path / "r.npy", reference)

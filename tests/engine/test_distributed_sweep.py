@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from skvprseq import ground_truth_from_tolerance, make_chunks, sequence_sweep
+from skvprseq.engine import _candidates
 
 distributed = pytest.importorskip("dask.distributed")
 
@@ -21,6 +22,15 @@ def route_files(folder, seed, n_query, n_reference, n_features=8):
     return [
         np.load(folder / f"{name}-{seed}.npy", mmap_mode="r") for name in ("query", "reference")
     ]
+
+
+@pytest.fixture(params=["one product", "per pair"])
+def arithmetic(request, monkeypatch):
+    """Blocks of small windows compute their similarities in one product, of large ones pair
+    by pair (the workers are threads of this process: the setting reaches them)."""
+    if request.param == "per pair":
+        monkeypatch.setattr(_candidates, "DENSE_BYTES", 0)
+    return request.param
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +50,7 @@ def client():
     ],
 )
 def test_a_client_gives_the_in_process_results(
-    tmp_path, client, seed, n_query, n_reference, size, options
+    tmp_path, client, arithmetic, seed, n_query, n_reference, size, options
 ):
     query, reference = route_files(tmp_path, seed, n_query, n_reference)
     ground_truth = ground_truth_from_tolerance(n_query, n_reference, tolerance=2)
