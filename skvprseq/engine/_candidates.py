@@ -198,9 +198,9 @@ class DenseValues:
     def __init__(self, block, frames, r0, degenerate):
         self.block, self.frames, self.r0, self.degenerate = block, frames, r0, degenerate
 
-    def values(self, query_frames, reference_frames, pair_query, pair_reference):
-        rows = np.searchsorted(self.frames, query_frames)
-        return self.block[rows[pair_query], reference_frames[pair_reference] - self.r0]
+    def lookup(self, query_frames, reference_frames):
+        """``S[query_frames, reference_frames]``, element by element."""
+        return self.block[np.searchsorted(self.frames, query_frames), reference_frames - self.r0]
 
 
 def pairs_of(source):
@@ -277,10 +277,9 @@ def score(queries, candidates, entry, pairs, setup):
     the mean cast to float32, the best over the slopes); ``-inf`` where a slot holds no
     candidate at that length."""
     plan = setup.plan
-    n_lengths = len(plan.lengths)
     terms = list(plan.terms())
     has = candidates != _NONE
-    # Every (query frame, reference frame) pair the terms read, computed once.
+    # Every (query frame, reference frame) pair the terms read.
     frame_of, reference_of, usable = [], [], []
     for _, offset, steps in terms:
         voter = queries + offset
@@ -294,6 +293,17 @@ def score(queries, candidates, entry, pairs, setup):
     frame_of = np.stack(frame_of)
     reference_of = np.stack(reference_of)
     usable = np.stack(usable)
+    term_values = np.zeros(usable.shape, dtype=np.float32)
+    if isinstance(pairs, DenseValues):
+        # Read straight from the block: nothing to deduplicate.
+        term_values[usable] = pairs.lookup(frame_of[usable], reference_of[usable])
+    else:
+        term_values[usable] = _pair_values(frame_of, reference_of, usable, pairs, setup)
+    return _sequence_scores(terms, term_values, usable, candidates, entry, has, plan)
+
+
+def _pair_values(frame_of, reference_of, usable, pairs, setup):
+    """The similarities of the usable pairs, each distinct pair computed once."""
     # The query frames read are a run; the reference frames, marked in a traverse-long mask
     # (cheaper than sorting the pairs' frames).
     first_frame = int(frame_of[usable].min())
@@ -312,9 +322,12 @@ def score(queries, candidates, entry, pairs, setup):
         pair_keys // len(reference_frames),
         pair_keys % len(reference_frames),
     )
-    term_values = np.zeros(usable.shape, dtype=np.float32)
-    term_values[usable] = values[pair_of_term]
+    return values[pair_of_term]
 
+
+def _sequence_scores(terms, term_values, usable, candidates, entry, has, plan):
+    """The scores of :func:`score` from every term's similarities (0 where not usable)."""
+    n_lengths = len(plan.lengths)
     n_slopes = plan.n_slopes
     total = np.zeros((n_slopes, *candidates.shape), dtype=np.float64)
     count = np.zeros((n_slopes, *candidates.shape), dtype=np.int32)
