@@ -31,7 +31,6 @@ from ._index import (
 )
 from ._similarity import (
     DescriptorSimilarity,
-    _unit_rows,
     degenerate_rows,
     prepare_pair,
     read_rows,
@@ -126,12 +125,7 @@ class DescriptorPairs:
         pairs grouped by query frame (``pair_query`` sorted)."""
         queries = self._rows("query", query_frames)
         references = self._rows("reference", reference_frames)
-        if self.metric == "cosine":
-            pair = prepare_pair(
-                queries, references, "cosine", unit_reference=_unit_rows(references)
-            )
-        else:
-            pair = prepare_pair(queries, references, "euclidean")
+        pair = prepare_pair(queries, references, self.metric)
         values = np.empty(len(pair_query), dtype=np.float32)
         bounds = np.searchsorted(pair_query, np.arange(len(query_frames) + 1))
         for row in range(len(query_frames)):

@@ -438,6 +438,8 @@ def _candidate_search(
     ``client`` (with the files ``sources`` its workers open); its degenerate frames are added
     to the source's."""
     client, sources = client
+    if client is not None and not callable(getattr(client, "submit", None)):
+        raise TypeError(f"client must be a dask.distributed Client, got {type(client).__name__}")
     if candidates is None:
         raise ValueError(
             "client fans out the blocks of a candidate search: pass candidates=K with it"
