@@ -353,6 +353,18 @@ def sequence_sweep(
     (11, 3)
     >>> bool(sweep.mean_recall()[2] > sweep.mean_recall()[0])
     True
+
+    A global search (one window holding the whole route) that scores, for each query, only
+    the frames the 5 best single-frame matches of its sequence vote for:
+
+    >>> whole = make_chunks(300, size=300)
+    >>> truth = ground_truth_from_tolerance(300, tolerance=1)
+    >>> full = sequence_sweep(query, route, truth, whole, lengths=[1, 9])
+    >>> voted = sequence_sweep(query, route, truth, whole, lengths=[1, 9], candidates=5)
+    >>> voted.candidates, voted.index
+    (5, 'exact')
+    >>> bool(np.array_equal(voted.recall, full.recall))
+    True
     """
     if len(chunks) == 0:
         raise ValueError("chunks must hold at least one chunk")
