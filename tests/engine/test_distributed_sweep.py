@@ -80,3 +80,23 @@ def test_arrays_that_are_not_whole_memory_maps_are_refused(tmp_path, client):
         sequence_sweep(query, longer[:50], ground_truth, chunks, candidates=3, client=client)
     with pytest.raises(ValueError, match="pass candidates=K with it"):
         sequence_sweep(query, reference, ground_truth, chunks, client=client)
+
+
+def test_a_faiss_index_is_built_once_and_its_matches_travel(tmp_path, client, arithmetic):
+    pytest.importorskip("faiss")
+    query, reference = route_files(tmp_path, 5, 100, 240)
+    ground_truth = ground_truth_from_tolerance(100, 240, tolerance=3)
+    chunks = make_chunks(100, size=100, n_reference=240)
+    common = dict(
+        lengths=[1, 5],
+        candidates=4,
+        index="faiss",
+        index_params={"factory": "Flat"},
+        block_size=32,
+        per_query=True,
+        progress=False,
+    )
+    here = sequence_sweep(query, reference, ground_truth, chunks, **common)
+    there = sequence_sweep(query, reference, ground_truth, chunks, client=client, **common)
+    np.testing.assert_array_equal(there.correct, here.correct)
+    np.testing.assert_array_equal(there.confidence, here.confidence)
