@@ -377,7 +377,7 @@ def _reset_peak():
 
 def city_worker(spec):
     """One city-scale search in this (fresh) process; print JSON."""
-    query_path, reference_path, candidates = spec.split(",")
+    query_path, reference_path, candidates, index = spec.split(",")
     query = np.load(query_path, mmap_mode="r")
     reference = np.load(reference_path, mmap_mode="r")
     n_reference = len(reference)
@@ -393,6 +393,7 @@ def city_worker(spec):
     options = {"lengths": CITY_LENGTHS, "progress": False}
     if candidates != "none":
         options["candidates"] = int(candidates)
+        options["index"] = index
     _reset_peak()
     loaded = _resident()
     start = time.perf_counter()
@@ -411,13 +412,18 @@ def city_worker(spec):
     )
 
 
-def _run_city(query_path, reference_path, candidates):
+def _run_city(query_path, reference_path, candidates, index="exact"):
     environment = dict(os.environ)
     environment["PYTHONPATH"] = os.pathsep.join(
         [str(Path(__file__).resolve().parents[1]), str(Path(__file__).parent)]
     )
     done = subprocess.run(
-        [sys.executable, __file__, "--city-worker", f"{query_path},{reference_path},{candidates}"],
+        [
+            sys.executable,
+            __file__,
+            "--city-worker",
+            f"{query_path},{reference_path},{candidates},{index}",
+        ],
         capture_output=True,
         text=True,
         env=environment,
@@ -426,7 +432,7 @@ def _run_city(query_path, reference_path, candidates):
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def city(sizes, nordland_folder=None, folder=None):
+def city(sizes, nordland_folder=None, folder=None, faiss=False):
     """The full global search against the candidate search as the map grows."""
     import tempfile
 
@@ -436,20 +442,23 @@ def city(sizes, nordland_folder=None, folder=None):
         "fresh process (time; peak resident memory above the process once its inputs are "
         "open; Recall@1 at each length):"
     )
-    print(f"  {'map frames':>10}  {'search':<14}{'time':>9}{'memory':>11}  recall")
+    print(f"  {'map frames':>10}  {'search':<18}{'time':>9}{'memory':>11}  recall")
     with tempfile.TemporaryDirectory(dir=folder) as scratch:
         for n_reference in sizes:
             paths = _city_map(scratch, n_reference)
             full = _run_city(*paths, "none")
             found = _run_city(*paths, CITY_K)
-            for label, run in (("full", full), (f"K = {CITY_K}", found)):
+            runs = [("full", full), (f"K = {CITY_K}", found)]
+            if faiss:
+                runs.append((f"K = {CITY_K}, faiss", _run_city(*paths, CITY_K, "faiss")))
+            for label, run in runs:
                 print(
-                    f"  {n_reference:>10}  {label:<14}{run['seconds']:8.2f}s"
+                    f"  {n_reference:>10}  {label:<18}{run['seconds']:8.2f}s"
                     f"{run['above_loaded'] / MiB:8.0f} MiB  "
                     + " / ".join(f"{value:.3f}" for value in run["recall"])
                 )
             print(
-                f"  {'':>10}  {'ratio':<14}{found['seconds'] / full['seconds']:8.2f}x"
+                f"  {'':>10}  {'ratio':<18}{found['seconds'] / full['seconds']:8.2f}x"
                 f"  (candidates / full; recall differs by at most "
                 f"{max(abs(a - b) for a, b in zip(found['recall'], full['recall'])):.4f})"
             )
@@ -500,6 +509,11 @@ def main():
         help="the map sizes of part 6, comma-separated",
     )
     parser.add_argument("--nordland", help="the Nordland folder (summer/, winter/) of part 6")
+    parser.add_argument(
+        "--city-faiss",
+        action="store_true",
+        help="part 6 also with index='faiss' (its default HNSW graph, built in the run)",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--city-worker", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -520,7 +534,8 @@ def main():
     if args.routes:
         routes(args.repeat)
     if args.city:
-        city([int(size) for size in args.city_sizes.split(",")], args.nordland)
+        sizes = [int(size) for size in args.city_sizes.split(",")]
+        city(sizes, args.nordland, faiss=args.city_faiss)
 
 
 if __name__ == "__main__":
