@@ -3,13 +3,14 @@
 import csv
 import json
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
 from ..evaluation._chunk_sizing import DEFAULT_CHUNK_SIZE, DEFAULT_STEP
 from ..evaluation._methods import ADAPTIVE
 from . import _inputs
-from ._benchmark import run_benchmark
+from ._benchmark import dask_client, run_benchmark
 from ._descriptors import descriptor_name
 from ._errors import CommandError
 from ._hints import ground_truth_hint, rate_hint
@@ -50,6 +51,13 @@ def _matching(args):
 
 def _sweep_options(args):
     """The options of the sweep that demo, evaluate and sweep share."""
+    if args.index is not None and args.candidates is None:
+        raise CommandError(
+            "--index chooses how --candidates finds its matches: give --candidates K"
+        )
+    search = {} if args.candidates is None else {"candidates": args.candidates}
+    if args.index is not None:
+        search["index"] = args.index
     return {
         "lengths": args.lengths,
         "metric": args.metric or DEFAULT_METRIC,
@@ -57,6 +65,7 @@ def _sweep_options(args):
         "n_jobs": args.n_jobs,
         "progress": _progress(args),
         **_matching(args),
+        **search,
     }
 
 
@@ -379,6 +388,22 @@ def _precision_recall_figure(out, metrics):
     return ["precision_recall.png"]
 
 
+@contextmanager
+def _sweep_client(args):
+    """The Dask client of ``sweep --workers/--scheduler`` (a candidate search's blocks fan
+    out over it), or None: the sweep runs in this process."""
+    if args.workers is None and args.scheduler is None:
+        yield None
+        return
+    if args.candidates is None:
+        raise CommandError(
+            "--workers and --scheduler fan out the blocks of a candidate search: give "
+            "--candidates K"
+        )
+    with dask_client(args, n_pairs=args.workers or 1) as client:
+        yield client
+
+
 def run_sweep(args):
     from ..engine import sequence_sweep
     from ..engine._chunks import chunks_by
@@ -403,15 +428,18 @@ def run_sweep(args):
             step=args.step or DEFAULT_STEP,
             ref_scale=args.ref_scale,
         )
-        sweep = sequence_sweep(
-            route["query"],
-            route["reference"],
-            route["ground_truth"],
-            chunks,
-            similarity=similarity,
-            per_query=True,
-            **_sweep_options(args),
-        )
+        options = _sweep_options(args)
+        with _sweep_client(args) as client:
+            sweep = sequence_sweep(
+                route["query"],
+                route["reference"],
+                route["ground_truth"],
+                chunks,
+                similarity=similarity,
+                per_query=True,
+                client=client,
+                **options,
+            )
         _save_sweep(out, sweep)
         metrics = vpr_metrics(sweep)
         record = metrics.to_dict()

@@ -208,19 +208,21 @@ GROUPS = (
             ),
             option(
                 "--workers",
-                commands=BENCHMARK,
+                commands=BENCHMARK | {"sweep"},
                 type=_number(NON_NEGATIVE_INT, 4096),
                 metavar="N",
-                help="Dask worker processes of a local cluster, one thread each (default: one "
-                "per core, at most one per pair); 0 runs the pairs one after another in this "
-                "process",
+                help="Dask worker processes of a local cluster, one thread each (benchmark's "
+                "default: one per core, at most one per pair); 0 runs the pairs one after "
+                "another in this process; sweep with --candidates: fan its blocks of query "
+                "frames out over N workers, which memory-map the .npy descriptor files "
+                "(default: in this process)",
             ),
             option(
                 "--scheduler",
-                commands=BENCHMARK,
+                commands=BENCHMARK | {"sweep"},
                 metavar="ADDRESS",
                 help="run on an existing Dask cluster, e.g. tcp://host:8786, instead of a "
-                "local one",
+                "local one (its workers must read the files at the paths given)",
             ),
         ),
     ),
@@ -535,6 +537,24 @@ GROUPS = (
                 help="local contrast enhancement of radius R frames (SeqSLAM's), or 'none'; "
                 "'auto' (the default of demo and evaluate) chooses on the calibration chunks "
                 "between none and 10; sweep and localize default to none",
+            ),
+            option(
+                "--candidates",
+                commands=SWEEPING,
+                type=_count(POSITIVE_INT),
+                metavar="K",
+                help="score, for each query, only the reference frames that the K best "
+                "single-frame matches of its sequence's frames vote for (a candidate search, "
+                "for windows of thousands of frames or more: a global search of a large map); "
+                "K at least the window gives the full search's decisions (default: the full "
+                "search)",
+            ),
+            option(
+                "--index",
+                commands=SWEEPING,
+                choices=["exact", "faiss"],
+                help="with --candidates: find the single-frame matches exactly (the default) or "
+                'with an approximate faiss index (pip install "skvprseq[ann]")',
             ),
             option(
                 "--exclusion",

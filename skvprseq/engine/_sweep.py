@@ -11,10 +11,13 @@ from tqdm.auto import tqdm
 from .._compat import StrOptions, validate_params
 from .._constraints import LENGTHS, N_JOBS, NON_NEGATIVE_INT, POSITIVE_INT, POSITIVE_REAL
 from .._validation import check_lengths, check_numeric_array, read_only
+from ._candidates import BLOCK_FRAMES, CandidateSetup, candidate_search, groups_of
 from ._chunks import Chunks
 from ._contrast import check_enhance
+from ._distributed import distributed_search, remote_sources
 from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
+from ._index import INDEXES, check_index_params, import_faiss
 from ._sequences import ALIGNMENTS, SequencePlan, check_velocities, sequence_frames
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity
 from ._sweep_blocks import SweepSetup, sweep_block
@@ -57,6 +60,10 @@ class SweepResult:
         to the smallest index.
     exclusion : int or None
         The ``exclusion`` of ``confidence``.
+    candidates : int or None
+        ``K`` of a candidate search (None: every candidate of each window was scored).
+    index : str or None
+        How a candidate search found its single-frame matches (``"exact"``, ``"faiss"``).
     """
 
     recall: np.ndarray
@@ -70,6 +77,8 @@ class SweepResult:
     confidence: np.ndarray | None = field(default=None, repr=False)
     rank: np.ndarray | None = field(default=None, repr=False)
     exclusion: int | None = None
+    candidates: int | None = None
+    index: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "recall", read_only(self.recall, np.float64))
@@ -116,6 +125,8 @@ class SweepResult:
             extra += f", velocities={self.velocities.tolist()}"
         if self.enhance is not None:
             extra += f", enhance={self.enhance}"
+        if self.candidates is not None:
+            extra += f", candidates={self.candidates}, index={self.index!r}"
         return (
             f"SweepResult(n_chunks={len(self.recall)}, lengths={self.lengths.tolist()}, "
             f"metric={self.metric!r}, alignment={self.alignment!r}{extra})"
@@ -193,6 +204,10 @@ def _check_sweep_lengths(lengths, chunks):
         "exclusion": [NON_NEGATIVE_INT],
         "n_jobs": N_JOBS,
         "progress": ["boolean", None],
+        "candidates": [POSITIVE_INT, None],
+        "index": [StrOptions(set(INDEXES))],
+        "index_params": [dict, None],
+        "client": "no_validation",
     },
     prefer_skip_nested_validation=True,
 )
@@ -213,6 +228,10 @@ def sequence_sweep(
     exclusion=2,
     n_jobs=None,
     progress=None,
+    candidates=None,
+    index="exact",
+    index_params=None,
+    client=None,
 ):
     """Recall@1 of every chunk at every sequence length.
 
@@ -273,7 +292,9 @@ def sequence_sweep(
         it (SeqSLAM's uniqueness; ``+inf`` where no candidate is that far). Any exclusion
         of at least the window's ``reference_size`` leaves no rival, and costs no more.
     block_size : int, optional
-        Chunks per block. By default about 32 MiB of candidate scores per block.
+        Chunks per block. By default about 32 MiB of candidate scores per block. With
+        ``candidates``: query frames per block (default 4096), each finding its matches in
+        one pass over the window's references; with ``client``, a block is one task.
     n_jobs : int, optional
         Blocks computed in parallel threads of this process, whatever joblib backend is
         active (joblib's convention, :func:`joblib.effective_n_jobs`: None is 1 unless a
@@ -282,6 +303,30 @@ def sequence_sweep(
         flight.
     progress : bool, optional
         Show a progress bar. By default, only when the output is a terminal.
+    candidates : int, optional
+        ``K``: score, for each query, only the reference frames that the ``K`` best
+        single-frame matches (inside the chunk's window) of the frames of its sequence vote
+        for, each shifted back by its offset in the sequence (at each velocity's step):
+        a candidate search, for windows of thousands to millions of frames (a global search
+        of a city-scale map). The candidates are scored by the exact rule above. ``K`` at
+        least the window scores every frame of it, the full search's decisions (at a higher
+        cost than ``None``). None: the full search. See the :ref:`def-candidate-vote`
+        definition for the vote and what the confidence's rivals are.
+    index : {"exact", "faiss"}, default="exact"
+        With ``candidates``, how the single-frame matches are found: ``"exact"`` by blocked
+        float32 matrix products (memory bounded; memory-mapped references are read one block
+        at a time, once per block of queries), ``"faiss"`` by an approximate faiss index
+        (``pip install skvprseq[ann]``), for maps where the exact products are too slow.
+    index_params : dict, optional
+        With ``index="faiss"``: ``"factory"``, a faiss ``index_factory`` string (default
+        ``"HNSW32,Flat"``), and search parameters faiss's ``ParameterSpace`` sets (such as
+        ``"efSearch"`` or ``"nprobe"``).
+    client : dask.distributed.Client, optional
+        With ``candidates``: fan the blocks of queries out over this Dask client. The
+        descriptors travel as file paths that each worker memory-maps: ``query`` and
+        ``reference`` must be ``numpy.memmap`` arrays of ``.npy`` files (``np.load(path,
+        mmap_mode="r")``) on paths the workers can read. The results equal the in-process
+        run's; a lost worker's blocks are computed again by Dask.
 
     Returns
     -------
@@ -308,6 +353,18 @@ def sequence_sweep(
     (11, 3)
     >>> bool(sweep.mean_recall()[2] > sweep.mean_recall()[0])
     True
+
+    A global search (one window holding the whole route) that scores, for each query, only
+    the frames the 5 best single-frame matches of its sequence vote for:
+
+    >>> whole = make_chunks(300, size=300)
+    >>> truth = ground_truth_from_tolerance(300, tolerance=1)
+    >>> full = sequence_sweep(query, route, truth, whole, lengths=[1, 9])
+    >>> voted = sequence_sweep(query, route, truth, whole, lengths=[1, 9], candidates=5)
+    >>> voted.candidates, voted.index
+    (5, 'exact')
+    >>> bool(np.array_equal(voted.recall, full.recall))
+    True
     """
     if len(chunks) == 0:
         raise ValueError("chunks must hold at least one chunk")
@@ -317,22 +374,45 @@ def sequence_sweep(
     velocities = check_velocities(velocities)
     enhance = check_enhance(enhance, chunks.n_reference)
     exclusion = int(exclusion) if per_query else None
+    # The workers open the files the arrays map, so they are checked as given.
+    sources = None if client is None else remote_sources(query, reference, similarity, metric)
     source = _similarity_source(query, reference, similarity, chunks, metric)
     ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
 
     plan = SequencePlan.build(lengths, alignment, velocities, chunks.ref_scale)
-    setup = SweepSetup.from_chunks(
-        chunks, plan, source, ground_truth, enhance=enhance, exclusion=exclusion
-    )
-    blocks = setup.blocks(None if block_size is None else int(block_size))
-    n_threads = _n_threads(n_jobs)
-    # One BLAS thread per thread: the threads already keep the cores busy.
-    with (
-        tqdm(total=len(chunks), desc="sweep", unit="chunk", disable=_disabled(progress)) as bar,
-        threadpool_limits(1, user_api="blas") if n_threads > 1 else nullcontext(),
-    ):
-        outcomes = _run_blocks(setup, blocks, n_threads)
-        correct, confidence, rank = _assemble(outcomes, setup, len(lengths), bar.update)
+    if candidates is not None or client is not None:
+        correct, confidence, rank = _candidate_search(
+            source,
+            ground_truth,
+            chunks,
+            plan,
+            candidates,
+            index,
+            index_params,
+            exclusion,
+            enhance,
+            (client, sources),
+            progress,
+            block_size,
+        )
+    else:
+        if index_params is not None or index != "exact":
+            raise ValueError(
+                "index and index_params choose how a candidate search finds its matches; "
+                "pass candidates=K with them"
+            )
+        setup = SweepSetup.from_chunks(
+            chunks, plan, source, ground_truth, enhance=enhance, exclusion=exclusion
+        )
+        blocks = setup.blocks(None if block_size is None else int(block_size))
+        n_threads = _n_threads(n_jobs)
+        # One BLAS thread per thread: the threads already keep the cores busy.
+        with (
+            tqdm(total=len(chunks), desc="sweep", unit="chunk", disable=_disabled(progress)) as bar,
+            threadpool_limits(1, user_api="blas") if n_threads > 1 else nullcontext(),
+        ):
+            outcomes = _run_blocks(setup, blocks, n_threads)
+            correct, confidence, rank = _assemble(outcomes, setup, len(lengths), bar.update)
     if isinstance(source, DescriptorSimilarity):
         source.warn_degenerate()
     return SweepResult(
@@ -347,7 +427,70 @@ def sequence_sweep(
         confidence=confidence,
         rank=rank,
         exclusion=exclusion,
+        candidates=None if candidates is None else int(candidates),
+        index=None if candidates is None else index,
     )
+
+
+def _candidate_search(
+    source,
+    ground_truth,
+    chunks,
+    plan,
+    candidates,
+    index,
+    index_params,
+    exclusion,
+    enhance,
+    client,
+    progress,
+    block_size,
+):
+    """``(correct, confidence, rank)`` of a candidate search, in this process or over
+    ``client`` (with the files ``sources`` its workers open); its degenerate frames are added
+    to the source's."""
+    client, sources = client
+    if client is not None and not callable(getattr(client, "submit", None)):
+        raise TypeError(f"client must be a dask.distributed Client, got {type(client).__name__}")
+    if candidates is None:
+        raise ValueError(
+            "client fans out the blocks of a candidate search: pass candidates=K with it"
+        )
+    if enhance is not None:
+        raise ValueError(
+            "candidates does not combine with enhance: the contrast of a frame similarity "
+            "needs its 2 R + 1 neighbours, which a candidate search never computes; "
+            "drop enhance or candidates"
+        )
+    index_params = check_index_params(index, index_params)
+    if index == "faiss":
+        import_faiss()
+    setup = CandidateSetup(
+        plan=plan,
+        n_query=chunks.n_query,
+        n_reference=chunks.n_reference,
+        k=min(int(candidates), chunks.reference_size),
+        exclusion=None if exclusion is None else min(exclusion, chunks.reference_size),
+        index=index,
+        index_params=index_params,
+        block_frames=BLOCK_FRAMES if block_size is None else int(block_size),
+    )
+    total = sum(len(frames) for _, _, frames in groups_of(chunks))
+    with tqdm(
+        total=total, desc="sweep (candidates)", unit="query", disable=_disabled(progress)
+    ) as bar:
+        if client is None:
+            correct, confidence, rank, degenerate = candidate_search(
+                source, ground_truth, chunks, setup, bar.update
+            )
+        else:
+            correct, confidence, rank, degenerate = distributed_search(
+                client, sources, source, ground_truth, chunks, setup, bar.update
+            )
+    if isinstance(source, DescriptorSimilarity):
+        for name, frames in degenerate.items():
+            source.degenerate[name].update(frames)
+    return correct, confidence, rank
 
 
 def _n_threads(n_jobs):

@@ -37,7 +37,8 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
 
     The directory holds ``localizer.json`` (the settings: ``length``, ``lengths``, ``metric``,
     ``exclusion``, ``velocities``, ``ref_scale``, ``enhance``, ``prior``, ``track_window``,
-    the number of features, and the
+    the candidate search's ``candidates``, ``index`` and ``index_params`` when set, the
+    number of features, and the
     selector's description), ``state.npz``
     and, for a neural modulator, its weights as safetensors: the format of
     :func:`save_length_rule`, with the same checks at load. The reference descriptors are not
@@ -92,6 +93,13 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
         "track_window": localizer.track_window,
         "n_features": int(localizer.reference.shape[1]),
     }
+    if localizer.candidates is not None:
+        # The index itself is rebuilt from the reference on loading.
+        settings.update(
+            candidates=localizer.candidates,
+            index=localizer.index,
+            index_params=localizer.index_params or None,
+        )
     return write_save(
         localizer.selector,
         path,
@@ -148,12 +156,16 @@ def load_localizer(path, reference, *, device="cpu"):
     required = {"length", "lengths", "metric", "exclusion", "n_features"}
     # Saves from before the real-routes settings match straight sequences, without
     # enhancement; saves from before the localizer's own prior are given a window each step.
+    # Saves without candidate steps score every candidate.
     optional = {
         "velocities": [1.0],
         "ref_scale": 1.0,
         "enhance": None,
         "prior": None,
         "track_window": 75,
+        "candidates": None,
+        "index": "exact",
+        "index_params": None,
     }
     if not isinstance(settings, dict) or not required <= set(settings) <= required | set(optional):
         raise ValueError(
@@ -197,6 +209,9 @@ def load_localizer(path, reference, *, device="cpu"):
             enhance=settings["enhance"],
             prior=settings["prior"],
             track_window=settings["track_window"],
+            candidates=settings["candidates"],
+            index=settings["index"],
+            index_params=settings["index_params"],
         )
     except (TypeError, ValueError) as error:
         raise ValueError(f"{manifest_path}: {error}") from None

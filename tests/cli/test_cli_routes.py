@@ -309,3 +309,79 @@ def test_evaluate_chooses_the_chunks_of_a_short_route_and_says_so(tmp_path, caps
     assert status == 0 and "chosen" not in out
     report = json.loads((tmp_path / "given" / "report.json").read_text())
     assert sum(report["split_sizes"].values()) == (150 - 30) // 3 + 1
+
+
+def test_sweep_with_candidates_equals_the_api(route_files, tmp_path, capsys):
+    out = tmp_path / "candidates"
+    common = [
+        "sweep",
+        *traverses(route_files),
+        "--ground-truth",
+        route_files / "pairs.npy",
+        "--ref-scale",
+        "1.5",
+        "--velocities",
+        "0.8,1,1.25",
+        "--chunk-size",
+        "200",
+        "--step",
+        "50",
+        "--lengths",
+        "1,5,9",
+        "--no-progress",
+    ]
+    status, _, err = run([*common, "--candidates", "3", "--out", out], capsys)
+    assert status == 0, err
+    query = np.load(route_files / "query.npy")
+    reference = np.load(route_files / "reference.npy")
+    truth = sv.as_ground_truth(np.load(route_files / "pairs.npy"), len(query), len(reference))
+    chunks = sv.make_chunks(
+        len(query), size=200, step=50, n_reference=len(reference), ref_scale=1.5
+    )
+    expected = sv.sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=[1, 5, 9],
+        velocities=(0.8, 1.0, 1.25),
+        candidates=3,
+    )
+    np.testing.assert_array_equal(np.load(out / "sweep.npz")["recall"], expected.recall)
+    status, _, err = run([*common, "--index", "faiss", "--out", tmp_path / "no"], capsys)
+    assert status != 0
+    assert "--index chooses how --candidates finds its matches" in err
+
+
+@pytest.mark.slow
+def test_sweep_over_dask_workers_equals_the_sweep_in_process(route_files, tmp_path, capsys):
+    common = [
+        "sweep",
+        *traverses(route_files),
+        "--ground-truth",
+        route_files / "pairs.npy",
+        "--ref-scale",
+        "1.5",
+        "--chunk-size",
+        "200",
+        "--step",
+        "50",
+        "--lengths",
+        "1,5",
+        "--candidates",
+        "3",
+        "--no-progress",
+    ]
+    status, _, err = run([*common, "--out", tmp_path / "here"], capsys)
+    assert status == 0, err
+    status, _, err = run([*common, "--workers", "1", "--out", tmp_path / "there"], capsys)
+    assert status == 0, err
+    here, there = (np.load(tmp_path / name / "sweep.npz") for name in ("here", "there"))
+    np.testing.assert_array_equal(there["recall"], here["recall"])
+
+
+def test_sweep_workers_need_candidates(route_files, tmp_path, capsys):
+    args = ["sweep", *traverses(route_files), "--ground-truth", route_files / "pairs.npy"]
+    status, _, err = run([*args, "--workers", "1", "--out", tmp_path / "no"], capsys)
+    assert status != 0
+    assert "give --candidates K" in err
