@@ -354,7 +354,7 @@ def test_the_command_refuses_in_one_line_before_a_worker_starts(
     from skvprseq.cli import _benchmark
 
     started = []
-    monkeypatch.setattr(_benchmark, "_client", lambda *args: started.append(args))
+    monkeypatch.setattr(_benchmark, "dask_client", lambda *args: started.append(args))
     text, pair = document(key, value, "pair")
     config = tmp_path / "benchmark.toml"
     config.write_text(text)

@@ -87,5 +87,5 @@ def test_bad_candidate_settings():
         OnlineLocalizer(reference, length=3, lengths=[1, 3], candidates=3, enhance=2)
     with pytest.raises(ValueError, match="pass candidates=K with them"):
         OnlineLocalizer(reference, length=3, lengths=[1, 3], index="faiss")
-    with pytest.raises(ValueError, match="index must be one of"):
+    with pytest.raises(ValueError, match="The 'index' parameter of OnlineLocalizer must be a str among"):
         OnlineLocalizer(reference, length=3, lengths=[1, 3], candidates=3, index="annoy")
