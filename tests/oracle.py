@@ -106,6 +106,51 @@ def route_per_query(
     return correct, confidence
 
 
+def speed_range_velocities(length, lo, hi):
+    """The velocities of a speed range at ``length`` (Definitions: def-speed-range): ``e / (L -
+    1)`` for every integer ``e`` from ``lo (L - 1)`` to ``hi (L - 1)`` (products rounded to 9
+    decimals), ``[1.0]`` at ``L = 1``."""
+    if length == 1:
+        return [1.0]
+    span = length - 1
+    return [
+        e / span for e in range(math.ceil(round(lo * span, 9)), math.floor(round(hi * span, 9)) + 1)
+    ]
+
+
+def speed_range_per_query(
+    similarity,
+    ground_truth,
+    chunks,
+    lengths,
+    alignment="centered",
+    speed_range=(0.6, 1.6),
+    exclusion=2,
+):
+    """Per-query outcomes with a speed range: at each length, each candidate scores the best
+    of its trajectories over that length's velocities; otherwise as ``route_per_query``."""
+    correct_matrix = ground_truth.toarray()
+    shape = (len(chunks), chunks.query_size, len(lengths))
+    correct, confidence = np.zeros(shape, dtype=bool), np.zeros(shape)
+    for column, length in enumerate(lengths):
+        slopes = [chunks.ref_scale * v for v in speed_range_velocities(length, *speed_range)]
+        for c in range(len(chunks)):
+            s, r = chunks.query_start[c], chunks.reference_start[c]
+            for a, i in enumerate(range(s, s + chunks.query_size)):
+                scores = [
+                    max(trajectory_score(similarity, i, j, length, alignment, v) for v in slopes)
+                    for j in range(r, r + chunks.reference_size)
+                ]
+                best = 0
+                for t, score in enumerate(scores):
+                    if score > scores[best]:
+                        best = t
+                far = [score for t, score in enumerate(scores) if abs(t - best) > exclusion]
+                correct[c, a, column] = correct_matrix[i, r + best]
+                confidence[c, a, column] = scores[best] - max(far) if far else np.inf
+    return correct, confidence
+
+
 def ranks(similarity, ground_truth, chunks, lengths, alignment="centered"):
     """Per query and length: 1 + the number of the window's candidates scoring strictly
     higher than the query's best correct candidate, 0 where the window holds none."""

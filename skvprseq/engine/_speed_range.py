@@ -44,7 +44,9 @@ def check_speed_range(speed_range):
     values = []
     for value in (lo, hi):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
-            raise TypeError(f"speed_range must be a pair (lo, hi) of real numbers, got {speed_range!r}")
+            raise TypeError(
+                f"speed_range must be a pair (lo, hi) of real numbers, got {speed_range!r}"
+            )
         values.append(float(value))
     lo, hi = values
     if not (math.isfinite(lo) and math.isfinite(hi)):
@@ -228,10 +230,7 @@ class SpeedRangePlan:
                 first, last = sequence_offsets(int(length), self.alignment)
                 offsets = np.arange(first, last + 1)
                 trajectories.append(
-                    [
-                        tuple(zip(offsets.tolist(), (row - skew * offsets).tolist()))
-                        for row in steps
-                    ]
+                    [tuple(zip(offsets.tolist(), (row - skew * offsets).tolist())) for row in steps]
                 )
             graph = self._graphs[skew] = _build_graph(trajectories)
         return graph
@@ -393,8 +392,10 @@ def _shape_sums(band, row, left, rows, width, graph, buffers):
         n_r, n_c = rows + r1 - r0, width + c1 - c0
         out = _buffer(buffers, index, (n_r, n_c))
         halves = []
-        for child, (dr, dc) in ((graph.nodes[index][0], graph.nodes[index][1]),
-                                (graph.nodes[index][2], graph.nodes[index][3])):
+        for child, (dr, dc) in (
+            (graph.nodes[index][0], graph.nodes[index][1]),
+            (graph.nodes[index][2], graph.nodes[index][3]),
+        ):
             a, b = r0 + dr, c0 + dc
             if child == 0:
                 halves.append(band[row + a : row + a + n_r, left + b : left + b + n_c])

@@ -19,6 +19,7 @@ from ._matching import ground_truth_band, plan_blocks, running_count, window_bes
 from ._sequences import ALIGNMENTS, SequencePlan, band_scores, check_velocities, sequence_frames
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity, valid_cells
 from ._sliding import sliding_best
+from ._speed_range import SpeedRangePlan, check_speed_range, speed_range_scores
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
 # (n_lengths, query_size, reference_size) block, so this bounds the working memory.
@@ -47,6 +48,9 @@ class SweepResult:
         chunks' ``ref_scale``).
     enhance : int or None
         The radius of the contrast enhancement, or None.
+    speed_range : tuple of float or None
+        ``(lo, hi)`` when the sweep searched a speed range (then ``velocities`` holds every
+        velocity searched at some length), else None.
     correct : ndarray of bool, shape (n_chunks, query_size, n_lengths), or None
         With ``per_query=True``: whether query ``q`` of chunk ``c`` is matched correctly at
         each length; ``recall`` is ``correct.mean(axis=1)``.
@@ -75,6 +79,7 @@ class SweepResult:
     confidence: np.ndarray | None = field(default=None, repr=False)
     rank: np.ndarray | None = field(default=None, repr=False)
     exclusion: int | None = None
+    speed_range: tuple | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "recall", read_only(self.recall, np.float64))
@@ -117,7 +122,9 @@ class SweepResult:
 
     def __repr__(self):
         extra = ""
-        if not np.array_equal(self.velocities, [1.0]):
+        if self.speed_range is not None:
+            extra += f", speed_range={tuple(self.speed_range)}"
+        elif not np.array_equal(self.velocities, [1.0]):
             extra += f", velocities={self.velocities.tolist()}"
         if self.enhance is not None:
             extra += f", enhance={self.enhance}"
@@ -234,7 +241,8 @@ def _check_sweep_lengths(lengths, chunks):
         "metric": [StrOptions(set(METRICS))],
         "alignment": [StrOptions(set(ALIGNMENTS))],
         "similarity": ["array-like", None],
-        "velocities": ["array-like", POSITIVE_REAL],
+        "velocities": ["array-like", POSITIVE_REAL, None],
+        "speed_range": ["array-like", None],
         "enhance": [POSITIVE_INT, None],
         "block_size": [POSITIVE_INT, None],
         "per_query": ["boolean"],
@@ -254,7 +262,8 @@ def sequence_sweep(
     metric="cosine",
     alignment="centered",
     similarity=None,
-    velocities=(1.0,),
+    velocities=None,
+    speed_range=None,
     enhance=None,
     block_size=None,
     per_query=False,
@@ -300,12 +309,18 @@ def sequence_sweep(
         frames, as a robot localizing online would.
     similarity : array-like of shape (n_query, n_reference), optional
         Precomputed frame similarities (higher is better), used instead of ``metric``.
-    velocities : sequence of float, default=(1.0,)
+    velocities : sequence of float, optional
         Relative speeds of the reference traverse to search, in reference frames per query
         frame (times the chunks' ``ref_scale``): distinct, positive, finite. Each candidate
-        scores its best velocity. ``(1.0,)`` keeps straight sequences; when the two
-        traverses were driven at changing speeds, search a range such as
-        ``(0.6, 0.8, 1.0, 1.25, 1.6)`` (the :ref:`real-routes` page measures the choices).
+        scores its best velocity. None (the default) is ``(1.0,)``, straight sequences;
+        when the two traverses were driven at changing speeds, search a range such as
+        ``(0.6, 0.8, 1.0, 1.25, 1.6)``, or give ``speed_range`` instead (the
+        :ref:`real-routes` page measures the choices).
+    speed_range : (float, float), optional
+        ``(lo, hi)`` with ``0 < lo < hi``, instead of ``velocities``: at length ``L`` the
+        velocities searched are ``e / (L - 1)`` for every integer ``e`` in ``[lo (L - 1),
+        hi (L - 1)]`` (``1.0`` at ``L = 1``), every end offset a sequence of that length
+        tells apart (SeqSLAM's search); ties as with ``velocities``.
     enhance : int, optional
         Local contrast enhancement of radius ``R``: each frame similarity ``S[i, j]`` is
         replaced by ``(S[i, j] - mu) / sigma``, the mean and population standard deviation of
@@ -359,7 +374,14 @@ def sequence_sweep(
     # Chunks checks at construction that its windows lie inside the traverses.
     lengths = _check_sweep_lengths(lengths, chunks)
     # The values of a sequence of velocities, and a radius against the traverse.
-    velocities = check_velocities(velocities)
+    if speed_range is not None:
+        if velocities is not None:
+            raise ValueError(
+                "give velocities or speed_range, not both: speed_range=(lo, hi) chooses the "
+                "velocities of every length"
+            )
+        speed_range = check_speed_range(speed_range)
+    velocities = check_velocities((1.0,) if velocities is None else velocities)
     enhance = check_enhance(enhance, chunks.n_reference)
     block_size = None if block_size is None else int(block_size)
     exclusion = int(exclusion) if per_query else None
@@ -367,7 +389,11 @@ def sequence_sweep(
     source = _similarity_source(query, reference, similarity, chunks, metric)
     ground_truth = as_ground_truth(ground_truth, chunks.n_query, chunks.n_reference)
 
-    plan = SequencePlan.build(lengths, alignment, velocities, chunks.ref_scale)
+    if speed_range is None:
+        plan = SequencePlan.build(lengths, alignment, velocities, chunks.ref_scale)
+    else:
+        plan = SpeedRangePlan.build(lengths, alignment, speed_range, chunks.ref_scale)
+        velocities = plan.all_velocities
     behind, ahead = plan.query_reach
     radius = enhance or 0
     query_size, reference_size = chunks.query_size, chunks.reference_size
@@ -429,10 +455,27 @@ def sequence_sweep(
         if enhance is not None:
             first_references = skew * np.arange(lo, hi) + band_d0 - radius
             band = enhance_rows(band, first_references, chunks.n_reference, radius)
-        valid = valid_cells(lo, hi, band_d0, band_width, chunks.n_reference, skew)
-        scores = band_scores(
-            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, (left, right), skew
-        )
+        if speed_range is None:
+            valid = valid_cells(lo, hi, band_d0, band_width, chunks.n_reference, skew)
+            scores = band_scores(
+                band,
+                valid,
+                candidate_lo - lo,
+                candidate_hi - candidate_lo,
+                plan,
+                (left, right),
+                skew,
+            )
+        else:
+            scores = speed_range_scores(
+                band,
+                candidate_lo - lo,
+                candidate_hi - candidate_lo,
+                plan,
+                (left, right),
+                skew,
+                (candidate_lo, d0, chunks.n_query, chunks.n_reference),
+            )
         truth = ground_truth_band(ground_truth, candidate_lo, candidate_hi, d0, width, skew)
         find_best = window_best if not sliding or len(starts) < 2 else _sliding_best
         best, strength, rank = find_best(
@@ -497,4 +540,5 @@ def sequence_sweep(
         confidence=confidence,
         rank=ranks,
         exclusion=exclusion if per_query else None,
+        speed_range=speed_range,
     )
