@@ -360,7 +360,7 @@ def invalid(name, rule, got):
 COUNT = r"an int in the range \[1, inf\)"
 NON_NEGATIVE = r"an int in the range \[0, inf\)"
 BOOLEAN = r"an instance of 'bool' or an instance of 'numpy.bool_?'"
-VELOCITIES = r"an array-like or a float in the range \(0\.0, inf\)"
+VELOCITIES = r"an array-like, a float in the range \(0\.0, inf\) or None"
 
 
 @pytest.mark.parametrize(
@@ -398,7 +398,6 @@ VELOCITIES = r"an array-like or a float in the range \(0\.0, inf\)"
         (dict(velocities="fast"), TypeError, invalid("velocities", VELOCITIES, "'fast'")),
         (dict(velocities=np.inf), TypeError, invalid("velocities", VELOCITIES, "inf")),
         (dict(velocities=[1.0, "2"]), TypeError, "velocities must be a real number"),
-        (dict(velocities=None), TypeError, invalid("velocities", VELOCITIES, "None")),
         (dict(enhance=0), ValueError, invalid("enhance", rf"{COUNT} or None", "0")),
         (dict(enhance=2.5), TypeError, invalid("enhance", rf"{COUNT} or None", "2.5")),
         (dict(enhance=True), TypeError, invalid("enhance", rf"{COUNT} or None", "True")),
