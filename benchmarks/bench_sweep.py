@@ -17,8 +17,10 @@ checkout of the package, each measured in the same run.
    outcomes): the Nordland-size sweep, windows of 225 frames (n = 6000, d = 1024), a global
    search of the Nordland half (one window holding the whole traverse).
 4. Growth (``--growth``): the sweep's time as the traverse, the features and the window grow.
-5. What real routes cost (``--routes``): five velocities and contrast enhancement, against
-   the plain sweep at Nordland size.
+5. What real routes cost (``--routes``): five velocities, ``speed_range=(0.6, 1.6)`` and
+   contrast enhancement, against the plain sweep at Nordland size; the speed range against
+   the five velocities (both alignments) at Nordland size and on n = 6000, d = 1024, m = 225,
+   and what each length costs.
 
 Run: ``python benchmarks/bench_sweep.py`` (add ``--no-scale`` to skip part 2,
 ``--baseline ../baseline`` for part 3, ``--growth`` and ``--routes`` for parts 4 and 5).
@@ -269,8 +271,43 @@ def growth(repeat):
         print(f"  n={n_frames:<6} d={n_features:<5} m={size:<4} {seconds:7.3f} s")
 
 
+FIVE = (0.6, 0.8, 1.0, 1.25, 1.6)
+SPEED_RANGE = (0.6, 1.6)
+
+
+def _alternate(function, options_a, options_b, repeat):
+    """Best-of-``repeat`` seconds of two settings, run alternately (the machine's load moves
+    both alike)."""
+    best_a = best_b = np.inf
+    for _ in range(repeat):
+        _, seconds = timed(function, **options_a)
+        best_a = min(best_a, seconds)
+        _, seconds = timed(function, **options_b)
+        best_b = min(best_b, seconds)
+    return best_a, best_b
+
+
+def speed_range_cost(lengths, alignment, ref_scale=1.0):
+    """Per length: the velocities a speed range searches, the shape sums that length adds to
+    the shared graph, and its trajectories (one addition and one maximum each); beside them
+    the five velocities' additions (one per new term and velocity)."""
+    from skvprseq.engine._sequences import SequencePlan
+    from skvprseq.engine._speed_range import SpeedRangePlan
+
+    rows, before = [], 0
+    five = SequencePlan.build(lengths, alignment, FIVE, ref_scale)
+    for index, length in enumerate(lengths):
+        plan = SpeedRangePlan.build(lengths[: index + 1], alignment, SPEED_RANGE, ref_scale)
+        nodes = len(plan.graph(1).nodes) - 1
+        n_velocities = len(plan.velocities[-1])
+        rows.append((int(length), n_velocities, nodes - before, len(five.increments[index]) * 5))
+        before = nodes
+    return rows
+
+
 def routes(repeat):
-    """Five velocities and contrast enhancement, against the plain sweep, at Nordland size."""
+    """Five velocities, a speed range and contrast enhancement, against the plain sweep, at
+    Nordland size; five velocities against a speed range on the 6000 x 1024 workload."""
     n_frames, n_features = 11923, 4096
     query, reference = random_walk_pair(n_frames, n_features)
     truth = sv.ground_truth_from_tolerance(n_frames, tolerance=2)
@@ -281,9 +318,10 @@ def routes(repeat):
     )
     print(f"  plain sweep                  {plain:7.3f} s")
     for label, options in (
-        ("five velocities 0.6..1.6", {"velocities": (0.6, 0.8, 1.0, 1.25, 1.6)}),
+        ("five velocities 0.6..1.6", {"velocities": FIVE}),
+        ("speed_range=(0.6, 1.6)", {"speed_range": SPEED_RANGE}),
         ("contrast enhancement R=10", {"enhance": 10}),
-        ("both", {"velocities": (0.6, 0.8, 1.0, 1.25, 1.6), "enhance": 10}),
+        ("both", {"velocities": FIVE, "enhance": 10}),
     ):
         _, seconds = timed(
             sv.sequence_sweep,
@@ -296,6 +334,44 @@ def routes(repeat):
             **options,
         )
         print(f"  {label:<28} {seconds:7.3f} s  ({seconds / plain:.2f}x the plain sweep)")
+    lengths = np.arange(1, 22, 2)
+    print("\nspeed_range=(0.6, 1.6) against the five velocities, the same lengths, alternately:")
+    workloads = (
+        ("Nordland size, m=75", (query, reference, truth, chunks)),
+        ("n=6000, d=1024, m=225", None),
+    )
+    for name, data in workloads:
+        if data is None:
+            q, r = random_walk_pair(6000, 1024)
+            data = (q, r, sv.ground_truth_from_tolerance(6000, tolerance=2))
+            data += (sv.make_chunks(6000, size=225, step=5),)
+        for alignment in ("centered", "trailing"):
+            common = dict(
+                query=data[0],
+                reference=data[1],
+                ground_truth=data[2],
+                chunks=data[3],
+                lengths=lengths,
+                alignment=alignment,
+                progress=False,
+            )
+            five, ranged = _alternate(
+                sv.sequence_sweep,
+                {**common, "velocities": FIVE},
+                {**common, "speed_range": SPEED_RANGE},
+                repeat,
+            )
+            print(
+                f"  {name:<24} {alignment:<9} five {five:7.3f} s  speed_range {ranged:7.3f} s"
+                f"  ({ranged / five:.2f}x)"
+            )
+    for alignment in ("centered", "trailing"):
+        print(f"\nCost per length, {alignment} (ref_scale 1): the speed range's velocities, the")
+        print("  shape sums the length adds, its trajectories (one addition and one maximum")
+        print("  each, over the band); the five velocities' additions (5 per new term):")
+        print(f"  {'L':>3}{'velocities':>11}{'new sums':>10}{'trajectories':>14}{'five':>6}")
+        for length, n_velocities, new, five_adds in speed_range_cost(lengths, alignment):
+            print(f"  {length:>3}{n_velocities:>11}{new:>10}{n_velocities:>14}{five_adds:>6}")
 
 
 def main():

@@ -14,6 +14,7 @@ from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
 from ..engine._matching import best_and_strength
 from ..engine._sequences import SequencePlan, check_velocities, stacked_scores
+from ..engine._speed_range import SpeedRangePlan, check_speed_range, speed_range_scores
 from ..engine._similarity import (
     METRICS,
     ReferenceRows,
@@ -87,12 +88,17 @@ class OnlineLocalizer:
     exclusion : int, default=2
         Candidates within ``exclusion`` frames of the best one are not its rivals in the
         confidence (SeqSLAM's uniqueness; ``QueryAdaptiveLength`` uses it).
-    velocities : sequence of float, default=(1.0,)
-        Relative speeds of the reference traverse to search, as in :func:`sequence_sweep`.
+    velocities : sequence of float, optional
+        Relative speeds of the reference traverse to search, as in :func:`sequence_sweep`
+        (None: ``(1.0,)``, unless ``speed_range`` is given).
     ref_scale : float, default=1.0
         Reference frames per query frame: the slope of the sequences, as a sweep's chunks'.
     enhance : int, optional
         The radius of the local contrast enhancement, as in :func:`sequence_sweep`.
+    speed_range : (float, float), optional
+        ``(lo, hi)`` instead of ``velocities``: at length ``L`` every velocity ``e / (L -
+        1)`` with ``e`` an integer in ``[lo (L - 1), hi (L - 1)]``, as in
+        :func:`sequence_sweep`.
 
     Attributes
     ----------
@@ -137,9 +143,10 @@ class OnlineLocalizer:
         lengths=DEFAULT_LENGTHS,
         metric="cosine",
         exclusion=2,
-        velocities=(1.0,),
+        velocities=None,
         ref_scale=1.0,
         enhance=None,
+        speed_range=None,
     ):
         reference = check_numeric_array(reference, "reference", ndim=2, finite=False)
         if reference.shape[0] == 0 or reference.shape[1] == 0:
@@ -157,7 +164,15 @@ class OnlineLocalizer:
             )
         self._reference, self._metric, self._lengths = reference, metric, lengths
         self._exclusion = check_int(exclusion, "exclusion", minimum=0)
-        self._velocities = check_velocities(velocities)
+        if speed_range is not None:
+            if velocities is not None:
+                raise ValueError(
+                    "give velocities or speed_range, not both: speed_range=(lo, hi) chooses the "
+                    "velocities of every length"
+                )
+            speed_range = check_speed_range(speed_range)
+        self._speed_range = speed_range
+        self._velocities = check_velocities((1.0,) if velocities is None else velocities)
         self._ref_scale = check_real(ref_scale, "ref_scale", low=0.0, low_open=True)
         self._enhance = check_enhance(enhance, len(reference))
         self._selector = selector
@@ -170,14 +185,34 @@ class OnlineLocalizer:
             self._length = None
             self._mode = self._check_selector(selector, lengths)
             plan_lengths = lengths.tolist()
+        if speed_range is not None:
+            self._plan = SpeedRangePlan.build(
+                plan_lengths, "trailing", speed_range, self._ref_scale
+            )
+            self._velocities = self._plan.all_velocities
         self._check_reach(plan_lengths[-1], "length" if length is not None else "lengths")
-        self._plan = SequencePlan.build(plan_lengths, "trailing", self._velocities, self._ref_scale)
         self._max_length = int(plan_lengths[-1])
-        # Each term of the plan, in summation order: the age of its query frame (0: the
-        # newest) and the step from a candidate to its reference frame, per slope.
-        terms = list(self._plan.terms())
-        self._term_age = np.array([-offset for _, offset, _ in terms], dtype=np.int64)
-        self._term_steps = np.stack([steps for _, _, steps in terms])
+        if speed_range is None:
+            self._plan = SequencePlan.build(
+                plan_lengths, "trailing", self._velocities, self._ref_scale
+            )
+            # Each term of the plan, in summation order: the age of its query frame (0: the
+            # newest) and the step from a candidate to its reference frame, per slope.
+            terms = list(self._plan.terms())
+            self._term_age = np.array([-offset for _, offset, _ in terms], dtype=np.int64)
+            self._term_steps = np.stack([steps for _, _, steps in terms])
+        else:
+            # Per age of a query frame: the smallest and largest step of its terms over every
+            # trajectory that reaches it.
+            ages = np.arange(self._max_length)
+            low = np.full(self._max_length, np.iinfo(np.int64).max)
+            high = np.full(self._max_length, np.iinfo(np.int64).min)
+            for length, steps in zip(self._plan.lengths, self._plan.steps):
+                age = np.arange(int(length))[::-1]  # offsets -(L-1) .. 0
+                np.minimum.at(low, age, steps.min(axis=0))
+                np.maximum.at(high, age, steps.max(axis=0))
+            self._term_age = ages
+            self._term_steps = np.c_[low, high]
         # The references a frame's terms reach while the window follows the route (ref_scale
         # reference frames per query frame), relative to the window it arrived with: computed
         # when it arrives, they spare later extensions.
@@ -218,6 +253,7 @@ class OnlineLocalizer:
     velocities = property(lambda self: self._velocities, doc="The velocities searched.")
     ref_scale = property(lambda self: self._ref_scale, doc="Reference frames per query frame.")
     enhance = property(lambda self: self._enhance, doc="The contrast radius, or None.")
+    speed_range = property(lambda self: self._speed_range, doc="``(lo, hi)``, or None.")
     n_seen = property(lambda self: self._seen, doc="Query frames seen since the last reset.")
 
     def _check_selector(self, selector, lengths):
@@ -264,7 +300,9 @@ class OnlineLocalizer:
         else:
             how = f"selector={type(self._selector).__name__}"
         extra = ""
-        if not np.array_equal(self._velocities, [1.0]):
+        if self._speed_range is not None:
+            extra += f", speed_range={self._speed_range}"
+        elif not np.array_equal(self._velocities, [1.0]):
             extra += f", velocities={self._velocities.tolist()}"
         if self._ref_scale != 1:
             extra += f", ref_scale={self._ref_scale:g}"
@@ -530,6 +568,36 @@ class OnlineLocalizer:
                 self._steps_of_size.pop(next(iter(self._steps_of_size)))
         return steps
 
+    def _speed_range_scores(self, start, stop):
+        """:meth:`_scores` over a speed range: the history as a band of reference frames (its
+        rows the frames seen, oldest first), scored by the sweep's kernel."""
+        n_reference = len(self._reference)
+        n_rows = min(self._seen, self._max_length)
+        low, high = self._term_steps[:n_rows, 0], self._term_steps[:n_rows, 1]
+        left, right = self._plan.reach(0)
+        first = start - left
+        band = np.zeros((n_rows, left + stop - start + right), dtype=np.float32)
+        for age in range(n_rows):
+            slot = (self._head - age) % self._max_length
+            lo, hi = max(0, start + int(low[age])), min(n_reference, stop + int(high[age]))
+            if lo >= hi:
+                continue
+            if not (self._start[slot] <= lo and hi <= self._stop[slot]):
+                cover_lo, cover_hi = lo, hi
+                if age == 0:
+                    # A new frame: the references its terms will need while the window
+                    # follows the route, in one product.
+                    cover_lo = max(0, lo + self._reach[0])
+                    cover_hi = min(n_reference, hi + self._reach[1])
+                self._cover(slot, cover_lo, cover_hi)
+            offset = int(self._start[slot])
+            band[n_rows - 1 - age, lo - first : hi - first] = self._values[
+                slot, lo - offset : hi - offset
+            ]
+        frames = (self._seen - 1, start, self._seen, n_reference)
+        scores = speed_range_scores(band, n_rows - 1, 1, self._plan, (left, right), 0, frames)
+        return scores[:, 0]
+
     def _scores(self, start, stop):
         """Sequence scores of the candidates ``start .. stop - 1`` at every length of the plan,
         from the history (shape ``(n_lengths, stop - start)``)."""
@@ -571,7 +639,10 @@ class OnlineLocalizer:
         """Push ``row`` and match it in ``start .. stop - 1``: (reference, length, confidence,
         score). ``length`` is the modulator's length, or None."""
         self._push(row)
-        scores = self._scores(start, stop)
+        if self._speed_range is None:
+            scores = self._scores(start, stop)
+        else:
+            scores = self._speed_range_scores(start, stop)
         lengths = self._plan.lengths
         if self._mode == "adaptive":
             rows = np.arange(len(lengths))

@@ -83,7 +83,8 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
         "lengths": localizer.lengths.tolist(),
         "metric": localizer.metric,
         "exclusion": localizer.exclusion,
-        "velocities": localizer.velocities.tolist(),
+        "velocities": None if localizer.speed_range else localizer.velocities.tolist(),
+        "speed_range": None if localizer.speed_range is None else list(localizer.speed_range),
         "ref_scale": localizer.ref_scale,
         "enhance": localizer.enhance,
         "n_features": int(localizer.reference.shape[1]),
@@ -136,7 +137,7 @@ def load_localizer(path, reference, *, device="cpu"):
     settings = contents.get("localizer")
     required = {"length", "lengths", "metric", "exclusion", "n_features"}
     # Saves from before the real-routes settings straight sequences, without enhancement.
-    optional = {"velocities": [1.0], "ref_scale": 1.0, "enhance": None}
+    optional = {"velocities": [1.0], "ref_scale": 1.0, "enhance": None, "speed_range": None}
     if not isinstance(settings, dict) or not required <= set(settings) <= required | set(optional):
         raise ValueError(
             f"{manifest_path}: the localizer settings must have the keys {sorted(required)}, "
@@ -169,6 +170,7 @@ def load_localizer(path, reference, *, device="cpu"):
             velocities=settings["velocities"],
             ref_scale=settings["ref_scale"],
             enhance=settings["enhance"],
+            speed_range=settings["speed_range"],
         )
     except (TypeError, ValueError) as error:
         raise ValueError(f"{manifest_path}: {error}") from None

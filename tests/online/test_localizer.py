@@ -535,3 +535,88 @@ def test_selector_predictions_off_the_grid_are_an_error():
     localizer = OnlineLocalizer(reference, selector=OffGrid().fit(), lengths=[1, 3, 5])
     with pytest.raises(ValueError, match=r"the selector's predicted lengths must be lengths of"):
         localizer.step(reference[0], (0, 5))
+
+
+@pytest.mark.parametrize(
+    ("ref_scale", "speed_range", "enhance"),
+    [(1.0, (0.6, 1.6), None), (2.0, (0.6, 1.6), None), (1.0, (0.5, 2.0), 3)],
+)
+def test_a_speed_range_matches_the_trailing_sweep_frame_by_frame(ref_scale, speed_range, enhance):
+    # Every velocity e / (L - 1) of each length: the localizer fed frame by frame with the
+    # windows of the chunks makes the sweep's decisions, at every length of the grid.
+    lengths = [1, 2, 5, 11, 21]
+    query, reference, place = sped_up(240, ref_scale)
+    pairs = [
+        (i, j)
+        for i, p in enumerate(place)
+        for j in range(int(p) - 2, int(p) + 3)
+        if 0 <= j < len(reference)
+    ]
+    truth = as_ground_truth(np.array(pairs), 240, len(reference))
+    chunks = make_chunks(240, size=24, step=24, n_reference=len(reference), ref_scale=ref_scale)
+    options = dict(speed_range=speed_range, enhance=enhance)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=lengths,
+        alignment="trailing",
+        per_query=True,
+        progress=False,
+        **options,
+    )
+    windows = chunk_windows(chunks)
+    for column, length in enumerate(lengths):
+        localizer = OnlineLocalizer(
+            reference, length=length, lengths=lengths, ref_scale=ref_scale, **options
+        )
+        result = localizer.localize(query, windows)
+        correct = truth[np.arange(240), result.reference].reshape(10, 24)
+        np.testing.assert_array_equal(correct, sweep.correct[:, :, column])
+        np.testing.assert_allclose(
+            result.confidence.reshape(10, 24),
+            sweep.confidence[:, :, column],
+            rtol=1e-4,
+            atol=1e-4,
+        )
+    assert localizer.speed_range == speed_range
+    assert f"speed_range={speed_range}" in repr(localizer)
+    assert sweep.recall[:, -1].mean() > sweep.recall[:, 0].mean()
+
+
+def test_a_speed_range_with_a_precomputed_history_is_exact(oracle):
+    # Integer similarities (descriptors one-hot over 4 levels make cosines of 0 or 1): the
+    # localizer's scores equal the plain loop's means over each length's velocities.
+    rng = np.random.default_rng(3)
+    n_query, n_reference = 50, 70
+    reference = np.eye(4, dtype=np.float32)[rng.integers(0, 4, n_reference)]
+    query = np.eye(4, dtype=np.float32)[rng.integers(0, 4, n_query)]
+    similarity = oracle.cosine(query, reference)
+    localizer = OnlineLocalizer(reference, length=9, lengths=[1, 3, 9], speed_range=(0.6, 1.6))
+    for t in range(n_query):
+        window = (max(0, t - 10), min(n_reference, t + 12))
+        match = localizer.step(query[t], window)
+        scores = [
+            max(
+                oracle.trajectory_score(similarity, t, j, 9, "trailing", v)
+                for v in oracle.speed_range_velocities(9, 0.6, 1.6)
+            )
+            for j in range(*window)
+        ]
+        best = int(np.argmax(scores))  # the first of the best
+        assert match.reference == window[0] + best, t
+        assert match.score == np.float32(scores[best])
+
+
+def test_speed_range_bad_input(small):
+    with pytest.raises(ValueError, match="give velocities or speed_range, not both"):
+        OnlineLocalizer(small, length=3, velocities=(1.0,), speed_range=(0.6, 1.6))
+    for bad, error, match in [
+        ((1.6, 0.6), ValueError, "lo < hi"),
+        ((0.0, 1.0), ValueError, "lo > 0"),
+        ((0.5, np.inf), ValueError, "finite"),
+        (1.0, TypeError, "pair"),
+    ]:
+        with pytest.raises(error, match=match):
+            OnlineLocalizer(small, length=3, speed_range=bad)
