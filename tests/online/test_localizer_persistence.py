@@ -158,3 +158,16 @@ def test_issue18_duplicate_reference_frames_tie_to_the_first_copy_offline_and_on
         result = OnlineLocalizer(reference, length=length, lengths=[1, 3, 7], metric=metric)
         matched = result.localize(query, np.array([0, 160])).reference
         np.testing.assert_array_equal(matched, np.arange(20, 60))
+
+
+def test_a_speed_range_is_saved_and_loaded(small, tmp_path):
+    localizer = OnlineLocalizer(small, length=5, speed_range=(0.6, 1.6), ref_scale=1.5)
+    save_localizer(localizer, tmp_path / "ranged")
+    loaded = load_localizer(tmp_path / "ranged", small)
+    assert loaded.speed_range == (0.6, 1.6) and loaded.ref_scale == 1.5
+    np.testing.assert_array_equal(loaded.velocities, localizer.velocities)
+    query = small[::-1] + 0.01
+    windows = np.c_[np.zeros(40, dtype=int), np.full(40, 40)]
+    np.testing.assert_array_equal(
+        loaded.localize(query, windows).reference, localizer.localize(query, windows).reference
+    )
