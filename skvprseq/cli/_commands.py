@@ -31,8 +31,9 @@ def _progress(args):
 
 
 def _matching(args):
-    """``velocities`` and ``enhance`` of the command line: the protocol's commands choose
-    ("auto") unless told, the others match straight sequences without enhancement."""
+    """``velocities``, ``speed_range`` and ``enhance`` of the command line: the protocol's
+    commands choose ("auto") unless told, the others match straight sequences without
+    enhancement; a speed range replaces the velocities."""
     chooses = args.command in PROTOCOL
     for option in ("velocities", "enhance"):
         if getattr(args, option) == "auto" and not chooses:
@@ -40,9 +41,18 @@ def _matching(args):
                 f"--{option} auto chooses on the calibration part of demo and evaluate; "
                 f"{args.command} takes a value"
             )
-    velocities = args.velocities or ("auto" if chooses else (1.0,))
     enhance = args.enhance or ("auto" if chooses else "none")
-    return {"velocities": velocities, "enhance": None if enhance == "none" else enhance}
+    enhance = None if enhance == "none" else enhance
+    if args.speed_range is not None:
+        if args.velocities is not None:
+            raise CommandError(
+                "give --velocities or --speed-range, not both: --speed-range LO,HI chooses the "
+                "velocities of every length"
+            )
+        velocities = "auto" if chooses else None
+        return {"velocities": velocities, "speed_range": args.speed_range, "enhance": enhance}
+    velocities = args.velocities or ("auto" if chooses else (1.0,))
+    return {"velocities": velocities, "speed_range": None, "enhance": enhance}
 
 
 def _sweep_options(args):
@@ -431,6 +441,7 @@ def _saved_localizer(args, reference, settings):
         "metric": args.metric,
         "exclusion": args.exclusion,
         "velocities": args.velocities,
+        "speed-range": args.speed_range,
         "enhance": {"none": None}.get(args.enhance, args.enhance),
         "ref-scale": args.ref_scale if args.ref_scale != 1 else None,
     }
@@ -438,6 +449,7 @@ def _saved_localizer(args, reference, settings):
         "metric": localizer.metric,
         "exclusion": localizer.exclusion,
         "velocities": localizer.velocities.tolist(),
+        "speed-range": localizer.speed_range,
         "enhance": localizer.enhance,
         "ref-scale": localizer.ref_scale,
     }

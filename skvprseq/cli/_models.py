@@ -58,10 +58,13 @@ def save_models(report, reference, folder):
     settings = {
         "lengths": report.lengths,
         "metric": matching["metric"],
-        "velocities": matching["velocities"],
         "ref_scale": matching["ref_scale"],
         "enhance": matching["enhance"],
     }
+    if matching.get("speed_range") is not None:
+        settings["speed_range"] = tuple(matching["speed_range"])
+    else:
+        settings["velocities"] = matching["velocities"]
     if report.sweep.exclusion is not None:  # the confidence's, where the sweep had one
         settings["exclusion"] = report.sweep.exclusion
     saved = {}

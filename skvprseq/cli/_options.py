@@ -124,6 +124,21 @@ def _velocities(text):
         ) from None
 
 
+def _speed_range(text):
+    """An argparse type: ``LO,HI``, two finite velocities with ``0 < LO < HI``."""
+    try:
+        lo, hi = (float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected two numbers LO,HI such as 0.6,1.6, got {text!r}"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise argparse.ArgumentTypeError(
+            f"expected finite velocities with 0 < LO < HI such as 0.6,1.6, got {text!r}"
+        )
+    return (lo, hi)
+
+
 def _enhance(text):
     """An argparse type: "auto", "none" or a contrast radius of at least 1 frame."""
     if text.strip() in ("auto", "none"):
@@ -466,6 +481,15 @@ GROUPS = (
                 "e.g. 0.6,0.8,1,1.25,1.6; 'auto' (the default of demo and evaluate) chooses on "
                 "the calibration chunks between 1 and that search; sweep and localize default "
                 "to 1 (straight sequences)",
+            ),
+            option(
+                "--speed-range",
+                commands=EVERY,
+                type=_speed_range,
+                metavar="LO,HI",
+                help="instead of --velocities: at each length L, every velocity e/(L-1) with e "
+                "an integer from LO(L-1) to HI(L-1), every end offset the sequence tells apart "
+                "(SeqSLAM's search), e.g. 0.6,1.6",
             ),
             option(
                 "--enhance",

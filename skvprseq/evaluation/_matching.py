@@ -1,5 +1,6 @@
 """The matching settings the protocol chooses on the calibration part of a route: whether to
-search velocities (traverses driven at different speeds) and whether to enhance contrast.
+search velocities (traverses driven at different speeds: five of them, or every velocity each
+length tells apart over a speed range) and whether to enhance contrast.
 
 Neither is free: on frame-aligned traverses a velocity search lets wrong trajectories compete
 with the straight one, and contrast enhancement costs single frames their absolute
@@ -13,6 +14,7 @@ from ..engine._chunks import Chunks
 from ..engine._contrast import check_enhance
 from ..engine._grid import _operating_curve
 from ..engine._sequences import check_velocities
+from ..engine._speed_range import check_speed_range
 from ..engine._sweep import sequence_sweep
 
 AUTO = "auto"
@@ -21,6 +23,9 @@ AUTO = "auto"
 # real routes of benchmarks/bench_real_routes.py). The user guide's real-routes page has the
 # measurements.
 VELOCITY_SEARCH = (0.6, 0.8, 1.0, 1.25, 1.6)
+# The speed range the protocol tries beside them: every velocity e / (L - 1) between the same
+# bounds, the resolution a sequence of L frames has (about 1.4 times the cost of the five).
+SPEED_RANGE_SEARCH = (0.6, 1.6)
 # The contrast window the protocol tries (SeqSLAM's is 10 frames wide; a radius of 10
 # measured better than 5 at long lengths on the real routes).
 CONTRAST_RADIUS = 10
@@ -38,27 +43,44 @@ def check_setting(value, check, name):
     return check(value)
 
 
-def candidates(velocities, enhance):
-    """The ``(velocities, enhance)`` settings to try, cheapest first: ``"auto"`` tries without
-    and with (straight sequences or :data:`VELOCITY_SEARCH`; no enhancement or
-    :data:`CONTRAST_RADIUS`)."""
-    velocity_options = [(1.0,), VELOCITY_SEARCH] if velocities == AUTO else [velocities]
+def candidates(velocities, enhance, speed_range=None):
+    """The ``(velocities, speed_range, enhance)`` settings to try, cheapest first:
+    ``"auto"`` velocities try straight sequences, :data:`VELOCITY_SEARCH` and
+    :data:`SPEED_RANGE_SEARCH`; ``"auto"`` enhancement none and :data:`CONTRAST_RADIUS`. A
+    given ``speed_range`` is the only velocity setting."""
+    if speed_range is not None:
+        velocity_options = [(None, tuple(speed_range))]
+    elif velocities == AUTO:
+        velocity_options = [((1.0,), None), (VELOCITY_SEARCH, None), (None, SPEED_RANGE_SEARCH)]
+    else:
+        velocity_options = [(velocities, None)]
     enhance_options = [None, CONTRAST_RADIUS] if enhance == AUTO else [enhance]
     return [
-        (tuple(float(v) for v in v_option), e_option)
-        for v_option in velocity_options
+        (
+            None if v_option is None else tuple(float(v) for v in v_option),
+            r_option,
+            e_option,
+        )
+        for v_option, r_option in velocity_options
         for e_option in enhance_options
     ]
 
 
-def describe(velocities, enhance, *, short=False):
+def describe(velocities, enhance, *, short=False, speed_range=None):
     """A setting in words, for the report (``short``: a label among candidates)."""
-    straight = np.array_equal(velocities, [1.0])
+    straight = speed_range is None and np.array_equal(velocities, [1.0])
     if short:
-        parts = [] if straight else ["velocities"]
+        if speed_range is not None:
+            parts = ["speed range"]
+        else:
+            parts = [] if straight else ["velocities"]
         parts += [] if enhance is None else [f"enhancement {enhance}"]
         return " + ".join(parts) or "straight"
-    searched = "velocities " + ", ".join(f"{v:g}" for v in velocities)
+    if speed_range is not None:
+        lo, hi = speed_range
+        searched = f"speed range {lo:g} to {hi:g} (every end offset of each length)"
+    else:
+        searched = "velocities " + ", ".join(f"{v:g}" for v in velocities)
     contrast = "no contrast enhancement" if enhance is None else f"contrast radius {enhance}"
     return f"{'straight sequences' if straight else searched}, {contrast}"
 
@@ -73,33 +95,37 @@ def choose(
     target_recall,
     velocities,
     enhance,
+    speed_range=None,
     **sweep_options,
 ):
     """The settings among :func:`candidates` with the largest mean Sects % over the fixed
     lengths on the calibration chunks (a costlier one only by :data:`MIN_GAIN` points).
 
-    Returns ``(velocities, enhance, summary)``; the summary (None when there was nothing to
-    choose) lists every candidate's mean Sects % for the report.
+    Returns ``(velocities, speed_range, enhance, summary)`` (one of the first two None); the
+    summary (None when there was nothing to choose) lists every candidate's mean Sects % for
+    the report.
     """
-    options = candidates(velocities, enhance)
+    options = candidates(velocities, enhance, speed_range)
     if len(options) == 1:
         return (*options[0], None)
     part: Chunks = chunks[calibration]
     tried = []
-    for candidate_velocities, candidate_enhance in options:
+    for candidate_velocities, candidate_range, candidate_enhance in options:
         sweep = sequence_sweep(
             query,
             reference,
             ground_truth,
             part,
             velocities=candidate_velocities,
+            speed_range=candidate_range,
             enhance=candidate_enhance,
             **sweep_options,
         )
         curve = _operating_curve(sweep.recall, target_recall)
         tried.append(
             {
-                "velocities": list(candidate_velocities),
+                "velocities": None if candidate_velocities is None else list(candidate_velocities),
+                "speed_range": None if candidate_range is None else list(candidate_range),
                 "enhance": candidate_enhance,
                 "mean_sects": float(curve.mean()),
             }
@@ -113,11 +139,25 @@ def choose(
         "min_gain": MIN_GAIN,
         "candidates": tried,
     }
-    return tuple(best["velocities"]), best["enhance"], summary
+    chosen_velocities = None if best["velocities"] is None else tuple(best["velocities"])
+    chosen_range = None if best["speed_range"] is None else tuple(best["speed_range"])
+    return chosen_velocities, chosen_range, best["enhance"], summary
 
 
 def check_velocities_setting(velocities):
     return check_setting(velocities, lambda v: tuple(check_velocities(v).tolist()), "velocities")
+
+
+def check_speed_range_setting(speed_range, velocities):
+    """A speed range (None: none), given only where ``velocities`` is left to ``"auto"``."""
+    if speed_range is None:
+        return None
+    if not (isinstance(velocities, str) and velocities == AUTO):
+        raise ValueError(
+            "give velocities or speed_range, not both: speed_range=(lo, hi) chooses the "
+            "velocities of every length"
+        )
+    return check_speed_range(speed_range)
 
 
 def check_enhance_setting(enhance, n_reference):

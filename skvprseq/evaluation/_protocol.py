@@ -48,7 +48,12 @@ from ..model._modulation import (
     precomputed_head,
 )
 from ._forward import forward_check
-from ._matching import AUTO, check_enhance_setting, check_velocities_setting
+from ._matching import (
+    AUTO,
+    check_enhance_setting,
+    check_speed_range_setting,
+    check_velocities_setting,
+)
 from ._matching import choose as choose_matching
 from ._methods import (
     ABLATION,
@@ -527,6 +532,7 @@ def _report(
             "alignment": sweep.alignment,
             "ref_scale": sweep.chunks.ref_scale,
             "velocities": sweep.velocities.tolist(),
+            "speed_range": None if sweep.speed_range is None else list(sweep.speed_range),
             "enhance": sweep.enhance,
         },
     )
@@ -735,6 +741,7 @@ def transfer_protocol(report, sweep, windows, *, fractions=(0.3, 0.2, 0.5), name
         "query_xy": ["array-like", None],
         "reference_xy": ["array-like", None],
         "velocities": [StrOptions({AUTO}), "array-like", Real],
+        "speed_range": ["array-like", None],
         "enhance": [StrOptions({AUTO}), POSITIVE_INT, None],
         "n_jobs": N_JOBS,
         "progress": ["boolean", None],
@@ -755,6 +762,7 @@ def paper_protocol(
     reference_xy=None,
     velocities=AUTO,
     enhance=AUTO,
+    speed_range=None,
     n_jobs=None,
     progress=None,
     **options,
@@ -788,11 +796,15 @@ def paper_protocol(
         The traverses' positions, for ``windows="positions"``.
     velocities : "auto" or sequence of float, default="auto"
         The velocities of the sweep (see :func:`sequence_sweep`); ``"auto"`` chooses, on the
-        calibration chunks, between straight sequences and the search over
-        ``VELOCITY_SEARCH`` = (0.6, 0.8, 1, 1.25, 1.6).
+        calibration chunks, between straight sequences, the search over
+        ``VELOCITY_SEARCH`` = (0.6, 0.8, 1, 1.25, 1.6) and the speed range
+        ``SPEED_RANGE_SEARCH`` = (0.6, 1.6) (every velocity ``e / (L - 1)`` of each length).
     enhance : "auto", int or None, default="auto"
         The contrast enhancement of the sweep; ``"auto"`` chooses between none and a radius
         of ``CONTRAST_RADIUS`` = 10.
+    speed_range : (float, float), optional
+        A speed range for the sweep instead of ``velocities`` (see :func:`sequence_sweep`);
+        leave ``velocities`` to ``"auto"`` then.
     n_jobs : int, optional
         Parallel threads for the sweep and parallel fits for the tuning.
     progress : bool, optional
@@ -810,7 +822,7 @@ def paper_protocol(
 
     Notes
     -----
-    With ``"auto"``, every candidate setting sweeps the calibration chunks (at most four
+    With ``"auto"``, every candidate setting sweeps the calibration chunks (at most six
     sweeps of half the route); the one with the largest mean Sects % over the fixed lengths
     wins, a costlier one (a velocity search, enhancement) only if it beats a cheaper one by
     ``MIN_GAIN`` = 1 point. The test chunks take no part in the choice.
@@ -843,6 +855,7 @@ def paper_protocol(
         query = check_numeric_array(query, "query", ndim=2, finite=False)
         n_query = len(query)
     velocities = check_velocities_setting(velocities)
+    speed_range = check_speed_range_setting(speed_range, velocities)
     enhance = check_enhance_setting(enhance, len(reference))
     chunks = chunks_by(
         windows,
@@ -858,7 +871,7 @@ def paper_protocol(
     fractions = options.get("fractions", (0.3, 0.2, 0.5))
     train, valid, _ = paper_split(len(chunks), fractions)
     choice_options = {k: v for k, v in sweep_options.items() if k != "per_query"}
-    velocities, enhance, choice = choose_matching(
+    velocities, speed_range, enhance, choice = choose_matching(
         query,
         reference,
         ground_truth,
@@ -867,6 +880,7 @@ def paper_protocol(
         target_recall=target_recall,
         velocities=velocities,
         enhance=enhance,
+        speed_range=speed_range,
         n_jobs=n_jobs,
         progress=False,
         **choice_options,
@@ -877,6 +891,7 @@ def paper_protocol(
         ground_truth,
         chunks,
         velocities=velocities,
+        speed_range=speed_range,
         enhance=enhance,
         n_jobs=n_jobs,
         progress=progress,
@@ -900,5 +915,7 @@ def _options_of(function, *shared):
 
 
 # What paper_protocol forwards in **options: the options of the two functions it calls.
-_SWEEP_OPTIONS = _options_of(sequence_sweep, "n_jobs", "progress", "velocities", "enhance")
+_SWEEP_OPTIONS = _options_of(
+    sequence_sweep, "n_jobs", "progress", "velocities", "enhance", "speed_range"
+)
 _PROTOCOL_OPTIONS = _options_of(protocol_from_sweep, "target_recall", "n_jobs", "progress")

@@ -359,15 +359,20 @@ class ProtocolReport:
             "ground-truth": "windows where the ground truth puts the route",
             "positions": "windows where the positions put the route",
         }.get(matching.get("windows"), "windows")
+        setting = describe(
+            matching["velocities"], matching["enhance"], speed_range=matching.get("speed_range")
+        )
         line = (
             f"Matching: {matching['metric']} similarity, {matching['alignment']} sequences, "
-            f"{where} (ref_scale {matching['ref_scale']:g}); "
-            f"{describe(matching['velocities'], matching['enhance'])}"
+            f"{where} (ref_scale {matching['ref_scale']:g}); {setting}"
         )
         choice = matching.get("choice")
         if choice:
             tried = ", ".join(
-                f"{describe(c['velocities'], c['enhance'], short=True)} {c['mean_sects']:.1f}"
+                describe(
+                    c["velocities"], c["enhance"], short=True, speed_range=c.get("speed_range")
+                )
+                + f" {c['mean_sects']:.1f}"
                 for c in choice["candidates"]
             )
             line += f"; chosen by the {choice['criterion']} ({tried})"

@@ -14,7 +14,6 @@ from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
 from ..engine._matching import best_and_strength
 from ..engine._sequences import SequencePlan, check_velocities, stacked_scores
-from ..engine._speed_range import SpeedRangePlan, check_speed_range, speed_range_scores
 from ..engine._similarity import (
     METRICS,
     ReferenceRows,
@@ -22,6 +21,7 @@ from ..engine._similarity import (
     read_rows,
     warn_degenerate,
 )
+from ..engine._speed_range import SpeedRangePlan, check_speed_range, speed_range_scores
 from ..model._adaptive import QueryAdaptiveLength, evidence_of
 from ..model._window_predictor import window_predictor
 from ._results import LocalizationResult, OnlineMatch

@@ -217,6 +217,15 @@ def test_localize_with_velocities_and_contrast_equals_the_api(route_files, tmp_p
         ("sweep", ["--tolerance", "2", "--windows", "positions"], "--windows positions needs"),
         ("sweep", ["--tolerance", "2", "--velocities", "1,-1"], "expected 'auto' or"),
         ("sweep", ["--tolerance", "2", "--enhance", "0"], "expected an integer from 1"),
+        ("sweep", ["--tolerance", "2", "--speed-range", "1.6,0.6"], "0 < LO < HI"),
+        ("sweep", ["--tolerance", "2", "--speed-range", "0,1.6"], "0 < LO < HI"),
+        ("sweep", ["--tolerance", "2", "--speed-range", "0.6,inf"], "0 < LO < HI"),
+        ("sweep", ["--tolerance", "2", "--speed-range", "0.6"], "expected two numbers LO,HI"),
+        (
+            "sweep",
+            ["--tolerance", "2", "--speed-range", "0.6,1.6", "--velocities", "1"],
+            "give --velocities or --speed-range, not both",
+        ),
         ("sweep", ["--radius", "2", "--resample", "900"], "keeps 1 of the 600 query frames"),
         ("localize", ["--length", "3", "--windows", "ground-truth"], "no ground-truth windows"),
     ],
@@ -248,3 +257,33 @@ def test_tolerance_is_refused_with_resample(route_files, tmp_path, capsys):
     ]
     status, _, err = run(args, capsys)
     assert status == 1 and "--tolerance assumes frame-aligned traverses" in err
+
+
+def test_sweep_and_localize_with_a_speed_range_equal_the_api(route_files, tmp_path, capsys):
+    query = np.load(route_files / "query.npy")
+    reference = np.load(route_files / "reference.npy")
+    common = [*traverses(route_files), "--ref-scale", "1.5", "--speed-range", "0.6,1.6"]
+    args = ["sweep", *common, "--tolerance", "2", "--chunk-size", "30", "--lengths", "1,5,9"]
+    status, _, err = run([*args, "--out", tmp_path / "sweep", "--no-progress"], capsys)
+    assert status == 0, err
+    chunks = sv.make_chunks(len(query), size=30, step=5, n_reference=len(reference), ref_scale=1.5)
+    truth = sv.ground_truth_from_tolerance(len(query), len(reference), tolerance=2)
+    expected = sv.sequence_sweep(
+        query, reference, truth, chunks, lengths=[1, 5, 9], speed_range=(0.6, 1.6)
+    )
+    np.testing.assert_array_equal(
+        np.load(tmp_path / "sweep" / "sweep.npz")["recall"], expected.recall
+    )
+    args = ["localize", *common, *positions(route_files), "--radius", "20", "--length", "9"]
+    status, _, err = run([*args, "--out", tmp_path / "matches", "--no-progress"], capsys)
+    assert status == 0, err
+    windows = sv.windows_from_positions(
+        sv.datasets.load_positions(route_files / "query_xy.csv"),
+        sv.datasets.load_positions(route_files / "reference_xy.csv"),
+        radius=20.0,
+    )
+    located = sv.OnlineLocalizer(
+        reference, length=9, speed_range=(0.6, 1.6), ref_scale=1.5
+    ).localize(query, windows)
+    matches = np.loadtxt(tmp_path / "matches" / "matches.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(matches[:, 1], located.reference)
