@@ -129,7 +129,7 @@ def test_evaluate_chooses_and_reports_the_matching(route_files, tmp_path, capsys
     assert status == 0, err
     matching = json.loads((out / "report.json").read_text())["matching"]
     assert matching["windows"] == "positions" and matching["ref_scale"] == 1.5
-    assert len(matching["choice"]["candidates"]) == 4
+    assert len(matching["choice"]["candidates"]) == 6
     assert "Matching: cosine similarity, centered sequences, windows where the positions" in text
 
 

@@ -21,7 +21,12 @@ from skvprseq import (
     sequence_sweep,
     transfer_protocol,
 )
-from skvprseq.evaluation._matching import CONTRAST_RADIUS, MIN_GAIN, VELOCITY_SEARCH
+from skvprseq.evaluation._matching import (
+    CONTRAST_RADIUS,
+    MIN_GAIN,
+    SPEED_RANGE_SEARCH,
+    VELOCITY_SEARCH,
+)
 from skvprseq.model._coverage import coverage_bound, worst_stretch
 
 
@@ -136,31 +141,51 @@ def test_paper_protocol_chooses_velocities_and_contrast_on_the_calibration_chunk
         progress=False,
     )
     choice = report.matching["choice"]
-    settings = [(tuple(c["velocities"]), c["enhance"]) for c in choice["candidates"]]
+    settings = [
+        (
+            None if c["velocities"] is None else tuple(c["velocities"]),
+            None if c["speed_range"] is None else tuple(c["speed_range"]),
+            c["enhance"],
+        )
+        for c in choice["candidates"]
+    ]
     assert settings == [
-        ((1.0,), None),
-        ((1.0,), CONTRAST_RADIUS),
-        (VELOCITY_SEARCH, None),
-        (VELOCITY_SEARCH, CONTRAST_RADIUS),
+        ((1.0,), None, None),
+        ((1.0,), None, CONTRAST_RADIUS),
+        (VELOCITY_SEARCH, None, None),
+        (VELOCITY_SEARCH, None, CONTRAST_RADIUS),
+        (None, SPEED_RANGE_SEARCH, None),
+        (None, SPEED_RANGE_SEARCH, CONTRAST_RADIUS),
     ]
     # Each candidate's figure: the mean over the lengths of the share of calibration chunks
     # meeting the target, from a sweep of those chunks alone.
     chunks = make_chunks(len(query), size=40, step=5)
     calibration = chunks[: report.split_sizes["train"] + report.split_sizes["valid"]]
     means = []
-    for velocities, enhance in settings:
+    for velocities, speed_range, enhance in settings:
         recall = sequence_sweep(
-            query, reference, ground_truth, calibration, velocities=velocities, enhance=enhance
+            query,
+            reference,
+            ground_truth,
+            calibration,
+            velocities=velocities,
+            speed_range=speed_range,
+            enhance=enhance,
         ).recall
         means.append(100 * np.mean([(column >= 0.7).mean() for column in recall.T]))
     np.testing.assert_allclose([c["mean_sects"] for c in choice["candidates"]], means)
     # The cheapest wins unless a costlier one beats the best so far by MIN_GAIN points.
     best = 0
-    for index in range(1, 4):
+    for index in range(1, len(settings)):
         if means[index] > means[best] + MIN_GAIN:
             best = index
-    assert (tuple(report.matching["velocities"]), report.matching["enhance"]) == settings[best]
-    assert (tuple(report.sweep.velocities), report.sweep.enhance) == settings[best]
+    velocities, speed_range, enhance = settings[best]
+    sweep = report.sweep
+    assert (sweep.speed_range, sweep.enhance) == (speed_range, enhance)
+    if speed_range is None:
+        assert tuple(report.matching["velocities"]) == tuple(sweep.velocities) == velocities
+    else:
+        assert tuple(report.matching["speed_range"]) == speed_range
     assert "chosen by the mean Sects % of the fixed lengths" in str(report)
     assert report.to_dict()["matching"]["choice"]["candidates"][0]["mean_sects"] == means[0]
 
@@ -174,6 +199,14 @@ def test_paper_protocol_chooses_velocities_and_contrast_on_the_calibration_chunk
         (dict(velocities="fast"), ValueError, "The 'velocities' parameter of paper_protocol"),
         (dict(velocities=[1.0, 1.0]), ValueError, "velocities must not repeat"),
         (dict(enhance=0), ValueError, "The 'enhance' parameter of paper_protocol .* Got 0"),
+        (
+            dict(velocities=(1.0,), speed_range=(0.6, 1.6)),
+            ValueError,
+            "give velocities or speed_range, not both",
+        ),
+        (dict(speed_range=(1.6, 0.6)), ValueError, "speed_range must have lo < hi"),
+        (dict(speed_range=(0.0, 1.6)), ValueError, "speed_range must have lo > 0"),
+        (dict(speed_range=(0.6, np.inf)), ValueError, "speed_range must be finite"),
     ],
 )
 def test_paper_protocol_checks_its_matching_options(case, options, error, match):
