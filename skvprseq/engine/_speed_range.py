@@ -178,6 +178,13 @@ class SpeedRangePlan:
         velocities, steps = [], []
         for length in lengths:
             found = speed_range_velocities(int(length), speed_range)
+            if found.size == 0:
+                lo, hi = speed_range
+                raise ValueError(
+                    f"speed_range=({lo:g}, {hi:g}) holds no velocity e / (L - 1) at length "
+                    f"{int(length)} (no integer e between {lo * (length - 1):g} and "
+                    f"{hi * (length - 1):g}): widen it to span 1 / (L - 1) at least"
+                )
             first, last = sequence_offsets(int(length), alignment)
             offsets = np.arange(first, last + 1)
             slopes = float(ref_scale) * found

@@ -191,6 +191,7 @@ def test_kernel_drops_the_terms_outside_the_traverses(oracle, alignment, skew):
         ({"speed_range": (np.nan, 1.6)}, ValueError, "speed_range must be finite"),
         ({"speed_range": (0.6, 1.0, 1.6)}, TypeError, "speed_range must be a pair"),
         ({"speed_range": ("a", "b")}, TypeError, "speed_range must be a pair"),
+        ({"speed_range": (1.2, 1.4)}, ValueError, "holds no velocity e / \\(L - 1\\) at length 3"),
         (
             {"speed_range": (0.6, 1.6), "velocities": (1.0,)},
             ValueError,
