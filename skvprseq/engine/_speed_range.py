@@ -9,12 +9,14 @@ the traverses, and keeps the best.
 
 The trajectories share most of their terms, and a trajectory's *shape* (its cells relative to
 its first one) recurs at other places, lengths and velocities. Each trajectory is cut in two
-halves, each half in two, down to single cells; a shape's sum over the band is computed once,
-as the sum of its two halves' sums (:class:`SpeedRangePlan` holds this graph), and every
-trajectory is one addition of two such sums, shifted. The sums are in float64; each length
-takes the maximum over its trajectories of the sums and divides once (the rounding to float32
-is monotone, so that is the maximum of the means), except at the cells near the traverses'
-ends, whose trajectories hold different numbers of terms. The sweep's bands and the online
+parts, each part in two, down to single cells, each cut where the parts reuse the most shapes
+already summed; a shape's sum over the band is computed once, as the sum of its two parts'
+sums (:class:`SpeedRangePlan` holds this graph: about 100 to 140 shapes for the 113
+trajectories of lengths 1, 3, ..., 21 over (0.6, 1.6), against some 1700 terms summed one by
+one), and every trajectory is one addition of two such sums, shifted. The sums are in
+float64; each length takes the maximum over its trajectories of the sums and divides once
+(the rounding to float32 is monotone, so that is the maximum of the means), except at the
+cells near the traverses' ends, whose trajectories hold different numbers of terms. The sweep's bands and the online
 localizer's single row go through :func:`speed_range_scores`, so that they agree to the last
 bit. Its callers validate.
 """
@@ -107,20 +109,60 @@ class _Graph:
     boxes: list
 
 
+def _normal(cells):
+    """A shape: ``cells`` relative to their first, and the first's place."""
+    k0, c0 = cells[0]
+    return tuple((k - k0, c - c0) for k, c in cells), (k0, c0)
+
+
+def _new_shapes(shape, known, counted):
+    """How many shapes summing ``shape`` by halves would add to ``known``."""
+    if shape in known or shape in counted:
+        return 0
+    counted.add(shape)
+    half = len(shape) // 2
+    return (
+        1
+        + _new_shapes(_normal(shape[:half])[0], known, counted)
+        + _new_shapes(_normal(shape[half:])[0], known, counted)
+    )
+
+
+def _split(cells, known):
+    """Where to cut ``cells`` in two: where the two parts add the fewest new shapes (the
+    shapes already summed are free), nearest the middle among those. Cuts within a quarter
+    of the middle are tried, at most 9 of them: the graph is built in about ``n_lengths x
+    L_max^2`` steps, not ``L_max^4``."""
+    n_cells = len(cells)
+    middle = n_cells // 2
+    reach = min(4, n_cells // 4)
+    best = None
+    for cut in range(max(1, middle - reach), min(n_cells - 1, middle + reach) + 1):
+        counted = set()
+        cost = _new_shapes(_normal(cells[:cut])[0], known, counted)
+        cost += _new_shapes(_normal(cells[cut:])[0], known, counted)
+        key = (cost, abs(2 * cut - n_cells), cut)
+        if best is None or key < best:
+            best = key
+    return best[2]
+
+
 def _build_graph(trajectories):
+    """The graph of :class:`_Graph`, the trajectories taken in order. Each shape is cut where
+    its parts reuse the most shapes already summed, so the graph depends on the trajectories
+    before it: a plan over a prefix of a grid's lengths cuts them as the whole grid's does."""
     shapes = {((0, 0),): 0}
     nodes = [None]
 
     def node(cells):
-        k0, c0 = cells[0]
-        shape = tuple((k - k0, c - c0) for k, c in cells)
+        shape, anchor = _normal(cells)
         found = shapes.get(shape)
         if found is None:
-            half = len(shape) // 2
-            left, right = node(shape[:half]), node(shape[half:])
+            cut = _split(shape, shapes)
+            left, right = node(shape[:cut]), node(shape[cut:])
             found = shapes[shape] = len(nodes)
             nodes.append((*left, *right))
-        return found, (k0, c0)
+        return found, anchor
 
     lines = []
     for per_length in trajectories:
@@ -129,8 +171,8 @@ def _build_graph(trajectories):
             if len(cells) == 1:
                 parts.append((node(cells),))
             else:
-                half = len(cells) // 2
-                parts.append((node(cells[:half]), node(cells[half:])))
+                cut = _split(cells, shapes)
+                parts.append((node(cells[:cut]), node(cells[cut:])))
         lines.append(tuple(parts))
     boxes = [None] * len(nodes)
 
