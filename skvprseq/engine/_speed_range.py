@@ -16,9 +16,9 @@ trajectories of lengths 1, 3, ..., 21 over (0.6, 1.6), against some 1700 terms s
 one), and every trajectory is one addition of two such sums, shifted. The sums are in
 float64; each length takes the maximum over its trajectories of the sums and divides once
 (the rounding to float32 is monotone, so that is the maximum of the means), except at the
-cells near the traverses' ends, whose trajectories hold different numbers of terms. The sweep's bands and the online
-localizer's single row go through :func:`speed_range_scores`, so that they agree to the last
-bit. Its callers validate.
+cells near the traverses' ends, whose trajectories hold different numbers of terms. The
+sweep's bands and the online localizer's single row go through :func:`speed_range_scores`,
+so that they agree to the last bit. Its callers validate.
 """
 
 import math
