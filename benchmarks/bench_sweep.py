@@ -276,15 +276,17 @@ SPEED_RANGE = (0.6, 1.6)
 
 
 def _alternate(function, options_a, options_b, repeat):
-    """Best-of-``repeat`` seconds of two settings, run alternately (the machine's load moves
-    both alike)."""
-    best_a = best_b = np.inf
+    """Best-of-``repeat`` wall and CPU seconds of two settings, run alternately (the
+    machine's load moves both alike; the CPU time of this process moves less with it):
+    ``((wall_a, cpu_a), (wall_b, cpu_b))``."""
+    best = [[np.inf, np.inf], [np.inf, np.inf]]
     for _ in range(repeat):
-        _, seconds = timed(function, **options_a)
-        best_a = min(best_a, seconds)
-        _, seconds = timed(function, **options_b)
-        best_b = min(best_b, seconds)
-    return best_a, best_b
+        for index, options in enumerate((options_a, options_b)):
+            cpu = time.process_time()
+            _, seconds = timed(function, **options)
+            cpu = time.process_time() - cpu
+            best[index] = [min(best[index][0], seconds), min(best[index][1], cpu)]
+    return tuple(map(tuple, best))
 
 
 def speed_range_cost(lengths, alignment, ref_scale=1.0):
@@ -362,8 +364,9 @@ def routes(repeat):
                 repeat,
             )
             print(
-                f"  {name:<24} {alignment:<9} five {five:7.3f} s  speed_range {ranged:7.3f} s"
-                f"  ({ranged / five:.2f}x)"
+                f"  {name:<24} {alignment:<9} five {five[0]:7.3f} s  speed_range "
+                f"{ranged[0]:7.3f} s  ({ranged[0] / five[0]:.2f}x); CPU {five[1]:.2f} / "
+                f"{ranged[1]:.2f} s ({ranged[1] / five[1]:.2f}x)"
             )
     for alignment in ("centered", "trailing"):
         print(f"\nCost per length, {alignment} (ref_scale 1): the speed range's velocities, the")
