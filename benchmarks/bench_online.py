@@ -17,7 +17,7 @@
    before a change): the median step of a fixed length 21, the query-adaptive selector, the
    Euclidean metric and the paper's modulator with a new window every frame, each timed in a
    fresh process of either version, and the ratio new / earlier. Real-route settings (five
-   velocities, contrast enhancement) are timed with this checkout only.
+   velocities, a speed range, contrast enhancement) are timed with this checkout only.
 
 The machine's cores may be shared: each timing is repeated and the quietest run (lowest
 median) is printed. Run: ``python benchmarks/bench_online.py`` (``--no-scale`` skips part 2,
@@ -135,6 +135,10 @@ def latency(repeat, frames, with_model):
                 "length": 21,
                 "velocities": (0.6, 0.8, 1.0, 1.25, 1.6),
             },
+            "OnlineLocalizer, length 21, speed_range (0.6, 1.6)": {
+                "length": 21,
+                "speed_range": (0.6, 1.6),
+            },
             "OnlineLocalizer, length 21, contrast R=10": {"length": 21, "enhance": 10},
         }
         for name, options in settings.items():
@@ -147,7 +151,7 @@ def latency(repeat, frames, with_model):
             )
             median = describe(name, times)
             note = f"{naive_median / median:5.1f}x faster than naive"
-            if "euclidean" not in name and "velocities" not in name and "contrast" not in name:
+            if not any(word in name for word in ("euclidean", "velocities", "speed", "contrast")):
                 note += f"; same match as naive in {np.mean(matches == naive):.2%} of frames"
             print(f"  {'':<44} {note}")
         if with_model:
