@@ -203,3 +203,25 @@ def test_bad_speed_range(options, error, match):
     query, reference, chunks, truth = scaled_route(30, 1.0)
     with pytest.raises(error, match=match):
         sequence_sweep(query, reference, truth, chunks, lengths=[1, 3], **options)
+
+
+@pytest.mark.parametrize("alignment", ["centered", "trailing"])
+def test_contrast_enhancement_then_a_speed_range(oracle, alignment):
+    query, reference, chunks, truth = scaled_route(45, 1.0, seed=9)
+    sweep = sequence_sweep(
+        query,
+        reference,
+        truth,
+        chunks,
+        lengths=[1, 4, 9],
+        alignment=alignment,
+        speed_range=(0.6, 1.6),
+        enhance=3,
+        per_query=True,
+        n_jobs=2,
+    )
+    enhanced = oracle.contrast_enhanced(oracle.cosine(query, reference), 3)
+    correct, _ = oracle.speed_range_per_query(
+        enhanced, truth, chunks, [1, 4, 9], alignment, (0.6, 1.6)
+    )
+    np.testing.assert_array_equal(sweep.correct, correct)
