@@ -225,3 +225,38 @@ def test_contrast_enhancement_then_a_speed_range(oracle, alignment):
         enhanced, truth, chunks, [1, 4, 9], alignment, (0.6, 1.6)
     )
     np.testing.assert_array_equal(sweep.correct, correct)
+
+
+def test_tiles_of_rows_match_the_plain_loop(oracle, monkeypatch):
+    # The band's rows are scored in tiles whose shape sums fit a budget: with tiles of 8 rows
+    # (the smallest), every score is still the plain loop's.
+    import skvprseq.engine._speed_range as kernel
+
+    rng = np.random.default_rng(5)
+    lengths = [1, 3, 6, 11]
+    plan = SpeedRangePlan.build(lengths, "trailing", (0.6, 1.6), 1.0)
+    left, right = plan.reach(1)
+    n_query, n_reference, width = 75, 120, 30
+    band = rng.integers(0, 5, size=(n_query, left + width + right)).astype(np.float32)
+    similarity = np.zeros((n_query, n_reference))
+    for q in range(n_query):
+        for u in range(band.shape[1]):
+            j = q - left + u  # diagonal coordinates, the candidates' first reference d0 = 0
+            if 0 <= j < n_reference:
+                similarity[q, j] = band[q, u]
+            else:
+                band[q, u] = 0
+    monkeypatch.setattr(kernel, "TILE_BYTES", 1)
+    assert kernel._tile_rows(plan.graph(1), n_query, width) == 8
+    scores = speed_range_scores(
+        band, 0, n_query, plan, (left, right), 1, (0, 0, n_query, n_reference)
+    )
+    for index, length in enumerate(lengths):
+        velocities = oracle.speed_range_velocities(length, 0.6, 1.6)
+        for q in range(n_query):
+            for t in range(width):
+                expected = max(
+                    oracle.trajectory_score(similarity, q, q + t, length, "trailing", v)
+                    for v in velocities
+                )
+                assert scores[index, q, t] == np.float32(expected), (length, q, t)
