@@ -15,7 +15,7 @@ sums (:class:`SpeedRangePlan` holds this graph: about 100 to 140 shapes for the 
 trajectories of lengths 1, 3, ..., 21 over (0.6, 1.6), against some 1700 terms summed one by
 one), and every trajectory is one addition of two such sums, shifted. The sums are in
 float64; each length takes the maximum over its trajectories of the sums and divides once
-(the rounding to float32 is monotone, so that is the maximum of the means), except at the
+(the rounding of the mean is monotone, so that is the maximum of the means), except at the
 cells near the traverses' ends, whose trajectories hold different numbers of terms. The
 sweep's bands and the online localizer's single row go through :func:`speed_range_scores`,
 so that they agree to the last bit. Its callers validate.
@@ -326,7 +326,7 @@ def speed_range_scores(band, first_row, n_rows, plan, margin, skew, frames):
 
     Parameters
     ----------
-    band : ndarray of float32, shape (n_band_rows, left + width + right)
+    band : ndarray of float32 (or float64), shape (n_band_rows, left + width + right)
         Frame similarities, ``band[a, u]`` the similarity of the query frame of row ``a`` to
         the reference ``skew * q + d0 - left + u`` (``q`` that query frame), 0 where that
         reference lies outside the reference traverse. Rows the trajectories reach beyond
@@ -344,7 +344,7 @@ def speed_range_scores(band, first_row, n_rows, plan, margin, skew, frames):
 
     Returns
     -------
-    scores : ndarray of float32, shape (n_lengths, n_rows, width)
+    scores : ndarray of the band's dtype, shape (n_lengths, n_rows, width)
         The best over each length's velocities of the mean of the valid terms (terms
         outside a traverse are dropped; a candidate with none scores 0).
     """
@@ -359,7 +359,7 @@ def speed_range_scores(band, first_row, n_rows, plan, margin, skew, frames):
     if pad_top or pad_bottom:
         band = np.pad(band, ((pad_top, pad_bottom), (0, 0)))
         first_row += pad_top
-    scores = np.empty((len(plan.lengths), n_rows, width), dtype=np.float32)
+    scores = np.empty((len(plan.lengths), n_rows, width), dtype=band.dtype)
     step_lo, step_hi = plan.step_range
     tile = _tile_rows(graph, n_rows, width)
     buffers = {}
@@ -412,7 +412,7 @@ def speed_range_scores(band, first_row, n_rows, plan, margin, skew, frames):
                 else:
                     np.add(read(*parts[0]), read(*parts[1]), out=out, dtype=np.float64)
                 if edge is not None and len(edge[0]):
-                    mean = (out[edge] / np.maximum(counts[number], 1)).astype(np.float32)
+                    mean = (out[edge] / np.maximum(counts[number], 1)).astype(band.dtype)
                     edge_best = mean if edge_best is None else np.maximum(edge_best, mean)
                 if number:
                     np.maximum(best, total, out=best)
