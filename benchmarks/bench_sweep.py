@@ -38,6 +38,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from _pairs import memory_mapped_pair, nordland_pair, random_walk_pair
 
 import skvprseq as sv
@@ -337,7 +338,10 @@ def routes(repeat):
         )
         print(f"  {label:<28} {seconds:7.3f} s  ({seconds / plain:.2f}x the plain sweep)")
     lengths = np.arange(1, 22, 2)
-    print("\nspeed_range=(0.6, 1.6) against the five velocities, the same lengths, alternately:")
+    print(
+        "\nspeed_range=(0.6, 1.6) against the five velocities, the same lengths, alternately, "
+        "one BLAS thread:"
+    )
     workloads = (
         ("Nordland size, m=75", (query, reference, truth, chunks)),
         ("n=6000, d=1024, m=225", None),
@@ -357,12 +361,14 @@ def routes(repeat):
                 alignment=alignment,
                 progress=False,
             )
-            five, ranged = _alternate(
-                sv.sequence_sweep,
-                {**common, "velocities": FIVE},
-                {**common, "speed_range": SPEED_RANGE},
-                repeat,
-            )
+            # One BLAS thread: the CPU time of the process is then the work, not the wait.
+            with threadpool_limits(1):
+                five, ranged = _alternate(
+                    sv.sequence_sweep,
+                    {**common, "velocities": FIVE},
+                    {**common, "speed_range": SPEED_RANGE},
+                    repeat,
+                )
             print(
                 f"  {name:<24} {alignment:<9} five {five[0]:7.3f} s  speed_range "
                 f"{ranged[0]:7.3f} s  ({ranged[0] / five[0]:.2f}x); CPU {five[1]:.2f} / "

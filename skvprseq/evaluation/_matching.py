@@ -24,7 +24,7 @@ AUTO = "auto"
 # measurements.
 VELOCITY_SEARCH = (0.6, 0.8, 1.0, 1.25, 1.6)
 # The speed range the protocol tries beside them: every velocity e / (L - 1) between the same
-# bounds, the resolution a sequence of L frames has (about 1.4 times the cost of the five).
+# bounds, the resolution a sequence of L frames has (1.6 to 1.8 times the cost of the five).
 SPEED_RANGE_SEARCH = (0.6, 1.6)
 # The contrast window the protocol tries (SeqSLAM's is 10 frames wide; a radius of 10
 # measured better than 5 at long lengths on the real routes).
