@@ -38,8 +38,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 from _pairs import memory_mapped_pair, nordland_pair, random_walk_pair
+from threadpoolctl import threadpool_limits
 
 import skvprseq as sv
 
