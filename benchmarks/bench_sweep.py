@@ -17,8 +17,10 @@ checkout of the package, each measured in the same run.
    outcomes): the Nordland-size sweep, windows of 225 frames (n = 6000, d = 1024), a global
    search of the Nordland half (one window holding the whole traverse).
 4. Growth (``--growth``): the sweep's time as the traverse, the features and the window grow.
-5. What real routes cost (``--routes``): five velocities and contrast enhancement, against
-   the plain sweep at Nordland size.
+5. What real routes cost (``--routes``): five velocities, ``speed_range=(0.6, 1.6)`` and
+   contrast enhancement, against the plain sweep at Nordland size; the speed range against
+   the five velocities (both alignments) at Nordland size and on n = 6000, d = 1024, m = 225,
+   and what each length costs.
 6. City scale (``--city``): a global search (one window holding the whole map) of 3000
    queries against memory-mapped maps of 10^4, 10^5 and 4 x 10^5 frames (128 features,
    lengths 1 and 11), the full search against ``candidates=50``: time, the peak resident
@@ -43,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 from _pairs import memory_mapped_pair, nordland_pair, random_walk_pair
+from threadpoolctl import threadpool_limits
 
 import skvprseq as sv
 
@@ -294,8 +297,45 @@ def growth(repeat):
         print(f"  n={n_frames:<6} d={n_features:<5} m={size:<4} {seconds:7.3f} s")
 
 
+FIVE = (0.6, 0.8, 1.0, 1.25, 1.6)
+SPEED_RANGE = (0.6, 1.6)
+
+
+def _alternate(function, options_a, options_b, repeat):
+    """Best-of-``repeat`` wall and CPU seconds of two settings, run alternately (the
+    machine's load moves both alike; the CPU time of this process moves less with it):
+    ``((wall_a, cpu_a), (wall_b, cpu_b))``."""
+    best = [[np.inf, np.inf], [np.inf, np.inf]]
+    for _ in range(repeat):
+        for index, options in enumerate((options_a, options_b)):
+            cpu = time.process_time()
+            _, seconds = timed(function, **options)
+            cpu = time.process_time() - cpu
+            best[index] = [min(best[index][0], seconds), min(best[index][1], cpu)]
+    return tuple(map(tuple, best))
+
+
+def speed_range_cost(lengths, alignment, ref_scale=1.0):
+    """Per length: the velocities a speed range searches, the shape sums that length adds to
+    the shared graph, and its trajectories (one addition and one maximum each); beside them
+    the five velocities' additions (one per new term and velocity)."""
+    from skvprseq.engine._sequences import SequencePlan
+    from skvprseq.engine._speed_range import SpeedRangePlan
+
+    rows, before = [], 0
+    five = SequencePlan.build(lengths, alignment, FIVE, ref_scale)
+    for index, length in enumerate(lengths):
+        plan = SpeedRangePlan.build(lengths[: index + 1], alignment, SPEED_RANGE, ref_scale)
+        nodes = len(plan.graph(1).nodes) - 1
+        n_velocities = len(plan.velocities[-1])
+        rows.append((int(length), n_velocities, nodes - before, len(five.increments[index]) * 5))
+        before = nodes
+    return rows
+
+
 def routes(repeat):
-    """Five velocities and contrast enhancement, against the plain sweep, at Nordland size."""
+    """Five velocities, a speed range and contrast enhancement, against the plain sweep, at
+    Nordland size; five velocities against a speed range on the 6000 x 1024 workload."""
     n_frames, n_features = 11923, 4096
     query, reference = random_walk_pair(n_frames, n_features)
     truth = sv.ground_truth_from_tolerance(n_frames, tolerance=2)
@@ -306,9 +346,10 @@ def routes(repeat):
     )
     print(f"  plain sweep                  {plain:7.3f} s")
     for label, options in (
-        ("five velocities 0.6..1.6", {"velocities": (0.6, 0.8, 1.0, 1.25, 1.6)}),
+        ("five velocities 0.6..1.6", {"velocities": FIVE}),
+        ("speed_range=(0.6, 1.6)", {"speed_range": SPEED_RANGE}),
         ("contrast enhancement R=10", {"enhance": 10}),
-        ("both", {"velocities": (0.6, 0.8, 1.0, 1.25, 1.6), "enhance": 10}),
+        ("both", {"velocities": FIVE, "enhance": 10}),
     ):
         _, seconds = timed(
             sv.sequence_sweep,
@@ -321,6 +362,50 @@ def routes(repeat):
             **options,
         )
         print(f"  {label:<28} {seconds:7.3f} s  ({seconds / plain:.2f}x the plain sweep)")
+    lengths = np.arange(1, 22, 2)
+    print(
+        "\nspeed_range=(0.6, 1.6) against the five velocities, the same lengths, alternately, "
+        "one BLAS thread:"
+    )
+    workloads = (
+        ("Nordland size, m=75", (query, reference, truth, chunks)),
+        ("n=6000, d=1024, m=225", None),
+    )
+    for name, data in workloads:
+        if data is None:
+            q, r = random_walk_pair(6000, 1024)
+            data = (q, r, sv.ground_truth_from_tolerance(6000, tolerance=2))
+            data += (sv.make_chunks(6000, size=225, step=5),)
+        for alignment in ("centered", "trailing"):
+            common = dict(
+                query=data[0],
+                reference=data[1],
+                ground_truth=data[2],
+                chunks=data[3],
+                lengths=lengths,
+                alignment=alignment,
+                progress=False,
+            )
+            # One BLAS thread: the CPU time of the process is then the work, not the wait.
+            with threadpool_limits(1):
+                five, ranged = _alternate(
+                    sv.sequence_sweep,
+                    {**common, "velocities": FIVE},
+                    {**common, "speed_range": SPEED_RANGE},
+                    repeat,
+                )
+            print(
+                f"  {name:<24} {alignment:<9} five {five[0]:7.3f} s  speed_range "
+                f"{ranged[0]:7.3f} s  ({ranged[0] / five[0]:.2f}x); CPU {five[1]:.2f} / "
+                f"{ranged[1]:.2f} s ({ranged[1] / five[1]:.2f}x)"
+            )
+    for alignment in ("centered", "trailing"):
+        print(f"\nCost per length, {alignment} (ref_scale 1): the speed range's velocities, the")
+        print("  shape sums the length adds, its trajectories (one addition and one maximum")
+        print("  each, over the band); the five velocities' additions (5 per new term):")
+        print(f"  {'L':>3}{'velocities':>11}{'new sums':>10}{'trajectories':>14}{'five':>6}")
+        for length, n_velocities, new, five_adds in speed_range_cost(lengths, alignment):
+            print(f"  {length:>3}{n_velocities:>11}{new:>10}{n_velocities:>14}{five_adds:>6}")
 
 
 CITY_QUERIES, CITY_FEATURES, CITY_LENGTHS, CITY_K = 3000, 128, (1, 11), 50

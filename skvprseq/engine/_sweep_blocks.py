@@ -16,6 +16,7 @@ from ._matching import ground_truth_band, plan_blocks, window_best
 from ._sequences import band_scores
 from ._similarity import valid_cells
 from ._sliding import sliding_window_best
+from ._speed_range import SpeedRangePlan, speed_range_scores
 
 # Candidate scores per block of chunks, in bytes: the argmax reads each chunk's
 # (n_lengths, query_size, reference_size) block, so this bounds the working memory.
@@ -60,8 +61,9 @@ class SweepSetup:
     source : DescriptorSimilarity or PrecomputedSimilarity
         Where the bands of frame similarities come from.
     ground_truth : scipy.sparse.csr_array of bool, shape (n_query, n_reference)
-    plan : SequencePlan
-        The terms of every sequence of the length grid.
+    plan : SequencePlan or SpeedRangePlan
+        The terms of every sequence of the length grid (over a speed range: its shared
+        sums).
     order : ndarray of int
         The chunks' indices in query order: position ``p`` of the arrays below, and of a
         block, is chunk ``order[p]``.
@@ -213,10 +215,21 @@ def sweep_block(setup, block):
     if setup.enhance is not None:
         first_references = skew * np.arange(lo, hi) + band_d0 - radius
         band = enhance_rows(band, first_references, n_reference, radius)
-    valid = valid_cells(lo, hi, band_d0, band_width, n_reference, skew)
-    scores = band_scores(
-        band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, (left, right), skew
-    )
+    if isinstance(plan, SpeedRangePlan):
+        scores = speed_range_scores(
+            band,
+            candidate_lo - lo,
+            candidate_hi - candidate_lo,
+            plan,
+            (left, right),
+            skew,
+            (candidate_lo, d0, n_query, n_reference),
+        )
+    else:
+        valid = valid_cells(lo, hi, band_d0, band_width, n_reference, skew)
+        scores = band_scores(
+            band, valid, candidate_lo - lo, candidate_hi - candidate_lo, plan, (left, right), skew
+        )
     truth = ground_truth_band(setup.ground_truth, candidate_lo, candidate_hi, d0, width, skew)
     find_best = sliding_window_best if setup.sliding and len(starts) > 1 else window_best
     best, strength, rank = find_best(

@@ -43,7 +43,13 @@ from ..model._modulation import (
 )
 from ._chunk_sizing import chunk_geometry
 from ._deployed_windows import DEPLOYED, deployed_chunks
-from ._matching import AUTO, VELOCITY_SEARCH, check_enhance_setting, check_velocities_setting
+from ._matching import (
+    AUTO,
+    VELOCITY_SEARCH,
+    check_enhance_setting,
+    check_speed_range_setting,
+    check_velocities_setting,
+)
 from ._matching import choose as choose_matching
 from ._methods import (
     ABLATION,
@@ -502,6 +508,7 @@ def transfer_protocol(report, sweep, windows, *, fractions=PAPER_FRACTIONS, name
         "query_xy": ["array-like", None],
         "reference_xy": ["array-like", None],
         "velocities": [StrOptions({AUTO}), "array-like", Real],
+        "speed_range": ["array-like", None],
         "enhance": [StrOptions({AUTO}), POSITIVE_INT, None],
         "n_jobs": N_JOBS,
         "progress": ["boolean", None],
@@ -522,6 +529,7 @@ def paper_protocol(
     reference_xy=None,
     velocities=AUTO,
     enhance=AUTO,
+    speed_range=None,
     n_jobs=None,
     progress=None,
     **options,
@@ -564,11 +572,15 @@ def paper_protocol(
         The traverses' positions, for ``windows="positions"``.
     velocities : "auto" or sequence of float, default="auto"
         The velocities of the sweep (see :func:`sequence_sweep`); ``"auto"`` chooses, on the
-        calibration chunks, between straight sequences and the search over
-        ``VELOCITY_SEARCH`` = (0.6, 0.8, 1, 1.25, 1.6).
+        calibration chunks, between straight sequences, the search over
+        ``VELOCITY_SEARCH`` = (0.6, 0.8, 1, 1.25, 1.6) and the speed range
+        ``SPEED_RANGE_SEARCH`` = (0.6, 1.6) (every velocity ``e / (L - 1)`` of each length).
     enhance : "auto", int or None, default="auto"
         The contrast enhancement of the sweep; ``"auto"`` chooses between none and a radius
         of ``CONTRAST_RADIUS`` = 10.
+    speed_range : (float, float), optional
+        A speed range for the sweep instead of ``velocities`` (see :func:`sequence_sweep`);
+        leave ``velocities`` to ``"auto"`` then.
     n_jobs : int, optional
         Parallel threads for the sweep and parallel fits for the tuning.
     progress : bool, optional
@@ -586,7 +598,7 @@ def paper_protocol(
 
     Notes
     -----
-    With ``"auto"``, every candidate setting sweeps the calibration chunks (at most four
+    With ``"auto"``, every candidate setting sweeps the calibration chunks (at most six
     sweeps of half the route); the one with the largest mean Sects % over the fixed lengths
     wins, a costlier one (a velocity search, enhancement) only if it beats a cheaper one by
     ``MIN_GAIN`` = 1 point. The test chunks take no part in the choice.
@@ -621,6 +633,7 @@ def paper_protocol(
         query = check_numeric_array(query, "query", ndim=2, finite=False)
         n_query = len(query)
     velocities = check_velocities_setting(velocities)
+    speed_range = check_speed_range_setting(speed_range, velocities)
     enhance = check_enhance_setting(enhance, len(reference))
     if sweep_options.get("candidates") is not None and enhance == AUTO:
         # Contrast enhancement needs every similarity's neighbours, which a candidate search
@@ -642,7 +655,16 @@ def paper_protocol(
             step=step,
             ref_scale=ref_scale,
             length=int(np.max(sweep_options.get("lengths", DEFAULT_LENGTHS))),
-            velocities=VELOCITY_SEARCH if isinstance(velocities, str) else velocities,
+            # The track of the velocities the deployed localizer searches, as far as they
+            # are known before the choice: a speed range, or the five velocities for "auto".
+            velocities=(
+                None
+                if speed_range is not None
+                else VELOCITY_SEARCH
+                if isinstance(velocities, str)
+                else velocities
+            ),
+            speed_range=speed_range,
             metric=sweep_options.get("metric", "cosine"),
             enhance=None if isinstance(enhance, str) else enhance,
         )
@@ -664,7 +686,7 @@ def paper_protocol(
     with warnings.catch_warnings():
         # The sweep of the whole route below names every blank frame: once is enough.
         warnings.filterwarnings("ignore", message=r".*frames? (are|is) constant \(blank\)")
-        velocities, enhance, choice = choose_matching(
+        velocities, speed_range, enhance, choice = choose_matching(
             query,
             reference,
             ground_truth,
@@ -673,6 +695,7 @@ def paper_protocol(
             target_recall=target_recall,
             velocities=velocities,
             enhance=enhance,
+            speed_range=speed_range,
             n_jobs=n_jobs,
             progress=False,
             **choice_options,
@@ -685,6 +708,7 @@ def paper_protocol(
         ground_truth,
         chunks,
         velocities=velocities,
+        speed_range=speed_range,
         enhance=enhance,
         n_jobs=n_jobs,
         progress=progress,
@@ -713,5 +737,7 @@ def _options_of(function, *shared):
 
 
 # What paper_protocol forwards in **options: the options of the two functions it calls.
-_SWEEP_OPTIONS = _options_of(sequence_sweep, "n_jobs", "progress", "velocities", "enhance")
+_SWEEP_OPTIONS = _options_of(
+    sequence_sweep, "n_jobs", "progress", "velocities", "enhance", "speed_range"
+)
 _PROTOCOL_OPTIONS = _options_of(protocol_from_sweep, "target_recall", "n_jobs", "progress")

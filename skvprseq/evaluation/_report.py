@@ -410,15 +410,20 @@ class ProtocolReport:
             "tracked": "the windows the localizer's own track searches (simulated)",
             "global": "the whole reference (a global search)",
         }.get(matching.get("windows"), "windows")
+        setting = describe(
+            matching["velocities"], matching["enhance"], speed_range=matching.get("speed_range")
+        )
         line = (
             f"Matching: {matching['metric']} similarity, {matching['alignment']} sequences, "
-            f"{where} (ref_scale {matching['ref_scale']:g}); "
-            f"{describe(matching['velocities'], matching['enhance'])}"
+            f"{where} (ref_scale {matching['ref_scale']:g}); {setting}"
         )
         choice = matching.get("choice")
         if choice:
             tried = ", ".join(
-                f"{describe(c['velocities'], c['enhance'], short=True)} {c['mean_sects']:.1f}"
+                describe(
+                    c["velocities"], c["enhance"], short=True, speed_range=c.get("speed_range")
+                )
+                + f" {c['mean_sects']:.1f}"
                 for c in choice["candidates"]
             )
             line += f"; chosen by the {choice['criterion']} ({tried})"
@@ -618,6 +623,7 @@ def build_report(
             "alignment": sweep.alignment,
             "ref_scale": sweep.chunks.ref_scale,
             "velocities": sweep.velocities.tolist(),
+            "speed_range": None if sweep.speed_range is None else list(sweep.speed_range),
             "enhance": sweep.enhance,
         },
     )

@@ -86,7 +86,8 @@ def save_localizer(localizer, path, *, overwrite=False, alignment=None):
         "lengths": localizer.lengths.tolist(),
         "metric": localizer.metric,
         "exclusion": localizer.exclusion,
-        "velocities": localizer.velocities.tolist(),
+        "velocities": None if localizer.speed_range else localizer.velocities.tolist(),
+        "speed_range": None if localizer.speed_range is None else list(localizer.speed_range),
         "ref_scale": localizer.ref_scale,
         "enhance": localizer.enhance,
         "prior": localizer.prior,
@@ -166,6 +167,7 @@ def load_localizer(path, reference, *, device="cpu"):
         "candidates": None,
         "index": "exact",
         "index_params": None,
+        "speed_range": None,
     }
     if not isinstance(settings, dict) or not required <= set(settings) <= required | set(optional):
         raise ValueError(
@@ -212,6 +214,7 @@ def load_localizer(path, reference, *, device="cpu"):
             candidates=settings["candidates"],
             index=settings["index"],
             index_params=settings["index_params"],
+            speed_range=settings["speed_range"],
         )
     except (TypeError, ValueError) as error:
         raise ValueError(f"{manifest_path}: {error}") from None

@@ -394,7 +394,7 @@ def invalid(name, rule, got):
 COUNT = r"an int in the range \[1, inf\)"
 NON_NEGATIVE = r"an int in the range \[0, inf\)"
 BOOLEAN = r"an instance of 'bool' or an instance of 'numpy.bool_?'"
-VELOCITIES = r"an array-like or a finite float in the range \(0\.0, inf\)"
+VELOCITIES = r"an array-like, a finite float in the range \(0\.0, inf\) or None"
 EACH_VELOCITY = r"each of velocities must be a finite float in the range \(0\.0, inf\), got {}"
 
 
@@ -442,7 +442,6 @@ EACH_VELOCITY = r"each of velocities must be a finite float in the range \(0\.0,
         (dict(velocities="fast"), TypeError, invalid("velocities", VELOCITIES, "'fast'")),
         (dict(velocities=np.inf), TypeError, invalid("velocities", VELOCITIES, "inf")),
         (dict(velocities=[1.0, "2"]), TypeError, EACH_VELOCITY.format("'2'")),
-        (dict(velocities=None), TypeError, invalid("velocities", VELOCITIES, "None")),
         (dict(enhance=0), ValueError, invalid("enhance", rf"{COUNT} or None", "0")),
         (dict(enhance=2.5), TypeError, invalid("enhance", rf"{COUNT} or None", "2.5")),
         (dict(enhance=True), TypeError, invalid("enhance", rf"{COUNT} or None", "True")),
