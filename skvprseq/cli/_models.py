@@ -43,11 +43,17 @@ def check_savable(args, n_reference):
     """Refuse, before the protocol runs, ``--lengths`` the saved localizers would refuse at
     the save, after the whole protocol: each setting ``--velocities`` may choose must hold
     the longest length."""
+    from ..engine._speed_range import speed_range_velocities
     from ..evaluation._matching import AUTO, candidates
 
     velocities = args.velocities or AUTO  # the protocol's commands choose unless told
     longest = max(args.lengths)
-    for option, _ in candidates(velocities, None):
+    for option, speed_range, _ in candidates(velocities, None, args.speed_range):
+        if speed_range is not None:
+            # The velocities of every length of the grid, as the localizer's plan holds them.
+            option = [
+                v for length in args.lengths for v in speed_range_velocities(length, speed_range)
+            ]
         limit = longest_savable(n_reference, option, args.ref_scale)
         if longest > limit:
             chosen = ", of the straight sequences --velocities auto may choose" * (

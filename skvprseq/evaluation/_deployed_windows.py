@@ -15,7 +15,16 @@ DEPLOYED = ("tracked", "global")
 
 
 def simulated_windows(
-    query, reference, *, length, velocities, ref_scale, metric, enhance, track_window
+    query,
+    reference,
+    *,
+    length,
+    velocities,
+    ref_scale,
+    metric,
+    enhance,
+    track_window,
+    speed_range=None,
 ):
     """The window ``(start, stop)`` each query frame gets from ``prior="track"``, run over the
     query traverse from its first frame with a fixed sequence ``length``; whether it was a
@@ -29,6 +38,7 @@ def simulated_windows(
         length=length,
         lengths=[length],
         velocities=velocities,
+        speed_range=speed_range,
         ref_scale=ref_scale,
         metric=metric,
         enhance=enhance,

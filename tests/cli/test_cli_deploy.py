@@ -128,7 +128,8 @@ def test_evaluate_trailing_then_localize_gives_the_protocols_test_part(pair, tmp
         np.testing.assert_array_equal(matches["match"], plain, err_msg=name)
     # The summary ends with the localize line of the recommended model, which runs as printed.
     lines = text.splitlines()
-    assert lines[-2] == "To localize with it:"
+    assert lines[-2].startswith("Its Recall@1 on the test part (query frames ")
+    assert lines[-2].endswith(". To localize with it:")
     assert lines[-4].startswith("Recommended: ") and "on the calibration part" in lines[-4]
     assert lines[-3].startswith("On the test part, which the choice did not see: ")
     command = shlex.split(lines[-1])
@@ -143,7 +144,7 @@ def test_evaluate_trailing_then_localize_gives_the_protocols_test_part(pair, tmp
         "--query-frames",
         f"{first}:{chunks.query_start[test[-1]] + CHUNK}",
     ]
-    method = lines[-2].removeprefix("Recommended: ").split(",")[0]
+    method = lines[-4].removeprefix("Recommended: ").split(",")[0]
     assert f"  {method}: {command[3]}" in lines
     status, _, err = run([*command[1:], "--out", tmp_path / "recommended"], capsys)
     assert status == 0, err
@@ -329,8 +330,8 @@ def test_a_save_without_its_alignment_says_so(pair, tmp_path, capsys):
 def printed_recall(text):
     """The test part's Recall@1 evaluate printed for the recommended rule, and its command."""
     lines = text.splitlines()
-    (recommended,) = [line for line in lines if line.startswith("Recommended: ")]
-    recall = recommended.split("its Recall@1 was ")[1].split(" ")[0].rstrip(".")
+    (recommended,) = [line for line in lines if line.startswith("Its Recall@1 on the test part")]
+    recall = recommended.split(") was ")[1].split(" ")[0].rstrip(".")
     return float(recall), shlex.split(lines[-1])
 
 
@@ -349,7 +350,7 @@ def test_the_printed_localize_line_reproduces_the_test_parts_recall(
     expected = {"linear": "--window", "tracked": "tracked", "global": "global"}
     expected["ground-truth"] = "tracked"
     assert expected[windows] in command
-    assert ("(note: the rules were calibrated in windows centred on the ground truth" in text) == (
+    assert ("(note: the rules were calibrated in windows centered on the ground truth" in text) == (
         windows == "ground-truth"
     )
     assert command[command.index("--tolerance") + 1] == "2"

@@ -660,7 +660,7 @@ def test_speed_range_bad_input(small):
         ((1.6, 0.6), ValueError, "lo < hi"),
         ((0.0, 1.0), ValueError, "lo > 0"),
         ((0.5, np.inf), ValueError, "finite"),
-        (1.0, TypeError, "pair"),
+        (1.0, TypeError, "speed_range"),
     ]:
         with pytest.raises(error, match=match):
             OnlineLocalizer(small, length=3, speed_range=bad)

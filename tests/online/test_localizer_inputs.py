@@ -91,7 +91,7 @@ NO_BOOLS = "lengths must hold integers, not booleans"
         (
             {"velocities": "fast"},
             TypeError,
-            setting("velocities", f"an array-like or {SCALE}", "'fast'"),
+            setting("velocities", f"an array-like, {SCALE} or None", "'fast'"),
         ),
         ({"lengths": [True, 3]}, TypeError, NO_BOOLS),
         (
