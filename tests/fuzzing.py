@@ -1,4 +1,4 @@
-"""What the fuzz tests of the public functions share (issue 11, item 12).
+"""What the fuzz tests of the public functions share.
 
 Every fuzz test draws arrays of many dtypes, shapes, memory layouts and values (NaN, inf,
 huge, tiny, empty) and asserts one of two outcomes: the result equals the plain reference (the

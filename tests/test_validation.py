@@ -7,7 +7,7 @@ from skvprseq import make_chunks, sequence_sweep
 from skvprseq._validation import check_numeric_array
 
 
-def test_issue18_masked_descriptors_are_refused():
+def test_masked_descriptors_are_refused():
     masked = np.ma.masked_array(np.ones((4, 3)), mask=[[0, 0, 0], [0, 1, 0], [0, 0, 0], [0] * 3])
     with pytest.raises(TypeError, match=r"query is a masked array with 1 masked value"):
         check_numeric_array(masked, "query")

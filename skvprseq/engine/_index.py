@@ -11,7 +11,7 @@ import numpy as np
 
 from .._optional import import_optional
 from .._validation import check_finite
-from ._similarity import _unit_rows, degenerate_rows, prepare_pair, read_rows
+from ._similarity import degenerate_rows, prepare_pair, read_rows, unit_rows
 
 INDEXES = ("exact", "faiss")
 
@@ -111,7 +111,7 @@ class ExactIndex:
         check_finite(rows, "reference", row_offset=start)
         if self.on_rows is not None:
             self.on_rows("reference", start, rows)
-        prepared = _unit_rows(rows) if self.metric == "cosine" else rows
+        prepared = unit_rows(rows) if self.metric == "cosine" else rows
         if self.cache is not None:
             self.cache[key] = prepared
         return prepared
@@ -125,7 +125,7 @@ class ExactIndex:
         best_scores = np.full((n_rows, k), -np.inf, dtype=np.float32)
         for t0 in range(0, n_rows, TILE_ROWS):
             tile = query_rows[t0 : t0 + TILE_ROWS]
-            unit = _unit_rows(tile) if self.metric == "cosine" else None
+            unit = unit_rows(tile) if self.metric == "cosine" else None
             # At least k + 1 references per block: the first block then fills every row.
             width = max(k + 1, INDEX_BYTES // (4 * len(tile)))
             if self.cache is not None:
@@ -159,7 +159,7 @@ class ExactIndex:
         rows = read_rows(self.reference[sample], 0, width)
         check_finite(rows, "reference")
         if unit is not None:
-            block = unit @ _unit_rows(rows).T
+            block = unit @ unit_rows(rows).T
         else:
             block = prepare_pair(tile, rows, "euclidean", canonical=None).similarity()
         kth = np.partition(block, width - k, axis=1)[:, width - k]
@@ -253,7 +253,7 @@ class FaissIndex:
 
     def _prepare(self, rows):
         if self.metric == "cosine":
-            return np.ascontiguousarray(_unit_rows(rows))
+            return np.ascontiguousarray(unit_rows(rows))
         return np.ascontiguousarray(rows, dtype=np.float32)
 
     def search(self, query_rows, k, lo=0, hi=None):

@@ -78,7 +78,7 @@ def prepare_rows(rows, metric, scale=None):
     shifted and scaled before they are cast.
     """
     if metric == "cosine":
-        return _unit_rows(rows), None
+        return unit_rows(rows), None
     scale = common_scale(rows) if scale is None else scale
     if rows.dtype == np.float32:
         centered = rows * np.float32(1.0 / scale)  # a power of two: exact
@@ -92,7 +92,7 @@ def prepare_rows(rows, metric, scale=None):
 _TINY_NORM = 2.0**-60
 
 
-def _unit_rows(rows):
+def unit_rows(rows):
     """Each row divided by its norm, in float32; a zero row stays zero.
 
     Rows whose squares would underflow or overflow in float32 (all float64 rows, and the few
@@ -219,7 +219,7 @@ def prepare_pair(query, reference, metric, *, canonical=False, unit_reference=No
     if canonical is False:
         canonical = first_copies(reference)
     if unit_reference is not None:
-        return PreparedPair(metric, _unit_rows(query), unit_reference, None, None, None, canonical)
+        return PreparedPair(metric, unit_rows(query), unit_reference, None, None, None, canonical)
     scale = None
     if metric == "euclidean":
         shift = reference.mean(axis=0, dtype=np.float64)
@@ -291,7 +291,7 @@ class DescriptorSimilarity:
             references = self._rows("reference", ref_lo, ref_hi)
             canonical = first_copies(references)
             # A unit row depends on its row alone: prepared once for the blocks that share it.
-            unit = _unit_rows(references) if self.metric == "cosine" else None
+            unit = unit_rows(references) if self.metric == "cosine" else None
             prepared = (references, canonical, unit)
             self._last_references = ((ref_lo, ref_hi), prepared)
         references, canonical, unit = prepared
@@ -480,7 +480,7 @@ class ReferenceRows:
             part = slice(a - new_lo, b - new_lo)
             buffers["rows"][part] = rows
             if self.metric == "cosine":
-                buffers["unit"][part] = _unit_rows(rows)
+                buffers["unit"][part] = unit_rows(rows)
             buffers["keys"][part] = sampled_keys(rows)
         self._rows, self._unit, self._keys = buffers["rows"], buffers["unit"], buffers["keys"]
         self._lo, self._hi = new_lo, new_hi

@@ -38,10 +38,10 @@ def _parts(n_query, size, step, fractions):
 
 
 def _tunes(n_query, size, step, fractions):
-    from ._protocol import _blocked_folds  # the tuning's own rule for enough chunks
+    from ._protocol import blocked_folds  # the tuning's own rule for enough chunks
 
     parts = _parts(n_query, size, step, fractions)
-    return parts is not None and _blocked_folds(parts[1], parts[2]) is not None
+    return parts is not None and blocked_folds(parts[1], parts[2]) is not None
 
 
 def short_route_chunks(n_query, fractions=PAPER_FRACTIONS):

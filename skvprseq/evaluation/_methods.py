@@ -1,6 +1,6 @@
 """The names of the protocol's methods, as its report's rows and its figures call them.
 
-The strings are API (DESIGN sections 6 and 9): ``report.row(OURS)`` and ``report.row("Ours")``
+The strings are API (the Definitions page): ``report.row(OURS)`` and ``report.row("Ours")``
 are the same row. Code names a method by its constant, so that a typo is a NameError, not a
 row silently missing.
 """

@@ -108,7 +108,7 @@ def _default_estimator(route, random_state, progress):
     )
 
 
-def _blocked_folds(n_chunks, gap, n_splits=TUNING_FOLDS):
+def blocked_folds(n_chunks, gap, n_splits=TUNING_FOLDS):
     """``BlockedKFold(n_splits, gap=gap)``, or None where a fold would train on fewer than
     MIN_TUNING_CHUNKS of ``n_chunks`` chunks (a middle test block loses a gap each side)."""
     if n_chunks - math.ceil(n_chunks / n_splits) - 2 * gap < MIN_TUNING_CHUNKS:
@@ -117,9 +117,9 @@ def _blocked_folds(n_chunks, gap, n_splits=TUNING_FOLDS):
 
 
 def _fewest_for_folds(gap):
-    """The fewest chunks for which :func:`_blocked_folds` gives folds (60 for gap 14)."""
+    """The fewest chunks for which :func:`blocked_folds` gives folds (60 for gap 14)."""
     n_chunks = MIN_TUNING_CHUNKS + 2 * gap
-    while _blocked_folds(n_chunks, gap) is None:
+    while blocked_folds(n_chunks, gap) is None:
         n_chunks += 1
     return n_chunks
 
@@ -139,7 +139,7 @@ _NOT_CALIBRATED = (
 def _calibration_folds(n_chunks, gap, note):
     """Blocked folds of ``n_chunks`` calibration chunks and no notes, or None and ``note``
     (``_NOT_TUNED`` or ``_NOT_CALIBRATED``) saying why not."""
-    folds = _blocked_folds(n_chunks, gap)
+    folds = blocked_folds(n_chunks, gap)
     if folds is not None:
         return folds, []
     shortfall = (

@@ -260,10 +260,10 @@ def test_the_package_docstring_names_every_command():
         assert re.search(rf"\b{command}\b", skvprseq.cli.__doc__), command
 
 
-# Issue 11: too few demo frames, unbounded lengths.
+# Too few demo frames, unbounded lengths.
 
 
-def test_issue11_demo_with_too_few_frames_names_the_frames(tmp_path, capsys):
+def test_demo_with_too_few_frames_names_the_frames(tmp_path, capsys):
     status, _, err = run(["demo", "--frames", 10, "--out", tmp_path / "out"], capsys)
     assert status == 1 and err.count("\n") == 1
     assert "--frames 10: 10 query frames are too few for the train/validation/test split" in err
@@ -274,7 +274,7 @@ def test_issue11_demo_with_too_few_frames_names_the_frames(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path, capsys):
+def test_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path, capsys):
     args = [
         "sweep",
         "--query",
@@ -302,7 +302,7 @@ def test_issue11_lengths_beyond_the_traverses_are_one_line(pair_files, tmp_path,
     ) in err
 
 
-# Output folders and interruptions (issue 11, items 1 and 8).
+# Output folders and interruptions.
 
 
 def test_a_folder_another_run_is_writing_is_refused_at_once(pair_files, tmp_path, capsys):
@@ -381,7 +381,7 @@ def test_ctrl_c_while_starting_is_one_line(capsys, monkeypatch):
     assert capsys.readouterr().err == "skvprseq: interrupted while starting; nothing written\n"
 
 
-# Issue 14, item 2: every option declared once, one-line errors that tell how to see more.
+# Every option declared once, one-line errors that tell how to see more.
 
 
 def test_every_option_is_declared_once_and_reads_the_same_everywhere():
@@ -548,7 +548,7 @@ def test_a_radius_that_makes_every_pair_correct_is_refused_as_a_tolerance_is(
     assert not (tmp_path / "out").exists()
 
 
-# Issue 18: termination signals, stale markers, huge numbers, output folders.
+# Termination signals, stale markers, huge numbers, output folders.
 
 # A run of evaluate whose protocol writes a partial file in the output folder, says so, and
 # then works until a signal stops it.
@@ -587,7 +587,7 @@ def start_slow_run(pair_files, out):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, status", [("SIGTERM", 143), ("SIGHUP", 129)])
-def test_issue18_sigterm_and_sighup_leave_nothing_and_exit_128_plus_the_signal(
+def test_sigterm_and_sighup_leave_nothing_and_exit_128_plus_the_signal(
     pair_files, tmp_path, name, status
 ):
     out = tmp_path / "new" / "parents" / "out"
@@ -600,7 +600,7 @@ def test_issue18_sigterm_and_sighup_leave_nothing_and_exit_128_plus_the_signal(
 
 
 @pytest.mark.slow
-def test_issue18_a_stale_marker_is_taken_over_and_a_live_one_refused(pair_files, tmp_path, capsys):
+def test_a_stale_marker_is_taken_over_and_a_live_one_refused(pair_files, tmp_path, capsys):
     out = tmp_path / "out"
     killed = start_slow_run(pair_files, out)
     killed.kill()  # SIGKILL: no handler runs, the marker and the partial file stay
@@ -624,7 +624,7 @@ def test_issue18_a_stale_marker_is_taken_over_and_a_live_one_refused(pair_files,
     assert [p.name for p in busy.iterdir()] == [".skvprseq-running"]
 
 
-def test_issue18_the_marker_records_the_running_process(tmp_path):
+def test_the_marker_records_the_running_process(tmp_path):
     from skvprseq.cli._output import OutputFolder
 
     with OutputFolder(tmp_path / "out", "sweep") as out:
@@ -674,7 +674,7 @@ HUGE = "1" + "0" * 30
         ("localize", ["--exclusion", HUGE], 2, "argument --exclusion: expected an int"),
     ],
 )
-def test_issue18_huge_numbers_are_one_named_line_at_once(
+def test_huge_numbers_are_one_named_line_at_once(
     pair_files, tmp_path, capsys, command, change, status, message
 ):
     args = [command, *change, "--out", tmp_path / "out"]
@@ -719,7 +719,7 @@ def test_a_window_too_long_for_the_reference_names_the_option_to_change(
     assert not (tmp_path / "out").exists()
 
 
-def test_issue18_a_failed_run_removes_the_parents_it_created(pair_files, tmp_path, capsys):
+def test_a_failed_run_removes_the_parents_it_created(pair_files, tmp_path, capsys):
     out = tmp_path / "made" / "for" / "this" / "run"
     args = evaluate_args(pair_files, out)
     args[args.index("--query") + 1] = tmp_path / "missing.npy"
@@ -734,7 +734,7 @@ def test_issue18_a_failed_run_removes_the_parents_it_created(pair_files, tmp_pat
     assert [p.name for p in (tmp_path / "kept").iterdir()] == ["notes.txt"]
 
 
-def test_issue18_out_naming_a_file_says_so(pair_files, tmp_path, capsys):
+def test_out_naming_a_file_says_so(pair_files, tmp_path, capsys):
     file = tmp_path / "report.txt"
     file.write_text("mine")
     status, _, err = run(evaluate_args(pair_files, file), capsys)
@@ -743,7 +743,7 @@ def test_issue18_out_naming_a_file_says_so(pair_files, tmp_path, capsys):
     assert file.read_text() == "mine"
 
 
-# Short routes and the coverage promise (issue 16, items 4 and 5).
+# Short routes and the coverage promise.
 
 
 @pytest.fixture(scope="module")

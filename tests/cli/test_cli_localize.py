@@ -301,7 +301,7 @@ def test_a_failure_part_way_leaves_nothing_behind(pair_files, tmp_path, capsys):
     assert not out.exists()
 
 
-# Issue 14, item 2: the command line passes the arrays through unchanged.
+# The command line passes the arrays through unchanged.
 
 
 def test_float64_euclidean_descriptors_with_an_offset_match_the_api(tmp_path, capsys):

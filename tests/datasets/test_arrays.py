@@ -143,7 +143,7 @@ def test_descriptor_file_errors(tmp_path):
         load_descriptors(tmp_path / "ok.npy", key="x")
 
 
-# Issue 11, item 2: a pickle renamed .npz must not run, even with allow_pickle=True.
+# A pickle renamed .npz must not run, even with allow_pickle=True.
 
 
 class _Payload:
@@ -156,7 +156,7 @@ class _Payload:
         return (open, (self.marker, "w"))
 
 
-def test_issue11_a_pickle_renamed_npz_is_refused_unread(tmp_path):
+def test_a_pickle_renamed_npz_is_refused_unread(tmp_path):
     marker = tmp_path / "payload_ran"
     path = tmp_path / "descriptors.npz"
     path.write_bytes(pickle.dumps(_Payload(marker)))
@@ -175,7 +175,7 @@ def test_issue11_a_pickle_renamed_npz_is_refused_unread(tmp_path):
 
 
 @pytest.mark.parametrize("vector", [np.arange(5.0), np.arange(5.0)[:, None]])
-def test_issue11_a_matlab_vector_is_not_one_frame(tmp_path, vector):
+def test_a_matlab_vector_is_not_one_frame(tmp_path, vector):
     scipy.io.savemat(tmp_path / "v5.mat", {"d": vector})
     _write_matlab_v73(tmp_path / "v73.mat", {"d": np.atleast_2d(vector)})
     for name in ("v5.mat", "v73.mat"):
@@ -183,7 +183,7 @@ def test_issue11_a_matlab_vector_is_not_one_frame(tmp_path, vector):
             load_descriptors(tmp_path / name)
 
 
-def test_issue11_hdf5_external_links_are_followed(tmp_path, matrix):
+def test_hdf5_external_links_are_followed(tmp_path, matrix):
     with h5py.File(tmp_path / "data.h5", "w") as handle:
         handle["group/descriptors"] = matrix
     with h5py.File(tmp_path / "links.h5", "w") as handle:
@@ -201,7 +201,7 @@ def test_issue11_hdf5_external_links_are_followed(tmp_path, matrix):
         load_descriptors(tmp_path / "links.h5")
 
 
-# Issue 18: corrupt or foreign files fail in one named line.
+# Corrupt or foreign files fail in one named line.
 
 
 def _zip_of(path, members):
@@ -218,7 +218,7 @@ def _npy_bytes(array):
     return buffer.getvalue()
 
 
-def test_issue18_a_flipped_byte_in_a_descriptor_npz_is_named(tmp_path, matrix):
+def test_a_flipped_byte_in_a_descriptor_npz_is_named(tmp_path, matrix):
     path = tmp_path / "query.npz"
     np.savez(path, descriptors=matrix)
     data = bytearray(path.read_bytes())
@@ -229,14 +229,14 @@ def test_issue18_a_flipped_byte_in_a_descriptor_npz_is_named(tmp_path, matrix):
         load_descriptors(path)
 
 
-def test_issue18_a_non_array_member_in_a_descriptor_npz_is_named(tmp_path, matrix):
+def test_a_non_array_member_in_a_descriptor_npz_is_named(tmp_path, matrix):
     path = tmp_path / "query.npz"
     _zip_of(path, {"descriptors": _npy_bytes(matrix)})
     with pytest.raises(ValueError, match=r"query.npz holds 'descriptors', which is not an array"):
         load_descriptors(path)
 
 
-def test_issue18_an_unknown_zip_method_in_a_descriptor_npz_is_named(tmp_path, matrix):
+def test_an_unknown_zip_method_in_a_descriptor_npz_is_named(tmp_path, matrix):
     path = tmp_path / "query.npz"
     np.savez(path, descriptors=matrix)
     data = bytearray(path.read_bytes())
@@ -248,7 +248,7 @@ def test_issue18_an_unknown_zip_method_in_a_descriptor_npz_is_named(tmp_path, ma
         load_descriptors(path)
 
 
-def test_issue18_an_npy_header_larger_than_its_data_is_refused_unallocated(tmp_path):
+def test_an_npy_header_larger_than_its_data_is_refused_unallocated(tmp_path):
     header = io.BytesIO()
     # A header that claims 80 TB of data, followed by none.
     np.lib.format.write_array_header_1_0(
@@ -261,7 +261,7 @@ def test_issue18_an_npy_header_larger_than_its_data_is_refused_unallocated(tmp_p
         load_descriptors(path)
 
 
-def test_issue18_a_sparse_mat_is_named(tmp_path):
+def test_a_sparse_mat_is_named(tmp_path):
     import scipy.sparse as sp
 
     path = tmp_path / "features.mat"

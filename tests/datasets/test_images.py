@@ -83,7 +83,7 @@ def test_nordland_image_folders_in_natural_order(nordland_folder):
     assert brightness[:17].max() < 1 and brightness[17:].mean() > 20
 
 
-# Issue 11, item 4: every Pillow mode a camera writes, multi-page files, decompression bombs.
+# Every Pillow mode a camera writes, multi-page files, decompression bombs.
 
 RAMP16 = (np.arange(24, dtype=np.uint32).reshape(4, 6) * 2849).astype(np.uint16)  # 0..65527
 
@@ -145,7 +145,7 @@ def _mode_image(mode):
         ("CMYK", ".jpg"),
     ],
 )
-def test_issue11_every_camera_mode_loads_at_full_range(tmp_path, mode, extension):
+def test_every_camera_mode_loads_at_full_range(tmp_path, mode, extension):
     image, expected = _mode_image(mode)
     image.save(tmp_path / f"0{extension}")
     with Image.open(tmp_path / f"0{extension}") as saved:
@@ -159,7 +159,7 @@ def test_issue11_every_camera_mode_loads_at_full_range(tmp_path, mode, extension
         np.testing.assert_array_equal(loaded[0], expected)
 
 
-def test_issue11_sixteen_bit_gray_is_scaled_not_clipped(tmp_path):
+def test_sixteen_bit_gray_is_scaled_not_clipped(tmp_path):
     Image.fromarray(RAMP16).save(tmp_path / "0.png")
     _save(tmp_path, "1.png", np.zeros((4, 6, 3), dtype=np.uint8))  # mixed: all RGB
     loaded = load_image_folder(tmp_path)
@@ -177,13 +177,13 @@ def test_issue11_sixteen_bit_gray_is_scaled_not_clipped(tmp_path):
         ("F", np.full((4, 6), np.nan, dtype=np.float32), r"floats in \[0, 1\], got NaN or inf"),
     ],
 )
-def test_issue11_high_depth_values_outside_their_range_are_refused(tmp_path, mode, values, message):
+def test_high_depth_values_outside_their_range_are_refused(tmp_path, mode, values, message):
     Image.fromarray(values).save(tmp_path / "0.tif")
     with pytest.raises(ValueError, match=f"0.tif of mode {mode} must hold {message}"):
         load_image_folder(tmp_path)
 
 
-def test_issue11_multi_page_files_are_refused(tmp_path):
+def test_multi_page_files_are_refused(tmp_path):
     pages = [Image.fromarray(np.full((4, 6), value, dtype=np.uint8)) for value in (1, 2, 3)]
     pages[0].save(tmp_path / "0.tif", save_all=True, append_images=pages[1:])
     with pytest.raises(ValueError, match=r"0.tif holds 3 pages or frames .* one image per file"):
@@ -191,7 +191,7 @@ def test_issue11_multi_page_files_are_refused(tmp_path):
 
 
 @pytest.mark.parametrize("limit", [20, 10])  # warns (25 > 20), errs (25 > 2 * 10) in Pillow
-def test_issue11_decompression_bombs_are_refused(tmp_path, monkeypatch, limit):
+def test_decompression_bombs_are_refused(tmp_path, monkeypatch, limit):
     _save(tmp_path, "bomb.png", np.zeros((5, 5), dtype=np.uint8))
     monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", limit)
     with warnings.catch_warnings():
@@ -200,7 +200,7 @@ def test_issue11_decompression_bombs_are_refused(tmp_path, monkeypatch, limit):
             load_image_folder(tmp_path)
 
 
-def test_issue11_a_single_extension_string_is_one_extension(tmp_path):
+def test_a_single_extension_string_is_one_extension(tmp_path):
     _save(tmp_path, "0.png", np.zeros((4, 6), dtype=np.uint8))
     _save(tmp_path, "1.bmp", np.zeros((4, 6), dtype=np.uint8))
     (tmp_path / "p").write_bytes(b"not an image")  # its suffix '' is no extension either
@@ -211,7 +211,7 @@ def test_issue11_a_single_extension_string_is_one_extension(tmp_path):
         load_image_folder(tmp_path, extensions=[1])
 
 
-def test_issue11_equal_natural_keys_sort_by_name_whatever_the_listing(tmp_path, monkeypatch):
+def test_equal_natural_keys_sort_by_name_whatever_the_listing(tmp_path, monkeypatch):
     names = ["1.png", "01.png", "a.png", "A.png", "001.png", "2.png"]
     for value, name in enumerate(names):
         _save(tmp_path, name, np.full((4, 6), value, dtype=np.uint8))
@@ -224,10 +224,10 @@ def test_issue11_equal_natural_keys_sort_by_name_whatever_the_listing(tmp_path, 
     assert orders[0] == orders[1] == [names.index(name) for name in expected]
 
 
-# Issue 18, item 9: a dangling link is named, not skipped.
+# A dangling link is named, not skipped.
 
 
-def test_issue18_a_dangling_image_link_is_refused(tmp_path):
+def test_a_dangling_image_link_is_refused(tmp_path):
     for index in (1, 3):
         _save(tmp_path, f"{index}.png", np.full((4, 6), index, dtype=np.uint8))
     (tmp_path / "2.png").symlink_to(tmp_path / "missing.png")
@@ -235,7 +235,7 @@ def test_issue18_a_dangling_image_link_is_refused(tmp_path):
         load_image_folder(tmp_path)
 
 
-def test_issue18_a_fifo_named_like_an_image_is_refused_not_read(tmp_path):
+def test_a_fifo_named_like_an_image_is_refused_not_read(tmp_path):
     import os
 
     _save(tmp_path, "1.png", np.zeros((4, 6), dtype=np.uint8))

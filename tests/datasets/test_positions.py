@@ -65,13 +65,13 @@ def test_ground_truth_from_position_files(oracle, tmp_path):
         ("59,inf\n", "longitude must be finite: row 1 holds NaN or inf"),
     ],
 )
-def test_issue11_impossible_gps_values_name_the_file(tmp_path, rows, message):
+def test_impossible_gps_values_name_the_file(tmp_path, rows, message):
     (tmp_path / "gps.csv").write_text("lat,lon\n59,10\n" + rows)
     with pytest.raises(ValueError, match=f"gps.csv: {message}"):
         load_positions(tmp_path / "gps.csv")
 
 
-def test_issue11_nan_positions_name_the_file(tmp_path):
+def test_nan_positions_name_the_file(tmp_path):
     (tmp_path / "xy.csv").write_text("x,y\n1,2\n3,nan\n")
     with pytest.raises(ValueError, match=r"xy\.csv: positions must be finite: row 1 holds NaN"):
         load_positions(tmp_path / "xy.csv")
@@ -93,7 +93,7 @@ def test_issue11_nan_positions_name_the_file(tmp_path):
         ((0,), ValueError, "columns must be a pair"),
     ],
 )
-def test_issue11_position_columns_are_checked(tmp_path, columns, error, message):
+def test_position_columns_are_checked(tmp_path, columns, error, message):
     (tmp_path / "named.csv").write_text("t,px,py\n0,1,2\n")
     with pytest.raises(error, match=message):
         load_positions(tmp_path / "named.csv", columns=columns)

@@ -271,11 +271,11 @@ def test_bad_parameters(kwargs, error, match):
         make_traverse_pair(**arguments)
 
 
-# Issue 18, item 6: a pair that cannot fit in memory is refused at once.
+# A pair that cannot fit in memory is refused at once.
 
 
 @pytest.mark.parametrize("n_frames, n_features", [(10**12, 64), (2 * 10**9, 1024)])
-def test_issue18_a_pair_beyond_memory_is_refused_before_any_work(n_frames, n_features):
+def test_a_pair_beyond_memory_is_refused_before_any_work(n_frames, n_features):
     began = time.perf_counter()
     with pytest.raises(ValueError, match=r"needs [\d,.]+ GiB for its two float32 traverses"):
         make_traverse_pair(n_frames, n_features)

@@ -85,10 +85,10 @@ def test_corridor_ground_truth_files_agree(corridor):
     assert (from_pairs != from_pickle).nnz == 0
 
 
-# Issue 11, item 10: tables, GPS values, MATLAB vectors, extensions, order, HDF5 links.
+# Tables, GPS values, MATLAB vectors, extensions, order, HDF5 links.
 
 
-def test_issue11_tab_separated_tables_load(oracle, tmp_path):
+def test_tab_separated_tables_load(oracle, tmp_path):
     (tmp_path / "pairs.txt").write_text(
         "query\treference\n" + "".join(f"{q}\t{r}\n" for q, r in PAIRS)
     )
@@ -100,7 +100,7 @@ def test_issue11_tab_separated_tables_load(oracle, tmp_path):
     np.testing.assert_array_equal(load_positions(tmp_path / "xy.txt"), [[1.5, 2], [3, 4]])
 
 
-def test_issue11_pickled_per_query_lists_of_equal_length_are_not_ambiguous(oracle, tmp_path):
+def test_pickled_per_query_lists_of_equal_length_are_not_ambiguous(oracle, tmp_path):
     lists = np.empty(4, dtype=object)
     lists[:] = [[0, 1], [1, 2], [2, 3], [3, 4]]  # two references each: pairs-like, but 1-D
     np.save(tmp_path / "lists.npy", lists, allow_pickle=True)
@@ -111,13 +111,13 @@ def test_issue11_pickled_per_query_lists_of_equal_length_are_not_ambiguous(oracl
     np.testing.assert_array_equal(gt.toarray(), expected)
 
 
-# Issue 18, item 5: ground truth read by its header, sparse matrices as matrices.
+# Ground truth read by its header, sparse matrices as matrices.
 
 
 @pytest.mark.parametrize(
     "header", ["reference,query", "Reference, Query", "ref,query", "query,reference"]
 )
-def test_issue18_ground_truth_tables_honour_their_header(oracle, tmp_path, header):
+def test_ground_truth_tables_honour_their_header(oracle, tmp_path, header):
     expected = oracle.dense_ground_truth(PAIRS, 4, 5)
     pairs = np.array(PAIRS)
     if header.lower().replace(" ", "").startswith("ref"):
@@ -127,14 +127,14 @@ def test_issue18_ground_truth_tables_honour_their_header(oracle, tmp_path, heade
     np.testing.assert_array_equal(load_ground_truth(path, 4, 5).toarray(), expected)
 
 
-def test_issue18_ground_truth_tables_with_other_headers_are_refused(tmp_path):
+def test_ground_truth_tables_with_other_headers_are_refused(tmp_path):
     path = tmp_path / "gt.csv"
     np.savetxt(path, np.array(PAIRS), fmt="%d", delimiter=",", header="a,b", comments="")
     with pytest.raises(ValueError, match=r"gt.csv: the header \['a', 'b'\] names no query"):
         load_ground_truth(path, 4, 5)
 
 
-def test_issue18_a_sparse_mat_of_ground_truth_is_read_as_a_matrix(oracle, tmp_path):
+def test_a_sparse_mat_of_ground_truth_is_read_as_a_matrix(oracle, tmp_path):
     import scipy.sparse as sp
 
     expected = oracle.dense_ground_truth(PAIRS, 4, 5)

@@ -170,7 +170,7 @@ CHUNKS_COUNT = (
         (([0, 1], [0], 1, 1, 5, 5), ValueError, "one entry per chunk, got 2 and 1"),
     ],
 )
-def test_issue11_chunks_are_checked_at_construction(arguments, error, message):
+def test_chunks_are_checked_at_construction(arguments, error, message):
     query_start, reference_start, *sizes = arguments
     with pytest.raises(error, match=message):
         Chunks(np.array(query_start), np.array(reference_start), *sizes)

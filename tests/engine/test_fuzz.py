@@ -1,4 +1,4 @@
-"""Fuzz the array inputs of the engine: ground truth, chunks and the sweep (issue 11, item 12).
+"""Fuzz the array inputs of the engine: ground truth, chunks and the sweep.
 
 Each test draws arrays of many dtypes, shapes, layouts and values and asserts that the call
 either equals the plain reference or refuses the input naming the argument (the strategies and
@@ -362,7 +362,7 @@ def one_hot_descriptors(draw, n_frames, n_features):
     rows[np.arange(n_frames), hot] = sign
     if np.dtype(dtype).kind == "f":
         # Within float32's range even for float64: the sweep works in float32, and float64
-        # values that overflow the cast are issue 11 item 5's (cosine precision) to settle.
+        # values that overflow the cast are the cosine's precision to settle.
         rows = np.ldexp(
             rows, draw(st.sampled_from(EXPONENTS[np.float32 if dtype == np.float64 else dtype]))
         )

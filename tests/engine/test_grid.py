@@ -224,7 +224,7 @@ def test_curve_at_numbers():
     ]
 
 
-# Issue 11: named errors for odd raw lengths and grids; plain numbers in messages.
+# Named errors for odd raw lengths and grids; plain numbers in messages.
 
 
 @pytest.mark.parametrize(
@@ -236,7 +236,7 @@ def test_curve_at_numbers():
         ([np.nan], ValueError, "raw_lengths must be finite"),
     ],
 )
-def test_issue11_snap_to_grid_names_raw_lengths(raw, error, message):
+def test_snap_to_grid_names_raw_lengths(raw, error, message):
     with pytest.raises(error, match=message):
         snap_to_grid(raw, [1, 3])
 
@@ -254,19 +254,19 @@ def test_issue11_snap_to_grid_names_raw_lengths(raw, error, message):
         ([1.0, 1e300], ValueError, r"lengths must be below 2\*\*62, got \[1.0, 1e\+300\]"),
     ],
 )
-def test_issue11_bad_grids_are_named_with_plain_numbers(lengths, error, message):
+def test_bad_grids_are_named_with_plain_numbers(lengths, error, message):
     with pytest.raises(error, match=message) as info:
         snap_to_grid([1.0], lengths)
     assert "np.float64" not in str(info.value)
 
 
-def test_issue11_recall_table_messages_print_plain_lengths():
+def test_recall_table_messages_print_plain_lengths():
     with pytest.raises(ValueError, match=r"the lengths \[1, 3, 5, 7\], got shape") as info:
         required_lengths(np.zeros((2, 3)), np.array([1, 3, 5, 7]), target_recall=0.5)
     assert "np.int64" not in str(info.value)
 
 
-# Fuzzing (issue 11, item 12): any dtype, shape, layout or value; the plain rule or a named error.
+# Fuzzing: any dtype, shape, layout or value; the plain rule or a named error.
 
 
 @FUZZ

@@ -222,7 +222,7 @@ def test_bad_positions(query_xy, reference_xy, radius, error, message):
         ground_truth_from_positions(query_xy, reference_xy, radius=radius)
 
 
-# Issue 11: ambiguous lists, raw errors, unbounded tolerance, queries without a match.
+# Ambiguous lists, raw errors, unbounded tolerance, queries without a match.
 
 
 @pytest.mark.parametrize(
@@ -235,14 +235,14 @@ def test_bad_positions(query_xy, reference_xy, radius, error, message):
         ([[0], [0], [0], [0]], 1, "the 0/1 rows of a matrix"),
     ],
 )
-def test_issue11_ambiguous_lists_are_refused_naming_the_explicit_forms(form, n_reference, other):
+def test_ambiguous_lists_are_refused_naming_the_explicit_forms(form, n_reference, other):
     with pytest.raises(ValueError, match=f"ambiguous: .* also as {other}") as info:
         as_ground_truth(form, 4, n_reference)
     for alternative in ("pairs as an integer array", "a boolean matrix", "per-query lists"):
         assert alternative in str(info.value)
 
 
-def test_issue11_the_explicit_forms_of_an_ambiguous_list_are_read_as_they_say(oracle):
+def test_the_explicit_forms_of_an_ambiguous_list_are_read_as_they_say(oracle):
     rows = np.eye(4, dtype=int).tolist()
     np.testing.assert_array_equal(
         as_ground_truth(np.asarray(rows, dtype=bool), 4, 4).toarray(), np.eye(4, dtype=bool)
@@ -262,7 +262,7 @@ def test_issue11_the_explicit_forms_of_an_ambiguous_list_are_read_as_they_say(or
     np.testing.assert_array_equal(as_ground_truth(per_query, 4, 4).toarray(), sets)
 
 
-def test_issue11_unambiguous_lists_still_work(oracle):
+def test_unambiguous_lists_still_work(oracle):
     # Ragged per-query lists of ints (Definitions: def-ground-truth), scalars and empty entries.
     lists = [[0, 1, 2], [1], [], 3, range(2, 4)]
     expected = oracle.dense_ground_truth(
@@ -290,12 +290,12 @@ def test_issue11_unambiguous_lists_still_work(oracle):
         (np.empty((3, 3), dtype=object), ValueError, "an object ground_truth array must be"),
     ],
 )
-def test_issue11_ragged_none_and_boolean_entries_raise_named_errors(form, error, message):
+def test_ragged_none_and_boolean_entries_raise_named_errors(form, error, message):
     with pytest.raises(error, match=message):
         as_ground_truth(form, 3, 3)
 
 
-def test_issue11_vpr_bench_rows_with_bad_entries_raise_named_errors():
+def test_vpr_bench_rows_with_bad_entries_raise_named_errors():
     rows = np.empty((2, 2), dtype=object)
     rows[0], rows[1] = [0, [1]], [None, [0]]
     with pytest.raises(TypeError, match="row 1 must start with a query index, got None"):
@@ -305,7 +305,7 @@ def test_issue11_vpr_bench_rows_with_bad_entries_raise_named_errors():
         as_ground_truth(rows, 2, 2)
 
 
-def test_issue11_ground_truth_naming_few_queries_warns():
+def test_ground_truth_naming_few_queries_warns():
     with pytest.warns(UserWarning, match="only 1 of 40 queries: most queries have none"):
         as_ground_truth(np.array([[0, 3]]), 40, 40)
     rows = np.empty((1, 2), dtype=object)
@@ -318,7 +318,7 @@ def test_issue11_ground_truth_naming_few_queries_warns():
         ground_truth_from_tolerance(40)
 
 
-def test_issue11_a_huge_tolerance_is_cheap_and_warns(oracle):
+def test_a_huge_tolerance_is_cheap_and_warns(oracle):
     with pytest.warns(UserWarning, match="tolerance=300000 reaches past both traverses"):
         start = time.perf_counter()
         matrix = ground_truth_from_tolerance(200, tolerance=300_000)
@@ -334,21 +334,21 @@ def test_issue11_a_huge_tolerance_is_cheap_and_warns(oracle):
     "query_xy, reference_xy",
     [(np.zeros((0, 2)), np.zeros((3, 2))), (np.zeros((3, 2)), np.zeros((0, 2)))],
 )
-def test_issue11_positions_without_rows_raise_a_named_error(query_xy, reference_xy):
+def test_positions_without_rows_raise_a_named_error(query_xy, reference_xy):
     name = "query_xy" if len(query_xy) == 0 else "reference_xy"
     with pytest.raises(ValueError, match=f"{name} must hold at least one position"):
         ground_truth_from_positions(query_xy, reference_xy, radius=1.0)
 
 
-# Issue 18, item 5: forms read by type, never by iterating whatever has a length.
+# Forms read by type, never by iterating whatever has a length.
 
 
-def test_issue18_a_dict_is_refused_not_read_as_its_keys():
+def test_a_dict_is_refused_not_read_as_its_keys():
     with pytest.raises(TypeError, match=r"ground_truth is a dict"):
         as_ground_truth({0: [0], 1: [1], 2: [2]}, 3, 3)
 
 
-def test_issue18_a_dataframe_is_refused_not_read_as_its_column_labels():
+def test_a_dataframe_is_refused_not_read_as_its_column_labels():
     pandas = pytest.importorskip("pandas")
     frame = pandas.DataFrame({"query": np.arange(120), "reference": np.arange(120)})
     with pytest.raises(TypeError, match=r"ground_truth is a DataFrame"):

@@ -120,7 +120,7 @@ def test_contrast_enhancement_does_not_depend_on_how_rows_are_cut():
     np.testing.assert_array_equal(part, whole[20:42])
 
 
-def test_issue18_identical_reference_rows_score_identically():
+def test_identical_reference_rows_score_identically():
     # BLAS rounds identical rows differently by their position in a product; the first copy
     # of each row gives its value to the others, so exact ties go to the smallest index.
     rng = np.random.default_rng(4)
@@ -144,7 +144,7 @@ def test_first_copies_find_every_repeat():
         assert (list(range(len(rows))) if found is None else found.tolist()) == expected
 
 
-def test_issue18_memory_layout_changes_no_similarity():
+def test_memory_layout_changes_no_similarity():
     # A Fortran-ordered copy of the descriptors is read C-contiguous: the same products.
     rng = np.random.default_rng(6)
     query, reference = rng.random((30, 64)), rng.random((50, 64))

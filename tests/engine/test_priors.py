@@ -115,7 +115,7 @@ def test_windows_from_positions_with_the_query_standing_at_its_nearest_frame():
         assert got.tolist() == expected
 
 
-def test_issue18_a_parked_robot_costs_its_length_not_its_square():
+def test_a_parked_robot_costs_its_length_not_its_square():
     # 6000 positions within millimetres (a robot parked with a noisy GPS), and 6000 identical
     # ones: every window is the whole stretch. The pairwise approach took 61 s and 3.3 GiB.
     rng = np.random.default_rng(20)

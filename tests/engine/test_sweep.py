@@ -509,7 +509,7 @@ def test_real_corridor_similarities(oracle, corridor, technique, alignment):
     assert sweep.metric == "precomputed"
 
 
-# Per-query outcomes (DESIGN section 9).
+# Per-query outcomes (the Definitions page).
 
 
 @pytest.mark.parametrize("alignment", ["centered", "trailing"])
@@ -669,11 +669,11 @@ def test_per_query_options_are_checked(options, error, match):
         )
 
 
-# Issue 9: lengths longer than both traverses are refused before any work.
+# Lengths longer than both traverses are refused before any work.
 
 
 @pytest.mark.parametrize("length", [81, 3_000_000, 2**40])
-def test_issue9_lengths_beyond_both_traverses_are_refused(length):
+def test_lengths_beyond_both_traverses_are_refused(length):
     query, reference = noisy_route(40, 40, 4, seed=0)
     chunks = make_chunks(40, size=10, step=10)
     with pytest.raises(
@@ -685,7 +685,7 @@ def test_issue9_lengths_beyond_both_traverses_are_refused(length):
 
 
 @pytest.mark.parametrize("alignment", ["centered", "trailing"])
-def test_issue9_the_longest_accepted_length_still_matches_the_definition(oracle, alignment):
+def test_the_longest_accepted_length_still_matches_the_definition(oracle, alignment):
     rng = np.random.default_rng(5)
     similarity = rng.integers(0, 4, size=(12, 15)).astype(np.float64)
     ground_truth = as_ground_truth(rng.random((12, 15)) < 0.3, 12, 15)
@@ -693,7 +693,7 @@ def test_issue9_the_longest_accepted_length_still_matches_the_definition(oracle,
     check_precomputed(oracle, similarity, ground_truth, chunks, [1, 24, 27], alignment)
 
 
-# Precision (issue 11, item 5): the sweep must not depend on the descriptors' scale.
+# Precision: the sweep must not depend on the descriptors' scale.
 
 
 @pytest.mark.parametrize("metric", ["cosine", "euclidean"])

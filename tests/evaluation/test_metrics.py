@@ -240,7 +240,7 @@ def test_per_query_sects_rejects_bad_input(Y, predicted, error, match):
         sects_score(Y, predicted, lengths=[1, 3, 5], target_recall=0.5)
 
 
-# Fuzzing (issue 11, item 12): any dtype, shape, layout or value; the plain rule or a named error.
+# Fuzzing: any dtype, shape, layout or value; the plain rule or a named error.
 
 
 @FUZZ

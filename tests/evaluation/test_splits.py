@@ -170,7 +170,7 @@ def test_chunk_gap_of_the_paper_chunks_and_bad_input():
         chunk_gap(np.arange(10))
 
 
-# Fuzzing (issue 11, item 12): any count or fractions; the authors' rule or a named error.
+# Fuzzing: any count or fractions; the authors' rule or a named error.
 
 
 @FUZZ

@@ -64,7 +64,7 @@ def test_summed_evidence_is_the_confidence_times_the_length(oracle, case, thresh
 
 
 @given(case=outcomes(), threshold=st.floats(0, 12), data=st.data())
-def test_issue18_summed_evidence_counts_the_frames_a_sequence_holds(oracle, case, threshold, data):
+def test_summed_evidence_counts_the_frames_a_sequence_holds(oracle, case, threshold, data):
     # Near the traverse's start a sequence of length L holds fewer frames: the sum is the
     # confidence times the frames it holds, not times L.
     confidence, correct = case
@@ -88,7 +88,7 @@ def test_issue18_summed_evidence_counts_the_frames_a_sequence_holds(oracle, case
     np.testing.assert_array_equal(mean.predict(confidence, frames=frames), mean.predict(confidence))
 
 
-def test_issue18_the_first_frame_does_not_pass_a_summed_threshold_on_one_frame():
+def test_the_first_frame_does_not_pass_a_summed_threshold_on_one_frame():
     # The issue's case: confidence 0.139 on the first frame passed a threshold of 0.5 "at
     # length 5" (0.139 x 5 = 0.695) from one frame. Counted right, 0.139 x 1 does not.
     confidence = np.array([[[0.139, 0.139, 0.139, 0.139]]])

@@ -318,10 +318,10 @@ def test_sklearn_check_estimator():
         check_estimator(AMIFeatureSelector())
 
 
-# Issue 11: boolean features are binned as 0/1 numbers, not a numpy error.
+# Boolean features are binned as 0/1 numbers, not a numpy error.
 
 
-def test_issue11_boolean_features_score_as_their_0_1_values():
+def test_boolean_features_score_as_their_0_1_values():
     rng = np.random.default_rng(0)
     X = rng.random((40, 3)) > 0.5
     y = np.where(X[:, 0], 3, 1) + rng.integers(0, 2, 40) * 2
@@ -334,7 +334,7 @@ def test_issue11_boolean_features_score_as_their_0_1_values():
     assert selector.transform(X).shape[0] == 40
 
 
-# Fuzzing (issue 11, item 12): any dtype, layout or value; scikit-learn's AMI or a named error.
+# Fuzzing: any dtype, layout or value; scikit-learn's AMI or a named error.
 
 
 @FUZZ

@@ -403,18 +403,18 @@ def test_coverage_is_checked():
         modulator.fit(X, Y)
 
 
-# Issue 11: silent acceptance and raw errors of the modulators.
+# Silent acceptance and raw errors of the modulators.
 
 
 @pytest.mark.parametrize("length", [True, np.True_, 3.0])
-def test_issue11_fixed_length_must_be_an_integer(length):
+def test_fixed_length_must_be_an_integer(length):
     Y = np.full((2, 11), 0.6)
     with pytest.raises(TypeError, match="The 'length' parameter of FixedSeqLength must be an int"):
         FixedSeqLength(length=length).fit([0, 0], Y)
     assert FixedSeqLength(length=np.int64(3)).fit([0, 0], Y).length_ == 3
 
 
-def test_issue11_nested_search_over_the_default_pipeline_says_what_to_pass():
+def test_nested_search_over_the_default_pipeline_says_what_to_pass():
     rng = np.random.default_rng(0)
     windows, Y = rng.random((10, 5, 3)), np.sort(rng.random((10, 11)), axis=1)
     search = GridSearchCV(SeqLengthModulator(), {"estimator__select__alpha": [0.1]}, cv=2)
@@ -428,7 +428,7 @@ def test_issue11_nested_search_over_the_default_pipeline_says_what_to_pass():
     assert SeqLengthModulator().set_params(target_recall=0.7).target_recall == 0.7
 
 
-def test_issue11_length_lists_in_messages_are_plain_numbers():
+def test_length_lists_in_messages_are_plain_numbers():
     modulator = FixedSeqLength(lengths=np.array([1, 3, 5]))
     with pytest.raises(ValueError, match=r"the lengths \[1, 3, 5\], got shape") as info:
         modulator.fit([0, 0], np.zeros((2, 4)))

@@ -420,7 +420,7 @@ def test_ensemble_save_and_load(tmp_path):
         assert len(saved.history) == len(restored.history)
 
 
-# Ctrl-C and devices (issue 11, items 1 and 11).
+# Ctrl-C and devices.
 
 
 class _InterruptAfter(Callback):

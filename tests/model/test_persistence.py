@@ -171,10 +171,10 @@ def test_an_existing_directory_is_not_overwritten_unless_asked(tmp_path):
     assert (folder / "notes.txt").read_text() == "mine"
 
 
-# Issue 11: saving onto a file names the file.
+# Saving onto a file names the file.
 
 
-def test_issue11_saving_onto_a_file_names_it(tmp_path):
+def test_saving_onto_a_file_names_it(tmp_path):
     fixed = FixedSeqLength(target_recall=0.5).fit([0, 0], np.full((2, 11), 0.6))
     path = tmp_path / "model.json"
     path.write_text("{}")
@@ -213,7 +213,7 @@ def test_manifests_without_mappings_still_load(tmp_path):
     assert load_length_rule(directory).length_ == 5
 
 
-# Saves are atomic and never follow links; loads trust nothing (issue 11, items 6 and 7).
+# Saves are atomic and never follow links; loads trust nothing.
 
 
 def _manifest(directory):
@@ -345,7 +345,7 @@ def test_tampered_arrays_fail_at_load(fitted, tmp_path):
         load_length_rule(directory)
 
 
-# Issue 14, item 5: one pair saves and loads each of the three length rules; each class
+# One pair saves and loads each of the three length rules; each class
 # exports and restores its own state; version 1 saves still load.
 
 VERSION_1 = Path(__file__).parent / "data" / "version1"
@@ -498,7 +498,7 @@ def test_a_loaded_manifest_must_hold_a_length_rule(tmp_path):
         load_length_rule(directory)
 
 
-# Issue 18: hostile or foreign saves fail in one named line, and loads run on the CPU.
+# Hostile or foreign saves fail in one named line, and loads run on the CPU.
 
 
 def _regressor_spec(manifest):
@@ -507,7 +507,7 @@ def _regressor_spec(manifest):
 
 
 @pytest.mark.parametrize("device", ["cuda", "cuda:1", "meta"])
-def test_issue18_cuda_model_loads_on_cpu(fitted, tmp_path, device):
+def test_cuda_model_loads_on_cpu(fitted, tmp_path, device):
     # A model fitted with device="cuda" is saved with that parameter; its weights are plain
     # safetensors (the tensors are moved to the CPU when written), as the CPU model's are.
     modulator, windows, _ = fitted
@@ -520,7 +520,7 @@ def test_issue18_cuda_model_loads_on_cpu(fitted, tmp_path, device):
     _same_predictions(modulator, loaded, windows)
 
 
-def test_issue18_unusable_devices_are_named(fitted, tmp_path):
+def test_unusable_devices_are_named(fitted, tmp_path):
     modulator, _, _ = fitted
     directory = save_length_rule(modulator, tmp_path / "model")
     with pytest.raises(ValueError, match=r"device='meta' holds no data"):
@@ -542,7 +542,7 @@ def _find_and_flip(path, needle):
     path.write_bytes(bytes(data))
 
 
-def test_issue18_a_flipped_byte_in_state_npz_names_the_manifest(tmp_path):
+def test_a_flipped_byte_in_state_npz_names_the_manifest(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     _find_and_flip(directory / "state.npz", np.arange(1, 22, 2).astype("<i8").tobytes())
@@ -567,7 +567,7 @@ def _members(path):
         return {name: archive.read(name) for name in archive.namelist()}
 
 
-def test_issue18_a_non_array_member_in_state_npz_is_named(tmp_path):
+def test_a_non_array_member_in_state_npz_is_named(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     members = _members(directory / "state.npz")
@@ -589,7 +589,7 @@ def _set_compression_method(path, method):
     path.write_bytes(bytes(data))
 
 
-def test_issue18_an_unknown_zip_method_names_the_manifest(tmp_path):
+def test_an_unknown_zip_method_names_the_manifest(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     _set_compression_method(directory / "state.npz", 99)
@@ -597,7 +597,7 @@ def test_issue18_an_unknown_zip_method_names_the_manifest(tmp_path):
         load_length_rule(directory)
 
 
-def test_issue18_a_manifest_without_a_model_is_refused(tmp_path):
+def test_a_manifest_without_a_model_is_refused(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     _rewrite(directory, {**_manifest(directory), "estimator": None})
@@ -606,7 +606,7 @@ def test_issue18_a_manifest_without_a_model_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("where", ["top", "estimator"])
-def test_issue18_deeply_nested_json_is_refused(tmp_path, where):
+def test_deeply_nested_json_is_refused(tmp_path, where):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     nested = "[" * 100_000 + "]" * 100_000
@@ -625,7 +625,7 @@ def test_issue18_deeply_nested_json_is_refused(tmp_path, where):
 
 
 @pytest.mark.parametrize("value", ["1e30", "1" + "0" * 30, "-5", "4", "3.7", "true"])
-def test_issue18_fitted_lengths_off_the_grid_are_refused(tmp_path, value):
+def test_fitted_lengths_off_the_grid_are_refused(tmp_path, value):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     text = (directory / "modulator.json").read_text().replace('"length_": 5', f'"length_": {value}')
@@ -635,7 +635,7 @@ def test_issue18_fitted_lengths_off_the_grid_are_refused(tmp_path, value):
 
 
 @pytest.mark.parametrize("value", ["NaN", "-1.0", '"high"'])
-def test_issue18_a_tampered_threshold_is_refused(tmp_path, value):
+def test_a_tampered_threshold_is_refused(tmp_path, value):
     from skvprseq import OnlineLocalizer, QueryAdaptiveLength, load_localizer, save_localizer
 
     confidence = np.random.default_rng(3).random((4, 5, 11))
@@ -650,7 +650,7 @@ def test_issue18_a_tampered_threshold_is_refused(tmp_path, value):
         load_localizer(directory, reference)
 
 
-def test_issue18_overwrite_keeps_files_the_save_did_not_write(tmp_path):
+def test_overwrite_keeps_files_the_save_did_not_write(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     for name in ("weights.safetensors", "run.history.json"):
@@ -662,7 +662,7 @@ def test_issue18_overwrite_keeps_files_the_save_did_not_write(tmp_path):
     assert load_length_rule(save_length_rule(fixed, directory, overwrite=True)).length_ == 5
 
 
-def test_issue18_unreferenced_members_of_state_npz_are_never_read(tmp_path):
+def test_unreferenced_members_of_state_npz_are_never_read(tmp_path):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     members = _members(directory / "state.npz")
@@ -672,7 +672,7 @@ def test_issue18_unreferenced_members_of_state_npz_are_never_read(tmp_path):
     assert load_length_rule(directory).length_ == 5
 
 
-def test_issue18_a_member_larger_than_a_model_is_refused_unread(tmp_path, monkeypatch):
+def test_a_member_larger_than_a_model_is_refused_unread(tmp_path, monkeypatch):
     fixed = FixedSeqLength(5).fit([0, 0], np.full((2, 11), 0.6))
     directory = save_length_rule(fixed, tmp_path / "fixed")
     monkeypatch.setattr("skvprseq._store._MAX_ARRAY_BYTES", 64)
@@ -681,7 +681,7 @@ def test_issue18_a_member_larger_than_a_model_is_refused_unread(tmp_path, monkey
 
 
 @pytest.mark.parametrize(("field", "value"), [("length", 10**12), ("lengths", [1, 3, 10**12])])
-def test_issue18_a_saved_localizer_with_an_absurd_length_is_refused(tmp_path, field, value):
+def test_a_saved_localizer_with_an_absurd_length_is_refused(tmp_path, field, value):
     from skvprseq import OnlineLocalizer, load_localizer, save_localizer
 
     reference = np.ones((30, 3))
@@ -696,7 +696,7 @@ def test_issue18_a_saved_localizer_with_an_absurd_length_is_refused(tmp_path, fi
     assert time.perf_counter() - start < 5
 
 
-def test_issue18_overwriting_a_version_1_save_keeps_the_users_files(tmp_path):
+def test_overwriting_a_version_1_save_keeps_the_users_files(tmp_path):
     import shutil
 
     directory = tmp_path / "old"
@@ -710,7 +710,7 @@ def test_issue18_overwriting_a_version_1_save_keeps_the_users_files(tmp_path):
     assert sorted(path.name for path in directory.iterdir()) == ["modulator.json", "state.npz"]
 
 
-def test_issue18_a_file_the_manifest_does_not_list_is_not_read(fitted, tmp_path):
+def test_a_file_the_manifest_does_not_list_is_not_read(fitted, tmp_path):
     modulator, _, _ = fitted
     directory = save_length_rule(modulator, tmp_path / "model")
     manifest = _manifest(directory)
@@ -721,7 +721,7 @@ def test_issue18_a_file_the_manifest_does_not_list_is_not_read(fitted, tmp_path)
 
 
 @pytest.mark.parametrize("n_features", [10**9, 10**30])
-def test_issue18_a_huge_feature_count_is_refused_before_allocation(fitted, tmp_path, n_features):
+def test_a_huge_feature_count_is_refused_before_allocation(fitted, tmp_path, n_features):
     modulator, _, _ = fitted
     directory = save_length_rule(modulator, tmp_path / "model")
     manifest = _manifest(directory)

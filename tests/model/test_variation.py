@@ -236,7 +236,7 @@ def test_bad_ddof(ddof):
         AppearanceVariation(ddof=ddof).transform(windows)
 
 
-# Fuzzing (issue 11, item 12): any dtype, shape, layout or value; the exact std or a named error.
+# Fuzzing: any dtype, shape, layout or value; the exact std or a named error.
 
 
 def variation_oracle(windows, ddof=1):

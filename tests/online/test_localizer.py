@@ -406,7 +406,7 @@ def test_query_adaptive_choice_equals_predict_on_the_offline_confidences(paper_l
         assert 1 < len(np.unique(result.length))  # the choice really varies
 
 
-def test_issue18_summed_evidence_online_counts_the_frames_seen_since_the_reset(oracle):
+def test_summed_evidence_online_counts_the_frames_seen_since_the_reset(oracle):
     # On the first frames (and after a reset) a trailing sequence holds only the frames
     # seen: the summed evidence is the confidence times min(L, frames seen), not times L.
     lengths = [1, 3, 5, 9]
@@ -441,7 +441,7 @@ def test_issue18_summed_evidence_online_counts_the_frames_seen_since_the_reset(o
 
 
 @pytest.mark.parametrize("ref_scale, velocities", [(1.0, (1.0,)), (0.5, (1.0,)), (2.0, (0.6, 1.6))])
-def test_issue18_an_online_length_is_bounded_by_what_the_reference_holds(ref_scale, velocities):
+def test_an_online_length_is_bounded_by_what_the_reference_holds(ref_scale, velocities):
     # The history holds L frames: a length whose oldest frames match no reference frame at
     # any velocity is refused at once (a length of 10 000 000 grew memory for a minute).
     reference = np.random.default_rng(0).random((40, 3))

@@ -128,7 +128,7 @@ def test_save_and_load_a_paper_modulator_localizer(tmp_path):
 
 
 @pytest.mark.parametrize("metric", ["cosine", "euclidean"])
-def test_issue18_duplicate_reference_frames_tie_to_the_first_copy_offline_and_online(metric):
+def test_duplicate_reference_frames_tie_to_the_first_copy_offline_and_online(metric):
     # Real-valued descriptors (whose products BLAS rounds by position) with a stretch of the
     # reference recorded twice; the query drives the second copy. Both copies tie exactly at
     # every length, and the match goes to the first, in the sweep as in the localizer.
