@@ -233,7 +233,7 @@ class ProtocolReport:
     calibration_rows : ReportRows or None
         The deployable methods' rows on the calibration part ("Fixed (Train Len)", "Ours",
         "Adaptive (query)" and the calibrated rows), against the calibration part's own
-        operating curve: what :func:`recommend` chooses from, without the test part. The
+        operating curve: what the recommendation is chosen from, without the test part. The
         learned rules were fitted there, so their rows are in sample.
     curve_at_ours : float
         The envelope of the operating curve (its running maximum: the best fixed length no
@@ -884,7 +884,7 @@ def recommend(report, methods):
 
 
 def how_it_fared(report, method):
-    """How ``method``, chosen by :func:`recommend` without the test part, fared there."""
+    """How ``method``, chosen by ``recommend`` without the test part, fared there."""
     row = report.rows[method]
     text = (
         f"{row.sects:.1f} % of test chunks meet the target at median length "

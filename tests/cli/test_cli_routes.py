@@ -293,6 +293,7 @@ def test_the_printed_line_of_a_position_calibration_has_the_priors_own_radius(
     assert "Recall@1 n/a" not in printed
 
 
+@pytest.mark.slow
 def test_evaluate_chooses_the_chunks_of_a_short_route_and_says_so(tmp_path, capsys):
     from skvprseq.evaluation._chunk_sizing import short_route_chunks
 
