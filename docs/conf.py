@@ -48,6 +48,57 @@ numpydoc_show_class_members = False
 # An override without a docstring (SeqLengthMLP.forward) would show torch's text instead.
 autodoc_inherit_docstrings = False
 
+# -- Docstring validation ---------------------------------------------------------------------
+# numpydoc checks every docstring autodoc renders; under -W a failed check fails the build.
+# tests/test_docstrings.py runs the same checks (read from here) over every public name.
+numpydoc_validation_checks = {
+    "GL08",  # a public object without a docstring
+    "PR01",  # a parameter the signature has and the docstring does not document
+    "PR02",  # a documented parameter the signature does not have
+    "PR03",  # parameters documented out of the signature's order
+    "PR04",  # a parameter without a type
+    "PR05",  # a parameter type ending with a period
+    "PR06",  # "integer"/"boolean"/"string" where "int"/"bool"/"str" is meant
+    "PR07",  # a parameter without a description (share one as `a, b : type`)
+    "PR08",  # a parameter description that does not start with a capital letter
+    "PR09",  # a parameter description that does not end with a period
+    "PR10",  # "a: type" where numpydoc needs "a : type"
+    "RT04",  # a return description that does not start with a capital letter
+    "SS05",  # a summary in the third person ("Returns") instead of the imperative
+}
+# The result objects the library builds (users read their fields, never construct them)
+# list their fields under Attributes, where a reader of a result looks for them, so PR01
+# (constructor parameters missing from a Parameters section) does not apply. A class whose
+# docstring has no Parameters section has nothing else for numpydoc to check but its summary;
+# tests/test_docstrings.py runs the other checks on these docstrings and checks that their
+# Attributes name every dataclass field.
+RESULT_OBJECTS = [
+    "skvprseq.BenchmarkResult",
+    "skvprseq.Chunks",
+    "skvprseq.LocalizationResult",
+    "skvprseq.OnlineMatch",
+    "skvprseq.PairFailure",
+    "skvprseq.PairResult",
+    "skvprseq.ProtocolReport",
+    "skvprseq.ReportRow",
+    "skvprseq.SweepResult",
+    "skvprseq.VPRMetrics",
+    "skvprseq.datasets.TraversePair",
+]
+# OnlineLocalizer's read-only attributes are properties made from lambdas: numpydoc 1.11 finds
+# an object's source line by looking for "def" or "class" and raises StopIteration on a
+# lambda, which aborts the build. Their docstrings are one-line descriptions with no
+# parameters, which the checks above have nothing to say about.
+LAMBDA_PROPERTIES = [
+    "skvprseq.OnlineLocalizer.{}".format(name)
+    for name, value in vars(skvprseq.OnlineLocalizer).items()
+    if isinstance(value, property) and value.fget.__name__ == "<lambda>"
+]
+numpydoc_validation_exclude = {
+    *(rf"^{re.escape(name)}$" for name in RESULT_OBJECTS),
+    *(rf"^{re.escape(name)}$" for name in LAMBDA_PROPERTIES),
+}
+
 # -- Links to other projects ------------------------------------------------------------------
 # Intersphinx normally downloads each project's objects.inv; the machines this project is
 # built on (developers' and CI's) have no internet access except package registries, and

@@ -204,7 +204,18 @@ class PatchNormalizedThumbnail(_ImageDescriptor):
         return normalized.reshape(-1)
 
     def get_feature_names_out(self, input_features=None):
-        """Feature names ``pixel_<row>_<column>`` of the thumbnail, in row-major order."""
+        """Feature names ``pixel_<row>_<column>`` of the thumbnail, in row-major order.
+
+        Parameters
+        ----------
+        input_features : ignored
+            Present for API consistency (the images have no feature names).
+
+        Returns
+        -------
+        feature_names_out : ndarray of str objects
+            One name per feature.
+        """
         self._validate_params()
         rows, cols = self._shapes()
         return np.asarray(

@@ -327,7 +327,7 @@ def _centered_windows(query_start, size, centres, n_query, n_reference, referenc
     prefer_skip_nested_validation=True,
 )
 def chunks_from_ground_truth(ground_truth, *, size=75, step=5, reference_size=None, ref_scale=1.0):
-    """Windows where the route is, by the ground truth: for traverses that are not aligned.
+    """Place the windows where the route is, by the ground truth (traverses not aligned).
 
     Query windows start at ``0, step, 2 * step, ...`` (as :func:`make_chunks`); a chunk's
     reference window of ``reference_size`` frames is centered on ``floor(median)`` of the
@@ -418,7 +418,7 @@ def chunks_from_ground_truth(ground_truth, *, size=75, step=5, reference_size=No
 def chunks_from_positions(
     query_xy, reference_xy, *, size=75, step=5, reference_size=None, ref_scale=1.0
 ):
-    """Windows where the route is, by noisy positions (a GPS or odometry prior).
+    """Place the windows where the route is, by noisy positions (a GPS or odometry prior).
 
     As :func:`chunks_from_ground_truth`, with each query's nearest reference frame by
     position (ties to the first) in place of its correct references: a chunk's reference
@@ -432,8 +432,15 @@ def chunks_from_positions(
         Query positions (e.g. GPS in UTM metres).
     reference_xy : array-like of shape (n_reference, n_dims)
         Reference positions, in the same frame and unit.
-    size, step, reference_size, ref_scale
-        As for :func:`chunks_from_ground_truth`.
+    size : int, default=75
+        Query frames per window.
+    step : int, default=5
+        Distance between consecutive window starts.
+    reference_size : int, optional
+        Reference frames per window; by default ``size``.
+    ref_scale : float, default=1.0
+        Reference frames per query frame, the slope of the sequences (recorded in the
+        result; the windows themselves follow the positions).
 
     Returns
     -------

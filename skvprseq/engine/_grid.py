@@ -63,7 +63,9 @@ def snap_to_grid(raw_lengths, lengths):
     Parameters
     ----------
     raw_lengths : array-like of shape (n_chunks,)
+        The lengths to snap (e.g. a regressor's unrounded predictions).
     lengths : array-like of int, strictly increasing
+        The length grid.
 
     Returns
     -------

@@ -25,7 +25,7 @@ __all__ = ["aligned_windows", "resample_by_distance", "windows_from_positions"]
     prefer_skip_nested_validation=True,
 )
 def aligned_windows(n_query, n_reference=None, *, size=75, ref_scale=1.0):
-    """Windows of ``size`` reference frames centered on each query's index-aligned frame.
+    """Center a window of ``size`` reference frames on each query's index-aligned frame.
 
     For traverses recorded along the same route at known rates: query ``i`` was taken near
     reference ``c = floor(i * ref_scale)``, and its window is ``[c - size // 2, c - size // 2 +

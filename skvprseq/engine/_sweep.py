@@ -109,15 +109,36 @@ class SweepResult:
 
     @validate_params({"n": [POSITIVE_INT]}, prefer_skip_nested_validation=True)
     def recall_at(self, n):
-        """Recall@N of each chunk at each length, shape (n_chunks, n_lengths): the share of
-        its queries whose best correct candidate ranks ``n`` or better (needs
-        ``per_query=True``)."""
+        """Recall@N of each chunk at each length (needs ``per_query=True``).
+
+        Parameters
+        ----------
+        n : int
+            The ``N`` of Recall@N, at least 1.
+
+        Returns
+        -------
+        ndarray of float64, shape (n_chunks, n_lengths)
+            The share of each chunk's queries whose best correct candidate ranks ``n`` or
+            better.
+        """
         if self.rank is None:
             raise ValueError("recall_at needs the per-query ranks: sweep with per_query=True")
         return ((self.rank >= 1) & (self.rank <= n)).mean(axis=1)
 
     def required_lengths(self, target_recall):
-        """The length each chunk needs to reach ``target_recall`` (see :func:`required_lengths`)."""
+        """The length each chunk needs to reach ``target_recall``.
+
+        Parameters
+        ----------
+        target_recall : float
+            Target Recall@1, in (0, 1].
+
+        Returns
+        -------
+        ndarray of int64, shape (n_chunks,)
+            :func:`required_lengths` of ``recall``.
+        """
         return required_lengths(self.recall, self.lengths, target_recall=target_recall)
 
     def mean_recall(self):
@@ -297,6 +318,10 @@ def sequence_sweep(
         replaced by ``(S[i, j] - mu) / sigma``, the mean and population standard deviation of
         ``S[i, j']`` over ``|j' - j| <= R`` inside the reference traverse (0 where ``sigma``
         is 0), before sequences are scored (SeqSLAM's normalization). None: no enhancement.
+    block_size : int, optional
+        Chunks per block. By default about 32 MiB of candidate scores per block. With
+        ``candidates``: query frames per block (default 4096), each finding its matches in
+        one pass over the window's references; with ``client``, a block is one task.
     per_query : bool, default=False
         Also keep, for every query of every chunk at every length, whether its match is
         correct, how strong the match is and where its best correct candidate ranks
@@ -306,10 +331,6 @@ def sequence_sweep(
         the best score among the window's candidates farther than ``exclusion`` frames from
         it (SeqSLAM's uniqueness; ``+inf`` where no candidate is that far). Any exclusion
         of at least the window's ``reference_size`` leaves no rival, and costs no more.
-    block_size : int, optional
-        Chunks per block. By default about 32 MiB of candidate scores per block. With
-        ``candidates``: query frames per block (default 4096), each finding its matches in
-        one pass over the window's references; with ``client``, a block is one task.
     n_jobs : int, optional
         Blocks computed in parallel threads of this process, whatever joblib backend is
         active (joblib's convention, :func:`joblib.effective_n_jobs`: None is 1 unless a

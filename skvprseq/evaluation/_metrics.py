@@ -86,6 +86,8 @@ def sects_scorer(estimator, X, Y):
     Parameters
     ----------
     estimator : fitted estimator
+        A :class:`SeqLengthModulator` or :class:`FixedSeqLength`, or a search or pipeline
+        wrapping one.
     X : chunk windows
         Whatever ``estimator.predict`` accepts.
     Y : array-like of shape (n_chunks, n_lengths)
@@ -112,7 +114,9 @@ def neg_median_length_scorer(estimator, X, Y):
     estimator : fitted estimator
         As for :func:`sects_scorer`.
     X : chunk windows
+        Whatever ``estimator.predict`` accepts.
     Y : ignored
+        Not used, present for the scorer signature.
 
     Returns
     -------
@@ -134,7 +138,9 @@ def operating_margin_scorer(estimator, X, Y):
     Parameters
     ----------
     estimator : fitted estimator
+        As for :func:`sects_scorer`.
     X : chunk windows
+        Whatever ``estimator.predict`` accepts.
     Y : array-like of shape (n_chunks, n_lengths)
         Recall table of the chunks of ``X``.
 

@@ -551,15 +551,17 @@ def paper_protocol(
         Correct matches, in any form :func:`as_ground_truth` accepts.
     target_recall : float
         Target Recall@1, in (0, 1].
-    chunk_size, step, ref_scale
-        Window geometry: ``size``, ``step`` and ``ref_scale`` of :func:`make_chunks` (the
-        reference windows hold ``round(chunk_size * ref_scale)`` frames whatever places them).
-        ``chunk_size`` and ``step`` default to the paper's 75 and 5; when neither is given and
+    chunk_size, step : int, optional
+        Window geometry: ``size`` and ``step`` of :func:`make_chunks`. They default to the
+        paper's 75 and 5; when neither is given and
         the route is too short for them to leave enough calibration chunks for the tuning,
         they are chosen: the largest chunk size from 75 down to 10 and for it the largest step
         from 5 down to 1 that do (chunks of 10 frames every frame, untuned, on a route too
         short even for that: at least 16 query frames); the report's first note says what
         was chosen and why.
+    ref_scale : float, default=1.0
+        Reference frames per query frame, ``ref_scale`` of :func:`make_chunks`: the reference
+        windows hold ``round(chunk_size * ref_scale)`` frames whatever places them.
     windows : {"linear", "ground-truth", "positions", "tracked", "global"}, default="linear"
         Where the reference windows are: from the frame rates (frame-aligned traverses, or
         traverses recorded at known rates), centered where the ground truth says the route is

@@ -75,6 +75,13 @@ class ReportRow:
     mean_margin: float = math.nan
 
     def to_dict(self):
+        """The row as plain Python types.
+
+        Returns
+        -------
+        dict
+            The fields by name, None where a value is NaN.
+        """
         return {
             name: None if isinstance(value, float) and math.isnan(value) else value
             for name, value in vars(self).items()
@@ -288,35 +295,58 @@ class ProtocolReport:
 
     @property
     def model(self):
+        """Ours, fitted on the calibration chunks: ``models["Ours"]``."""
         return self.models[OURS]
 
     @property
     def fixed_model(self):
+        """The Fixed (Train Len) baseline, fitted on the calibration chunks."""
         return self.models[FIXED_TRAIN_LEN]
 
     @property
     def ablation_model(self):
+        """The ablation, fitted on the calibration chunks, or None without one."""
         return self.models.get(ABLATION)
 
     @property
     def predicted_lengths(self):
+        """Ours' length on each test chunk: ``test_lengths["Ours"]``."""
         return self.test_lengths[OURS]
 
     @property
     def required_lengths(self):
+        """The length each test chunk requires (:func:`required_lengths`)."""
         columns = required_columns(self.test_recall, self.target_recall)
         return read_only(self.lengths[columns])
 
     @property
     def curve_at_ours(self):
+        """The operating curve's envelope at Ours' median length."""
         return curve_at(self.operating_curve, self.lengths, self.rows[OURS].median_length)
 
     @property
     def above_curve(self):
+        """Whether Ours lies above the operating curve (a positive margin)."""
         return bool(self.rows[OURS].margin > 0)
 
     def row(self, name):
-        """The row called ``name`` (of ``rows`` or ``ablation``)."""
+        """The row called ``name`` (of ``rows`` or ``ablation``).
+
+        Parameters
+        ----------
+        name : str
+            The row's name (``"Ours"``, ``"Fixed (Train Len)"``, ...).
+
+        Returns
+        -------
+        ReportRow
+            The row.
+
+        Raises
+        ------
+        KeyError
+            When no row is called ``name``; the message lists the rows.
+        """
         for rows in (self.rows, self.ablation or ReportRows()):
             if name in rows:
                 return rows[name]
@@ -430,8 +460,21 @@ class ProtocolReport:
         return (line + ".",)
 
     def vpr_metrics(self, *, n_values=DEFAULT_N_VALUES, queries="centered"):
-        """Recall@N, AUC-PR and recall at 100 % precision on the test chunks, per length
-        (:func:`vpr_metrics`); None when the sweep kept no per-query outcomes."""
+        """Recall@N, AUC-PR and recall at 100 % precision on the test chunks, per length.
+
+        Parameters
+        ----------
+        n_values : sequence of int, default=(1, 5, 10)
+            The ``N`` of Recall@N.
+        queries : {"centered", "window"}, default="centered"
+            Which outcomes count (see :func:`vpr_metrics`).
+
+        Returns
+        -------
+        VPRMetrics or None
+            :func:`vpr_metrics` of the test chunks; None when the sweep kept no per-query
+            outcomes.
+        """
         sweep = self.sweep
         if sweep is None or not sweep.per_query:
             return None
@@ -515,7 +558,20 @@ class ProtocolReport:
         }
 
     def to_json(self, path=None, *, indent=2):
-        """The report as JSON text; also written to ``path`` when given."""
+        """The report as JSON text.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            Also write the text to this file.
+        indent : int, default=2
+            Indentation of the JSON text.
+
+        Returns
+        -------
+        str
+            :meth:`to_dict` as JSON.
+        """
         text = json.dumps(self.to_dict(), indent=indent)
         if path is not None:
             with open(path, "w", encoding="utf-8") as file:

@@ -159,7 +159,18 @@ class BlockedKFold(BaseCrossValidator):
         return int(self.n_splits), int(self.gap)
 
     def get_n_splits(self, X=None, y=None, groups=None):
-        """The number of folds, ``n_splits``."""
+        """The number of folds, ``n_splits``.
+
+        Parameters
+        ----------
+        X, y, groups : ignored
+            Present for API consistency.
+
+        Returns
+        -------
+        n_splits : int
+            The number of folds.
+        """
         return self._check_params()[0]
 
     def split(self, X, y=None, groups=None):

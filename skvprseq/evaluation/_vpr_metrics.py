@@ -161,9 +161,20 @@ class VPRMetrics:
         return len(self.correct)
 
     def precision_recall_curve(self, column):
-        """``(precision, recall, thresholds)`` of :func:`sklearn.metrics.precision_recall_curve`
-        at the length of ``column``; None where no match is correct. Thresholds of ``+inf``
-        confidence (no rival candidate) show as the largest float."""
+        """The precision-recall curve of the matches at the length of ``column``.
+
+        Parameters
+        ----------
+        column : int
+            The column of the length (an index into ``lengths``).
+
+        Returns
+        -------
+        tuple of ndarray, or None
+            ``(precision, recall, thresholds)`` of
+            :func:`sklearn.metrics.precision_recall_curve`; None where no match is correct.
+            Thresholds of ``+inf`` confidence (no rival candidate) show as the largest float.
+        """
         return pr_curve(self.correct[:, column], self.confidence[:, column])
 
     def to_dict(self):
@@ -184,7 +195,18 @@ class VPRMetrics:
         }
 
     def table(self, markdown=False):
-        """The metrics as table lines, a row per length."""
+        """The metrics as table lines, a row per length.
+
+        Parameters
+        ----------
+        markdown : bool, default=False
+            Markdown table lines instead of aligned text.
+
+        Returns
+        -------
+        list of str
+            The header (in Markdown, then its separator) and one line per length.
+        """
         headers = [
             "Len",
             *(f"R@{n}" for n in self.n_values),

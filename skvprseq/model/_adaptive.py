@@ -334,6 +334,7 @@ class QueryAdaptiveLength(BaseEstimator):
         Parameters
         ----------
         confidence : array-like of shape (n_chunks, query_size, n_lengths)
+            Hypothesis strength of each query's match at each length, as in :meth:`fit`.
         frames : array-like of int, same shape, or None
             As in :meth:`fit`.
 
@@ -354,12 +355,14 @@ class QueryAdaptiveLength(BaseEstimator):
         return _columns(running_max, np.array([self.threshold_]))[0]
 
     def score(self, confidence, correct, *, frames=None):
-        """Sects %: the percentage of chunks meeting the target with the per-query lengths.
+        """Score the per-query lengths: the percentage of chunks meeting the target (Sects %).
 
         Parameters
         ----------
         confidence : array-like of shape (n_chunks, query_size, n_lengths)
+            Hypothesis strength of each query's match at each length, as in :meth:`fit`.
         correct : array-like of bool, same shape
+            Whether each of these matches is correct, as in :meth:`fit`.
         frames : array-like of int, same shape, or None
             As in :meth:`fit`.
 

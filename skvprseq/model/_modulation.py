@@ -280,6 +280,16 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
 
         With ``estimator=None`` there is no estimator to set nested parameters on: pass the
         pipeline explicitly, ``SeqLengthModulator(paper_pipeline(), ...)``.
+
+        Parameters
+        ----------
+        **params : dict
+            Estimator parameters, ``estimator__<name>`` for those of ``estimator``.
+
+        Returns
+        -------
+        self : SeqLengthModulator
+            This estimator.
         """
         nested = sorted(key for key in params if key.startswith("estimator__"))
         if nested and self.estimator is None and params.get("estimator") is None:
@@ -336,6 +346,7 @@ class SeqLengthModulator(_GridLengthMixin, MetaEstimatorMixin, BaseEstimator):
         Parameters
         ----------
         X : chunk windows
+            What ``estimator`` accepts, one entry per chunk (see :meth:`fit`).
 
         Returns
         -------
@@ -522,6 +533,7 @@ class FixedSeqLength(_GridLengthMixin, BaseEstimator):
         Parameters
         ----------
         X : chunk windows or features
+            Only its number of samples is used.
 
         Returns
         -------

@@ -154,12 +154,30 @@ class LeakyReLUMSELoss(torch.nn.Module):
         self.gamma = float(gamma)
 
     def forward(self, pred, target):
-        """Mean squared leaky error over all elements."""
+        """Mean squared leaky error over all elements.
+
+        Parameters
+        ----------
+        pred, target : torch.Tensor
+            Predicted and true lengths, of one shape (or ``(n, 1)`` and ``(n,)``).
+
+        Returns
+        -------
+        loss : torch.Tensor
+            The scalar loss.
+        """
         pred, target = _as_pair(pred, target)
         error = target - pred
         return torch.where(error >= 0, self.beta * error, self.gamma * error).square().mean()
 
     def extra_repr(self):
+        """The parameters torch shows in the module's repr.
+
+        Returns
+        -------
+        str
+            ``beta`` and ``gamma``.
+        """
         return f"beta={self.beta}, gamma={self.gamma}"
 
 
@@ -219,6 +237,18 @@ class SeqLengthMLP(torch.nn.Module):
         self.layers = torch.nn.Sequential(*layers[:-1])
 
     def forward(self, X):
+        """The raw predicted lengths of a batch (call the module instead, as torch does).
+
+        Parameters
+        ----------
+        X : torch.Tensor of shape (n_samples, n_features)
+            Features of the chunks.
+
+        Returns
+        -------
+        lengths : torch.Tensor of shape (n_samples, 1)
+            Unrounded lengths.
+        """
         return self.layers(X)
 
 
@@ -620,6 +650,7 @@ class SeqLengthRegressor(RegressorMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features)
+            Features of the chunks.
 
         Returns
         -------

@@ -112,7 +112,7 @@ class AppearanceVariation(OneToOneFeatureMixin, TransformerMixin, BaseEstimator)
         Returns
         -------
         variation : ndarray of shape (n_chunks, n_features)
-            float64 for float64 windows, float32 otherwise.
+            Float64 for float64 windows, float32 otherwise.
         """
         self._validate_params()
         windows, n_features = self._check_windows(X)

@@ -134,6 +134,7 @@ class AMIScoresDisplay(Display):
             :class:`~skvprseq.SeqLengthModulator` (its ``estimator_``), or a fitted search
             over one of these (its ``best_estimator_``).
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes, and the keyword arguments of
             :meth:`plot`.
@@ -181,6 +182,7 @@ class AMIScoresDisplay(Display):
         name : str, optional
             Title of the axes.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             Keyword arguments of :meth:`plot`.
 

@@ -148,6 +148,7 @@ class BenchmarkDeltaDisplay(Display):
             Ours against the fixed length of its median length (Sects % gained) or against
             the fixed length of its Sects % (frames saved).
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes (by default what the bars say), and the keyword
             arguments of :meth:`plot`.
@@ -175,6 +176,7 @@ class BenchmarkDeltaDisplay(Display):
         name : str, optional
             Title of the axes; by default what the kind of bars says.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             Keyword arguments of :meth:`plot`.
 

@@ -69,7 +69,9 @@ class LengthProfileDisplay(Display):
     positions : ndarray of shape (n_chunks,) or None
         Window start frame of each chunk; None places the chunks by index.
     target_recall : float or None
+        Target Recall@1 the chunks are measured against, or None.
     required_lengths : ndarray of int, shape (n_chunks,), or None
+        The length each chunk needs, or None.
     name : str or None, default=None
         Title of the axes.
 
@@ -223,6 +225,7 @@ class LengthProfileDisplay(Display):
         positions : array-like of shape (n_chunks,), optional
             Window start frame of each chunk (e.g. ``chunks.query_start``).
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes, and the keyword arguments of
             :meth:`plot`.
@@ -251,6 +254,7 @@ class LengthProfileDisplay(Display):
             The row whose lengths to draw, one of ``report.test_lengths`` (such as
             ``"Adaptive (query)"``, whose lengths are per query).
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes (by default the report's name), and the
             keyword arguments of :meth:`plot`.
@@ -341,6 +345,7 @@ class LengthProfileDisplay(Display):
         name : str, optional
             Title of the axes.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             Keyword arguments of :meth:`plot`.
 

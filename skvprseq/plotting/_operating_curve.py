@@ -76,6 +76,7 @@ class OperatingCurveDisplay(Display):
     Parameters
     ----------
     lengths : ndarray of int, shape (n_lengths,)
+        The fixed lengths of the curve.
     fixed_sects : ndarray of shape (n_lengths,)
         Sects % of each fixed length.
     ours : tuple of (float, float)
@@ -287,6 +288,7 @@ class OperatingCurveDisplay(Display):
             More labelled ``(median_length, sects)`` points, e.g. a model trained on another
             traverse pair.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes (by default the report's name), and the
             keyword arguments of :meth:`plot`.
@@ -366,6 +368,7 @@ class OperatingCurveDisplay(Display):
         name : str, optional
             Title of the axes.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             Keyword arguments of :meth:`plot`.
 

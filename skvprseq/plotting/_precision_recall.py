@@ -146,6 +146,7 @@ class LengthPrecisionRecallDisplay(Display):
         chunk_indices : array-like of int, optional
             The indices of the chunks to count; all by default.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes, and the keyword arguments of :meth:`plot`.
 
@@ -193,6 +194,7 @@ class LengthPrecisionRecallDisplay(Display):
         name : str, optional
             Title of the axes.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             Keyword arguments of :meth:`plot`.
 

@@ -225,6 +225,7 @@ class RecallSweepDisplay(Display):
         target_recall : float, optional
             Draw this target and colour the chunks by the length they need to reach it.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes, and the keyword arguments of
             :meth:`plot`.
@@ -271,6 +272,7 @@ class RecallSweepDisplay(Display):
         name : str, optional
             Title of the axes.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             Keyword arguments of :meth:`plot`.
 

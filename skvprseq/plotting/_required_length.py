@@ -37,6 +37,7 @@ class RequiredLengthDisplay(Display):
     Parameters
     ----------
     required_lengths : ndarray of int, shape (n_chunks,)
+        The length each chunk needs.
     lengths : ndarray of int
         The length grid (the colour scale).
     positions : ndarray of shape (n_chunks,) or None
@@ -167,6 +168,7 @@ class RequiredLengthDisplay(Display):
         target_recall : float
             Target Recall@1, in (0, 1].
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             ``name``, the title of the axes, and the keyword arguments of
             :meth:`plot`.
@@ -228,6 +230,7 @@ class RequiredLengthDisplay(Display):
             Whether each chunk reaches the target at some length (the others are drawn
             grey and counted in the legend); by default every chunk does.
         ax : matplotlib Axes, default=None
+            Axes to draw on; a new figure when None.
         **kwargs
             Keyword arguments of :meth:`plot`.
 

@@ -89,6 +89,8 @@ class BenchmarkPair:
     query, reference : path or array-like, optional
         The traverses: a descriptor file, a folder of images, or an array.
     ground_truth : path or ground truth, optional
+        A file of :func:`~skvprseq.datasets.load_ground_truth`, or any form of
+        :func:`as_ground_truth`.
     tolerance : int, optional
         Query ``i`` matches the references ``|i - j| <= tolerance``.
     radius : float, optional

@@ -52,6 +52,7 @@ class PairResult:
     Attributes
     ----------
     name : str
+        The pair's label.
     fingerprint : str
         A hash of the pair's definition and the stamps of its files: a resumed run keeps
         the result only while they are unchanged.
@@ -74,13 +75,31 @@ class PairResult:
     warnings: tuple = ()
 
     def row(self, method):
-        """The report row of ``method`` as a dict, or None when the pair has no such row."""
+        """The report row of ``method`` as a dict, or None when the pair has no such row.
+
+        Parameters
+        ----------
+        method : str
+            The row's name (``"Ours"``, ``"Fixed"``, ...).
+
+        Returns
+        -------
+        dict or None
+            The row of :meth:`ProtocolReport.to_dict`.
+        """
         for row in self.report["rows"]:
             if row["name"] == method:
                 return row
         return None
 
     def to_dict(self):
+        """The result as plain Python types (what a benchmark's JSON cache keeps).
+
+        Returns
+        -------
+        dict
+            The fields by name, ``warnings`` as a list.
+        """
         return {
             "name": self.name,
             "fingerprint": self.fingerprint,
@@ -93,18 +112,47 @@ class PairResult:
 
     @classmethod
     def from_dict(cls, record):
+        """The result :meth:`to_dict` describes.
+
+        Parameters
+        ----------
+        record : dict
+            What :meth:`to_dict` returned.
+
+        Returns
+        -------
+        PairResult
+            The result, ``warnings`` as a tuple.
+        """
         return cls(**{**record, "warnings": tuple(record["warnings"])})
 
 
 @dataclass(frozen=True)
 class PairFailure:
-    """A pair that failed: what was raised, and where (the traceback)."""
+    """A pair that failed: what was raised, and where (the traceback).
+
+    Attributes
+    ----------
+    name : str
+        The pair's label.
+    error : str
+        The exception's type and message.
+    traceback : str, default=""
+        Where it was raised.
+    """
 
     name: str
     error: str
     traceback: str = ""
 
     def to_dict(self):
+        """The failure as plain Python types.
+
+        Returns
+        -------
+        dict
+            The fields by name.
+        """
         return {"name": self.name, "error": self.error, "traceback": self.traceback}
 
 
@@ -261,8 +309,20 @@ class BenchmarkResult:
         return "\n".join(lines + self._metrics(True) + self._failures()) + "\n"
 
     def to_csv(self, path=None):
-        """One line per pair and method (the columns of ``CSV_COLUMNS``); also written to
-        ``path`` when given. Empty cells where a method does not exist."""
+        """One line per pair and method (the columns of ``CSV_COLUMNS``).
+
+        Empty cells where a method does not exist.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            Also write the text to this file.
+
+        Returns
+        -------
+        str
+            The CSV text.
+        """
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
         writer.writerow(CSV_COLUMNS)
@@ -296,7 +356,20 @@ class BenchmarkResult:
         }
 
     def to_json(self, path=None, *, indent=2):
-        """The results as JSON text; also written to ``path`` when given."""
+        """The results as JSON text.
+
+        Parameters
+        ----------
+        path : str or path-like, optional
+            Also write the text to this file.
+        indent : int, default=2
+            Indentation of the JSON text.
+
+        Returns
+        -------
+        str
+            :meth:`to_dict` as JSON.
+        """
         text = json.dumps(self.to_dict(), indent=indent)
         if path is not None:
             with open(path, "w", encoding="utf-8") as file:
