@@ -90,7 +90,7 @@ RESULT_OBJECTS = [
 # lambda, which aborts the build. Their docstrings are one-line descriptions with no
 # parameters, which the checks above have nothing to say about.
 LAMBDA_PROPERTIES = [
-    "skvprseq.OnlineLocalizer.{}".format(name)
+    f"skvprseq.OnlineLocalizer.{name}"
     for name, value in vars(skvprseq.OnlineLocalizer).items()
     if isinstance(value, property) and value.fget.__name__ == "<lambda>"
 ]

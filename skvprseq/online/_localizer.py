@@ -393,7 +393,7 @@ class OnlineLocalizer:
     velocities = property(lambda self: self._velocities, doc="The velocities searched.")
     ref_scale = property(lambda self: self._ref_scale, doc="Reference frames per query frame.")
     enhance = property(lambda self: self._enhance, doc="The contrast radius, or None.")
-    speed_range = property(lambda self: self._speed_range, doc="The speed range ``(lo, hi)``, or None.")
+    speed_range = property(lambda self: self._speed_range, doc="Speed range ``(lo, hi)``, or None.")
     n_seen = property(lambda self: self._seen, doc="Query frames seen since the last reset.")
     prior = property(lambda self: self._prior, doc="The localizer's own prior, or None.")
     track_window = property(lambda self: self._track_window, doc="Frames of a tracked window.")
