@@ -38,9 +38,13 @@ def _public_names():
             seen.add(id(obj))
             names.append(f"{module_name}.{name}")
             if inspect.isclass(obj):
-                # The members the class itself defines; those it inherits are documented by
-                # the project that defines them.
-                for attribute, value in vars(obj).items():
+                # The members skvprseq defines, in the class or in a private base class;
+                # those inherited from scikit-learn or torch are documented by those projects.
+                members = {}
+                for klass in reversed(obj.__mro__):
+                    if klass.__module__.split(".")[0] == "skvprseq":
+                        members.update(vars(klass))
+                for attribute, value in members.items():
                     if attribute.startswith("_"):
                         continue
                     if inspect.isfunction(value) or isinstance(

@@ -334,7 +334,7 @@ def sequence_sweep(
     n_jobs : int, optional
         Blocks computed in parallel threads of this process, whatever joblib backend is
         active (joblib's convention, :func:`joblib.effective_n_jobs`: None is 1 unless a
-        :func:`joblib.parallel_config` context sets ``n_jobs``, -1 every core); each block's
+        :class:`joblib.parallel_config` context sets ``n_jobs``, -1 every core); each block's
         matrix products then use one BLAS thread. Memory grows with the number of blocks in
         flight.
     progress : bool, optional
@@ -550,7 +550,7 @@ def _candidate_search(
 
 def _n_threads(n_jobs):
     """Threads of this process for the blocks, by joblib's convention (None: 1, unless a
-    :func:`joblib.parallel_config` sets ``n_jobs``; -1: every core), whatever joblib backend
+    :class:`joblib.parallel_config` sets ``n_jobs``; -1: every core), whatever joblib backend
     is active: the blocks share the inputs in memory, which a process or Dask backend would
     have to ship."""
     with parallel_config(backend="threading"):

@@ -240,8 +240,9 @@ class ProtocolReport:
     calibration_rows : ReportRows or None
         The deployable methods' rows on the calibration part ("Fixed (Train Len)", "Ours",
         "Adaptive (query)" and the calibrated rows), against the calibration part's own
-        operating curve: what :func:`recommend` chooses from, without the test part. The
-        learned rules were fitted there, so their rows are in sample.
+        operating curve: what ``skvprseq evaluate --save-models`` chooses the model to deploy
+        from, without the test part. The learned rules were fitted there, so their rows are
+        in sample.
     curve_at_ours : float
         The envelope of the operating curve (its running maximum: the best fixed length no
         longer) linearly interpolated at Ours' median length.

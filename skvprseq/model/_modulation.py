@@ -109,6 +109,7 @@ class _GridLengthMixin:
         Parameters
         ----------
         X : chunk windows
+            Whatever :meth:`predict` accepts.
         Y : array-like of shape (n_chunks, n_lengths)
             Recall table of the chunks of ``X``, columns ``lengths``.
 
