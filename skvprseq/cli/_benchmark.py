@@ -130,19 +130,24 @@ def check_scheduler(address):
         finally:
             comm.abort()
 
+    silent = CommandError(
+        f"{unreachable}: what listens there gave no Dask handshake within {seconds:g} s; "
+        f"{_WHICH_PORT}"
+    )
     try:
         reply = asyncio.run(asyncio.wait_for(identity(), 2 * seconds))
     except TimeoutError:  # connected, then silent (an OSError, so caught first)
-        raise CommandError(
-            f"{unreachable}: what listens there gave no Dask handshake within {seconds:g} s; "
-            f"{_WHICH_PORT}"
-        ) from None
+        raise silent from None
     except CommClosedError:
         raise CommandError(
             f"{unreachable}: what listens there closed the connection without a Dask "
             f"handshake; {_WHICH_PORT}"
         ) from None
     except OSError as error:  # refused, or no connection within the bound
+        if "handshake" in str(error):
+            # Older releases of distributed bound the handshake inside connect: "Timed out
+            # during handshake while connecting to ...", whatever the other end sent.
+            raise silent from None
         raise CommandError(f"{unreachable}: {error}") from None
     except Exception as error:  # a garbage frame: MemoryError, a decoding error
         raise CommandError(

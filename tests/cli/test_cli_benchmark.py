@@ -250,7 +250,9 @@ def returns_within(seconds):
 def test_a_service_that_is_not_a_dask_scheduler_is_one_line_at_once(
     tmp_path, capsys, monkeypatch, handler, why
 ):
-    pytest.importorskip("dask.distributed")
+    distributed = pytest.importorskip("distributed")
+    from packaging.version import Version
+
     monkeypatch.setattr(_benchmark, "CONNECT_TIMEOUT", "0.5s")
     config = write_config(tmp_path, ("a", 0))
     out = tmp_path / "out"
@@ -260,7 +262,15 @@ def test_a_service_that_is_not_a_dask_scheduler_is_one_line_at_once(
         elapsed = time.perf_counter() - began
     assert status == 1
     (line,) = err.strip().splitlines()
-    assert f"cannot reach the Dask scheduler at {address}: what listens there {why}" in line
+    reasons = {why}
+    if Version(distributed.__version__) < Version("2024.1"):
+        # Older releases (the oldest pyproject.toml allows, 2023.1) time out inside their
+        # own handshake, garbage or not.
+        reasons.add("gave no Dask handshake within 0.5 s")
+    assert any(
+        f"cannot reach the Dask scheduler at {address}: what listens there {reason}" in line
+        for reason in reasons
+    ), line
     assert "the scheduler's port, 8786 by default" in line
     assert elapsed < 5  # the connection's bound, then the handshake's: 1 s here
     assert not out.exists()
