@@ -197,6 +197,11 @@ def test_kernel_drops_the_terms_outside_the_traverses(oracle, alignment, skew):
             ValueError,
             "give velocities or speed_range, not both",
         ),
+        (
+            {"speed_range": (0.6, 1.6), "candidates": 3},
+            ValueError,
+            "speed_range does not combine with candidates or client",
+        ),
     ],
 )
 def test_bad_speed_range(options, error, match):

@@ -52,6 +52,22 @@ def test_track_makes_the_plain_loop_trackers_decisions_frame_by_frame(route, ora
     assert localizer.n_seen == len(query)
 
 
+def test_a_track_over_a_speed_range_follows_the_range_and_its_slopes(route, oracle):
+    # The track's slopes come from the speed range (half its slowest, twice its fastest),
+    # its matches from the speed range's sequences: the plain loop with the same bounds.
+    query, reference, _ = route
+    localizer = OnlineLocalizer(
+        reference, length=1, lengths=[1], prior="track", track_window=37, speed_range=(0.6, 1.6)
+    )
+    assert (localizer._tracker.min_slope, localizer._tracker.max_slope) == (0.3, 3.2)
+    result = localizer.localize(query)
+    expected = tracked_run(oracle.cosine(query, reference), 1, 37, 0.3, 3.2)
+    np.testing.assert_array_equal(result.reference, [match for match, _, _ in expected])
+    np.testing.assert_array_equal(result.tracked, [tracked for _, _, tracked in expected])
+    with pytest.raises(ValueError, match="speed_range does not combine with candidates"):
+        OnlineLocalizer(reference, length=5, speed_range=(0.6, 1.6), candidates=10)
+
+
 def test_global_searches_every_reference_frame(route, oracle):
     query, reference, _ = route
     result = OnlineLocalizer(reference, length=5, prior="global").localize(query[:60])
