@@ -14,7 +14,7 @@ from ._benchmark import dask_client, run_benchmark
 from ._descriptors import descriptor_name
 from ._errors import CommandError
 from ._hints import ground_truth_hint, rate_hint
-from ._models import MODELS_FOLDER, check_savable, localize_command, save_models, test_frames
+from ._models import MODELS_FOLDER, check_savable, localize_command, save_models
 from ._options import PROTOCOL
 from ._output import OutputFolder
 
@@ -249,7 +249,7 @@ def _report_to_folder(args, inputs):
 
 def _print_models(args, report, saved):
     """The saved models, and last the localize line of the one the report recommends."""
-    from ..evaluation._report import how_it_fared, recommend
+    from ..evaluation._report import how_it_fared, recommend, test_frames, test_part_recall
 
     print(
         f"\nModels for skvprseq localize --model, calibrated with {report.matching['alignment']}"
@@ -275,30 +275,6 @@ def _print_models(args, report, saved):
     if note is not None:
         print(f"(note: {note})")
     print(f"  {line}")
-
-
-def test_part_recall(report, method):
-    """The Recall@1 of ``method`` on the query frames of the report's test part, one outcome
-    per frame, as the printed localize line scores them: each frame's from the test chunk
-    whose window is centered nearest it (localize centers each frame's own window), at the
-    length the rule gave that chunk (or that query). Without per-query outcomes, the mean
-    recall of the test chunks."""
-    if method in report.test_lengths:
-        lengths = np.asarray(report.test_lengths[method])
-    else:  # a fixed length: the same on every test chunk
-        lengths = np.full(len(report.query_start), int(report.rows[method].median_length))
-    columns = np.searchsorted(report.lengths, lengths)
-    sweep = report.sweep
-    if sweep.correct is None:
-        return float(report.test_recall[np.arange(len(lengths)), columns].mean())
-    test = np.arange(len(sweep.recall) - len(report.query_start), len(sweep.recall))
-    size = sweep.chunks.query_size
-    starts = np.asarray(report.query_start)
-    frames = np.arange(starts.min(), starts.max() + size)
-    nearest = np.argmin(np.abs(starts[None, :] + size // 2 - frames[:, None]), axis=1)
-    offsets = frames - starts[nearest]
-    chosen = columns[nearest] if columns.ndim == 1 else columns[nearest, offsets]
-    return float(sweep.correct[test[nearest], offsets, chosen].mean())
 
 
 def run_demo(args):

@@ -191,15 +191,11 @@ def localize_command(args, model, report):
     elif args.radius is not None:
         # The ground truth's radius: the prior has its own (or is not the positions').
         words += ["--radius", f"{args.radius:g}"]
+    from ..evaluation._report import test_frames
+
     start, stop = test_frames(report)
     words += ["--query-frames", f"{start}:{stop}"]
     return shlex.join(str(word) for word in words), note
-
-
-def test_frames(report):
-    """``(start, stop)``: the query frames of the report's test chunks."""
-    starts = report.query_start
-    return int(starts.min()), int(starts.max()) + report.sweep.chunks.query_size
 
 
 def _prior_radius(args, size):

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._sequences import sequence_offsets
+from ._sequences import check_velocities, sequence_offsets
 
 # Float64 sums of shapes kept at once, in bytes: the rows of a band are scored in tiles of
 # rows whose shapes' sums fit.
@@ -58,6 +58,24 @@ def check_speed_range(speed_range):
     if lo >= hi:
         raise ValueError(f"speed_range must have lo < hi, got ({lo!r}, {hi!r})")
     return lo, hi
+
+
+# Giving both is ambiguous: a speed range chooses the velocities of every length itself.
+BOTH_GIVEN = (
+    "give velocities or speed_range, not both: speed_range=(lo, hi) chooses the velocities of "
+    "every length"
+)
+
+
+def check_speed_setting(velocities, speed_range):
+    """``(velocities, speed_range)`` of a sweep or a localizer: at most one of them given
+    (``velocities`` None is straight sequences), each checked."""
+
+    if speed_range is not None:
+        if velocities is not None:
+            raise ValueError(BOTH_GIVEN)
+        speed_range = check_speed_range(speed_range)
+    return check_velocities((1.0,) if velocities is None else velocities), speed_range
 
 
 def speed_range_velocities(length, speed_range):

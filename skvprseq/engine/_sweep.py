@@ -18,9 +18,9 @@ from ._distributed import distributed_search, remote_sources
 from ._grid import DEFAULT_LENGTHS, required_lengths
 from ._ground_truth import as_ground_truth
 from ._index import INDEXES, check_index_params, import_faiss
-from ._sequences import ALIGNMENTS, SequencePlan, check_velocities, sequence_frames
+from ._sequences import ALIGNMENTS, SequencePlan, sequence_frames
 from ._similarity import METRICS, DescriptorSimilarity, PrecomputedSimilarity
-from ._speed_range import SpeedRangePlan, check_speed_range
+from ._speed_range import SpeedRangePlan, check_speed_setting
 from ._sweep_blocks import SweepSetup, sweep_block
 
 
@@ -407,14 +407,7 @@ def sequence_sweep(
     # Chunks checks at construction that its windows lie inside the traverses.
     lengths = _check_sweep_lengths(lengths, chunks)
     # The values of a sequence of velocities, and a radius against the traverse.
-    if speed_range is not None:
-        if velocities is not None:
-            raise ValueError(
-                "give velocities or speed_range, not both: speed_range=(lo, hi) chooses the "
-                "velocities of every length"
-            )
-        speed_range = check_speed_range(speed_range)
-    velocities = check_velocities((1.0,) if velocities is None else velocities)
+    velocities, speed_range = check_speed_setting(velocities, speed_range)
     enhance = check_enhance(enhance, chunks.n_reference)
     exclusion = int(exclusion) if per_query else None
     # The workers open the files the arrays map, so they are checked as given.

@@ -14,7 +14,7 @@ from ..engine._chunks import Chunks
 from ..engine._contrast import check_enhance
 from ..engine._grid_rules import operating_curve
 from ..engine._sequences import check_velocities
-from ..engine._speed_range import check_speed_range
+from ..engine._speed_range import BOTH_GIVEN, check_speed_range
 from ..engine._sweep import sequence_sweep
 
 AUTO = "auto"
@@ -153,10 +153,7 @@ def check_speed_range_setting(speed_range, velocities):
     if speed_range is None:
         return None
     if not (isinstance(velocities, str) and velocities == AUTO):
-        raise ValueError(
-            "give velocities or speed_range, not both: speed_range=(lo, hi) chooses the "
-            "velocities of every length"
-        )
+        raise ValueError(BOTH_GIVEN)
     return check_speed_range(speed_range)
 
 

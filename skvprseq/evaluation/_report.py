@@ -954,3 +954,33 @@ def how_it_fared(report, method):
         held = "kept" if found["test"] >= asked - FORWARD_TOLERANCE - 1e-9 else "broken"
         text += f"; its promise of {asked:g} % was {held} (within {FORWARD_TOLERANCE:g} points)"
     return text
+
+
+def test_frames(report):
+    """``(start, stop)``: the query frames of the report's test chunks."""
+    starts = report.query_start
+    return int(starts.min()), int(starts.max()) + report.sweep.chunks.query_size
+
+
+def test_part_recall(report, method):
+    """The Recall@1 of ``method`` on the query frames of the report's test part, one outcome
+    per frame, as the printed localize line scores them: each frame's from the test chunk
+    whose window is centered nearest it (localize centers each frame's own window), at the
+    length the rule gave that chunk (or that query). Without per-query outcomes, the mean
+    recall of the test chunks."""
+    if method in report.test_lengths:
+        lengths = np.asarray(report.test_lengths[method])
+    else:  # a fixed length: the same on every test chunk
+        lengths = np.full(len(report.query_start), int(report.rows[method].median_length))
+    columns = np.searchsorted(report.lengths, lengths)
+    sweep = report.sweep
+    if sweep.correct is None:
+        return float(report.test_recall[np.arange(len(lengths)), columns].mean())
+    test = np.arange(len(sweep.recall) - len(report.query_start), len(sweep.recall))
+    size = sweep.chunks.query_size
+    starts = np.asarray(report.query_start)
+    frames = np.arange(starts.min(), starts.max() + size)
+    nearest = np.argmin(np.abs(starts[None, :] + size // 2 - frames[:, None]), axis=1)
+    offsets = frames - starts[nearest]
+    chosen = columns[nearest] if columns.ndim == 1 else columns[nearest, offsets]
+    return float(sweep.correct[test[nearest], offsets, chosen].mean())

@@ -22,7 +22,7 @@ from ..engine._contrast import check_enhance, enhance_rows
 from ..engine._grid import DEFAULT_LENGTHS, grid_columns
 from ..engine._index import INDEXES, ExactIndex, FaissIndex, check_index_params, import_faiss
 from ..engine._matching import best_and_strength
-from ..engine._sequences import SequencePlan, check_velocities, stacked_scores
+from ..engine._sequences import SequencePlan, stacked_scores
 from ..engine._similarity import (
     METRICS,
     ReferenceRows,
@@ -31,7 +31,7 @@ from ..engine._similarity import (
     read_rows,
     warn_degenerate,
 )
-from ..engine._speed_range import SpeedRangePlan, check_speed_range, speed_range_scores
+from ..engine._speed_range import SpeedRangePlan, check_speed_setting, speed_range_scores
 from ..model._adaptive import QueryAdaptiveLength, evidence_of
 from ..model._window_predictor import window_predictor
 from ._results import LocalizationResult, OnlineMatch
@@ -262,20 +262,12 @@ class OnlineLocalizer:
             )
         self._reference, self._metric, self._lengths = reference, metric, lengths
         self._exclusion = int(exclusion)
-        if speed_range is not None:
-            if velocities is not None:
-                raise ValueError(
-                    "give velocities or speed_range, not both: speed_range=(lo, hi) chooses the "
-                    "velocities of every length"
-                )
-            speed_range = check_speed_range(speed_range)
-            if candidates is not None:
-                raise ValueError(
-                    "speed_range does not combine with candidates: give velocities for a "
-                    "candidate search"
-                )
-        self._speed_range = speed_range
-        self._velocities = check_velocities((1.0,) if velocities is None else velocities)
+        self._velocities, self._speed_range = check_speed_setting(velocities, speed_range)
+        if speed_range is not None and candidates is not None:
+            raise ValueError(
+                "speed_range does not combine with candidates: give velocities for a "
+                "candidate search"
+            )
         self._ref_scale = float(ref_scale)
         self._enhance = check_enhance(enhance, len(reference))
         # Only a tracked window has to fit: without the track, the setting is unused.
