@@ -84,11 +84,26 @@ def route_per_query(
     """Per-query outcomes with a velocity search: each candidate scores the best of its
     trajectories at the slopes ``chunks.ref_scale * v``; the best candidate wins (ties to the
     smallest), and its strength is its score minus the best score farther than ``exclusion``."""
+    return _per_query_at_slopes(
+        similarity,
+        ground_truth,
+        chunks,
+        lengths,
+        alignment,
+        lambda length: [chunks.ref_scale * v for v in velocities],
+        exclusion,
+    )
+
+
+def _per_query_at_slopes(
+    similarity, ground_truth, chunks, lengths, alignment, slopes_of, exclusion
+):
+    """The loop of ``route_per_query``, with the slopes of each length from ``slopes_of``."""
     correct_matrix = ground_truth.toarray()
     shape = (len(chunks), chunks.query_size, len(lengths))
     correct, confidence = np.zeros(shape, dtype=bool), np.zeros(shape)
-    slopes = [chunks.ref_scale * v for v in velocities]
     for column, length in enumerate(lengths):
+        slopes = slopes_of(length)
         for c in range(len(chunks)):
             s, r = chunks.query_start[c], chunks.reference_start[c]
             for a, i in enumerate(range(s, s + chunks.query_size)):
@@ -129,26 +144,15 @@ def speed_range_per_query(
 ):
     """Per-query outcomes with a speed range: at each length, each candidate scores the best
     of its trajectories over that length's velocities; otherwise as ``route_per_query``."""
-    correct_matrix = ground_truth.toarray()
-    shape = (len(chunks), chunks.query_size, len(lengths))
-    correct, confidence = np.zeros(shape, dtype=bool), np.zeros(shape)
-    for column, length in enumerate(lengths):
-        slopes = [chunks.ref_scale * v for v in speed_range_velocities(length, *speed_range)]
-        for c in range(len(chunks)):
-            s, r = chunks.query_start[c], chunks.reference_start[c]
-            for a, i in enumerate(range(s, s + chunks.query_size)):
-                scores = [
-                    max(trajectory_score(similarity, i, j, length, alignment, v) for v in slopes)
-                    for j in range(r, r + chunks.reference_size)
-                ]
-                best = 0
-                for t, score in enumerate(scores):
-                    if score > scores[best]:
-                        best = t
-                far = [score for t, score in enumerate(scores) if abs(t - best) > exclusion]
-                correct[c, a, column] = correct_matrix[i, r + best]
-                confidence[c, a, column] = scores[best] - max(far) if far else np.inf
-    return correct, confidence
+    return _per_query_at_slopes(
+        similarity,
+        ground_truth,
+        chunks,
+        lengths,
+        alignment,
+        lambda length: [chunks.ref_scale * v for v in speed_range_velocities(length, *speed_range)],
+        exclusion,
+    )
 
 
 def ranks(similarity, ground_truth, chunks, lengths, alignment="centered"):

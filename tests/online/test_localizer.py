@@ -250,22 +250,11 @@ def sped_up(n_query, ref_scale, n_features=16, seed=10, noise=0.6):
     return query.astype(np.float32), reference.astype(np.float32), place
 
 
-@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
-@pytest.mark.parametrize(
-    ("ref_scale", "velocities", "enhance"),
-    [
-        (1.0, (0.7, 1.0, 1.4), None),
-        (2.0, (0.8, 1.0, 1.25), None),
-        (1.5, (1.0,), 3),
-        (1.0, (0.75, 1.3), 5),
-    ],
-)
-def test_velocities_slopes_and_contrast_match_the_trailing_sweep(
-    metric, ref_scale, velocities, enhance
-):
-    # Fed frame by frame with the windows of non-overlapping chunks, the localizer makes the
-    # sweep's decisions with the same velocities, slope and contrast enhancement.
-    lengths = [1, 4, 9, 21]
+def assert_localizer_makes_the_trailing_sweeps_decisions(lengths, ref_scale, **options):
+    """Feed a localizer with ``options`` (the matching settings) the windows of
+    non-overlapping chunks of a route at ``ref_scale``, one frame at a time, at every length of
+    ``lengths``: it must make the per-query trailing sweep's decisions and confidences.
+    Returns the sweep and the last localizer."""
     query, reference, place = sped_up(240, ref_scale)
     pairs = [
         (i, j)
@@ -275,7 +264,6 @@ def test_velocities_slopes_and_contrast_match_the_trailing_sweep(
     ]
     truth = as_ground_truth(np.array(pairs), 240, len(reference))
     chunks = make_chunks(240, size=24, step=24, n_reference=len(reference), ref_scale=ref_scale)
-    options = dict(metric=metric, velocities=velocities, enhance=enhance)
     sweep = sequence_sweep(
         query,
         reference,
@@ -301,6 +289,27 @@ def test_velocities_slopes_and_contrast_match_the_trailing_sweep(
             rtol=1e-4,
             atol=1e-4,
         )
+    return sweep, localizer
+
+
+@pytest.mark.parametrize("metric", ["cosine", "euclidean"])
+@pytest.mark.parametrize(
+    ("ref_scale", "velocities", "enhance"),
+    [
+        (1.0, (0.7, 1.0, 1.4), None),
+        (2.0, (0.8, 1.0, 1.25), None),
+        (1.5, (1.0,), 3),
+        (1.0, (0.75, 1.3), 5),
+    ],
+)
+def test_velocities_slopes_and_contrast_match_the_trailing_sweep(
+    metric, ref_scale, velocities, enhance
+):
+    # Fed frame by frame with the windows of non-overlapping chunks, the localizer makes the
+    # sweep's decisions with the same velocities, slope and contrast enhancement.
+    sweep, _ = assert_localizer_makes_the_trailing_sweeps_decisions(
+        [1, 4, 9, 21], ref_scale, metric=metric, velocities=velocities, enhance=enhance
+    )
     assert sweep.recall[:, -1].mean() > sweep.recall[:, 0].mean()  # sequences help
 
 
@@ -588,42 +597,9 @@ def test_windows_stepping_back_and_forth_make_the_oracles_decisions(oracle):
 def test_a_speed_range_matches_the_trailing_sweep_frame_by_frame(ref_scale, speed_range, enhance):
     # Every velocity e / (L - 1) of each length: the localizer fed frame by frame with the
     # windows of the chunks makes the sweep's decisions, at every length of the grid.
-    lengths = [1, 2, 5, 11, 21]
-    query, reference, place = sped_up(240, ref_scale)
-    pairs = [
-        (i, j)
-        for i, p in enumerate(place)
-        for j in range(int(p) - 2, int(p) + 3)
-        if 0 <= j < len(reference)
-    ]
-    truth = as_ground_truth(np.array(pairs), 240, len(reference))
-    chunks = make_chunks(240, size=24, step=24, n_reference=len(reference), ref_scale=ref_scale)
-    options = dict(speed_range=speed_range, enhance=enhance)
-    sweep = sequence_sweep(
-        query,
-        reference,
-        truth,
-        chunks,
-        lengths=lengths,
-        alignment="trailing",
-        per_query=True,
-        progress=False,
-        **options,
+    sweep, localizer = assert_localizer_makes_the_trailing_sweeps_decisions(
+        [1, 2, 5, 11, 21], ref_scale, speed_range=speed_range, enhance=enhance
     )
-    windows = chunk_windows(chunks)
-    for column, length in enumerate(lengths):
-        localizer = OnlineLocalizer(
-            reference, length=length, lengths=lengths, ref_scale=ref_scale, **options
-        )
-        result = localizer.localize(query, windows)
-        correct = truth[np.arange(240), result.reference].reshape(10, 24)
-        np.testing.assert_array_equal(correct, sweep.correct[:, :, column])
-        np.testing.assert_allclose(
-            result.confidence.reshape(10, 24),
-            sweep.confidence[:, :, column],
-            rtol=1e-4,
-            atol=1e-4,
-        )
     assert localizer.speed_range == speed_range
     assert f"speed_range={speed_range}" in repr(localizer)
     assert sweep.recall[:, -1].mean() > sweep.recall[:, 0].mean()
